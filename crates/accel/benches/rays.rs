@@ -3,7 +3,7 @@
 //! `cargo bench -p prt-accel [--features embree]`; `prt bench rays` covers big meshes.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use prt_accel::{Geometry, Scene, workload};
+use prt_accel::{Bvh, Geometry, workload};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -24,7 +24,7 @@ fn rays(c: &mut Criterion) {
     let mut group = c.benchmark_group("elephant_hemisphere_rays");
     group.throughput(Throughput::Elements(rays.len() as u64));
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         let mut occ = vec![false; rays.len()];
         group.bench_function(format!("{backend}/occluded_batch"), |b| {
             b.iter(|| scene.occluded_batch(&rays, f32::INFINITY, &mut occ))

@@ -1,9 +1,9 @@
 //! Ray casting for the `prt` toolkit: occlusion (any hit) and closest-hit queries over a
 //! triangle mesh and a sphere set, single or batched.
 //!
-//! Entry points: [`Scene::build`] from a [`Geometry`] and a [`Backend`], then
-//! [`Scene::occluded`] / [`Scene::intersect`] for one ray and [`Scene::occluded_batch`] /
-//! [`Scene::intersect_batch`] for many (parallel over chunks with rayon, in the current rayon
+//! Entry points: [`Bvh::build`] from a [`Geometry`] and a [`Backend`], then
+//! [`Bvh::occluded`] / [`Bvh::intersect`] for one ray and [`Bvh::occluded_batch`] /
+//! [`Bvh::intersect_batch`] for many (parallel over chunks with rayon, in the current rayon
 //! pool: wrap calls in `ThreadPool::install` to choose the thread count). [`reference`] holds
 //! the slow, obvious brute-force loops that the tests compare every backend against;
 //! [`workload`] makes the standard surface-hemisphere ray sets of benchmarks and tests.
@@ -39,7 +39,7 @@ pub mod workload;
 
 pub use prt_geom;
 
-/// Which ray-casting implementation a [`Scene`] uses.
+/// Which ray-casting implementation a [`Bvh`] uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Backend {
     /// Pure-Rust compressed wide BVH (`obvhs`). Always available.
@@ -148,25 +148,59 @@ enum Imp {
 }
 
 /// An acceleration structure over a [`Geometry`], ready for queries from many threads.
-pub struct Scene {
+pub struct Bvh {
     imp: Imp,
     backend: Backend,
     n_triangles: usize,
     n_spheres: usize,
 }
 
+/// Anything that answers "is this segment blocked?": the [`Bvh`] of this crate, the
+/// brute-force [`reference::BruteForce`], and later the i-field's line-space queries.
+///
+/// Bakes and ground truths take `&dyn Occluder` (or a generic `O: Occluder`), so that a
+/// new visibility structure plugs into every per-receiver bake without touching it.
+pub trait Occluder: Sync {
+    /// Whether anything is hit at `0 < t ≤ t_max` along `ray` (any hit, early exit).
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+
+    /// [`Occluder::occluded`] for each ray; `out[i]` answers `rays[i]`. The default loops
+    /// over [`Occluder::occluded`]; implementations may batch or parallelise.
+    fn occluded_batch(&self, rays: &[Ray], t_max: f32, out: &mut [bool]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "occluded_batch: rays and out differ in length"
+        );
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.occluded(r, t_max);
+        }
+    }
+}
+
+impl Occluder for Bvh {
+    #[inline]
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        Bvh::occluded(self, ray, t_max)
+    }
+
+    fn occluded_batch(&self, rays: &[Ray], t_max: f32, out: &mut [bool]) {
+        Bvh::occluded_batch(self, rays, t_max, out);
+    }
+}
+
 /// Rays per rayon task in the batched calls: large enough to amortise scheduling, small
 /// enough to balance two to sixty-four threads on batches of ~10⁵ rays.
 const BATCH_CHUNK: usize = 256;
 
-impl Scene {
+impl Bvh {
     /// Builds the acceleration structure of `geometry` with `backend`.
     ///
     /// Errors: [`AccelError::Invalid`] for an index out of range, a non-finite position, or a
     /// sphere with a non-finite centre or a radius that is not positive and finite;
     /// [`AccelError::Unsupported`] for a backend not compiled in; [`AccelError::Backend`] when
     /// Embree fails.
-    pub fn build(geometry: &Geometry<'_>, backend: Backend) -> Result<Scene, AccelError> {
+    pub fn build(geometry: &Geometry<'_>, backend: Backend) -> Result<Bvh, AccelError> {
         validate(geometry)?;
         let imp = match backend {
             Backend::Obvhs => Imp::Obvhs(Box::new(obvhs_backend::ObvhsScene::build(geometry))),
@@ -181,7 +215,7 @@ impl Scene {
                 ));
             }
         };
-        Ok(Scene {
+        Ok(Bvh {
             imp,
             backend,
             n_triangles: geometry.triangles.len(),
@@ -224,7 +258,7 @@ impl Scene {
         }
     }
 
-    /// [`Scene::occluded`] for each ray, in parallel; `out[i]` answers `rays[i]`.
+    /// [`Bvh::occluded`] for each ray, in parallel; `out[i]` answers `rays[i]`.
     ///
     /// Panics if `rays` and `out` differ in length.
     pub fn occluded_batch(&self, rays: &[Ray], t_max: f32, out: &mut [bool]) {
@@ -242,7 +276,7 @@ impl Scene {
             });
     }
 
-    /// [`Scene::intersect`] with `t_max = ∞` for each ray, in parallel; `out[i]` answers
+    /// [`Bvh::intersect`] with `t_max = ∞` for each ray, in parallel; `out[i]` answers
     /// `rays[i]`.
     ///
     /// Panics if `rays` and `out` differ in length.

@@ -59,3 +59,17 @@ pub fn intersect(g: &Geometry<'_>, ray: &Ray, t_max: f32) -> Option<Hit> {
     }
     best
 }
+
+/// The brute-force loops as an [`crate::Occluder`] (borrowing the geometry): the slow,
+/// obvious visibility that any faster occluder is compared against.
+#[derive(Clone, Copy, Debug)]
+pub struct BruteForce<'a> {
+    /// The geometry every ray is tested against.
+    pub geometry: Geometry<'a>,
+}
+
+impl crate::Occluder for BruteForce<'_> {
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        occluded(&self.geometry, ray, t_max)
+    }
+}

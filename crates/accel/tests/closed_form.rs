@@ -3,15 +3,15 @@
 mod common;
 
 use glam::{Vec2, Vec3};
-use prt_accel::{AccelError, Backend, Geometry, PrimKind, Scene, reference};
+use prt_accel::{AccelError, Backend, Bvh, Geometry, PrimKind, reference};
 use prt_geom::{Ray, Rng, Sphere, sampling};
 
 /// f32 rounding of a quadratic solve or a Möller–Trumbore test at distances of order 1–10.
 const TOL_T: f32 = 1e-5;
 
-fn unit_sphere_scene(backend: Backend) -> Scene {
+fn unit_sphere_scene(backend: Backend) -> Bvh {
     let spheres = [Sphere::new(Vec3::ZERO, 1.0)];
-    Scene::build(
+    Bvh::build(
         &Geometry {
             spheres: &spheres,
             ..Default::default()
@@ -74,7 +74,7 @@ fn triangle_hits_at_known_barycentrics_and_axis_rays_work() {
         spheres: &[],
     };
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         for (u, v) in [(0.25f32, 0.5f32), (0.1, 0.1), (0.6, 0.3)] {
             let p = u * positions[1] + v * positions[2];
             // `-Vec3::Z` has −0.0 components, the case obvhs' slab test needs sanitised.
@@ -124,7 +124,7 @@ fn ray_parallel_to_a_plane_misses() {
         spheres: &[],
     };
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         for (z, dir) in [
             (0.5, Vec3::X),
             (0.01, Vec3::new(1.0, 1.0, 0.0).normalize()),
@@ -161,7 +161,7 @@ fn closest_hit_picks_nearer_of_sphere_and_triangle() {
         spheres: &spheres,
     };
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         let ray = Ray::new(Vec3::new(0.5, 0.5, 0.0), -Vec3::Z);
         let h = scene.intersect(&ray, f32::INFINITY).unwrap();
         assert_eq!((h.kind, h.prim_idx), (PrimKind::Sphere, 0), "{backend}");
@@ -200,7 +200,7 @@ fn sphere_bvh_matches_brute_force_on_random_sphere_sets() {
         })
         .collect();
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         let mut n_hit = 0;
         for ray in &rays {
             let r = reference::intersect(&g, ray, f32::INFINITY);
@@ -230,7 +230,7 @@ fn sphere_bvh_matches_brute_force_on_random_sphere_sets() {
 #[test]
 fn empty_scene_misses_everything() {
     for backend in common::backends() {
-        let scene = Scene::build(&Geometry::default(), backend).unwrap();
+        let scene = Bvh::build(&Geometry::default(), backend).unwrap();
         let ray = Ray::new(Vec3::ZERO, Vec3::Y);
         assert!(!scene.occluded(&ray, f32::INFINITY));
         assert!(scene.intersect(&ray, f32::INFINITY).is_none());
@@ -246,7 +246,7 @@ fn invalid_geometry_and_missing_backend_are_errors() {
         triangles: &bad,
         spheres: &[],
     };
-    let e = Scene::build(&g, Backend::Obvhs)
+    let e = Bvh::build(&g, Backend::Obvhs)
         .err()
         .expect("index out of range");
     assert!(
@@ -254,7 +254,7 @@ fn invalid_geometry_and_missing_backend_are_errors() {
         "{e}"
     );
     let nan = [Vec3::new(f32::NAN, 0.0, 0.0)];
-    let e = Scene::build(
+    let e = Bvh::build(
         &Geometry {
             positions: &nan,
             ..Default::default()
@@ -263,7 +263,7 @@ fn invalid_geometry_and_missing_backend_are_errors() {
     );
     assert!(matches!(e, Err(AccelError::Invalid(_))));
     let zero = [Sphere::new(Vec3::ZERO, 0.0)];
-    let e = Scene::build(
+    let e = Bvh::build(
         &Geometry {
             spheres: &zero,
             ..Default::default()
@@ -272,7 +272,7 @@ fn invalid_geometry_and_missing_backend_are_errors() {
     );
     assert!(matches!(e, Err(AccelError::Invalid(_))));
     if !Backend::Embree.is_available() {
-        let e = Scene::build(&Geometry::default(), Backend::Embree)
+        let e = Bvh::build(&Geometry::default(), Backend::Embree)
             .err()
             .unwrap();
         assert!(matches!(e, AccelError::Unsupported(_)), "{e}");

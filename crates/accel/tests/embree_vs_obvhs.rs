@@ -4,7 +4,7 @@
 
 mod common;
 
-use prt_accel::{Backend, Geometry, Scene, workload};
+use prt_accel::{Backend, Bvh, Geometry, workload};
 
 /// Largest tolerated fraction of rays on which the backends disagree. Both use Möller–Trumbore
 /// in f32 but with different operation orders (Embree tests edges against a scaled
@@ -31,8 +31,8 @@ fn compare(m: &common::Mesh, name: &str, n_points: usize) {
         ..Default::default()
     };
     let rays = workload::surface_hemisphere_rays(&m.positions, &m.triangles, &cfg);
-    let ob = Scene::build(&g, Backend::Obvhs).unwrap();
-    let em = Scene::build(&g, Backend::Embree).unwrap();
+    let ob = Bvh::build(&g, Backend::Obvhs).unwrap();
+    let em = Bvh::build(&g, Backend::Embree).unwrap();
     let n = rays.len();
     let (mut occ_o, mut occ_e) = (vec![false; n], vec![false; n]);
     ob.occluded_batch(&rays, f32::INFINITY, &mut occ_o);

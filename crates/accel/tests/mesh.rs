@@ -3,7 +3,7 @@
 
 mod common;
 
-use prt_accel::{Geometry, Scene, reference, workload};
+use prt_accel::{Bvh, Geometry, reference, workload};
 use prt_geom::{Ray, Rng, sampling};
 
 /// Extra rays from outside the mesh, aimed at its bounding sphere.
@@ -36,7 +36,7 @@ fn check_mesh_against_brute_force(m: &common::Mesh, n_points: usize, name: &str)
     };
     let mut rays = workload::surface_hemisphere_rays(&m.positions, &m.triangles, &cfg);
     rays.extend(outside_rays(&m.positions, 2000, 9));
-    let scene = Scene::build(&g, prt_accel::Backend::Obvhs).unwrap();
+    let scene = Bvh::build(&g, prt_accel::Backend::Obvhs).unwrap();
     let (mut n_occ, mut n_tie) = (0, 0);
     for ray in &rays {
         // Same triangle kernel on both sides: visibility must agree bit for bit (the BVH's
@@ -92,7 +92,7 @@ fn batched_calls_equal_single_calls_at_any_thread_count() {
         workload::surface_hemisphere_rays(&m.positions, &m.triangles, &cfg)
     );
     for backend in common::backends() {
-        let scene = Scene::build(&g, backend).unwrap();
+        let scene = Bvh::build(&g, backend).unwrap();
         let single_occ: Vec<bool> = rays.iter().map(|r| scene.occluded(r, 0.1)).collect();
         let single_hit: Vec<_> = rays
             .iter()

@@ -257,11 +257,19 @@ fn scene_and_sh_lat_long_conventions_agree() {
             let (u, v) = ((i as f64 + 0.5) / 64.0, (j as f64 + 0.5) / 32.0);
             let a = prt_scene::latlong_direction(u as f32, v as f32);
             let b = prt_sh::latlong_direction(u, v);
-            assert!((a - glam::Vec3::from(b)).length() < 1e-5, "({u}, {v}): {a:?} vs {b:?}");
+            assert!(
+                (a - glam::Vec3::from(b)).length() < 1e-5,
+                "({u}, {v}): {a:?} vs {b:?}"
+            );
             let (su, sv) = prt_scene::latlong_uv(a);
             let (hu, hv) = prt_sh::latlong_uv(b);
             assert!((su as f64 - hu).abs() < 1e-5 && (sv as f64 - hv).abs() < 1e-5);
-            assert!((prt_scene::latlong_pixel_solid_angle(j, 64, 32) - prt_sh::latlong_solid_angle(j as usize, 64, 32)).abs() < 1e-15);
+            assert!(
+                (prt_scene::latlong_pixel_solid_angle(j, 64, 32)
+                    - prt_sh::latlong_solid_angle(j as usize, 64, 32))
+                .abs()
+                    < 1e-15
+            );
         }
     }
 }

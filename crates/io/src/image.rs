@@ -194,7 +194,9 @@ fn decode_hdr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RgbImage, Io
         if pixels > body.saturating_mul(1024) {
             return Err(IoError::invalid(
                 path,
-                format!("radiance hdr: {w}×{h} image claims {pixels} pixels from {body} bytes of scanlines (more than 1024 per byte)"),
+                format!(
+                    "radiance hdr: {w}×{h} image claims {pixels} pixels from {body} bytes of scanlines (more than 1024 per byte)"
+                ),
             ));
         }
         let decoder = image::codecs::hdr::HdrDecoder::new(Cursor::new(bytes)).map_err(err)?;

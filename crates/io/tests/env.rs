@@ -379,7 +379,11 @@ fn tiny_hdr_claiming_a_huge_image_is_rejected_before_allocating() {
     let dir = std::env::temp_dir().join(format!("prt-io-hostile-hdr-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("huge.hdr");
-    std::fs::write(&path, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 100000000\n\x01\x01\x01\x01").unwrap();
+    std::fs::write(
+        &path,
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 100000000\n\x01\x01\x01\x01",
+    )
+    .unwrap();
     let err = prt_io::load_environment(&path, prt_io::Layout::LatLong).unwrap_err();
     assert_eq!(err.kind(), prt_io::ErrorKind::Invalid);
     let msg = err.to_string();

@@ -93,5 +93,10 @@ pub fn frame_bounds(bounds: (Vec3, Vec3), vfov_deg: f32, aspect: f32) -> Camera 
     let half = half_y.min(half_x);
     let distance = 1.05 * radius / half.sin();
     let dir = Vec3::new(0.0, 0.25, 1.0).normalize();
-    Camera { eye: centre + dir * distance, target: centre, up: Vec3::Y, vfov_deg }
+    Camera {
+        eye: centre + dir * distance,
+        target: centre,
+        up: Vec3::Y,
+        vfov_deg,
+    }
 }

@@ -54,7 +54,10 @@ impl EnvLight {
     /// `width × height` texels, non-negative).
     pub fn new(map: &EnvironmentMap) -> Self {
         let (w, h) = (map.width as usize, map.height as usize);
-        assert!(w > 0 && h > 0 && map.texels.len() == w * h, "invalid environment map");
+        assert!(
+            w > 0 && h > 0 && map.texels.len() == w * h,
+            "invalid environment map"
+        );
         let lum: Vec<f32> = map.texels.iter().map(|&t| luminance(t).max(0.0)).collect();
         let mut weights = vec![0.0f32; w * h];
         for j in 0..h {
@@ -71,12 +74,17 @@ impl EnvLight {
             }
         }
         let mean = weights.iter().map(|&x| f64::from(x)).sum::<f64>() / (w * h) as f64;
-        let floor = if mean > 0.0 { (1e-4 * mean) as f32 } else { 1.0 };
+        let floor = if mean > 0.0 {
+            (1e-4 * mean) as f32
+        } else {
+            1.0
+        };
         for x in &mut weights {
             *x += floor;
         }
-        let cos_edges: Vec<f64> =
-            (0..=h).map(|j| (std::f64::consts::PI * j as f64 / h as f64).cos()).collect();
+        let cos_edges: Vec<f64> = (0..=h)
+            .map(|j| (std::f64::consts::PI * j as f64 / h as f64).cos())
+            .collect();
         let mut col_cdf = vec![0.0f64; (w + 1) * h];
         let mut row_mass = vec![0.0f64; h];
         for j in 0..h {
@@ -98,7 +106,14 @@ impl EnvLight {
             row_cdf[j + 1] = row_cdf[j] + row_mass[j] / total;
         }
         row_cdf[h] = 1.0;
-        EnvLight { map: map.clone(), weights, col_cdf, row_cdf, total, cos_edges }
+        EnvLight {
+            map: map.clone(),
+            weights,
+            col_cdf,
+            row_cdf,
+            total,
+            cos_edges,
+        }
     }
 
     /// The map this light was built from.
@@ -126,13 +141,20 @@ impl EnvLight {
     pub fn sample(&self, u: Vec2) -> EnvSample {
         let w = self.map.width as usize;
         let (j, fy) = sample_cdf(&self.row_cdf, f64::from(u.y));
-        let (i, fx) = sample_cdf(&self.col_cdf[j * (w + 1)..(j + 1) * (w + 1)], f64::from(u.x));
+        let (i, fx) = sample_cdf(
+            &self.col_cdf[j * (w + 1)..(j + 1) * (w + 1)],
+            f64::from(u.x),
+        );
         let uu = (i as f64 + fx) / w as f64;
         let cos_t = self.cos_edges[j] + (self.cos_edges[j + 1] - self.cos_edges[j]) * fy;
         let v = cos_t.clamp(-1.0, 1.0).acos() / std::f64::consts::PI;
         let dir = latlong_direction(uu as f32, v as f32).normalize();
         let pdf = (f64::from(self.weights[j * w + i]) / self.total) as f32;
-        EnvSample { dir, radiance: self.eval(dir), pdf }
+        EnvSample {
+            dir,
+            radiance: self.eval(dir),
+            pdf,
+        }
     }
 }
 
@@ -141,8 +163,15 @@ impl EnvLight {
 fn sample_cdf(cdf: &[f64], u: f64) -> (usize, f64) {
     let n = cdf.len() - 1;
     // First index whose cdf exceeds u, minus one.
-    let k = cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
+    let k = cdf
+        .partition_point(|&c| c <= u)
+        .saturating_sub(1)
+        .min(n - 1);
     let width = cdf[k + 1] - cdf[k];
-    let f = if width > 0.0 { ((u - cdf[k]) / width).clamp(0.0, 1.0 - 1e-12) } else { 0.5 };
+    let f = if width > 0.0 {
+        ((u - cdf[k]) / width).clamp(0.0, 1.0 - 1e-12)
+    } else {
+        0.5
+    };
     (k, f)
 }

@@ -35,7 +35,9 @@ mod vertex;
 pub use camera::{CameraRig, frame_bounds};
 pub use envlight::{EnvLight, EnvSample, luminance};
 pub use pathtrace::{PathConfig, RenderScene, render_reference};
-pub use raster::{Background, Coverage, Fragment, GBuffer, RasterConfig, rasterize, render_raster, shade};
+pub use raster::{
+    Background, Coverage, Fragment, GBuffer, RasterConfig, rasterize, render_raster, shade,
+};
 pub use tonemap::{expose, linear_to_srgb, to_srgb8};
 pub use vertex::{VertexConfig, VertexLighting, vertex_radiance};
 

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{Vec2, Vec3};
-use prt_accel::{Hit, Scene};
+use prt_accel::{Bvh, Hit};
 use prt_geom::{Ray, Rng};
 use prt_scene::{Camera, Material, RgbImage, TriangleMesh};
 use rayon::prelude::*;
@@ -19,7 +19,7 @@ pub struct RenderScene<'a> {
     /// Geometry and shading normals.
     pub mesh: &'a TriangleMesh,
     /// Built from `mesh.positions` and `mesh.triangles`.
-    pub accel: &'a Scene,
+    pub accel: &'a Bvh,
     /// Materials; at least one.
     pub materials: &'a [Material],
     /// Material index per triangle; empty means every triangle uses `materials[0]`.
@@ -88,19 +88,40 @@ impl RenderScene<'_> {
     pub(crate) fn surface(&self, hit: &Hit, incoming_dir: Vec3) -> SurfacePoint {
         let t = self.mesh.triangles[hit.prim_idx as usize];
         let b = [1.0 - hit.uv.x - hit.uv.y, hit.uv.x, hit.uv.y];
-        let position: Vec3 = (0..3).map(|k| self.mesh.positions[t[k] as usize] * b[k]).sum();
-        let mut ns: Vec3 = (0..3).map(|k| self.mesh.normals[t[k] as usize] * b[k]).sum();
+        let position: Vec3 = (0..3)
+            .map(|k| self.mesh.positions[t[k] as usize] * b[k])
+            .sum();
+        let mut ns: Vec3 = (0..3)
+            .map(|k| self.mesh.normals[t[k] as usize] * b[k])
+            .sum();
         ns = ns.normalize_or(hit.normal);
-        let ng = if hit.normal.dot(incoming_dir) > 0.0 { -hit.normal } else { hit.normal };
+        let ng = if hit.normal.dot(incoming_dir) > 0.0 {
+            -hit.normal
+        } else {
+            hit.normal
+        };
         if ns.dot(ng) < 0.0 {
             ns = -ns;
         }
-        let m_idx = self.triangle_materials.get(hit.prim_idx as usize).copied().unwrap_or(0) as usize;
-        SurfacePoint { position, ng, ns, material: self.materials[m_idx.min(self.materials.len() - 1)] }
+        let m_idx = self
+            .triangle_materials
+            .get(hit.prim_idx as usize)
+            .copied()
+            .unwrap_or(0) as usize;
+        SurfacePoint {
+            position,
+            ng,
+            ns,
+            material: self.materials[m_idx.min(self.materials.len() - 1)],
+        }
     }
 
     pub(crate) fn default_offset(&self) -> f32 {
-        let diag = self.mesh.bounding_box().map(|(lo, hi)| (hi - lo).length()).unwrap_or(1.0);
+        let diag = self
+            .mesh
+            .bounding_box()
+            .map(|(lo, hi)| (hi - lo).length())
+            .unwrap_or(1.0);
         (1e-4 * diag).max(1e-6)
     }
 }
@@ -145,7 +166,11 @@ pub(crate) fn li(
         let ls = scene.env.sample(rng.uniform_vec2());
         if ls.pdf > 0.0 && ls.dir.dot(sp.ng) > 0.0 {
             let f = bsdf::eval(&sp.material, sp.ns, wo, ls.dir) * ls.dir.dot(sp.ns).max(0.0);
-            if f != Vec3::ZERO && !scene.accel.occluded(&Ray::new(origin, ls.dir), f32::INFINITY) {
+            if f != Vec3::ZERO
+                && !scene
+                    .accel
+                    .occluded(&Ray::new(origin, ls.dir), f32::INFINITY)
+            {
                 let pb = bsdf::pdf(&sp.material, sp.ns, wo, ls.dir);
                 radiance += beta * f * ls.radiance * (power_heuristic(ls.pdf, pb) / ls.pdf);
             }
@@ -153,7 +178,9 @@ pub(crate) fn li(
         // BSDF sampling.
         let u = rng.uniform_vec2();
         let u_lobe = rng.uniform_f32();
-        let Some(wi) = bsdf::sample(&sp.material, sp.ns, wo, u, u_lobe) else { break };
+        let Some(wi) = bsdf::sample(&sp.material, sp.ns, wo, u, u_lobe) else {
+            break;
+        };
         if wi.dot(sp.ng) <= 0.0 {
             break;
         }
@@ -188,28 +215,44 @@ pub fn render_reference(
     let offset = config.ray_offset.unwrap_or_else(|| scene.default_offset());
     let done = AtomicUsize::new(0);
     let mut texels = vec![[0.0f32; 3]; (w * h) as usize];
-    texels.par_chunks_mut(w as usize).enumerate().for_each(|(j, row)| {
-        for (i, px) in row.iter_mut().enumerate() {
-            let idx = j as u64 * u64::from(w) + i as u64;
-            let mut rng = Rng::for_item(config.seed, idx);
-            let mut acc = [0.0f64; 3];
-            for _ in 0..config.spp {
-                let jitter = rng.uniform_vec2();
-                let dir = rig.ray_dir(Vec2::new(i as f32, j as f32) + jitter);
-                let ray = Ray::new(rig.eye, dir);
-                let first = scene.accel.intersect(&ray, f32::INFINITY);
-                let l = li(scene, ray, first, None, config.max_depth, config.rr_depth, offset, &mut rng);
-                if l.is_finite() {
-                    for c in 0..3 {
-                        acc[c] += f64::from(l[c]);
+    texels
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(j, row)| {
+            for (i, px) in row.iter_mut().enumerate() {
+                let idx = j as u64 * u64::from(w) + i as u64;
+                let mut rng = Rng::for_item(config.seed, idx);
+                let mut acc = [0.0f64; 3];
+                for _ in 0..config.spp {
+                    let jitter = rng.uniform_vec2();
+                    let dir = rig.ray_dir(Vec2::new(i as f32, j as f32) + jitter);
+                    let ray = Ray::new(rig.eye, dir);
+                    let first = scene.accel.intersect(&ray, f32::INFINITY);
+                    let l = li(
+                        scene,
+                        ray,
+                        first,
+                        None,
+                        config.max_depth,
+                        config.rr_depth,
+                        offset,
+                        &mut rng,
+                    );
+                    if l.is_finite() {
+                        for c in 0..3 {
+                            acc[c] += f64::from(l[c]);
+                        }
                     }
                 }
+                let inv = 1.0 / f64::from(config.spp.max(1));
+                *px = acc.map(|x| (x * inv) as f32);
             }
-            let inv = 1.0 / f64::from(config.spp.max(1));
-            *px = acc.map(|x| (x * inv) as f32);
-        }
-        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-        progress(d, h as usize);
-    });
-    RgbImage { width: w, height: h, texels }
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(d, h as usize);
+        });
+    RgbImage {
+        width: w,
+        height: h,
+        texels,
+    }
 }

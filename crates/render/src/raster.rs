@@ -164,7 +164,12 @@ fn clip_and_project(rig: &CameraRig, mesh: &TriangleMesh, near: f32, cull: bool)
                 if area == 0.0 || !area.is_finite() || (cull && area > 0.0) {
                     continue;
                 }
-                out.push(ScreenTri { idx: t_idx as u32, p, inv_w: c.map(|(q, _)| 1.0 / q.z), orig: c.map(|(_, b)| b) });
+                out.push(ScreenTri {
+                    idx: t_idx as u32,
+                    p,
+                    inv_w: c.map(|(q, _)| 1.0 / q.z),
+                    orig: c.map(|(_, b)| b),
+                });
             }
             out
         })
@@ -228,7 +233,11 @@ pub fn rasterize(mesh: &TriangleMesh, config: &RasterConfig) -> GBuffer {
             samples[(j * w + i) as usize] = c;
         }
     }
-    GBuffer { width: w, height: h, samples }
+    GBuffer {
+        width: w,
+        height: h,
+        samples,
+    }
 }
 
 fn raster_tile(t: &ScreenTri, x0: u32, y0: u32, tw: u32, th: u32, buf: &mut [Option<Coverage>]) {
@@ -283,7 +292,11 @@ fn raster_tile(t: &ScreenTri, x0: u32, y0: u32, tw: u32, th: u32, buf: &mut [Opt
                 continue;
             }
             let b = (orig[0] * q[0] + orig[1] * q[1] + orig[2] * q[2]) / sum;
-            *slot = Some(Coverage { triangle_idx: t.idx, bary: b.to_array(), depth });
+            *slot = Some(Coverage {
+                triangle_idx: t.idx,
+                bary: b.to_array(),
+                depth,
+            });
         }
     }
 }
@@ -318,11 +331,21 @@ pub fn shade(
                 Some(c) => {
                     let vertices = mesh.triangles[c.triangle_idx as usize];
                     let b = c.bary;
-                    let lerp = |d: &[Vec3]| vertices.iter().zip(b).map(|(&v, bk)| d[v as usize] * bk).sum::<Vec3>();
+                    let lerp = |d: &[Vec3]| {
+                        vertices
+                            .iter()
+                            .zip(b)
+                            .map(|(&v, bk)| d[v as usize] * bk)
+                            .sum::<Vec3>()
+                    };
                     let position = lerp(&mesh.positions);
                     let normal = lerp(&mesh.normals).normalize_or_zero();
                     let color = match vertex_colors {
-                        Some(vc) => vertices.iter().zip(b).map(|(&v, bk)| Vec3::from(vc[v as usize]) * bk).sum(),
+                        Some(vc) => vertices
+                            .iter()
+                            .zip(b)
+                            .map(|(&v, bk)| Vec3::from(vc[v as usize]) * bk)
+                            .sum(),
                         None => Vec3::ZERO,
                     };
                     let view_dir = (rig.eye - position).normalize_or_zero();
@@ -344,7 +367,11 @@ pub fn shade(
         .collect();
     let ss = config.supersample.max(1);
     if ss == 1 {
-        return RgbImage { width: w, height: h, texels: full };
+        return RgbImage {
+            width: w,
+            height: h,
+            texels: full,
+        };
     }
     let (ow, oh) = (config.width, config.height);
     let inv = 1.0 / (ss * ss) as f32;
@@ -364,7 +391,11 @@ pub fn shade(
             acc.map(|x| x * inv)
         })
         .collect();
-    RgbImage { width: ow, height: oh, texels }
+    RgbImage {
+        width: ow,
+        height: oh,
+        texels,
+    }
 }
 
 /// Rasterizes and shades in one call: the image of `mesh` with the given hook.

@@ -20,7 +20,11 @@ pub fn expose(image: &RgbImage, exposure_ev: f32) -> RgbImage {
 #[inline]
 pub fn linear_to_srgb(x: f32) -> f32 {
     let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
-    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// 8-bit sRGB bytes (RGB interleaved, top row first) of the image after exposure, rounded

@@ -40,7 +40,12 @@ pub struct VertexConfig {
 
 impl Default for VertexConfig {
     fn default() -> Self {
-        Self { lighting: VertexLighting::Shadowed, n_samples: 256, seed: 0, ray_offset: None }
+        Self {
+            lighting: VertexLighting::Shadowed,
+            n_samples: 256,
+            seed: 0,
+            ray_offset: None,
+        }
     }
 }
 
@@ -61,7 +66,10 @@ pub fn vertex_radiance(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<[f32; 3]> {
     let mesh = scene.mesh;
-    assert!(n_vertices <= mesh.n_vertices(), "more vertices asked for than the mesh has");
+    assert!(
+        n_vertices <= mesh.n_vertices(),
+        "more vertices asked for than the mesh has"
+    );
     let offset = config.ray_offset.unwrap_or_else(|| scene.default_offset());
     let n_cos = (config.n_samples / 2).max(1);
     let n_env = config.n_samples.saturating_sub(n_cos);
@@ -112,7 +120,16 @@ pub fn vertex_radiance(
                             Some(h) => {
                                 // The escape of the path from q is weighted against q's NEE, so
                                 // the previous density is q's own BSDF density; `li` starts at q.
-                                let lo = li(scene, ray, Some(h), Some(0.0), n_bounces, 3, offset, &mut rng);
+                                let lo = li(
+                                    scene,
+                                    ray,
+                                    Some(h),
+                                    Some(0.0),
+                                    n_bounces,
+                                    3,
+                                    offset,
+                                    &mut rng,
+                                );
                                 if lo.is_finite() {
                                     add(lo / fc);
                                 }
@@ -130,7 +147,9 @@ pub fn vertex_radiance(
                 }
                 let blocked = match config.lighting {
                     VertexLighting::Unshadowed => false,
-                    _ => scene.accel.occluded(&Ray::new(origin, ls.dir), f32::INFINITY),
+                    _ => scene
+                        .accel
+                        .occluded(&Ray::new(origin, ls.dir), f32::INFINITY),
                 };
                 add(env_term(ls.dir, cos, blocked));
             }

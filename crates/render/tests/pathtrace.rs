@@ -1,7 +1,7 @@
 //! Tests of the environment sampling, the path tracer and the per-vertex ground truth.
 
 use glam::{Vec2, Vec3};
-use prt_accel::{Backend, Geometry, Scene};
+use prt_accel::{Backend, Bvh, Geometry};
 use prt_geom::Rng;
 use prt_render::*;
 use prt_scene::{Camera, EnvironmentMap, Material, MaterialKind, TriangleMesh};
@@ -15,15 +15,29 @@ const TOL_MEAN: f32 = 1e-2;
 fn assert_mean_near(xs: &[f32], expected: f32, what: &str) {
     let n = xs.len() as f64;
     let mean = xs.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
-    let var = xs.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let var = xs
+        .iter()
+        .map(|&x| (f64::from(x) - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
     let se = (var / n).sqrt();
     let e = f64::from(expected);
-    assert!((mean - e).abs() <= 4.0 * se + 1e-4 * e.abs(), "{what}: mean {mean} ± {se} vs {expected}");
+    assert!(
+        (mean - e).abs() <= 4.0 * se + 1e-4 * e.abs(),
+        "{what}: mean {mean} ± {se} vs {expected}"
+    );
 }
 
-fn accel_of(mesh: &TriangleMesh) -> Scene {
-    Scene::build(&Geometry { positions: &mesh.positions, triangles: &mesh.triangles, spheres: &[] }, Backend::Obvhs)
-        .expect("accel")
+fn accel_of(mesh: &TriangleMesh) -> Bvh {
+    Bvh::build(
+        &Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
+        Backend::Obvhs,
+    )
+    .expect("accel")
 }
 
 /// An environment with a bright blob, a gradient and a dark band: far from uniform.
@@ -57,7 +71,13 @@ fn sphere(r: f32, rings: u32, segments: u32) -> TriangleMesh {
         }
     }
     let normals = positions.iter().map(|p| p.normalize()).collect();
-    TriangleMesh { positions, normals, uvs: None, tangents: None, triangles }
+    TriangleMesh {
+        positions,
+        normals,
+        uvs: None,
+        tangents: None,
+        triangles,
+    }
 }
 
 #[test]
@@ -79,9 +99,15 @@ fn env_pdf_integrates_to_one_and_matches_samples() {
     let n_s = 200_000;
     for _ in 0..n_s {
         let s = env.sample(rng.uniform_vec2());
-        assert!((s.pdf - env.pdf(s.dir)).abs() <= 1e-4 * s.pdf, "{} vs {}", s.pdf, env.pdf(s.dir));
+        assert!(
+            (s.pdf - env.pdf(s.dir)).abs() <= 1e-4 * s.pdf,
+            "{} vs {}",
+            s.pdf,
+            env.pdf(s.dir)
+        );
         let (u, v) = prt_scene::latlong_uv(s.dir);
-        counts[((v * bh as f32) as usize).min(bh - 1) * bw + ((u * bw as f32) as usize).min(bw - 1)] += 1.0;
+        counts[((v * bh as f32) as usize).min(bh - 1) * bw
+            + ((u * bw as f32) as usize).min(bw - 1)] += 1.0;
     }
     // Expected bin masses by integrating the pdf over each bin with a fine grid.
     let (gw, gh) = (256usize, 128usize);
@@ -91,16 +117,31 @@ fn env_pdf_integrates_to_one_and_matches_samples() {
             let (u, v) = ((i as f32 + 0.5) / gw as f32, (j as f32 + 0.5) / gh as f32);
             let d = prt_scene::latlong_direction(u, v);
             let omega = prt_scene::latlong_pixel_solid_angle(j as u32, gw as u32, gh as u32);
-            expected[(j * bh / gh) * bw + i * bw / gw] += f64::from(env.pdf(d)) * omega * n_s as f64;
+            expected[(j * bh / gh) * bw + i * bw / gw] +=
+                f64::from(env.pdf(d)) * omega * n_s as f64;
         }
     }
-    let chi2: f64 = counts.iter().zip(&expected).filter(|(_, e)| **e > 5.0).map(|(o, e)| (o - e).powi(2) / e).sum();
+    let chi2: f64 = counts
+        .iter()
+        .zip(&expected)
+        .filter(|(_, e)| **e > 5.0)
+        .map(|(o, e)| (o - e).powi(2) / e)
+        .sum();
     // 31 degrees of freedom: the 99.9 % quantile is about 61.
-    assert!(chi2 < 61.0, "chi² = {chi2}, counts {counts:?}, expected {expected:?}");
+    assert!(
+        chi2 < 61.0,
+        "chi² = {chi2}, counts {counts:?}, expected {expected:?}"
+    );
 }
 
-fn white_sphere_scene(mesh: &TriangleMesh) -> (Scene, Vec<Material>) {
-    (accel_of(mesh), vec![Material { albedo: Vec3::splat(0.5), kind: MaterialKind::Diffuse }])
+fn white_sphere_scene(mesh: &TriangleMesh) -> (Bvh, Vec<Material>) {
+    (
+        accel_of(mesh),
+        vec![Material {
+            albedo: Vec3::splat(0.5),
+            kind: MaterialKind::Diffuse,
+        }],
+    )
 }
 
 #[test]
@@ -111,25 +152,68 @@ fn diffuse_sphere_under_constant_env_reflects_albedo_times_radiance() {
     let mesh = sphere(1.0, 16, 32);
     let (accel, materials) = white_sphere_scene(&mesh);
     let env = EnvLight::new(&EnvironmentMap::constant(32, 16, [2.0, 1.0, 0.5]));
-    let scene = RenderScene { mesh: &mesh, accel: &accel, materials: &materials, triangle_materials: &[], env: &env };
+    let scene = RenderScene {
+        mesh: &mesh,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env,
+    };
     // Half fov 20° > the sphere's angular radius asin(1/4) = 14.5°: corners see the sky.
-    let cam = Camera { eye: Vec3::new(0.0, 0.0, 4.0), target: Vec3::ZERO, up: Vec3::Y, vfov_deg: 40.0 };
-    let cfg = PathConfig { width: 32, height: 32, camera: cam, spp: 64, ..PathConfig::default() };
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, 4.0),
+        target: Vec3::ZERO,
+        up: Vec3::Y,
+        vfov_deg: 40.0,
+    };
+    let cfg = PathConfig {
+        width: 32,
+        height: 32,
+        camera: cam,
+        spp: 64,
+        ..PathConfig::default()
+    };
     let img = render_reference(&scene, &cfg, &|_, _| {});
     // The central 8×8 pixels lie on the sphere: 0.5·(2, 1, 0.5); colour ratios are exact.
-    let centre: Vec<[f32; 3]> = (12..20).flat_map(|j| (12..20).map(move |i| (i, j))).map(|(i, j)| img.texels[j * 32 + i]).collect();
-    assert_mean_near(&centre.iter().map(|t| t[0]).collect::<Vec<_>>(), 1.0, "sphere radiance");
+    let centre: Vec<[f32; 3]> = (12..20)
+        .flat_map(|j| (12..20).map(move |i| (i, j)))
+        .map(|(i, j)| img.texels[j * 32 + i])
+        .collect();
+    assert_mean_near(
+        &centre.iter().map(|t| t[0]).collect::<Vec<_>>(),
+        1.0,
+        "sphere radiance",
+    );
     for t in &centre {
-        assert!((t[1] / t[0] - 0.5).abs() < 1e-4 && (t[2] / t[0] - 0.25).abs() < 1e-4, "{t:?}");
+        assert!(
+            (t[1] / t[0] - 0.5).abs() < 1e-4 && (t[2] / t[0] - 0.25).abs() < 1e-4,
+            "{t:?}"
+        );
     }
     // Corners see the environment.
     assert!((img.texels[0][0] - 2.0).abs() < 1e-4, "{:?}", img.texels[0]);
     // Per-vertex unshadowed and shadowed irradiance/π of a convex object are L.
     for lighting in [VertexLighting::Unshadowed, VertexLighting::Shadowed] {
-        let v = vertex_radiance(&scene, mesh.n_vertices(), &VertexConfig { lighting, n_samples: 256, ..VertexConfig::default() }, &|_, _| {});
-        assert_mean_near(&v.iter().map(|x| x[0]).collect::<Vec<_>>(), 2.0, "vertex irradiance / π");
+        let v = vertex_radiance(
+            &scene,
+            mesh.n_vertices(),
+            &VertexConfig {
+                lighting,
+                n_samples: 256,
+                ..VertexConfig::default()
+            },
+            &|_, _| {},
+        );
+        assert_mean_near(
+            &v.iter().map(|x| x[0]).collect::<Vec<_>>(),
+            2.0,
+            "vertex irradiance / π",
+        );
         for x in &v {
-            assert!((x[0] - 2.0).abs() < 0.05 * 2.0 && (x[2] / x[0] - 0.25).abs() < 1e-4, "{lighting:?}: {x:?}");
+            assert!(
+                (x[0] - 2.0).abs() < 0.05 * 2.0 && (x[2] / x[0] - 0.25).abs() < 1e-4,
+                "{lighting:?}: {x:?}"
+            );
         }
     }
 }
@@ -140,23 +224,55 @@ fn white_furnace_with_bounces_converges() {
     let mesh = sphere(1.0, 12, 24);
     let (accel, materials) = white_sphere_scene(&mesh);
     let env = EnvLight::new(&EnvironmentMap::constant(32, 16, [1.0; 3]));
-    let scene = RenderScene { mesh: &mesh, accel: &accel, materials: &materials, triangle_materials: &[], env: &env };
-    let cam = Camera { eye: Vec3::new(0.0, 0.0, 4.0), target: Vec3::ZERO, up: Vec3::Y, vfov_deg: 20.0 };
-    let cfg = PathConfig { width: 16, height: 16, camera: cam, spp: 64, max_depth: 8, ..PathConfig::default() };
+    let scene = RenderScene {
+        mesh: &mesh,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env,
+    };
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, 4.0),
+        target: Vec3::ZERO,
+        up: Vec3::Y,
+        vfov_deg: 20.0,
+    };
+    let cfg = PathConfig {
+        width: 16,
+        height: 16,
+        camera: cam,
+        spp: 64,
+        max_depth: 8,
+        ..PathConfig::default()
+    };
     let img = render_reference(&scene, &cfg, &|_, _| {});
-    let centre: Vec<f32> = (4..12).flat_map(|j| (4..12).map(move |i| (i, j))).map(|(i, j)| img.texels[j * 16 + i][0]).collect();
+    let centre: Vec<f32> = (4..12)
+        .flat_map(|j| (4..12).map(move |i| (i, j)))
+        .map(|(i, j)| img.texels[j * 16 + i][0])
+        .collect();
     assert_mean_near(&centre, 0.5, "convex furnace with bounces");
 }
 
 /// A square of half size `s` at height `y` facing +Y, split in two triangles.
 fn quad(y: f32, s: f32, facing_down: bool) -> TriangleMesh {
-    let positions = vec![Vec3::new(-s, y, -s), Vec3::new(s, y, -s), Vec3::new(s, y, s), Vec3::new(-s, y, s)];
+    let positions = vec![
+        Vec3::new(-s, y, -s),
+        Vec3::new(s, y, -s),
+        Vec3::new(s, y, s),
+        Vec3::new(-s, y, s),
+    ];
     let (tris, n) = if facing_down {
         (vec![[0, 1, 2], [0, 2, 3]], -Vec3::Y)
     } else {
         (vec![[0, 2, 1], [0, 3, 2]], Vec3::Y)
     };
-    TriangleMesh { positions, normals: vec![n; 4], uvs: None, tangents: None, triangles: tris }
+    TriangleMesh {
+        positions,
+        normals: vec![n; 4],
+        uvs: None,
+        tangents: None,
+        triangles: tris,
+    }
 }
 
 #[test]
@@ -167,8 +283,22 @@ fn plane_under_constant_env_has_pi_l_irradiance_and_converges() {
     let accel = accel_of(&mesh);
     let materials = [Material::default()];
     let env_c = EnvLight::new(&EnvironmentMap::constant(16, 8, [3.0; 3]));
-    let scene = RenderScene { mesh: &mesh, accel: &accel, materials: &materials, triangle_materials: &[], env: &env_c };
-    let v = vertex_radiance(&scene, 4, &VertexConfig { n_samples: 4096, ..VertexConfig::default() }, &|_, _| {});
+    let scene = RenderScene {
+        mesh: &mesh,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env_c,
+    };
+    let v = vertex_radiance(
+        &scene,
+        4,
+        &VertexConfig {
+            n_samples: 4096,
+            ..VertexConfig::default()
+        },
+        &|_, _| {},
+    );
     for x in &v {
         assert!((x[0] - 3.0).abs() < TOL_MEAN * 3.0, "{x:?}");
     }
@@ -181,15 +311,28 @@ fn plane_under_constant_env_has_pi_l_irradiance_and_converges() {
     let mut exact = 0.0f64;
     for j in 0..gh / 2 {
         for i in 0..gw {
-            let d = prt_scene::latlong_direction((i as f32 + 0.5) / gw as f32, (j as f32 + 0.5) / gh as f32);
-            exact += f64::from(env.eval(d).x * d.y) * prt_scene::latlong_pixel_solid_angle(j, gw, gh);
+            let d = prt_scene::latlong_direction(
+                (i as f32 + 0.5) / gw as f32,
+                (j as f32 + 0.5) / gh as f32,
+            );
+            exact +=
+                f64::from(env.eval(d).x * d.y) * prt_scene::latlong_pixel_solid_angle(j, gw, gh);
         }
     }
     exact /= std::f64::consts::PI;
     let err = |n: u32| {
         let mut e = 0.0;
         for seed in 0..8 {
-            let v = vertex_radiance(&scene, 1, &VertexConfig { n_samples: n, seed, ..VertexConfig::default() }, &|_, _| {});
+            let v = vertex_radiance(
+                &scene,
+                1,
+                &VertexConfig {
+                    n_samples: n,
+                    seed,
+                    ..VertexConfig::default()
+                },
+                &|_, _| {},
+            );
             e += (f64::from(v[0][0]) - exact).powi(2);
         }
         (e / 8.0).sqrt() / exact
@@ -208,16 +351,44 @@ fn blocker_halves_and_shadows_are_consistent() {
     let off = mesh.positions.len() as u32;
     mesh.positions.extend(&blocker.positions);
     mesh.normals.extend(&blocker.normals);
-    mesh.triangles.extend(blocker.triangles.iter().map(|t| t.map(|i| i + off)));
+    mesh.triangles
+        .extend(blocker.triangles.iter().map(|t| t.map(|i| i + off)));
     let accel = accel_of(&mesh);
-    let materials = [Material { albedo: Vec3::splat(0.8), kind: MaterialKind::Diffuse }];
+    let materials = [Material {
+        albedo: Vec3::splat(0.8),
+        kind: MaterialKind::Diffuse,
+    }];
     let env = EnvLight::new(&EnvironmentMap::constant(16, 8, [1.0; 3]));
-    let scene = RenderScene { mesh: &mesh, accel: &accel, materials: &materials, triangle_materials: &[], env: &env };
-    let run = |lighting| vertex_radiance(&scene, 4, &VertexConfig { lighting, n_samples: 512, ..VertexConfig::default() }, &|_, _| {})[0][0];
-    let (u, s, i) = (run(VertexLighting::Unshadowed), run(VertexLighting::Shadowed), run(VertexLighting::Interreflected { n_bounces: 3 }));
+    let scene = RenderScene {
+        mesh: &mesh,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env,
+    };
+    let run = |lighting| {
+        vertex_radiance(
+            &scene,
+            4,
+            &VertexConfig {
+                lighting,
+                n_samples: 512,
+                ..VertexConfig::default()
+            },
+            &|_, _| {},
+        )[0][0]
+    };
+    let (u, s, i) = (
+        run(VertexLighting::Unshadowed),
+        run(VertexLighting::Shadowed),
+        run(VertexLighting::Interreflected { n_bounces: 3 }),
+    );
     // The blocker covers a cap of half-angle atan(5 / 0.2) about the normal: cos²α of the sky is left.
     let cos2 = 0.2f32.powi(2) / (0.2f32.powi(2) + 25.0);
-    assert!((u - 1.0).abs() < 1e-3 && (s - cos2).abs() < 0.01, "u {u}, s {s}, cos² {cos2}");
+    assert!(
+        (u - 1.0).abs() < 1e-3 && (s - cos2).abs() < 0.01,
+        "u {u}, s {s}, cos² {cos2}"
+    );
     assert!(i > s + 0.1, "interreflection {i} vs shadowed {s}");
 }
 
@@ -229,13 +400,24 @@ fn render_is_identical_at_any_thread_count() {
     let off = all.positions.len() as u32;
     all.positions.extend(&q.positions);
     all.normals.extend(&q.normals);
-    all.triangles.extend(q.triangles.iter().map(|t| t.map(|i| i + off)));
+    all.triangles
+        .extend(q.triangles.iter().map(|t| t.map(|i| i + off)));
     let accel = accel_of(&all);
-    let materials = [
-        Material { albedo: Vec3::splat(0.6), kind: MaterialKind::Phong { exponent: 20.0, ks: 0.3 } },
-    ];
+    let materials = [Material {
+        albedo: Vec3::splat(0.6),
+        kind: MaterialKind::Phong {
+            exponent: 20.0,
+            ks: 0.3,
+        },
+    }];
     let env = EnvLight::new(&test_env());
-    let scene = RenderScene { mesh: &all, accel: &accel, materials: &materials, triangle_materials: &[], env: &env };
+    let scene = RenderScene {
+        mesh: &all,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env,
+    };
     let cfg = PathConfig {
         width: 24,
         height: 16,
@@ -245,18 +427,32 @@ fn render_is_identical_at_any_thread_count() {
         ..PathConfig::default()
     };
     let run = |t: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool").install(|| render_reference(&scene, &cfg, &|_, _| {}))
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .expect("pool")
+            .install(|| render_reference(&scene, &cfg, &|_, _| {}))
     };
     let a = run(1);
     assert_eq!(a, run(3));
-    assert!(a.texels.iter().all(|t| t.iter().all(|c| c.is_finite() && *c >= 0.0)));
+    assert!(
+        a.texels
+            .iter()
+            .all(|t| t.iter().all(|c| c.is_finite() && *c >= 0.0))
+    );
 }
 
 #[test]
 fn phong_sampling_pdf_matches_histogram_mean() {
     // E_sample[f cos / pdf] over the hemisphere equals ∫ f cos dω, estimated independently by
     // uniform hemisphere sampling (both unbiased estimators of the directional albedo).
-    let m = Material { albedo: Vec3::splat(0.4), kind: MaterialKind::Phong { exponent: 10.0, ks: 0.5 } };
+    let m = Material {
+        albedo: Vec3::splat(0.4),
+        kind: MaterialKind::Phong {
+            exponent: 10.0,
+            ks: 0.5,
+        },
+    };
     let n = Vec3::Y;
     let wo = Vec3::new(0.5, 0.8, 0.1).normalize();
     let mut rng = Rng::new(3);
@@ -267,7 +463,10 @@ fn phong_sampling_pdf_matches_histogram_mean() {
             let p = brdf::pdf(&m, n, wo, wi);
             a += f64::from(brdf::eval(&m, n, wo, wi).x * wi.dot(n) / p);
         }
-        let u = prt_geom::sampling::sample_uniform_hemisphere(Vec2::new(rng.uniform_f32(), rng.uniform_f32()));
+        let u = prt_geom::sampling::sample_uniform_hemisphere(Vec2::new(
+            rng.uniform_f32(),
+            rng.uniform_f32(),
+        ));
         let wi = prt_geom::Frame::from_normal(n).to_world(u);
         b += f64::from(brdf::eval(&m, n, wo, wi).x * wi.dot(n)) * 2.0 * std::f64::consts::PI;
     }
@@ -283,12 +482,23 @@ fn vertex_ground_truth_is_identical_at_any_thread_count() {
     let off = all.positions.len() as u32;
     all.positions.extend(&q.positions);
     all.normals.extend(&q.normals);
-    all.triangles.extend(q.triangles.iter().map(|t| t.map(|i| i + off)));
+    all.triangles
+        .extend(q.triangles.iter().map(|t| t.map(|i| i + off)));
     let accel = accel_of(&all);
     let materials = [Material::default()];
     let env = EnvLight::new(&test_env());
-    let scene = RenderScene { mesh: &all, accel: &accel, materials: &materials, triangle_materials: &[], env: &env };
-    let cfg = VertexConfig { lighting: VertexLighting::Interreflected { n_bounces: 2 }, n_samples: 32, ..VertexConfig::default() };
+    let scene = RenderScene {
+        mesh: &all,
+        accel: &accel,
+        materials: &materials,
+        triangle_materials: &[],
+        env: &env,
+    };
+    let cfg = VertexConfig {
+        lighting: VertexLighting::Interreflected { n_bounces: 2 },
+        n_samples: 32,
+        ..VertexConfig::default()
+    };
     let run = |t: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -299,6 +509,18 @@ fn vertex_ground_truth_is_identical_at_any_thread_count() {
     let a = run(1);
     assert_eq!(a, run(3));
     // The ground under the sphere is darker than the far ground corner.
-    let shadowed = vertex_radiance(&scene, all.n_vertices(), &VertexConfig { n_samples: 256, ..cfg }, &|_, _| {});
-    assert!(shadowed.iter().all(|c| c.iter().all(|x| x.is_finite() && *x >= 0.0)));
+    let shadowed = vertex_radiance(
+        &scene,
+        all.n_vertices(),
+        &VertexConfig {
+            n_samples: 256,
+            ..cfg
+        },
+        &|_, _| {},
+    );
+    assert!(
+        shadowed
+            .iter()
+            .all(|c| c.iter().all(|x| x.is_finite() && *x >= 0.0))
+    );
 }

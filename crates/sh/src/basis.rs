@@ -46,7 +46,11 @@ pub fn eval_basis(n_bands: usize, dir: [f32; 3], out: &mut [f32]) {
 pub fn eval_basis_reference(n_bands: usize, dir: [f64; 3]) -> Vec<f64> {
     let [x, y, z] = dir;
     let r = (x * x + y * y + z * z).sqrt();
-    let cos_theta = if r > 0.0 { (z / r).clamp(-1.0, 1.0) } else { 1.0 };
+    let cos_theta = if r > 0.0 {
+        (z / r).clamp(-1.0, 1.0)
+    } else {
+        1.0
+    };
     let theta = cos_theta.acos();
     let phi = y.atan2(x);
     let mut out = vec![0.0; n_coeffs(n_bands)];
@@ -152,7 +156,12 @@ mod tests {
                 eval_basis(n, [d[0] as f32, d[1] as f32, d[2] as f32], &mut fast);
                 for i in 0..n * n {
                     let e = (fast[i] as f64 - reference[i]).abs();
-                    assert!(e < TOL_F32_VS_F64, "n={n} i={i} dir={d:?}: {} vs {}", fast[i], reference[i]);
+                    assert!(
+                        e < TOL_F32_VS_F64,
+                        "n={n} i={i} dir={d:?}: {} vs {}",
+                        fast[i],
+                        reference[i]
+                    );
                 }
             }
         }

@@ -6,7 +6,11 @@ use crate::lanes::ShLane;
 
 /// Real SH basis for 1 band(s) (1 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_1(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..1];
     let q0_0 = 0.28209479177387814_f32;
@@ -15,7 +19,11 @@ pub(crate) fn eval_1(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 2 band(s) (4 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_2(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..4];
     let q0_0 = 0.28209479177387814_f32;
@@ -31,7 +39,11 @@ pub(crate) fn eval_2(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 3 band(s) (9 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_3(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..9];
     let q0_0 = 0.28209479177387814_f32;
@@ -57,7 +69,11 @@ pub(crate) fn eval_3(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 4 band(s) (16 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_4(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..16];
     let q0_0 = 0.28209479177387814_f32;
@@ -96,7 +112,11 @@ pub(crate) fn eval_4(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 5 band(s) (25 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_5(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..25];
     let q0_0 = 0.28209479177387814_f32;
@@ -151,7 +171,11 @@ pub(crate) fn eval_5(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 6 band(s) (36 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_6(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..36];
     let q0_0 = 0.28209479177387814_f32;
@@ -225,7 +249,11 @@ pub(crate) fn eval_6(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 7 band(s) (49 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_7(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..49];
     let q0_0 = 0.28209479177387814_f32;
@@ -321,7 +349,11 @@ pub(crate) fn eval_7(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 8 band(s) (64 coefficients) at the unit direction (x, y, z).
 #[inline]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_8(x: f32, y: f32, z: f32, out: &mut [f32]) {
     let out = &mut out[..64];
     let q0_0 = 0.28209479177387814_f32;
@@ -442,7 +474,11 @@ pub(crate) fn eval_8(x: f32, y: f32, z: f32, out: &mut [f32]) {
 
 /// Real SH basis for 1 band(s) (1 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_1<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..1];
     let q0_0 = T::splat(0.28209479177387814_f32);
@@ -451,7 +487,11 @@ pub(crate) fn eval_lanes_1<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 2 band(s) (4 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_2<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..4];
     let q0_0 = T::splat(0.28209479177387814_f32);
@@ -467,14 +507,19 @@ pub(crate) fn eval_lanes_2<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 3 band(s) (9 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_3<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..9];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
     let c1 = x;
     let s1 = y;
@@ -493,16 +538,22 @@ pub(crate) fn eval_lanes_3<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 4 band(s) (16 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_4<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..16];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
-    let q3_0 = T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
+    let q3_0 =
+        T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
     out[12] = q3_0;
     let c1 = x;
     let s1 = y;
@@ -512,7 +563,8 @@ pub(crate) fn eval_lanes_4<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q2_1 = T::splat(2.2360679774997897_f32) * z * q1_1;
     out[7] = q2_1 * c1;
     out[5] = q2_1 * s1;
-    let q3_1 = T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
+    let q3_1 =
+        T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
     out[13] = q3_1 * c1;
     out[11] = q3_1 * s1;
     let c2 = x * c1 - y * s1;
@@ -532,18 +584,25 @@ pub(crate) fn eval_lanes_4<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 5 band(s) (25 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_5<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..25];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
-    let q3_0 = T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
+    let q3_0 =
+        T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
     out[12] = q3_0;
-    let q4_0 = T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
+    let q4_0 =
+        T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
     out[20] = q4_0;
     let c1 = x;
     let s1 = y;
@@ -553,10 +612,12 @@ pub(crate) fn eval_lanes_5<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q2_1 = T::splat(2.2360679774997897_f32) * z * q1_1;
     out[7] = q2_1 * c1;
     out[5] = q2_1 * s1;
-    let q3_1 = T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
+    let q3_1 =
+        T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
     out[13] = q3_1 * c1;
     out[11] = q3_1 * s1;
-    let q4_1 = T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
+    let q4_1 =
+        T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
     out[21] = q4_1 * c1;
     out[19] = q4_1 * s1;
     let c2 = x * c1 - y * s1;
@@ -567,7 +628,8 @@ pub(crate) fn eval_lanes_5<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q3_2 = T::splat(2.6457513110645906_f32) * z * q2_2;
     out[14] = q3_2 * c2;
     out[10] = q3_2 * s2;
-    let q4_2 = T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
+    let q4_2 =
+        T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
     out[22] = q4_2 * c2;
     out[18] = q4_2 * s2;
     let c3 = x * c2 - y * s2;
@@ -587,20 +649,28 @@ pub(crate) fn eval_lanes_5<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 6 band(s) (36 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_6<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..36];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
-    let q3_0 = T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
+    let q3_0 =
+        T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
     out[12] = q3_0;
-    let q4_0 = T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
+    let q4_0 =
+        T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
     out[20] = q4_0;
-    let q5_0 = T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
+    let q5_0 =
+        T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
     out[30] = q5_0;
     let c1 = x;
     let s1 = y;
@@ -610,13 +680,16 @@ pub(crate) fn eval_lanes_6<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q2_1 = T::splat(2.2360679774997897_f32) * z * q1_1;
     out[7] = q2_1 * c1;
     out[5] = q2_1 * s1;
-    let q3_1 = T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
+    let q3_1 =
+        T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
     out[13] = q3_1 * c1;
     out[11] = q3_1 * s1;
-    let q4_1 = T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
+    let q4_1 =
+        T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
     out[21] = q4_1 * c1;
     out[19] = q4_1 * s1;
-    let q5_1 = T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
+    let q5_1 =
+        T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
     out[31] = q5_1 * c1;
     out[29] = q5_1 * s1;
     let c2 = x * c1 - y * s1;
@@ -627,10 +700,12 @@ pub(crate) fn eval_lanes_6<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q3_2 = T::splat(2.6457513110645906_f32) * z * q2_2;
     out[14] = q3_2 * c2;
     out[10] = q3_2 * s2;
-    let q4_2 = T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
+    let q4_2 =
+        T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
     out[22] = q4_2 * c2;
     out[18] = q4_2 * s2;
-    let q5_2 = T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
+    let q5_2 =
+        T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
     out[32] = q5_2 * c2;
     out[28] = q5_2 * s2;
     let c3 = x * c2 - y * s2;
@@ -641,7 +716,8 @@ pub(crate) fn eval_lanes_6<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q4_3 = T::splat(3.0_f32) * z * q3_3;
     out[23] = q4_3 * c3;
     out[17] = q4_3 * s3;
-    let q5_3 = T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
+    let q5_3 =
+        T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
     out[33] = q5_3 * c3;
     out[27] = q5_3 * s3;
     let c4 = x * c3 - y * s3;
@@ -661,22 +737,31 @@ pub(crate) fn eval_lanes_6<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 7 band(s) (49 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..49];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
-    let q3_0 = T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
+    let q3_0 =
+        T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
     out[12] = q3_0;
-    let q4_0 = T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
+    let q4_0 =
+        T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
     out[20] = q4_0;
-    let q5_0 = T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
+    let q5_0 =
+        T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
     out[30] = q5_0;
-    let q6_0 = T::splat(1.9930434571835663_f32) * z * q5_0 + T::splat(-1.0015420209622192_f32) * q4_0;
+    let q6_0 =
+        T::splat(1.9930434571835663_f32) * z * q5_0 + T::splat(-1.0015420209622192_f32) * q4_0;
     out[42] = q6_0;
     let c1 = x;
     let s1 = y;
@@ -686,16 +771,20 @@ pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q2_1 = T::splat(2.2360679774997897_f32) * z * q1_1;
     out[7] = q2_1 * c1;
     out[5] = q2_1 * s1;
-    let q3_1 = T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
+    let q3_1 =
+        T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
     out[13] = q3_1 * c1;
     out[11] = q3_1 * s1;
-    let q4_1 = T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
+    let q4_1 =
+        T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
     out[21] = q4_1 * c1;
     out[19] = q4_1 * s1;
-    let q5_1 = T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
+    let q5_1 =
+        T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
     out[31] = q5_1 * c1;
     out[29] = q5_1 * s1;
-    let q6_1 = T::splat(2.0213149892370278_f32) * z * q5_1 + T::splat(-0.99522670305623858_f32) * q4_1;
+    let q6_1 =
+        T::splat(2.0213149892370278_f32) * z * q5_1 + T::splat(-0.99522670305623858_f32) * q4_1;
     out[43] = q6_1 * c1;
     out[41] = q6_1 * s1;
     let c2 = x * c1 - y * s1;
@@ -706,13 +795,16 @@ pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q3_2 = T::splat(2.6457513110645906_f32) * z * q2_2;
     out[14] = q3_2 * c2;
     out[10] = q3_2 * s2;
-    let q4_2 = T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
+    let q4_2 =
+        T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
     out[22] = q4_2 * c2;
     out[18] = q4_2 * s2;
-    let q5_2 = T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
+    let q5_2 =
+        T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
     out[32] = q5_2 * c2;
     out[28] = q5_2 * s2;
-    let q6_2 = T::splat(2.1139418156609704_f32) * z * q5_2 + T::splat(-0.97361012046232688_f32) * q4_2;
+    let q6_2 =
+        T::splat(2.1139418156609704_f32) * z * q5_2 + T::splat(-0.97361012046232688_f32) * q4_2;
     out[44] = q6_2 * c2;
     out[40] = q6_2 * s2;
     let c3 = x * c2 - y * s2;
@@ -723,10 +815,12 @@ pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q4_3 = T::splat(3.0_f32) * z * q3_3;
     out[23] = q4_3 * c3;
     out[17] = q4_3 * s3;
-    let q5_3 = T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
+    let q5_3 =
+        T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
     out[33] = q5_3 * c3;
     out[27] = q5_3 * s3;
-    let q6_3 = T::splat(2.3013683530231088_f32) * z * q5_3 + T::splat(-0.92518488865161455_f32) * q4_3;
+    let q6_3 =
+        T::splat(2.3013683530231088_f32) * z * q5_3 + T::splat(-0.92518488865161455_f32) * q4_3;
     out[45] = q6_3 * c3;
     out[39] = q6_3 * s3;
     let c4 = x * c3 - y * s3;
@@ -737,7 +831,8 @@ pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q5_4 = T::splat(3.3166247903553998_f32) * z * q4_4;
     out[34] = q5_4 * c4;
     out[26] = q5_4 * s4;
-    let q6_4 = T::splat(2.6739483914241875_f32) * z * q5_4 + T::splat(-0.80622577482985497_f32) * q4_4;
+    let q6_4 =
+        T::splat(2.6739483914241875_f32) * z * q5_4 + T::splat(-0.80622577482985497_f32) * q4_4;
     out[46] = q6_4 * c4;
     out[38] = q6_4 * s4;
     let c5 = x * c4 - y * s4;
@@ -757,24 +852,34 @@ pub(crate) fn eval_lanes_7<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
 
 /// Real SH basis for 8 band(s) (64 coefficients) at the unit direction (x, y, z).
 #[inline(always)]
-#[allow(clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+#[allow(
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    unused_variables
+)]
 pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let out = &mut out[..64];
     let q0_0 = T::splat(0.28209479177387814_f32);
     out[0] = q0_0;
     let q1_0 = T::splat(1.7320508075688773_f32) * z * q0_0;
     out[2] = q1_0;
-    let q2_0 = T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
+    let q2_0 =
+        T::splat(1.9364916731037084_f32) * z * q1_0 + T::splat(-1.1180339887498948_f32) * q0_0;
     out[6] = q2_0;
-    let q3_0 = T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
+    let q3_0 =
+        T::splat(1.9720265943665387_f32) * z * q2_0 + T::splat(-1.0183501544346311_f32) * q1_0;
     out[12] = q3_0;
-    let q4_0 = T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
+    let q4_0 =
+        T::splat(1.9843134832984429_f32) * z * q3_0 + T::splat(-1.0062305898749054_f32) * q2_0;
     out[20] = q4_0;
-    let q5_0 = T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
+    let q5_0 =
+        T::splat(1.9899748742132399_f32) * z * q4_0 + T::splat(-1.0028530728448139_f32) * q3_0;
     out[30] = q5_0;
-    let q6_0 = T::splat(1.9930434571835663_f32) * z * q5_0 + T::splat(-1.0015420209622192_f32) * q4_0;
+    let q6_0 =
+        T::splat(1.9930434571835663_f32) * z * q5_0 + T::splat(-1.0015420209622192_f32) * q4_0;
     out[42] = q6_0;
-    let q7_0 = T::splat(1.9948914348241345_f32) * z * q6_0 + T::splat(-1.0009272139219581_f32) * q5_0;
+    let q7_0 =
+        T::splat(1.9948914348241345_f32) * z * q6_0 + T::splat(-1.0009272139219581_f32) * q5_0;
     out[56] = q7_0;
     let c1 = x;
     let s1 = y;
@@ -784,19 +889,24 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q2_1 = T::splat(2.2360679774997897_f32) * z * q1_1;
     out[7] = q2_1 * c1;
     out[5] = q2_1 * s1;
-    let q3_1 = T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
+    let q3_1 =
+        T::splat(2.0916500663351889_f32) * z * q2_1 + T::splat(-0.93541434669348535_f32) * q1_1;
     out[13] = q3_1 * c1;
     out[11] = q3_1 * s1;
-    let q4_1 = T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
+    let q4_1 =
+        T::splat(2.0493901531919197_f32) * z * q3_1 + T::splat(-0.97979589711327124_f32) * q2_1;
     out[21] = q4_1 * c1;
     out[19] = q4_1 * s1;
-    let q5_1 = T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
+    let q5_1 =
+        T::splat(2.0310096011589901_f32) * z * q4_1 + T::splat(-0.99103120896511485_f32) * q3_1;
     out[31] = q5_1 * c1;
     out[29] = q5_1 * s1;
-    let q6_1 = T::splat(2.0213149892370278_f32) * z * q5_1 + T::splat(-0.99522670305623858_f32) * q4_1;
+    let q6_1 =
+        T::splat(2.0213149892370278_f32) * z * q5_1 + T::splat(-0.99522670305623858_f32) * q4_1;
     out[43] = q6_1 * c1;
     out[41] = q6_1 * s1;
-    let q7_1 = T::splat(2.0155644370746374_f32) * z * q6_1 + T::splat(-0.99715504402183205_f32) * q5_1;
+    let q7_1 =
+        T::splat(2.0155644370746374_f32) * z * q6_1 + T::splat(-0.99715504402183205_f32) * q5_1;
     out[57] = q7_1 * c1;
     out[55] = q7_1 * s1;
     let c2 = x * c1 - y * s1;
@@ -807,16 +917,20 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q3_2 = T::splat(2.6457513110645906_f32) * z * q2_2;
     out[14] = q3_2 * c2;
     out[10] = q3_2 * s2;
-    let q4_2 = T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
+    let q4_2 =
+        T::splat(2.29128784747792_f32) * z * q3_2 + T::splat(-0.86602540378443865_f32) * q2_2;
     out[22] = q4_2 * c2;
     out[18] = q4_2 * s2;
-    let q5_2 = T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
+    let q5_2 =
+        T::splat(2.1712405933672377_f32) * z * q4_2 + T::splat(-0.94760708295868567_f32) * q3_2;
     out[32] = q5_2 * c2;
     out[28] = q5_2 * s2;
-    let q6_2 = T::splat(2.1139418156609704_f32) * z * q5_2 + T::splat(-0.97361012046232688_f32) * q4_2;
+    let q6_2 =
+        T::splat(2.1139418156609704_f32) * z * q5_2 + T::splat(-0.97361012046232688_f32) * q4_2;
     out[44] = q6_2 * c2;
     out[40] = q6_2 * s2;
-    let q7_2 = T::splat(2.0816659994661327_f32) * z * q6_2 + T::splat(-0.98473192783466186_f32) * q5_2;
+    let q7_2 =
+        T::splat(2.0816659994661327_f32) * z * q6_2 + T::splat(-0.98473192783466186_f32) * q5_2;
     out[58] = q7_2 * c2;
     out[54] = q7_2 * s2;
     let c3 = x * c2 - y * s2;
@@ -827,13 +941,16 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q4_3 = T::splat(3.0_f32) * z * q3_3;
     out[23] = q4_3 * c3;
     out[17] = q4_3 * s3;
-    let q5_3 = T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
+    let q5_3 =
+        T::splat(2.4874685927665499_f32) * z * q4_3 + T::splat(-0.82915619758884996_f32) * q3_3;
     out[33] = q5_3 * c3;
     out[27] = q5_3 * s3;
-    let q6_3 = T::splat(2.3013683530231088_f32) * z * q5_3 + T::splat(-0.92518488865161455_f32) * q4_3;
+    let q6_3 =
+        T::splat(2.3013683530231088_f32) * z * q5_3 + T::splat(-0.92518488865161455_f32) * q4_3;
     out[45] = q6_3 * c3;
     out[39] = q6_3 * s3;
-    let q7_3 = T::splat(2.2079402165819617_f32) * z * q6_3 + T::splat(-0.95940322360024695_f32) * q5_3;
+    let q7_3 =
+        T::splat(2.2079402165819617_f32) * z * q6_3 + T::splat(-0.95940322360024695_f32) * q5_3;
     out[59] = q7_3 * c3;
     out[53] = q7_3 * s3;
     let c4 = x * c3 - y * s3;
@@ -844,10 +961,12 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q5_4 = T::splat(3.3166247903553998_f32) * z * q4_4;
     out[34] = q5_4 * c4;
     out[26] = q5_4 * s4;
-    let q6_4 = T::splat(2.6739483914241875_f32) * z * q5_4 + T::splat(-0.80622577482985497_f32) * q4_4;
+    let q6_4 =
+        T::splat(2.6739483914241875_f32) * z * q5_4 + T::splat(-0.80622577482985497_f32) * q4_4;
     out[46] = q6_4 * c4;
     out[38] = q6_4 * s4;
-    let q7_4 = T::splat(2.4308621740219887_f32) * z * q6_4 + T::splat(-0.90909090909090909_f32) * q5_4;
+    let q7_4 =
+        T::splat(2.4308621740219887_f32) * z * q6_4 + T::splat(-0.90909090909090909_f32) * q5_4;
     out[60] = q7_4 * c4;
     out[52] = q7_4 * s4;
     let c5 = x * c4 - y * s4;
@@ -858,7 +977,8 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     let q6_5 = T::splat(3.6055512754639893_f32) * z * q5_5;
     out[47] = q6_5 * c5;
     out[37] = q6_5 * s5;
-    let q7_5 = T::splat(2.8504385627478449_f32) * z * q6_5 + T::splat(-0.79056941504209483_f32) * q5_5;
+    let q7_5 =
+        T::splat(2.8504385627478449_f32) * z * q6_5 + T::splat(-0.79056941504209483_f32) * q5_5;
     out[61] = q7_5 * c5;
     out[51] = q7_5 * s5;
     let c6 = x * c5 - y * s5;
@@ -875,4 +995,3 @@ pub(crate) fn eval_lanes_8<T: ShLane>(x: T, y: T, z: T, out: &mut [T]) {
     out[63] = q7_7 * c7;
     out[49] = q7_7 * s7;
 }
-

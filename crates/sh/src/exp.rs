@@ -69,7 +69,10 @@ pub fn exp_exact_f64(tp: &TripleProduct, f: &[f64]) -> Vec<f64> {
 /// Exact `exp*(f)` (f32 in and out, f64 inside). The reference for every fast method.
 pub fn exp_exact(tp: &TripleProduct, f: &[f32]) -> Vec<f32> {
     let f: Vec<f64> = f.iter().map(|&x| x as f64).collect();
-    exp_exact_f64(tp, &f).into_iter().map(|x| x as f32).collect()
+    exp_exact_f64(tp, &f)
+        .into_iter()
+        .map(|x| x as f32)
+        .collect()
 }
 
 /// `log*(g)` with the eigenvalue clamp `ε` ([`LOG_EPSILON`] is the published value), in f64.
@@ -86,7 +89,10 @@ pub fn log_exact_f64(tp: &TripleProduct, g: &[f64], epsilon: f64) -> Vec<f64> {
 /// `log*(g)` (f32 in and out, f64 inside).
 pub fn log_exact(tp: &TripleProduct, g: &[f32], epsilon: f64) -> Vec<f32> {
     let g: Vec<f64> = g.iter().map(|&x| x as f64).collect();
-    log_exact_f64(tp, &g, epsilon).into_iter().map(|x| x as f32).collect()
+    log_exact_f64(tp, &g, epsilon)
+        .into_iter()
+        .map(|x| x as f32)
+        .collect()
 }
 
 /// Product series with DC isolation: `e^{f_0/√4π} · Σ_{k<K} f̂^{*k}/k!`, evaluated by
@@ -257,7 +263,11 @@ impl Shexp {
         let tensor = TripleProduct::new(n_bands);
         let log_table = LogCapTable::build(&tensor, n_samples, LOG_EPSILON);
         let ol_table = OlTable::build(&tensor, &log_table, n_samples);
-        Shexp { tensor, log_table, ol_table }
+        Shexp {
+            tensor,
+            log_table,
+            ol_table,
+        }
     }
 
     /// Band count.
@@ -270,9 +280,13 @@ impl Shexp {
         match method {
             ExpMethod::Exact => out[..f.len()].copy_from_slice(&exp_exact(&self.tensor, f)),
             ExpMethod::Ol => exp_ol(&self.ol_table, f, out),
-            ExpMethod::Hyb { threshold } => exp_hyb(&self.ol_table, &self.tensor, f, threshold, out),
+            ExpMethod::Hyb { threshold } => {
+                exp_hyb(&self.ol_table, &self.tensor, f, threshold, out)
+            }
             ExpMethod::Ps { terms } => exp_ps(&self.tensor, f, terms, out),
-            ExpMethod::PsStar { terms, squarings } => exp_ps_star(&self.tensor, f, terms, squarings, out),
+            ExpMethod::PsStar { terms, squarings } => {
+                exp_ps_star(&self.tensor, f, terms, squarings, out)
+            }
             ExpMethod::PsAdaptive { terms, threshold } => {
                 let s = hyb_squarings(norm_without_dc(f), threshold).max(1);
                 exp_ps_star(&self.tensor, f, terms, s, out)

@@ -41,7 +41,11 @@ impl SplitMix64 {
 
 /// `k` blockers with directions uniform over the upper hemisphere (z > 0, what a
 /// receiver with normal +z sees) and half-angles uniform in `alpha_range_deg`.
-pub fn random_blockers(rng: &mut SplitMix64, k: usize, alpha_range_deg: (f64, f64)) -> Vec<CapBlocker> {
+pub fn random_blockers(
+    rng: &mut SplitMix64,
+    k: usize,
+    alpha_range_deg: (f64, f64),
+) -> Vec<CapBlocker> {
     (0..k)
         .map(|_| {
             let z = rng.uniform();
@@ -59,7 +63,12 @@ pub fn random_blockers(rng: &mut SplitMix64, k: usize, alpha_range_deg: (f64, f6
 /// Ground truth: the SH projection of the exact product of the blockers' binary
 /// visibilities, on an equal-area `n_z × n_phi` midpoint grid (400 × 800 in the
 /// design notes), in f64.
-pub fn project_exact_visibility(n_bands: usize, blockers: &[CapBlocker], n_z: usize, n_phi: usize) -> Vec<f64> {
+pub fn project_exact_visibility(
+    n_bands: usize,
+    blockers: &[CapBlocker],
+    n_z: usize,
+    n_phi: usize,
+) -> Vec<f64> {
     let axes: Vec<([f64; 3], f64)> = blockers
         .iter()
         .map(|b| (b.axis.map(|c| c as f64), (b.alpha as f64).cos()))
@@ -72,7 +81,9 @@ pub fn project_exact_visibility(n_bands: usize, blockers: &[CapBlocker], n_z: us
         for ip in 0..n_phi {
             let phi = 2.0 * PI * (ip as f64 + 0.5) / n_phi as f64;
             let d = [r * phi.cos(), r * phi.sin(), z];
-            let blocked = axes.iter().any(|(a, c)| a[0] * d[0] + a[1] * d[1] + a[2] * d[2] > *c);
+            let blocked = axes
+                .iter()
+                .any(|(a, c)| a[0] * d[0] + a[1] * d[1] + a[2] * d[2] > *c);
             if !blocked {
                 // The f32 basis is accurate to ~1e-7: far below the errors measured here.
                 let mut y = [0.0f32; MAX_COEFFS];
@@ -140,7 +151,9 @@ pub fn accumulate_log(shexp: &Shexp, blockers: &[CapBlocker], out: &mut [f32]) {
         for (c, b) in caps.iter_mut().zip(chunk) {
             *c = (b.axis, b.alpha);
         }
-        shexp.log_table.accumulate_batch(&caps[..chunk.len()], &mut out[..nc]);
+        shexp
+            .log_table
+            .accumulate_batch(&caps[..chunk.len()], &mut out[..nc]);
     }
 }
 
@@ -159,7 +172,10 @@ pub fn sky_light(n_bands: usize) -> Vec<f64> {
             for ip in 0..n_phi {
                 let phi = 2.0 * PI * (ip as f64 + 0.5) / n_phi as f64;
                 let w = radiance * wz * 2.0 * PI / n_phi as f64;
-                for (o, y) in out.iter_mut().zip(eval_basis_reference(n_bands, [r * phi.cos(), r * phi.sin(), z])) {
+                for (o, y) in out.iter_mut().zip(eval_basis_reference(
+                    n_bands,
+                    [r * phi.cos(), r * phi.sin(), z],
+                )) {
                     *o += w * y;
                 }
             }
@@ -256,7 +272,15 @@ impl Default for CompareConfig {
             alpha_range_deg: (3.0, 30.0),
             grid: (400, 800),
             seed: 1,
-            methods: vec![Exact, Ol, Hyb { threshold: 0.25 }, PsStar { terms: 4, squarings: 2 }],
+            methods: vec![
+                Exact,
+                Ol,
+                Hyb { threshold: 0.25 },
+                PsStar {
+                    terms: 4,
+                    squarings: 2,
+                },
+            ],
         }
     }
 }
@@ -315,7 +339,10 @@ fn time_per_call(mut f: impl FnMut(), reps: usize) -> f64 {
 /// Runs `shexp.md` test 10: for each blocker count, random configurations, ground
 /// truth by exact projection of the binary product, and each method's error and cost.
 /// `progress` is called after each trial with `(done, total)`.
-pub fn compare_methods(config: &CompareConfig, mut progress: impl FnMut(usize, usize)) -> Vec<CompareRow> {
+pub fn compare_methods(
+    config: &CompareConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Vec<CompareRow> {
     let n = config.n_bands;
     let nc = n_coeffs(n);
     let shexp = Shexp::new(n);
@@ -345,14 +372,21 @@ pub fn compare_methods(config: &CompareConfig, mut progress: impl FnMut(usize, u
             };
             sequential_products(&shexp, &blockers, &mut g);
             record(0, &g);
-            times[0].push(time_per_call(|| sequential_products(&shexp, std::hint::black_box(&blockers), &mut g), 5));
+            times[0].push(time_per_call(
+                || sequential_products(&shexp, std::hint::black_box(&blockers), &mut g),
+                5,
+            ));
             let mut f = vec![0.0f32; nc];
             accumulate_log(&shexp, &blockers, &mut f);
             norm_sum += crate::exp::norm_without_dc(&f) as f64;
             for (mi, &method) in config.methods.iter().enumerate() {
                 shexp.exp(method, &f, &mut g);
                 record(mi + 1, &g);
-                let reps = if method == crate::ExpMethod::Exact { 1 } else { 5 };
+                let reps = if method == crate::ExpMethod::Exact {
+                    1
+                } else {
+                    5
+                };
                 times[mi + 1].push(time_per_call(
                     || {
                         accumulate_log(&shexp, std::hint::black_box(&blockers), &mut f);
@@ -365,7 +399,8 @@ pub fn compare_methods(config: &CompareConfig, mut progress: impl FnMut(usize, u
             progress(done, total);
         }
         let t = config.trials as f64;
-        let labels = std::iter::once("products".to_string()).chain(config.methods.iter().map(|m| m.label()));
+        let labels =
+            std::iter::once("products".to_string()).chain(config.methods.iter().map(|m| m.label()));
         let methods = labels
             .enumerate()
             .map(|(i, label)| {
@@ -378,7 +413,11 @@ pub fn compare_methods(config: &CompareConfig, mut progress: impl FnMut(usize, u
                 }
             })
             .collect();
-        rows.push(CompareRow { n_blockers: k, mean_norm: norm_sum / t, methods });
+        rows.push(CompareRow {
+            n_blockers: k,
+            mean_norm: norm_sum / t,
+            methods,
+        });
     }
     rows
 }

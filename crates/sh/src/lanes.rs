@@ -57,7 +57,11 @@ mod tests {
         let dirs: Vec<[f32; 3]> = (0..8)
             .map(|i| {
                 let t = i as f32 * 0.7 + 0.1;
-                let v = [t.cos() * (0.3 * t).sin(), t.sin() * (0.3 * t).sin(), (0.3 * t).cos()];
+                let v = [
+                    t.cos() * (0.3 * t).sin(),
+                    t.sin() * (0.3 * t).sin(),
+                    (0.3 * t).cos(),
+                ];
                 let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 v.map(|c| c / l)
             })

@@ -43,7 +43,10 @@ impl SymmetricEigen {
 
     /// The largest eigenvalue.
     pub fn max_value(&self) -> f64 {
-        self.values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        self.values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -104,7 +107,11 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> SymmetricEigen {
             }
         }
     }
-    SymmetricEigen { n, values: (0..n).map(|i| a[i * n + i]).collect(), vectors: v }
+    SymmetricEigen {
+        n,
+        values: (0..n).map(|i| a[i * n + i]).collect(),
+        vectors: v,
+    }
 }
 
 /// Gauss–Legendre nodes and weights on `[-1, 1]`, exact for polynomials of degree
@@ -152,7 +159,11 @@ mod tests {
             let (x, w) = gauss_legendre(n);
             for deg in 0..2 * n {
                 let q: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(deg as i32)).sum();
-                let exact = if deg % 2 == 1 { 0.0 } else { 2.0 / (deg as f64 + 1.0) };
+                let exact = if deg % 2 == 1 {
+                    0.0
+                } else {
+                    2.0 / (deg as f64 + 1.0)
+                };
                 assert!((q - exact).abs() < 1e-13, "n={n} deg={deg}: {q} vs {exact}");
             }
         }
@@ -165,7 +176,9 @@ mod tests {
         let mut s = 12345u64;
         for i in 0..n {
             for j in i..n {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let v = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 a[i * n + j] = v;
                 a[j * n + i] = v;

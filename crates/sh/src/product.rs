@@ -16,7 +16,8 @@
 //! use 399 multiplies at 4 bands and 2,527 at 6.
 
 use crate::{
-    MAX_COEFFS, eval_basis_reference, lanes::ShLane, linalg::gauss_legendre, n_coeffs, product_generated as generated,
+    MAX_COEFFS, eval_basis_reference, lanes::ShLane, linalg::gauss_legendre, n_coeffs,
+    product_generated as generated,
 };
 
 /// The band counts that have generated straight-line kernels (see
@@ -96,7 +97,12 @@ impl TripleProduct {
                     s.sort_unstable();
                     let v = dense[(s[0] * nc + s[1]) * nc + s[2]];
                     if v.abs() > 1e-12 {
-                        entries.push(GammaEntry { i: i as u16, j: j as u16, k: k as u16, value: v });
+                        entries.push(GammaEntry {
+                            i: i as u16,
+                            j: j as u16,
+                            k: k as u16,
+                            value: v,
+                        });
                     }
                 }
             }
@@ -109,13 +115,24 @@ impl TripleProduct {
             let idx = targets_product.len() as u32;
             match pairs.last_mut() {
                 Some(p) if p.i == e.i && p.j == e.j => p.end = idx + 1,
-                _ => pairs.push(Pair { i: e.i, j: e.j, start: idx, end: idx + 1 }),
+                _ => pairs.push(Pair {
+                    i: e.i,
+                    j: e.j,
+                    start: idx,
+                    end: idx + 1,
+                }),
             }
             targets_product.push((e.k, e.value as f32));
             let c = if e.i == e.j { 1.0 } else { 2.0 };
             targets_square.push((e.k, (c * e.value) as f32));
         }
-        TripleProduct { n_bands, entries, pairs, targets_product, targets_square }
+        TripleProduct {
+            n_bands,
+            entries,
+            pairs,
+            targets_product,
+            targets_square,
+        }
     }
 
     /// Band count.
@@ -136,7 +153,11 @@ impl TripleProduct {
     /// Multiplies per [`product`](Self::product): 2 per off-diagonal pair, 1 per
     /// diagonal pair, 1 per folded entry.
     pub fn n_multiplies_product(&self) -> usize {
-        let pair_mults: usize = self.pairs.iter().map(|p| if p.i == p.j { 1 } else { 2 }).sum();
+        let pair_mults: usize = self
+            .pairs
+            .iter()
+            .map(|p| if p.i == p.j { 1 } else { 2 })
+            .sum();
         pair_mults + self.targets_product.len()
     }
 
@@ -191,7 +212,11 @@ impl TripleProduct {
                 let mut o = [T::splat(0.0); MAX_COEFFS];
                 for p in &self.pairs {
                     let (i, j) = (p.i as usize, p.j as usize);
-                    let s = if i == j { f[i] * g[i] } else { f[i] * g[j] + f[j] * g[i] };
+                    let s = if i == j {
+                        f[i] * g[i]
+                    } else {
+                        f[i] * g[j] + f[j] * g[i]
+                    };
                     for &(k, gamma) in &self.targets_product[p.start as usize..p.end as usize] {
                         o[k as usize] = o[k as usize] + T::splat(gamma) * s;
                     }
@@ -209,7 +234,11 @@ impl TripleProduct {
         out.fill(0.0);
         for p in &self.pairs {
             let (i, j) = (p.i as usize, p.j as usize);
-            let s = if i == j { f[i] * g[i] } else { f[i] * g[j] + f[j] * g[i] };
+            let s = if i == j {
+                f[i] * g[i]
+            } else {
+                f[i] * g[j] + f[j] * g[i]
+            };
             for &(k, gamma) in &self.targets_product[p.start as usize..p.end as usize] {
                 out[k as usize] += gamma * s;
             }
@@ -279,16 +308,31 @@ pub fn generated_kernels_source() -> String {
         let nc = n_coeffs(n);
         for square in [false, true] {
             let name = if square { "square" } else { "product" };
-            src.push_str(&format!("\n/// `out = {}` for {n} bands (generated).\n#[inline]\n", if square { "f * f" } else { "f * g" }));
+            src.push_str(&format!(
+                "\n/// `out = {}` for {n} bands (generated).\n#[inline]\n",
+                if square { "f * f" } else { "f * g" }
+            ));
             if square {
-                src.push_str(&format!("pub(crate) fn {name}_{n}(f: &[f32], out: &mut [f32]) {{\n"));
+                src.push_str(&format!(
+                    "pub(crate) fn {name}_{n}(f: &[f32], out: &mut [f32]) {{\n"
+                ));
             } else {
-                src.push_str(&format!("pub(crate) fn {name}_{n}(f: &[f32], g: &[f32], out: &mut [f32]) {{\n"));
-                src.push_str(&format!("    let g: &[f32; {nc}] = g[..{nc}].try_into().unwrap();\n"));
+                src.push_str(&format!(
+                    "pub(crate) fn {name}_{n}(f: &[f32], g: &[f32], out: &mut [f32]) {{\n"
+                ));
+                src.push_str(&format!(
+                    "    let g: &[f32; {nc}] = g[..{nc}].try_into().unwrap();\n"
+                ));
             }
-            src.push_str(&format!("    let f: &[f32; {nc}] = f[..{nc}].try_into().unwrap();\n"));
+            src.push_str(&format!(
+                "    let f: &[f32; {nc}] = f[..{nc}].try_into().unwrap();\n"
+            ));
             src.push_str(&format!("    let mut o = [0.0f32; {nc}];\n"));
-            let targets = if square { &tp.targets_square } else { &tp.targets_product };
+            let targets = if square {
+                &tp.targets_square
+            } else {
+                &tp.targets_product
+            };
             for p in &tp.pairs {
                 let (i, j) = (p.i, p.j);
                 let s = if square {
@@ -306,15 +350,27 @@ pub fn generated_kernels_source() -> String {
             src.push_str(&format!("    out[..{nc}].copy_from_slice(&o);\n}}\n"));
         }
         // The product again, generic over SIMD lanes (one receiver per lane).
-        src.push_str(&format!("\n/// `out = f * g` for {n} bands on SIMD lanes (generated).\n#[inline(always)]\n"));
-        src.push_str(&format!("pub(crate) fn product_lanes_{n}<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {{\n"));
-        src.push_str(&format!("    let (f, g) = (&f[..{nc}], &g[..{nc}]);\n    let mut o = [T::splat(0.0); {nc}];\n"));
+        src.push_str(&format!(
+            "\n/// `out = f * g` for {n} bands on SIMD lanes (generated).\n#[inline(always)]\n"
+        ));
+        src.push_str(&format!(
+            "pub(crate) fn product_lanes_{n}<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {{\n"
+        ));
+        src.push_str(&format!(
+            "    let (f, g) = (&f[..{nc}], &g[..{nc}]);\n    let mut o = [T::splat(0.0); {nc}];\n"
+        ));
         for p in &tp.pairs {
             let (i, j) = (p.i, p.j);
-            let s = if i == j { format!("f[{i}] * g[{i}]") } else { format!("f[{i}] * g[{j}] + f[{j}] * g[{i}]") };
+            let s = if i == j {
+                format!("f[{i}] * g[{i}]")
+            } else {
+                format!("f[{i}] * g[{j}] + f[{j}] * g[{i}]")
+            };
             src.push_str(&format!("    let s = {s};\n"));
             for &(k, gamma) in &tp.targets_product[p.start as usize..p.end as usize] {
-                src.push_str(&format!("    o[{k}] = o[{k}] + T::splat({gamma:e}_f32) * s;\n"));
+                src.push_str(&format!(
+                    "    o[{k}] = o[{k}] + T::splat({gamma:e}_f32) * s;\n"
+                ));
             }
         }
         src.push_str(&format!("    out[..{nc}].copy_from_slice(&o);\n}}\n"));

@@ -25,8 +25,16 @@ pub struct Projector<const C: usize> {
 impl<const C: usize> Projector<C> {
     /// An empty accumulator for `n_bands ≤ 8` bands.
     pub fn new(n_bands: usize) -> Self {
-        assert!(n_bands <= crate::MAX_BANDS, "at most {} bands", crate::MAX_BANDS);
-        Projector { n_bands, sums: vec![[0.0; C]; n_coeffs(n_bands)], total_weight: 0.0 }
+        assert!(
+            n_bands <= crate::MAX_BANDS,
+            "at most {} bands",
+            crate::MAX_BANDS
+        );
+        Projector {
+            n_bands,
+            sums: vec![[0.0; C]; n_coeffs(n_bands)],
+            total_weight: 0.0,
+        }
     }
 
     /// Adds one sample: unit direction, quadrature weight (solid angle or `1/(pdf n)`)
@@ -80,7 +88,11 @@ pub fn latlong_direction(u: f64, v: f64) -> [f32; 3] {
     let theta = v * PI;
     let phi = (0.5 - u) * 2.0 * PI; // atan2(x, z)
     let s = theta.sin();
-    [(s * phi.sin()) as f32, theta.cos() as f32, (s * phi.cos()) as f32]
+    [
+        (s * phi.sin()) as f32,
+        theta.cos() as f32,
+        (s * phi.cos()) as f32,
+    ]
 }
 
 /// The lat-long texture coordinates `(u, v)` of a unit direction (inverse of
@@ -110,7 +122,11 @@ pub fn project_latlong<const C: usize>(
     height: usize,
     texels: &[[f32; C]],
 ) -> Projector<C> {
-    assert_eq!(texels.len(), width * height, "texel count must be width × height");
+    assert_eq!(
+        texels.len(),
+        width * height,
+        "texel count must be width × height"
+    );
     let mut p = Projector::new(n_bands);
     for row in 0..height {
         let w = latlong_solid_angle(row, width, height);
@@ -130,7 +146,9 @@ mod tests {
     #[test]
     fn latlong_solid_angles_sum_to_four_pi() {
         let (w, h) = (64, 32);
-        let s: f64 = (0..h).map(|r| w as f64 * latlong_solid_angle(r, w, h)).sum();
+        let s: f64 = (0..h)
+            .map(|r| w as f64 * latlong_solid_angle(r, w, h))
+            .sum();
         assert!((s - 4.0 * PI).abs() < 1e-12);
     }
 

@@ -50,8 +50,15 @@ impl ShRotation {
             };
             bands.push(next);
         }
-        let bands_f32 = bands.iter().map(|b| b.iter().map(|&x| x as f32).collect()).collect();
-        ShRotation { n_bands, bands_f64: bands, bands_f32 }
+        let bands_f32 = bands
+            .iter()
+            .map(|b| b.iter().map(|&x| x as f32).collect())
+            .collect();
+        ShRotation {
+            n_bands,
+            bands_f64: bands,
+            bands_f32,
+        }
     }
 
     /// Builds the rotation from an `f32` row-major matrix.
@@ -73,7 +80,10 @@ impl ShRotation {
     /// Writes the rotated coefficients of `f` into `out` (both of length `n_bands²`).
     pub fn apply(&self, f: &[f32], out: &mut [f32]) {
         let n = n_coeffs(self.n_bands);
-        assert!(f.len() >= n && out.len() >= n, "coefficient vectors too short");
+        assert!(
+            f.len() >= n && out.len() >= n,
+            "coefficient vectors too short"
+        );
         for (l, b) in self.bands_f32.iter().enumerate() {
             let w = 2 * l + 1;
             let off = l * l;
@@ -134,10 +144,16 @@ fn band_from_previous(l: usize, r1: &[f64], prev: &[f64]) -> Vec<f64> {
     for m in -li..=li {
         for n in -li..=li {
             let d = delta(m, 0);
-            let denom = if n.abs() == li { (2 * li * (2 * li - 1)) as f64 } else { ((li + n) * (li - n)) as f64 };
+            let denom = if n.abs() == li {
+                (2 * li * (2 * li - 1)) as f64
+            } else {
+                ((li + n) * (li - n)) as f64
+            };
             let am = m.abs();
             let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
-            let v = 0.5 * ((1.0 + d) * ((li + am - 1) * (li + am)) as f64 / denom).sqrt() * (1.0 - 2.0 * d);
+            let v = 0.5
+                * ((1.0 + d) * ((li + am - 1) * (li + am)) as f64 / denom).sqrt()
+                * (1.0 - 2.0 * d);
             let wc = -0.5 * (((li - am - 1) * (li - am)) as f64 / denom).sqrt() * (1.0 - d);
             let mut val = 0.0;
             if u != 0.0 {
@@ -147,14 +163,20 @@ fn band_from_previous(l: usize, r1: &[f64], prev: &[f64]) -> Vec<f64> {
                 let vv = if m == 0 {
                     p(1, 1, n) + p(-1, -1, n)
                 } else if m > 0 {
-                    p(1, m - 1, n) * (1.0 + delta(m, 1)).sqrt() - p(-1, -m + 1, n) * (1.0 - delta(m, 1))
+                    p(1, m - 1, n) * (1.0 + delta(m, 1)).sqrt()
+                        - p(-1, -m + 1, n) * (1.0 - delta(m, 1))
                 } else {
-                    p(1, m + 1, n) * (1.0 - delta(m, -1)) + p(-1, -m - 1, n) * (1.0 + delta(m, -1)).sqrt()
+                    p(1, m + 1, n) * (1.0 - delta(m, -1))
+                        + p(-1, -m - 1, n) * (1.0 + delta(m, -1)).sqrt()
                 };
                 val += v * vv;
             }
             if wc != 0.0 {
-                let ww = if m > 0 { p(1, m + 1, n) + p(-1, -m - 1, n) } else { p(1, m - 1, n) - p(-1, -m + 1, n) };
+                let ww = if m > 0 {
+                    p(1, m + 1, n) + p(-1, -m - 1, n)
+                } else {
+                    p(1, m - 1, n) - p(-1, -m + 1, n)
+                };
                 val += wc * ww;
             }
             out[((m + li) * w as i64 + (n + li)) as usize] = val;

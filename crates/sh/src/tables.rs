@@ -49,7 +49,10 @@ fn zonal_blocks(tp: &TripleProduct, z: &[f64]) -> Vec<SymmetricEigen> {
 /// `ε · λ_max` where `λ_max` is taken over the whole product matrix.
 pub fn log_zonal(tp: &TripleProduct, g: &[f64], epsilon: f64) -> Vec<f64> {
     let blocks = zonal_blocks(tp, g);
-    let lambda_max = blocks.iter().map(|b| b.max_value()).fold(f64::NEG_INFINITY, f64::max);
+    let lambda_max = blocks
+        .iter()
+        .map(|b| b.max_value())
+        .fold(f64::NEG_INFINITY, f64::max);
     let floor = epsilon * lambda_max;
     let mut g_minus_u = g.to_vec();
     g_minus_u[0] -= SQRT_4PI;
@@ -94,9 +97,19 @@ impl LogCapTable {
         }
         let rotated_f32 = values_f64
             .chunks(n)
-            .flat_map(|row| row.iter().enumerate().map(|(l, &v)| v as f32 * zonal_rotation_scale(l)))
+            .flat_map(|row| {
+                row.iter()
+                    .enumerate()
+                    .map(|(l, &v)| v as f32 * zonal_rotation_scale(l))
+            })
             .collect();
-        LogCapTable { n_bands: n, n_samples, epsilon, values_f64, rotated_f32 }
+        LogCapTable {
+            n_bands: n,
+            n_samples,
+            epsilon,
+            values_f64,
+            rotated_f32,
+        }
     }
 
     /// Band count.
@@ -168,7 +181,9 @@ impl LogCapTable {
     ) {
         let (j, t) = self.locate(alpha);
         let r0: &[f32; N] = self.rotated_f32[j * N..(j + 1) * N].try_into().unwrap();
-        let r1: &[f32; N] = self.rotated_f32[(j + 1) * N..(j + 2) * N].try_into().unwrap();
+        let r1: &[f32; N] = self.rotated_f32[(j + 1) * N..(j + 2) * N]
+            .try_into()
+            .unwrap();
         let acc: &mut [f32; NC] = (&mut acc[..NC]).try_into().unwrap();
         let mut y = [0.0f32; NC];
         eval_basis(N, dir, &mut y);
@@ -202,7 +217,15 @@ impl LogCapTable {
         for chunk in caps.chunks(8) {
             let k = chunk.len();
             // Padding lanes get zero weight.
-            let lane = |c: usize| f32x8::from(std::array::from_fn::<f32, 8, _>(|i| if i < k { chunk[i].0[c] } else { [0.0, 0.0, 1.0][c] }));
+            let lane = |c: usize| {
+                f32x8::from(std::array::from_fn::<f32, 8, _>(|i| {
+                    if i < k {
+                        chunk[i].0[c]
+                    } else {
+                        [0.0, 0.0, 1.0][c]
+                    }
+                }))
+            };
             eval_basis_lanes(n, lane(0), lane(1), lane(2), &mut y[..nc]);
             let mut zl = [[0.0f32; 8]; crate::MAX_BANDS];
             for (i, &(_, alpha)) in chunk.iter().enumerate() {
@@ -310,11 +333,20 @@ impl OlTable {
                 seg += 1;
             }
             let (p, q) = (branch[seg], branch[(seg + 1).min(branch.len() - 1)]);
-            let t = if q.1 > p.1 { ((x - p.1) / (q.1 - p.1)).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if q.1 > p.1 {
+                ((x - p.1) / (q.1 - p.1)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             a.push((p.2 + (q.2 - p.2) * t) as f32);
             b.push((p.3 + (q.3 - p.3) * t) as f32);
         }
-        OlTable { norm_max: norm_max as f32, a, b, by_alpha }
+        OlTable {
+            norm_max: norm_max as f32,
+            a,
+            b,
+            by_alpha,
+        }
     }
 
     /// The largest `‖f̂‖` the table covers; larger norms clamp to it.
@@ -343,6 +375,9 @@ impl OlTable {
         let x = (norm / self.norm_max).clamp(0.0, 1.0) * (n - 1) as f32;
         let j = (x as usize).min(n - 2);
         let t = x - j as f32;
-        (self.a[j] + (self.a[j + 1] - self.a[j]) * t, self.b[j] + (self.b[j + 1] - self.b[j]) * t)
+        (
+            self.a[j] + (self.a[j + 1] - self.a[j]) * t,
+            self.b[j] + (self.b[j + 1] - self.b[j]) * t,
+        )
     }
 }

@@ -36,7 +36,11 @@ pub fn sphere_cap_angle(r: f32, d: f32) -> f32 {
     if !(r > 0.0 && d.is_finite()) {
         return 0.0;
     }
-    if d <= r { std::f32::consts::FRAC_PI_2 } else { (r / d).min(1.0).asin() }
+    if d <= r {
+        std::f32::consts::FRAC_PI_2
+    } else {
+        (r / d).min(1.0).asin()
+    }
 }
 
 /// ZH coefficients of the clamped cosine `max(cos θ, 0)` about +z (not divided by π).
@@ -98,7 +102,9 @@ pub enum Window {
 impl Window {
     /// The SHEXP default: cosine window with `h = 2·n_bands`.
     pub fn shexp_default(n_bands: usize) -> Self {
-        Window::Cosine { h: 2.0 * n_bands as f64 }
+        Window::Cosine {
+            h: 2.0 * n_bands as f64,
+        }
     }
 
     /// The weight of band `l`.
@@ -107,10 +113,18 @@ impl Window {
         match *self {
             Window::None => 1.0,
             Window::Cosine { h } => {
-                if l >= h { 0.0 } else { (PI * l / (2.0 * h)).cos() }
+                if l >= h {
+                    0.0
+                } else {
+                    (PI * l / (2.0 * h)).cos()
+                }
             }
             Window::Hanning { width } => {
-                if l >= width { 0.0 } else { 0.5 * (1.0 + (PI * l / width).cos()) }
+                if l >= width {
+                    0.0
+                } else {
+                    0.5 * (1.0 + (PI * l / width).cos())
+                }
             }
         }
     }
@@ -134,7 +148,13 @@ mod tests {
     #[test]
     fn clamped_cosine_matches_closed_forms() {
         let h = clamped_cosine_zh(6);
-        let expect = [PI.sqrt() / 2.0, (PI / 3.0).sqrt(), (5.0 * PI).sqrt() / 8.0, 0.0, -PI.sqrt() / 16.0];
+        let expect = [
+            PI.sqrt() / 2.0,
+            (PI / 3.0).sqrt(),
+            (5.0 * PI).sqrt() / 8.0,
+            0.0,
+            -PI.sqrt() / 16.0,
+        ];
         for (l, e) in expect.iter().enumerate() {
             assert!((h[l] - e).abs() < 1e-13, "l={l}: {} vs {e}", h[l]);
         }
@@ -172,9 +192,15 @@ mod tests {
             for l in 0..8 {
                 let k = ((2 * l + 1) as f64 / (4.0 * PI)).sqrt();
                 let h = (alpha.cos() + 1.0) / n as f64;
-                let s: f64 = (0..n).map(|i| k * legendre(l, -1.0 + (i as f64 + 0.5) * h)).sum();
+                let s: f64 = (0..n)
+                    .map(|i| k * legendre(l, -1.0 + (i as f64 + 0.5) * h))
+                    .sum();
                 let q = 2.0 * PI * s * h;
-                assert!((q - g[l]).abs() < 1e-9, "α={alpha_deg} l={l}: {q} vs {}", g[l]);
+                assert!(
+                    (q - g[l]).abs() < 1e-9,
+                    "α={alpha_deg} l={l}: {q} vs {}",
+                    g[l]
+                );
             }
         }
     }

@@ -11,7 +11,9 @@ fn generated_kernels_are_up_to_date() {
         if std::env::var_os("PRT_UPDATE_GENERATED").is_some() {
             std::fs::write(&path, &want).expect("writing src/product_generated.rs");
         } else {
-            panic!("src/product_generated.rs is stale: run PRT_UPDATE_GENERATED=1 cargo test -p prt-sh --test generated");
+            panic!(
+                "src/product_generated.rs is stale: run PRT_UPDATE_GENERATED=1 cargo test -p prt-sh --test generated"
+            );
         }
     }
 }
@@ -20,7 +22,9 @@ fn generated_kernels_are_up_to_date() {
 fn generated_kernels_match_the_sparse_loop() {
     let mut s = 17u64;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
     };
     for n in prt_sh::product::GENERATED_BANDS {

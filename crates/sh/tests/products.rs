@@ -18,7 +18,11 @@ fn product_matrix_of_unit_is_identity() {
         for j in 0..nc {
             for k in 0..nc {
                 let e = if j == k { 1.0 } else { 0.0 };
-                assert!((m[j * nc + k] - e).abs() <= TOL_EXACT, "n={n} ({j},{k}) = {}", m[j * nc + k]);
+                assert!(
+                    (m[j * nc + k] - e).abs() <= TOL_EXACT,
+                    "n={n} ({j},{k}) = {}",
+                    m[j * nc + k]
+                );
             }
         }
     }
@@ -48,7 +52,10 @@ fn tensor_is_symmetric_and_obeys_selection_rules() {
         assert_eq!(dense[(j * nc + i) * nc + k], e.value);
         assert_eq!(dense[(k * nc + j) * nc + i], e.value);
         let (li, lj, lk) = (prt_sh::band_of(i), prt_sh::band_of(j), prt_sh::band_of(k));
-        assert!(lk >= li.abs_diff(lj) && lk <= li + lj, "triangle rule at {i},{j},{k}");
+        assert!(
+            lk >= li.abs_diff(lj) && lk <= li + lj,
+            "triangle rule at {i},{j},{k}"
+        );
         assert_eq!((li + lj + lk) % 2, 0, "parity rule at {i},{j},{k}");
     }
 }
@@ -65,7 +72,10 @@ fn product_is_commutative() {
             let (mut fg, mut gf) = (vec![0.0; nc], vec![0.0; nc]);
             tp.product(&f, &g, &mut fg);
             tp.product(&g, &f, &mut gf);
-            assert_eq!(fg, gf, "n={n}: the grouped kernel is symmetric term by term");
+            assert_eq!(
+                fg, gf,
+                "n={n}: the grouped kernel is symmetric term by term"
+            );
         }
     }
 }
@@ -87,11 +97,20 @@ fn product_is_exact_for_band_limited_factors() {
         }
         let fg = tp.product_f64(&f, &g);
         let eval = |c: &[f64], d: [f64; 3]| -> f64 {
-            eval_basis_reference(n, d).iter().zip(c).map(|(y, c)| y * c).sum()
+            eval_basis_reference(n, d)
+                .iter()
+                .zip(c)
+                .map(|(y, c)| y * c)
+                .sum()
         };
         let brute = project_smooth(n, 16, 33, |d| eval(&f, d) * eval(&g, d));
         for k in 0..nc {
-            assert!((fg[k] - brute[k]).abs() < 1e-11, "n={n} k={k}: {} vs {}", fg[k], brute[k]);
+            assert!(
+                (fg[k] - brute[k]).abs() < 1e-11,
+                "n={n} k={k}: {} vs {}",
+                fg[k],
+                brute[k]
+            );
         }
         // The f32 kernel agrees to f32 precision.
         let (f32f, f32g) = (to_f32(&f), to_f32(&g));
@@ -112,7 +131,10 @@ fn square_matches_product_with_itself() {
         tp.product(&f, &f, &mut p);
         tp.square(&f, &mut s);
         for k in 0..nc {
-            assert!((p[k] - s[k]).abs() < 1e-5 * (1.0 + p[k].abs()), "n={n} k={k}");
+            assert!(
+                (p[k] - s[k]).abs() < 1e-5 * (1.0 + p[k].abs()),
+                "n={n} k={k}"
+            );
         }
     }
 }
@@ -160,8 +182,14 @@ fn multiply_counts_are_reported_and_near_the_factored_kernels() {
     let tp4 = TripleProduct::new(4);
     let tp6 = TripleProduct::new(6);
     let (m4, m6) = (tp4.n_multiplies_product(), tp6.n_multiplies_product());
-    println!("multiplies per product: n=4 {m4}, n=6 {m6}; per square: n=4 {}, n=6 {}",
-        tp4.n_multiplies_square(), tp6.n_multiplies_square());
-    assert!(m4 < 2 * 399 && m6 < 2 * 2527, "within 2× of the factored counts");
+    println!(
+        "multiplies per product: n=4 {m4}, n=6 {m6}; per square: n=4 {}, n=6 {}",
+        tp4.n_multiplies_square(),
+        tp6.n_multiplies_square()
+    );
+    assert!(
+        m4 < 2 * 399 && m6 < 2 * 2527,
+        "within 2× of the factored counts"
+    );
     assert!(tp4.n_multiplies_square() < m4 && tp6.n_multiplies_square() < m6);
 }

@@ -4,11 +4,11 @@
 
 mod common;
 use common::*;
-use prt_sh::{
-    Projector, SQRT_4PI, TripleProduct, eval, exp_exact, exp_ps_star, latlong_direction, project_latlong,
-    rotate_zonal,
-};
 use proptest::prelude::*;
+use prt_sh::{
+    Projector, SQRT_4PI, TripleProduct, eval, exp_exact, exp_ps_star, latlong_direction,
+    project_latlong, rotate_zonal,
+};
 
 #[test]
 fn latlong_projection_recovers_a_band_limited_function() {
@@ -42,7 +42,11 @@ fn monte_carlo_projection_converges_at_the_expected_rate() {
         let mut p = Projector::<1>::new(n);
         for _ in 0..n_samples {
             let d = rng.direction().map(|c| c as f32);
-            p.add(d, 4.0 * std::f64::consts::PI / n_samples as f64, [eval(&coeffs, d)]);
+            p.add(
+                d,
+                4.0 * std::f64::consts::PI / n_samples as f64,
+                [eval(&coeffs, d)],
+            );
         }
         errs.push(prt_sh::relative_error(&p.channel(0), &coeffs));
     }

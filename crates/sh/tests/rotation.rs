@@ -3,14 +3,18 @@
 
 mod common;
 use common::*;
-use prt_sh::{ShRotation, cap_visibility_zh, eval_basis_reference, rotate_zonal};
 use proptest::prelude::*;
+use prt_sh::{ShRotation, cap_visibility_zh, eval_basis_reference, rotate_zonal};
 
 /// f64 rotation matrices built by recurrence: a few ulps per band.
 const TOL_ROT: f64 = 1e-10;
 
 fn eval_f64(c: &[f64], n: usize, d: [f64; 3]) -> f64 {
-    eval_basis_reference(n, d).iter().zip(c).map(|(y, c)| y * c).sum()
+    eval_basis_reference(n, d)
+        .iter()
+        .zip(c)
+        .map(|(y, c)| y * c)
+        .sum()
 }
 
 #[test]
@@ -37,7 +41,10 @@ fn rotation_moves_a_feature_from_d_to_r_d() {
     let n = 6;
     let mut rng = Rng(1);
     let r = rng.rotation();
-    let z = cap_visibility_zh(n, 0.4).iter().map(|x| -x).collect::<Vec<_>>();
+    let z = cap_visibility_zh(n, 0.4)
+        .iter()
+        .map(|x| -x)
+        .collect::<Vec<_>>();
     let f = rotate_zonal_f64(&z, [0.0, 0.0, 1.0]);
     let g = ShRotation::from_matrix(n, r).apply_f64(&f);
     let expect = rotate_zonal_f64(&z, mat_vec(&r, [0.0, 0.0, 1.0]));
@@ -58,9 +65,17 @@ fn zonal_rotation_matches_projection_of_the_rotated_cap() {
         rotate_zonal(&zh, [s[0] as f32, s[1] as f32, s[2] as f32], &mut fast);
         let cos_a = alpha.cos();
         let brute = project_binary(n, 1000, 2000, |d| {
-            if d[0] * s[0] + d[1] * s[1] + d[2] * s[2] > cos_a { 0.0 } else { 1.0 }
+            if d[0] * s[0] + d[1] * s[1] + d[2] * s[2] > cos_a {
+                0.0
+            } else {
+                1.0
+            }
         });
-        let max_abs = fast.iter().zip(&brute).map(|(a, b)| (*a as f64 - b).abs()).fold(0.0, f64::max);
+        let max_abs = fast
+            .iter()
+            .zip(&brute)
+            .map(|(a, b)| (*a as f64 - b).abs())
+            .fold(0.0, f64::max);
         // The binary edge costs O(1/grid) with a midpoint rule: measured ≤ 2.6e-5.
         assert!(max_abs < 1e-4, "max abs difference {max_abs}");
     }
@@ -121,15 +136,31 @@ proptest! {
 
 /// The rotation about `a × b` taking unit `a` to unit `b` (Rodrigues).
 fn rotation_between(a: [f64; 3], b: [f64; 3]) -> [[f64; 3]; 3] {
-    let v = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let v = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
     let c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     if c < -0.999_999 {
         return [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
     }
     let k = 1.0 / (1.0 + c);
     [
-        [v[0] * v[0] * k + c, v[0] * v[1] * k - v[2], v[0] * v[2] * k + v[1]],
-        [v[1] * v[0] * k + v[2], v[1] * v[1] * k + c, v[1] * v[2] * k - v[0]],
-        [v[2] * v[0] * k - v[1], v[2] * v[1] * k + v[0], v[2] * v[2] * k + c],
+        [
+            v[0] * v[0] * k + c,
+            v[0] * v[1] * k - v[2],
+            v[0] * v[2] * k + v[1],
+        ],
+        [
+            v[1] * v[0] * k + v[2],
+            v[1] * v[1] * k + c,
+            v[1] * v[2] * k - v[0],
+        ],
+        [
+            v[2] * v[0] * k - v[1],
+            v[2] * v[1] * k + v[0],
+            v[2] * v[2] * k + c,
+        ],
     ]
 }

@@ -4,9 +4,9 @@
 mod common;
 use common::*;
 use prt_sh::{
-    ExpMethod, LogCapTable, OlTable, SQRT_4PI, Shexp, TripleProduct, cap_visibility_zh, exp_exact,
-    exp_hyb, exp_ol, exp_ps, exp_ps_star, log_exact,
+    ExpMethod, LogCapTable, OlTable, SQRT_4PI, Shexp, TripleProduct, cap_visibility_zh,
     exp::{LOG_EPSILON, exp_exact_f64, log_exact_f64, norm_without_dc},
+    exp_exact, exp_hyb, exp_ol, exp_ps, exp_ps_star, log_exact,
     tables::{exp_zonal, log_zonal, ol_fit},
 };
 
@@ -15,7 +15,11 @@ fn zonal_to_full(z: &[f64]) -> Vec<f64> {
 }
 
 fn cap_log(tp: &TripleProduct, alpha_deg: f64) -> Vec<f64> {
-    log_zonal(tp, &cap_visibility_zh(tp.n_bands(), alpha_deg.to_radians()), LOG_EPSILON)
+    log_zonal(
+        tp,
+        &cap_visibility_zh(tp.n_bands(), alpha_deg.to_radians()),
+        LOG_EPSILON,
+    )
 }
 
 #[test]
@@ -30,7 +34,12 @@ fn log_table_reference_rows() {
     for (alpha, expect, norm) in rows {
         let f = cap_log(&tp, alpha);
         for l in 0..4 {
-            assert!((f[l] - expect[l]).abs() < 6e-4, "α={alpha} l={l}: {} vs {}", f[l], expect[l]);
+            assert!(
+                (f[l] - expect[l]).abs() < 6e-4,
+                "α={alpha} l={l}: {} vs {}",
+                f[l],
+                expect[l]
+            );
         }
         let n: f64 = f[1..].iter().map(|x| x * x).sum::<f64>().sqrt();
         assert!((n - norm).abs() < 1e-3, "α={alpha}: ‖f̂‖ = {n}");
@@ -58,7 +67,9 @@ fn zonal_block_log_and_exp_equal_the_full_eigen_method() {
 fn round_trip_exp_of_log_reproduces_the_cap() {
     // shexp.md test 5 (ε = 0.02): α ≤ 30° within 2.5e-5 (n = 4) and 7.3e-4 (n = 6);
     // overall maximum 5.2% near 66° (n = 4) and 3.9% near 76° (n = 6).
-    for (n, small_bound, max_expect, argmax_expect) in [(4, 2.5e-5, 0.052, 66.0), (6, 7.3e-4, 0.039, 76.0)] {
+    for (n, small_bound, max_expect, argmax_expect) in
+        [(4, 2.5e-5, 0.052, 66.0), (6, 7.3e-4, 0.039, 76.0)]
+    {
         let tp = TripleProduct::new(n);
         let (mut worst, mut worst_alpha, mut worst_small) = (0.0f64, 0.0, 0.0f64);
         for i in 1..=900 {
@@ -74,9 +85,18 @@ fn round_trip_exp_of_log_reproduces_the_cap() {
                 worst_alpha = alpha;
             }
         }
-        assert!(worst_small <= small_bound * 1.05, "n={n}: α ≤ 30° error {worst_small}");
-        assert!((worst - max_expect).abs() < 0.004, "n={n}: max error {worst} (expect {max_expect})");
-        assert!((worst_alpha - argmax_expect).abs() < 3.0, "n={n}: max at {worst_alpha}° (expect ~{argmax_expect}°)");
+        assert!(
+            worst_small <= small_bound * 1.05,
+            "n={n}: α ≤ 30° error {worst_small}"
+        );
+        assert!(
+            (worst - max_expect).abs() < 0.004,
+            "n={n}: max error {worst} (expect {max_expect})"
+        );
+        assert!(
+            (worst_alpha - argmax_expect).abs() < 3.0,
+            "n={n}: max at {worst_alpha}° (expect ~{argmax_expect}°)"
+        );
     }
 }
 
@@ -110,7 +130,10 @@ fn two_blockers_in_log_space_match_their_product() {
         let max = *errs.last().unwrap();
         println!("n={n}: mean {mean:.4} p95 {p95:.4} max {max:.4}");
         // Random sampling: allow 30% above the published statistics.
-        assert!(mean < mean_b * 1.3 && p95 < p95_b * 1.3 && max < max_b * 1.3, "n={n}: {mean} {p95} {max}");
+        assert!(
+            mean < mean_b * 1.3 && p95 < p95_b * 1.3 && max < max_b * 1.3,
+            "n={n}: {mean} {p95} {max}"
+        );
     }
 }
 
@@ -137,7 +160,11 @@ fn dc_isolation_uses_sqrt_four_pi() {
     dc_only[0] = f0 as f32;
     let mut o = vec![0.0f32; 16];
     exp_ol(&ol, &dc_only, &mut o);
-    assert!((o[0] as f64 / SQRT_4PI - 0.9024).abs() < 1e-4, "OL DC factor {}", o[0] as f64 / SQRT_4PI);
+    assert!(
+        (o[0] as f64 / SQRT_4PI - 0.9024).abs() < 1e-4,
+        "OL DC factor {}",
+        o[0] as f64 / SQRT_4PI
+    );
     assert!(((f0 / (4.0 / std::f64::consts::PI).sqrt()).exp() - 0.7241).abs() < 1e-3);
 }
 
@@ -146,10 +173,18 @@ fn ol_table_reference_rows_and_single_blocker_error() {
     // shexp.md step 5 (n = 4): (‖f̂‖, a, b) at 10°, 30°, 45°, 60°; test 8: OL error
     // against exact exp* ≤ 0.45% for ‖f̂‖ ≤ 1.6, 1.5% at 2.5, 5.4% at 4.6.
     let shexp = Shexp::new(4);
-    let rows = [(10.0, 0.105, 1.0004, 0.9729), (30.0, 1.009, 1.0340, 0.7718), (45.0, 3.046, 1.2366, 0.5352), (60.0, 5.355, 1.6375, 0.4781)];
+    let rows = [
+        (10.0, 0.105, 1.0004, 0.9729),
+        (30.0, 1.009, 1.0340, 0.7718),
+        (45.0, 3.046, 1.2366, 0.5352),
+        (60.0, 5.355, 1.6375, 0.4781),
+    ];
     for (alpha, norm, a, b) in rows {
         let (nm, aa, bb) = ol_fit(&shexp.tensor, &cap_log(&shexp.tensor, alpha));
-        assert!((nm - norm).abs() < 2e-3 && (aa - a).abs() < 2e-3 && (bb - b).abs() < 2e-3, "α={alpha}: {nm} {aa} {bb}");
+        assert!(
+            (nm - norm).abs() < 2e-3 && (aa - a).abs() < 2e-3 && (bb - b).abs() < 2e-3,
+            "α={alpha}: {nm} {aa} {bb}"
+        );
         // Through the re-indexed table.
         let (ta, tb) = shexp.ol_table.lookup(nm as f32);
         assert!((ta as f64 - a).abs() < 3e-3 && (tb as f64 - b).abs() < 3e-3);
@@ -158,7 +193,10 @@ fn ol_table_reference_rows_and_single_blocker_error() {
         let f = to_f32(&zonal_to_full(&cap_log(&shexp.tensor, alpha)));
         let mut o = vec![0.0f32; 16];
         exp_ol(&shexp.ol_table, &f, &mut o);
-        (norm_without_dc(&f), prt_sh::relative_error(&o, &exp_exact(&shexp.tensor, &f)))
+        (
+            norm_without_dc(&f),
+            prt_sh::relative_error(&o, &exp_exact(&shexp.tensor, &f)),
+        )
     };
     for alpha in [5.0, 15.0, 25.0, 33.0] {
         let (norm, e) = ol_error(alpha);
@@ -187,7 +225,10 @@ fn ol_error_grows_with_norm_as_published() {
         let mut o = vec![0.0f32; 16];
         exp_ol(&shexp.ol_table, &f, &mut o);
         let e = prt_sh::relative_error(&o, &exp_exact(&shexp.tensor, &f));
-        assert!((e - expect).abs() < 0.3 * expect, "‖f̂‖≈{target}: {e} vs {expect}");
+        assert!(
+            (e - expect).abs() < 0.3 * expect,
+            "‖f̂‖≈{target}: {e} vs {expect}"
+        );
     }
 }
 
@@ -200,9 +241,16 @@ fn ol_table_clamps_on_the_non_monotone_branch_at_six_bands() {
     let drops = norms.windows(2).filter(|w| w[1] < w[0]).count();
     assert!(drops > 0, "‖f̂(α)‖ is not monotone at n = 6");
     // norm_max is the first local maximum of ‖f̂(α)‖, not the global one.
-    let first_drop = norms.windows(2).position(|w| w[1] < w[0]).expect("a drop exists");
+    let first_drop = norms
+        .windows(2)
+        .position(|w| w[1] < w[0])
+        .expect("a drop exists");
     let first_max = norms[first_drop];
-    assert!((ol.norm_max() as f64 - first_max).abs() < 1e-5, "{} vs {first_max}", ol.norm_max());
+    assert!(
+        (ol.norm_max() as f64 - first_max).abs() < 1e-5,
+        "{} vs {first_max}",
+        ol.norm_max()
+    );
     // Lookups beyond the range clamp to the last entry instead of extrapolating.
     assert_eq!(ol.lookup(ol.norm_max() * 3.0), ol.lookup(ol.norm_max()));
 }
@@ -217,7 +265,12 @@ fn fast_methods_converge_to_exact_exp() {
         for _ in 0..4 {
             let alpha = rng.range(3.0, 25.0).to_radians() as f32;
             let d = rng.direction();
-            shexp.log_table.accumulate([d[0] as f32, d[1] as f32, d[2] as f32], alpha, None, &mut f);
+            shexp.log_table.accumulate(
+                [d[0] as f32, d[1] as f32, d[2] as f32],
+                alpha,
+                None,
+                &mut f,
+            );
         }
         let exact = exp_exact(&shexp.tensor, &f);
         let mut o = vec![0.0f32; 16];
@@ -244,7 +297,10 @@ fn log_then_exp_of_a_random_product_is_close() {
     let mut g = vec![0.0; 16];
     g[0] = SQRT_4PI;
     for _ in 0..3 {
-        let v = rotate_zonal_f64(&cap_visibility_zh(4, rng.range(5.0, 20.0).to_radians()), rng.direction());
+        let v = rotate_zonal_f64(
+            &cap_visibility_zh(4, rng.range(5.0, 20.0).to_radians()),
+            rng.direction(),
+        );
         g = tp.product_f64(&g, &v);
     }
     let f = log_exact(&tp, &to_f32(&g), LOG_EPSILON);
@@ -256,7 +312,9 @@ fn log_then_exp_of_a_random_product_is_close() {
 fn method_dispatch_matches_the_free_functions() {
     let shexp = Shexp::with_samples(4, 256);
     let mut f = vec![0.0f32; 16];
-    shexp.log_table.accumulate([0.0, 0.6, 0.8], 0.4, None, &mut f);
+    shexp
+        .log_table
+        .accumulate([0.0, 0.6, 0.8], 0.4, None, &mut f);
     let mut a = vec![0.0f32; 16];
     let mut b = vec![0.0f32; 16];
     shexp.exp(ExpMethod::Hyb { threshold: 0.25 }, &f, &mut a);
@@ -272,7 +330,12 @@ fn batched_log_accumulation_equals_one_sphere_at_a_time() {
         let shexp = Shexp::with_samples(n, 256);
         let mut rng = Rng(40 + n as u64);
         let caps: Vec<([f32; 3], f32)> = (0..29)
-            .map(|_| (rng.direction().map(|c| c as f32), rng.range(0.0, 1.6) as f32))
+            .map(|_| {
+                (
+                    rng.direction().map(|c| c as f32),
+                    rng.range(0.0, 1.6) as f32,
+                )
+            })
             .collect();
         let mut one = vec![0.0f32; n * n];
         for &(d, a) in &caps {
@@ -300,7 +363,9 @@ fn ol_fallback_and_adaptive_ps_follow_the_norm() {
         let mut f = vec![0.0f32; 16];
         for _ in 0..k {
             let d = rng.direction().map(|c| c as f32);
-            shexp.log_table.accumulate(d, rng.range(0.05, 0.5) as f32, None, &mut f);
+            shexp
+                .log_table
+                .accumulate(d, rng.range(0.05, 0.5) as f32, None, &mut f);
         }
         let norm = norm_without_dc(&f);
         let (mut a, mut b) = (vec![0.0f32; 16], vec![0.0f32; 16]);
@@ -308,15 +373,38 @@ fn ol_fallback_and_adaptive_ps_follow_the_norm() {
         exp_ol(&shexp.ol_table, &f, &mut b);
         if norm <= 1.5 {
             // The DC factor is applied in another order: f32 rounding only.
-            assert!(prt_sh::relative_error(&a, &b) < 1e-6, "K={k}: OL itself below the threshold");
+            assert!(
+                prt_sh::relative_error(&a, &b) < 1e-6,
+                "K={k}: OL itself below the threshold"
+            );
         }
         let exact = exp_exact(&shexp.tensor, &f);
-        shexp.exp(ExpMethod::PsAdaptive { terms: 4, threshold: 1.0 }, &f, &mut a);
+        shexp.exp(
+            ExpMethod::PsAdaptive {
+                terms: 4,
+                threshold: 1.0,
+            },
+            &f,
+            &mut a,
+        );
         let e_adaptive = prt_sh::relative_error(&a, &exact);
-        shexp.exp(ExpMethod::PsStar { terms: 4, squarings: 2 }, &f, &mut b);
+        shexp.exp(
+            ExpMethod::PsStar {
+                terms: 4,
+                squarings: 2,
+            },
+            &f,
+            &mut b,
+        );
         let e_fixed = prt_sh::relative_error(&b, &exact);
-        assert!(e_adaptive < 0.05, "K={k} ‖f̂‖={norm}: adaptive PS* error {e_adaptive}");
+        assert!(
+            e_adaptive < 0.05,
+            "K={k} ‖f̂‖={norm}: adaptive PS* error {e_adaptive}"
+        );
         // Where fixed PS* is fine, both are well under 0.1%; where it fails, adaptive does not.
-        assert!(e_adaptive <= e_fixed.max(1e-3), "K={k}: adaptive {e_adaptive} vs fixed {e_fixed}");
+        assert!(
+            e_adaptive <= e_fixed.max(1e-3),
+            "K={k}: adaptive {e_adaptive} vs fixed {e_fixed}"
+        );
     }
 }

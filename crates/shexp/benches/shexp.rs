@@ -6,19 +6,32 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec3;
 use prt_geom::{Rng, Sphere};
 use prt_sh::{ExpMethod, Window, n_coeffs};
-use prt_shexp::{FrameContext, ShLighting, ShadeMethod, VisibilityMethod, frame::accumulate_log_block, shade_frame};
+use prt_shexp::{
+    FrameContext, ShLighting, ShadeMethod, VisibilityMethod, frame::accumulate_log_block,
+    shade_frame,
+};
 use std::hint::black_box;
 
 fn scene(n_receivers: usize, n_spheres: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Sphere>) {
     let side = (n_receivers as f64).sqrt() as usize;
     let positions = (0..side * side)
-        .map(|i| Vec3::new((i % side) as f32 / side as f32 * 4.0 - 2.0, 0.0, (i / side) as f32 / side as f32 * 4.0 - 2.0))
+        .map(|i| {
+            Vec3::new(
+                (i % side) as f32 / side as f32 * 4.0 - 2.0,
+                0.0,
+                (i / side) as f32 / side as f32 * 4.0 - 2.0,
+            )
+        })
         .collect::<Vec<_>>();
     let normals = vec![Vec3::Y; positions.len()];
     let mut rng = Rng::new(1);
     let spheres = (0..n_spheres)
         .map(|_| Sphere {
-            center: Vec3::new(rng.uniform_f32() * 4.0 - 2.0, 0.1 + rng.uniform_f32() * 0.8, rng.uniform_f32() * 4.0 - 2.0),
+            center: Vec3::new(
+                rng.uniform_f32() * 4.0 - 2.0,
+                0.1 + rng.uniform_f32() * 0.8,
+                rng.uniform_f32() * 4.0 - 2.0,
+            ),
             radius: 0.05 + 0.15 * rng.uniform_f32(),
         })
         .collect();

@@ -58,11 +58,19 @@ pub fn effective_sphere(p: Vec3, n: Vec3, c: Vec3, r: f32) -> Option<(Vec3, f32)
         let q1 = c - h * n;
         let rho = (r * r - h * h).max(0.0).sqrt();
         let dist = (p - q1).length();
-        let fade_dist = if rho > 0.0 { ((dist - rho) / rho).clamp(0.0, 1.0) } else { 1.0 };
+        let fade_dist = if rho > 0.0 {
+            ((dist - rho) / rho).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         let blend = (h / (FADE_BLEND * r)).clamp(0.0, 1.0);
         radius *= fade_dist + (1.0 - fade_dist) * blend;
     }
-    if radius > 0.0 { Some((center, radius)) } else { None }
+    if radius > 0.0 {
+        Some((center, radius))
+    } else {
+        None
+    }
 }
 
 /// The cap the receiver sees, after [`effective_sphere`]; `None` if culled.
@@ -73,7 +81,10 @@ pub fn seen_cap(p: Vec3, n: Vec3, c: Vec3, r: f32) -> Option<SeenCap> {
     let d = v.length();
     if d.is_nan() || d <= 0.0 {
         // The receiver sits on the effective centre: treat the cap as the hemisphere about N.
-        return Some(SeenCap { dir: n, alpha: std::f32::consts::FRAC_PI_2 });
+        return Some(SeenCap {
+            dir: n,
+            alpha: std::f32::consts::FRAC_PI_2,
+        });
     }
     let alpha = (radius / d).min(1.0).asin();
     Some(SeenCap { dir: v / d, alpha })
@@ -87,8 +98,15 @@ mod tests {
 
     #[test]
     fn sphere_below_the_plane_is_culled() {
-        assert_eq!(effective_sphere(Vec3::ZERO, N, Vec3::new(0.0, -2.0, 0.0), 1.0), None);
-        assert_eq!(effective_sphere(Vec3::ZERO, N, Vec3::new(3.0, -1.0, 0.0), 1.0), None, "touching from below");
+        assert_eq!(
+            effective_sphere(Vec3::ZERO, N, Vec3::new(0.0, -2.0, 0.0), 1.0),
+            None
+        );
+        assert_eq!(
+            effective_sphere(Vec3::ZERO, N, Vec3::new(3.0, -1.0, 0.0), 1.0),
+            None,
+            "touching from below"
+        );
     }
 
     #[test]
@@ -103,13 +121,19 @@ mod tests {
         assert_eq!(effective_sphere(Vec3::ZERO, N, c, 0.0), None);
         assert_eq!(effective_sphere(Vec3::ZERO, N, c, -1.0), None);
         assert_eq!(effective_sphere(Vec3::ZERO, N, c, f32::NAN), None);
-        assert_eq!(effective_sphere(Vec3::ZERO, N, Vec3::splat(f32::NAN), 1.0), None);
+        assert_eq!(
+            effective_sphere(Vec3::ZERO, N, Vec3::splat(f32::NAN), 1.0),
+            None
+        );
     }
 
     #[test]
     fn receiver_inside_a_sphere_centred_below_is_culled() {
         // d < r and h ≤ 0: the fade is 0.
-        assert_eq!(effective_sphere(Vec3::ZERO, N, Vec3::new(0.1, -0.3, 0.0), 1.0), None);
+        assert_eq!(
+            effective_sphere(Vec3::ZERO, N, Vec3::new(0.1, -0.3, 0.0), 1.0),
+            None
+        );
     }
 
     #[test]
@@ -121,7 +145,11 @@ mod tests {
         let p = Vec3::new(0.3, 0.0, 0.0);
         let cap = seen_cap(p, N, Vec3::new(0.0, 0.9, 0.0), 1.0).unwrap();
         let expect = (0.95f32 / (0.3f32 * 0.3 + 0.95 * 0.95).sqrt()).asin();
-        assert!((cap.alpha - expect).abs() < 1e-5, "{} vs {expect}", cap.alpha);
+        assert!(
+            (cap.alpha - expect).abs() < 1e-5,
+            "{} vs {expect}",
+            cap.alpha
+        );
         assert!((cap.dir - (Vec3::new(0.0, 0.95, 0.0) - p).normalize()).length() < 1e-5);
     }
 
@@ -131,8 +159,14 @@ mod tests {
         let c = Vec3::new(10.0, 0.5, 0.0);
         let (center, radius) = effective_sphere(Vec3::ZERO, N, c, 1.0).unwrap();
         assert!((radius - 0.75).abs() < 1e-6);
-        assert!(((center.y + radius) - (c.y + 1.0)).abs() < 1e-6, "same top point");
-        assert!(((center.y - radius) - 0.0).abs() < 1e-6, "touches the plane");
+        assert!(
+            ((center.y + radius) - (c.y + 1.0)).abs() < 1e-6,
+            "same top point"
+        );
+        assert!(
+            ((center.y - radius) - 0.0).abs() < 1e-6,
+            "touches the plane"
+        );
     }
 
     #[test]
@@ -146,7 +180,10 @@ mod tests {
             let n = Vec3::new(a.sin(), a.cos(), 0.0);
             let cur = effective_sphere(p, n, c, 1.0);
             let r_of = |e: Option<(Vec3, f32)>| e.map_or(0.0, |x| x.1);
-            assert!((r_of(prev) - r_of(cur)).abs() < 5e-3, "jump at normal angle {a}");
+            assert!(
+                (r_of(prev) - r_of(cur)).abs() < 5e-3,
+                "jump at normal angle {a}"
+            );
             prev = cur;
         }
         let c = Vec3::new(2.0, -0.5, 0.0);
@@ -176,7 +213,10 @@ mod tests {
             (Vec3::new(-3.0, 0.2, 0.0), Vec3::X),
             (Vec3::new(-3.0, -0.2, 0.1), Vec3::X),
             (Vec3::new(0.3, -3.0, 0.0), Vec3::Y),
-            (Vec3::new(-2.0, -2.0, 0.3), Vec3::new(1.0, 1.0, 0.0).normalize()),
+            (
+                Vec3::new(-2.0, -2.0, 0.3),
+                Vec3::new(1.0, 1.0, 0.0).normalize(),
+            ),
         ] {
             let mut prev: Option<(Vec3, f32)> = effective_sphere(origin, N, c, r);
             for i in 1..60_000 {
@@ -186,7 +226,12 @@ mod tests {
                     (Some(a), Some(b)) => {
                         // Lipschitz bound: a 1e-4 step moves the radius and centre by at
                         // most a few 1e-4 (the fade's slope is 1/ρ with ρ ≥ ~0.2 here).
-                        assert!((a.1 - b.1).abs() < 5e-3, "radius jump at {p:?}: {} -> {}", a.1, b.1);
+                        assert!(
+                            (a.1 - b.1).abs() < 5e-3,
+                            "radius jump at {p:?}: {} -> {}",
+                            a.1,
+                            b.1
+                        );
                         assert!((a.0 - b.0).length() < 5e-3, "centre jump at {p:?}");
                     }
                     // Appearing or vanishing must happen at (near) zero radius.

@@ -42,7 +42,11 @@ impl FrameContext {
     pub fn new(lighting: ShLighting) -> Self {
         let shexp = Shexp::new(lighting.n_bands);
         let lh = LhCubeMap::build(&shexp.tensor, &lighting, LH_FACE_SIZE);
-        FrameContext { shexp, lighting, lh }
+        FrameContext {
+            shexp,
+            lighting,
+            lh,
+        }
     }
 }
 
@@ -96,57 +100,74 @@ pub fn shade_frame_with_logs(
     if let Some(b) = base_logs {
         assert_eq!(b.len(), positions.len() * nc, "one log vector per receiver");
     }
-    out.par_chunks_mut(TASK).enumerate().for_each(|(task, out)| {
-        let base = task * TASK;
-        let p = &positions[base..base + out.len()];
-        let n = &normals[base..base + out.len()];
-        match method {
-            ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
-                let mut f = vec![0.0f32; LANES * nc];
-                let mut g = [0.0f32; MAX_COEFFS];
-                for (b, out) in out.chunks_mut(LANES).enumerate() {
-                    let k = out.len();
-                    accumulate_log_block(&ctx.shexp, &p[b * LANES..b * LANES + k], &n[b * LANES..b * LANES + k], spheres, &mut f);
-                    if let Some(logs) = base_logs {
-                        let first = (base + b * LANES) * nc;
-                        for (a, l) in f[..k * nc].iter_mut().zip(&logs[first..first + k * nc]) {
-                            *a += l;
+    out.par_chunks_mut(TASK)
+        .enumerate()
+        .for_each(|(task, out)| {
+            let base = task * TASK;
+            let p = &positions[base..base + out.len()];
+            let n = &normals[base..base + out.len()];
+            match method {
+                ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
+                    let mut f = vec![0.0f32; LANES * nc];
+                    let mut g = [0.0f32; MAX_COEFFS];
+                    for (b, out) in out.chunks_mut(LANES).enumerate() {
+                        let k = out.len();
+                        accumulate_log_block(
+                            &ctx.shexp,
+                            &p[b * LANES..b * LANES + k],
+                            &n[b * LANES..b * LANES + k],
+                            spheres,
+                            &mut f,
+                        );
+                        if let Some(logs) = base_logs {
+                            let first = (base + b * LANES) * nc;
+                            for (a, l) in f[..k * nc].iter_mut().zip(&logs[first..first + k * nc]) {
+                                *a += l;
+                            }
+                        }
+                        for lane in 0..k {
+                            ctx.shexp
+                                .exp(exp, &f[lane * nc..(lane + 1) * nc], &mut g[..nc]);
+                            out[lane] = ctx.lh.shade(n[b * LANES + lane], &g[..nc]);
                         }
                     }
-                    for lane in 0..k {
-                        ctx.shexp.exp(exp, &f[lane * nc..(lane + 1) * nc], &mut g[..nc]);
-                        out[lane] = ctx.lh.shade(n[b * LANES + lane], &g[..nc]);
+                }
+                ShadeMethod::Visibility(VisibilityMethod::Products) => {
+                    let mut g = vec![0.0f32; LANES * nc];
+                    for (b, out) in out.chunks_mut(LANES).enumerate() {
+                        let k = out.len();
+                        let range = b * LANES..b * LANES + k;
+                        product_visibility_block(
+                            &ctx.shexp,
+                            &p[range.clone()],
+                            &n[range],
+                            spheres,
+                            &mut g,
+                        );
+                        for lane in 0..k {
+                            out[lane] = ctx
+                                .lh
+                                .shade(n[b * LANES + lane], &g[lane * nc..(lane + 1) * nc]);
+                        }
+                    }
+                }
+                ShadeMethod::Visibility(VisibilityMethod::Unshadowed) => {
+                    let mut g = [0.0f32; MAX_COEFFS];
+                    g[0] = SQRT_4PI as f32;
+                    for (i, o) in out.iter_mut().enumerate() {
+                        *o = ctx.lh.shade(n[i], &g[..nc]);
+                    }
+                }
+                ShadeMethod::AmbientOcclusion => {
+                    let mut g = [0.0f32; MAX_COEFFS];
+                    g[0] = SQRT_4PI as f32;
+                    for (i, o) in out.iter_mut().enumerate() {
+                        let ao = ambient_occlusion(p[i], n[i], spheres);
+                        *o = ctx.lh.shade(n[i], &g[..nc]).map(|c| c * ao);
                     }
                 }
             }
-            ShadeMethod::Visibility(VisibilityMethod::Products) => {
-                let mut g = vec![0.0f32; LANES * nc];
-                for (b, out) in out.chunks_mut(LANES).enumerate() {
-                    let k = out.len();
-                    let range = b * LANES..b * LANES + k;
-                    product_visibility_block(&ctx.shexp, &p[range.clone()], &n[range], spheres, &mut g);
-                    for lane in 0..k {
-                        out[lane] = ctx.lh.shade(n[b * LANES + lane], &g[lane * nc..(lane + 1) * nc]);
-                    }
-                }
-            }
-            ShadeMethod::Visibility(VisibilityMethod::Unshadowed) => {
-                let mut g = [0.0f32; MAX_COEFFS];
-                g[0] = SQRT_4PI as f32;
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o = ctx.lh.shade(n[i], &g[..nc]);
-                }
-            }
-            ShadeMethod::AmbientOcclusion => {
-                let mut g = [0.0f32; MAX_COEFFS];
-                g[0] = SQRT_4PI as f32;
-                for (i, o) in out.iter_mut().enumerate() {
-                    let ao = ambient_occlusion(p[i], n[i], spheres);
-                    *o = ctx.lh.shade(n[i], &g[..nc]).map(|c| c * ao);
-                }
-            }
-        }
-    });
+        });
 }
 
 /// Sums the log visibilities of all spheres for up to 8 receivers at once, writing
@@ -155,7 +176,13 @@ pub fn shade_frame_with_logs(
 ///
 /// Same culling, shrink and fade as [`crate::cull::effective_sphere`]; a test checks
 /// the two agree.
-pub fn accumulate_log_block(shexp: &Shexp, positions: &[Vec3], normals: &[Vec3], spheres: &[Sphere], f: &mut [f32]) {
+pub fn accumulate_log_block(
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+    f: &mut [f32],
+) {
     accumulate_log_block_weighted(shexp, positions, normals, spheres, None, f)
 }
 
@@ -170,7 +197,11 @@ pub fn accumulate_log_block_weighted(
     f: &mut [f32],
 ) {
     if let Some(w) = band_weights {
-        assert_eq!(w.len(), spheres.len() * shexp.n_bands(), "one weight per sphere and band");
+        assert_eq!(
+            w.len(),
+            spheres.len() * shexp.n_bands(),
+            "one weight per sphere and band"
+        );
     }
     if positions.is_empty() {
         return;
@@ -191,7 +222,13 @@ pub fn accumulate_log_block_weighted(
 /// its receiver's visibility by every sphere it keeps (a culled lane multiplies by the
 /// unit function, exactly), with the same culling as the SHEXP kernel and the generated
 /// product on SIMD lanes. Writes `n²` coefficients per receiver into `g`.
-pub fn product_visibility_block(shexp: &Shexp, positions: &[Vec3], normals: &[Vec3], spheres: &[Sphere], g: &mut [f32]) {
+pub fn product_visibility_block(
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+    g: &mut [f32],
+) {
     if positions.is_empty() {
         return;
     }
@@ -207,7 +244,13 @@ pub fn product_visibility_block(shexp: &Shexp, positions: &[Vec3], normals: &[Ve
     }
 }
 
-fn product_block<const N: usize, const NC: usize>(shexp: &Shexp, positions: &[Vec3], normals: &[Vec3], spheres: &[Sphere], g: &mut [f32]) {
+fn product_block<const N: usize, const NC: usize>(
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+    g: &mut [f32],
+) {
     let k = positions.len();
     let rec = LaneReceivers::new(positions, normals);
     let zero = f32x8::splat(0.0);
@@ -219,7 +262,9 @@ fn product_block<const N: usize, const NC: usize>(shexp: &Shexp, positions: &[Ve
     let mut tmp = [zero; NC];
     let sqrt_pi = std::f32::consts::PI.sqrt();
     for s in spheres {
-        let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else { continue };
+        let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else {
+            continue;
+        };
         // Culled lanes get α = 0, whose visibility is the unit function.
         let c = keep.blend((one - sin_a * sin_a).max(zero).sqrt(), one);
         // Cap visibility ZH by the Legendre recurrence (experiment::cap_visibility_zh_f32),
@@ -228,8 +273,11 @@ fn product_block<const N: usize, const NC: usize>(shexp: &Shexp, positions: &[Ve
         let (mut p_prev, mut p) = (one, c);
         zh[0] = f32x8::splat(sqrt_pi * prt_sh::rotate::zonal_rotation_scale(0)) * (one + c);
         for l in 1..N {
-            let p_next = (f32x8::splat((2 * l + 1) as f32) * c * p - f32x8::splat(l as f32) * p_prev) * f32x8::splat(1.0 / (l + 1) as f32);
-            let k_l = -(std::f32::consts::PI / (2 * l + 1) as f32).sqrt() * prt_sh::rotate::zonal_rotation_scale(l);
+            let p_next = (f32x8::splat((2 * l + 1) as f32) * c * p
+                - f32x8::splat(l as f32) * p_prev)
+                * f32x8::splat(1.0 / (l + 1) as f32);
+            let k_l = -(std::f32::consts::PI / (2 * l + 1) as f32).sqrt()
+                * prt_sh::rotate::zonal_rotation_scale(l);
             zh[l] = f32x8::splat(k_l) * (p_prev - p_next);
             p_prev = p;
             p = p_next;
@@ -266,7 +314,10 @@ struct LaneReceivers {
 impl LaneReceivers {
     fn new(positions: &[Vec3], normals: &[Vec3]) -> Self {
         debug_assert!((1..=LANES).contains(&positions.len()));
-        LaneReceivers { p: gather3(positions), n: gather3(normals) }
+        LaneReceivers {
+            p: gather3(positions),
+            n: gather3(normals),
+        }
     }
 }
 
@@ -285,7 +336,11 @@ fn lane_cap(rec: &LaneReceivers, s: &Sphere) -> Option<([f32x8; 3], f32x8, f32x8
     let [px, py, pz] = rec.p;
     let [nx, ny, nz] = rec.n;
     let rv = f32x8::splat(r);
-    let (vx, vy, vz) = (f32x8::splat(s.center.x) - px, f32x8::splat(s.center.y) - py, f32x8::splat(s.center.z) - pz);
+    let (vx, vy, vz) = (
+        f32x8::splat(s.center.x) - px,
+        f32x8::splat(s.center.y) - py,
+        f32x8::splat(s.center.z) - pz,
+    );
     let h = vx * nx + vy * ny + vz * nz;
     let above = (h + rv).cmp_gt(zero);
     if above.none() {
@@ -305,8 +360,12 @@ fn lane_cap(rec: &LaneReceivers, s: &Sphere) -> Option<([f32x8; 3], f32x8, f32x8
             let (qx, qy, qz) = (vx - h * nx, vy - h * ny, vz - h * nz); // q₁ − p
             let dist = (qx * qx + qy * qy + qz * qz).sqrt();
             let rho = (rv * rv - h * h).max(zero).sqrt();
-            let fade_dist = rho.cmp_gt(zero).blend(((dist - rho) / rho).max(zero).min(one), one);
-            let blend = (h * f32x8::splat(1.0 / (FADE_BLEND * r))).max(zero).min(one);
+            let fade_dist = rho
+                .cmp_gt(zero)
+                .blend(((dist - rho) / rho).max(zero).min(one), one);
+            let blend = (h * f32x8::splat(1.0 / (FADE_BLEND * r)))
+                .max(zero)
+                .min(one);
             radius *= fade_dist + (one - fade_dist) * blend;
         }
         (shift, radius)
@@ -320,7 +379,11 @@ fn lane_cap(rec: &LaneReceivers, s: &Sphere) -> Option<([f32x8; 3], f32x8, f32x8
     }
     let at_centre = d.cmp_gt(zero);
     let inv_d = at_centre.blend(one / d, zero);
-    let dir = [at_centre.blend(wx * inv_d, nx), at_centre.blend(wy * inv_d, ny), at_centre.blend(wz * inv_d, nz)];
+    let dir = [
+        at_centre.blend(wx * inv_d, nx),
+        at_centre.blend(wy * inv_d, ny),
+        at_centre.blend(wz * inv_d, nz),
+    ];
     let sin_a = at_centre.blend((radius * inv_d).min(one), one);
     Some((dir, sin_a, keep))
 }
@@ -343,7 +406,9 @@ fn block<const N: usize, const NC: usize>(
     let max_index = f32x8::splat((n_samples - 1) as f32);
     let mut y = [zero; NC];
     for (si, s) in spheres.iter().enumerate() {
-        let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else { continue };
+        let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else {
+            continue;
+        };
         let alpha = sin_a.asin();
         // Table lookup per lane (a gather), linear in α; culled lanes get zero weight.
         let x = (alpha * to_index).max(zero).min(max_index);

@@ -33,7 +33,11 @@ pub struct HierarchyConfig {
 
 impl Default for HierarchyConfig {
     fn default() -> Self {
-        HierarchyConfig { theta_max_deg: 80.0, theta_min_deg: 20.0, cluster_size: 64 }
+        HierarchyConfig {
+            theta_max_deg: 80.0,
+            theta_min_deg: 20.0,
+            cluster_size: 64,
+        }
     }
 }
 
@@ -49,9 +53,20 @@ pub struct ClusterCut {
 }
 
 /// Clusters receivers and cuts the sphere tree for each cluster.
-pub fn plan(ctx: &FrameContext, positions: &[Vec3], spheres: &[Sphere], config: &HierarchyConfig) -> Vec<ClusterCut> {
+pub fn plan(
+    ctx: &FrameContext,
+    positions: &[Vec3],
+    spheres: &[Sphere],
+    config: &HierarchyConfig,
+) -> Vec<ClusterCut> {
     let n = ctx.shexp.n_bands();
-    let set = SphereSet { spheres: spheres.iter().copied().filter(|s| s.radius > 0.0 && s.center.is_finite()).collect() };
+    let set = SphereSet {
+        spheres: spheres
+            .iter()
+            .copied()
+            .filter(|s| s.radius > 0.0 && s.center.is_finite())
+            .collect(),
+    };
     let tree = SphereTree::build(&set);
     let theta_max = (config.theta_max_deg / n as f32).to_radians();
     let theta_min = (config.theta_min_deg / n as f32).to_radians();
@@ -72,7 +87,11 @@ pub fn plan(ctx: &FrameContext, positions: &[Vec3], spheres: &[Sphere], config: 
                     band_weights.extend(ratio_vector(ctx, ball.center, &node.sphere, &fine));
                 }
             }
-            ClusterCut { receivers, spheres: cut_spheres, band_weights }
+            ClusterCut {
+                receivers,
+                spheres: cut_spheres,
+                band_weights,
+            }
         })
         .collect()
 }
@@ -104,7 +123,9 @@ fn ratio_vector(ctx: &FrameContext, p: Vec3, node: &Sphere, fine: &[Sphere]) -> 
                 continue;
             }
             let alpha = prt_sh::zonal::sphere_cap_angle(s.radius, d);
-            ctx.shexp.log_table.accumulate((v / d).to_array(), alpha, None, acc);
+            ctx.shexp
+                .log_table
+                .accumulate((v / d).to_array(), alpha, None, acc);
         }
     };
     let mut f_node = [0.0f32; MAX_COEFFS];
@@ -124,7 +145,10 @@ fn ratio_vector(ctx: &FrameContext, p: Vec3, node: &Sphere, fine: &[Sphere]) -> 
 
 /// Receiver indices in Morton order of their positions, cut into runs of `size`.
 fn clusters(positions: &[Vec3], size: usize) -> Vec<Vec<u32>> {
-    let (lo, hi) = positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let (lo, hi) = positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
     let spread = |v: u32| -> u64 {
         let mut x = v as u64 & 0x3ff;
@@ -138,17 +162,29 @@ fn clusters(positions: &[Vec3], size: usize) -> Vec<Vec<u32>> {
         .enumerate()
         .map(|(i, &p)| {
             let q = ((p - lo) * scale).max(Vec3::ZERO);
-            (spread(q.x as u32) | (spread(q.y as u32) << 1) | (spread(q.z as u32) << 2), i as u32)
+            (
+                spread(q.x as u32) | (spread(q.y as u32) << 1) | (spread(q.z as u32) << 2),
+                i as u32,
+            )
         })
         .collect();
     keyed.sort_unstable();
-    keyed.chunks(size).map(|c| c.iter().map(|&(_, i)| i).collect()).collect()
+    keyed
+        .chunks(size)
+        .map(|c| c.iter().map(|&(_, i)| i).collect())
+        .collect()
 }
 
 fn bounding_ball(positions: &[Vec3], idx: &[u32]) -> Sphere {
     let c = idx.iter().map(|&i| positions[i as usize]).sum::<Vec3>() / idx.len() as f32;
-    let r = idx.iter().map(|&i| (positions[i as usize] - c).length()).fold(0.0, f32::max);
-    Sphere { center: c, radius: r }
+    let r = idx
+        .iter()
+        .map(|&i| (positions[i as usize] - c).length())
+        .fold(0.0, f32::max);
+    Sphere {
+        center: c,
+        radius: r,
+    }
 }
 
 /// [`crate::shade_frame`] for SHEXP with hierarchical culling: exit radiance for albedo 1
@@ -169,15 +205,27 @@ pub fn shade_frame_hierarchical(
     let results: Vec<(Vec<u32>, Vec<[f32; 3]>, usize)> = cuts
         .par_iter()
         .map(|cut| {
-            let p: Vec<Vec3> = cut.receivers.iter().map(|&i| positions[i as usize]).collect();
+            let p: Vec<Vec3> = cut
+                .receivers
+                .iter()
+                .map(|&i| positions[i as usize])
+                .collect();
             let nrm: Vec<Vec3> = cut.receivers.iter().map(|&i| normals[i as usize]).collect();
             let mut f = vec![0.0f32; LANES * nc];
             let mut g = [0.0f32; MAX_COEFFS];
             let mut shaded = Vec::with_capacity(p.len());
             for (pb, nb) in p.chunks(LANES).zip(nrm.chunks(LANES)) {
-                accumulate_log_block_weighted(&ctx.shexp, pb, nb, &cut.spheres, Some(&cut.band_weights), &mut f);
+                accumulate_log_block_weighted(
+                    &ctx.shexp,
+                    pb,
+                    nb,
+                    &cut.spheres,
+                    Some(&cut.band_weights),
+                    &mut f,
+                );
                 for lane in 0..pb.len() {
-                    ctx.shexp.exp(method, &f[lane * nc..(lane + 1) * nc], &mut g[..nc]);
+                    ctx.shexp
+                        .exp(method, &f[lane * nc..(lane + 1) * nc], &mut g[..nc]);
                     shaded.push(ctx.lh.shade(nb[lane], &g[..nc]));
                 }
             }

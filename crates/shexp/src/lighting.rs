@@ -28,7 +28,11 @@ impl ShLighting {
     /// with `window` applied.
     pub fn from_rgb(rgb: &[[f32; 3]], window: Window) -> Self {
         let n_bands = (rgb.len() as f64).sqrt() as usize;
-        assert_eq!(n_coeffs(n_bands), rgb.len(), "coefficient count must be a square");
+        assert_eq!(
+            n_coeffs(n_bands),
+            rgb.len(),
+            "coefficient count must be a square"
+        );
         let mut coeffs: [Vec<f32>; 3] = std::array::from_fn(|c| rgb.iter().map(|v| v[c]).collect());
         for ch in &mut coeffs {
             window.apply(ch);
@@ -58,9 +62,16 @@ impl LhCubeMap {
     /// the normal; [`crate::frame::LH_FACE_SIZE`] = 64 keeps the bilinear error ≲ 0.3%).
     pub fn build(tensor: &TripleProduct, lighting: &ShLighting, face_size: usize) -> Self {
         let n = lighting.n_bands;
-        assert_eq!(tensor.n_bands(), n, "tensor and lighting band counts differ");
+        assert_eq!(
+            tensor.n_bands(),
+            n,
+            "tensor and lighting band counts differ"
+        );
         let nc = n_coeffs(n);
-        let h_zh: Vec<f32> = clamped_cosine_zh(n).iter().map(|h| (h / std::f64::consts::PI) as f32).collect();
+        let h_zh: Vec<f32> = clamped_cosine_zh(n)
+            .iter()
+            .map(|h| (h / std::f64::consts::PI) as f32)
+            .collect();
         let mut data = vec![0.0f32; 6 * face_size * face_size * 3 * nc];
         let mut h = [0.0f32; MAX_COEFFS];
         for face in 0..6 {
@@ -78,7 +89,11 @@ impl LhCubeMap {
                 }
             }
         }
-        LhCubeMap { n_bands: n, face_size, data }
+        LhCubeMap {
+            n_bands: n,
+            face_size,
+            data,
+        }
     }
 
     /// Band count.
@@ -100,7 +115,12 @@ impl LhCubeMap {
         let f = face as usize;
         let texel = |i: usize, j: usize| &self.data[((f * fs + j) * fs + i) * 3 * nc..][..3 * nc];
         let (a, b, c, d) = (texel(i0, j0), texel(i1, j0), texel(i0, j1), texel(i1, j1));
-        let (wa, wb, wc, wd) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
+        let (wa, wb, wc, wd) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
         for k in 0..3 * nc {
             out[k] = wa * a[k] + wb * b[k] + wc * c[k] + wd * d[k];
         }
@@ -120,7 +140,10 @@ impl LhCubeMap {
 pub fn lh_exact(tensor: &TripleProduct, lighting: &ShLighting, normal: Vec3) -> Vec<f32> {
     let n = lighting.n_bands;
     let nc = n_coeffs(n);
-    let h_zh: Vec<f32> = clamped_cosine_zh(n).iter().map(|h| (h / std::f64::consts::PI) as f32).collect();
+    let h_zh: Vec<f32> = clamped_cosine_zh(n)
+        .iter()
+        .map(|h| (h / std::f64::consts::PI) as f32)
+        .collect();
     let mut h = vec![0.0f32; nc];
     rotate_zonal(&h_zh, normal.to_array(), &mut h);
     let mut out = vec![0.0f32; 3 * nc];
@@ -140,12 +163,23 @@ pub struct GlossyLobe {
 impl GlossyLobe {
     /// The lobe of Phong `exponent` on `n_bands` bands.
     pub fn new(n_bands: usize, exponent: f32) -> Self {
-        GlossyLobe { zh: prt_sh::phong_lobe_zh(n_bands, exponent as f64).iter().map(|&x| x as f32).collect() }
+        GlossyLobe {
+            zh: prt_sh::phong_lobe_zh(n_bands, exponent as f64)
+                .iter()
+                .map(|&x| x as f32)
+                .collect(),
+        }
     }
 
     /// Glossy exit radiance for visibility `g` and reflection direction `reflect_dir`:
     /// `Σ b_l √(4π/(2l+1)) y_lm(r) (L * g)_lm`, one SH product per channel.
-    pub fn shade(&self, tensor: &TripleProduct, lighting: &ShLighting, g: &[f32], reflect_dir: Vec3) -> [f32; 3] {
+    pub fn shade(
+        &self,
+        tensor: &TripleProduct,
+        lighting: &ShLighting,
+        g: &[f32],
+        reflect_dir: Vec3,
+    ) -> [f32; 3] {
         let nc = n_coeffs(self.zh.len());
         let mut lobe = [0.0f32; MAX_COEFFS];
         rotate_zonal(&self.zh, reflect_dir.to_array(), &mut lobe[..nc]);
@@ -160,6 +194,12 @@ impl GlossyLobe {
 /// Glossy exit radiance through a normalised Phong lobe of `exponent` about the
 /// reflection direction `reflect_dir` (builds a [`GlossyLobe`]; reuse one when shading
 /// many receivers).
-pub fn shade_glossy(tensor: &TripleProduct, lighting: &ShLighting, g: &[f32], reflect_dir: Vec3, exponent: f32) -> [f32; 3] {
+pub fn shade_glossy(
+    tensor: &TripleProduct,
+    lighting: &ShLighting,
+    g: &[f32],
+    reflect_dir: Vec3,
+    exponent: f32,
+) -> [f32; 3] {
     GlossyLobe::new(lighting.n_bands, exponent).shade(tensor, lighting, g, reflect_dir)
 }

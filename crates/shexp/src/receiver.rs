@@ -37,7 +37,9 @@ pub fn accumulate_log(shexp: &Shexp, p: Vec3, n: Vec3, spheres: &[Sphere], f: &m
     let mut seen = 0;
     for s in spheres {
         if let Some(cap) = seen_cap(p, n, s.center, s.radius) {
-            shexp.log_table.accumulate(cap.dir.to_array(), cap.alpha, None, &mut f[..nc]);
+            shexp
+                .log_table
+                .accumulate(cap.dir.to_array(), cap.alpha, None, &mut f[..nc]);
             seen += 1;
         }
     }
@@ -57,7 +59,14 @@ pub fn product_visibility(shexp: &Shexp, p: Vec3, n: Vec3, spheres: &[Sphere], g
 }
 
 /// The receiver's SH visibility `g` by `method`.
-pub fn receiver_visibility(shexp: &Shexp, method: VisibilityMethod, p: Vec3, n: Vec3, spheres: &[Sphere], g: &mut [f32]) {
+pub fn receiver_visibility(
+    shexp: &Shexp,
+    method: VisibilityMethod,
+    p: Vec3,
+    n: Vec3,
+    spheres: &[Sphere],
+    g: &mut [f32],
+) {
     let nc = n_coeffs(shexp.n_bands());
     match method {
         VisibilityMethod::Shexp(m) => {

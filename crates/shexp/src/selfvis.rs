@@ -41,7 +41,7 @@ pub fn bake_self_visibility(
     shexp: &Shexp,
     positions: &[Vec3],
     normals: &[Vec3],
-    accel: &prt_accel::Scene,
+    accel: &prt_accel::Bvh,
     config: &SelfVisibilityConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> SelfVisibilityBake {
@@ -59,8 +59,13 @@ pub fn bake_self_visibility(
             let mut proj = Projector::<1>::new(n);
             for s in 0..total {
                 let dir = sample_uniform_sphere(crate::truth::stratum(s, side, &mut rng));
-                let visible = dir.dot(nrm) <= 0.0 || !accel.occluded(&Ray::new(origin, dir), f32::INFINITY);
-                proj.add(dir.to_array(), 4.0 * std::f64::consts::PI / total as f64, [visible as u8 as f32]);
+                let visible =
+                    dir.dot(nrm) <= 0.0 || !accel.occluded(&Ray::new(origin, dir), f32::INFINITY);
+                proj.add(
+                    dir.to_array(),
+                    4.0 * std::f64::consts::PI / total as f64,
+                    [visible as u8 as f32],
+                );
             }
             let g = proj.channel(0);
             let f = log_exact(&shexp.tensor, &g[..nc], LOG_EPSILON);
@@ -84,6 +89,8 @@ impl SelfVisibilityBake {
         let rows = [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[j][i] as f64));
         let rot = ShRotation::from_matrix(self.n_bands, rows);
         out.resize(self.logs.len(), 0.0);
-        out.par_chunks_mut(nc).zip(self.logs.par_chunks(nc)).for_each(|(o, f)| rot.apply(f, o));
+        out.par_chunks_mut(nc)
+            .zip(self.logs.par_chunks(nc))
+            .for_each(|(o, f)| rot.apply(f, o));
     }
 }

@@ -32,7 +32,11 @@ pub struct TruthConfig {
 
 impl Default for TruthConfig {
     fn default() -> Self {
-        TruthConfig { n_samples: 1024, seed: 7, offset: 1e-4 }
+        TruthConfig {
+            n_samples: 1024,
+            seed: 7,
+            offset: 1e-4,
+        }
     }
 }
 
@@ -40,14 +44,22 @@ impl Default for TruthConfig {
 fn seen_spheres(p: Vec3, n: Vec3, spheres: &[Sphere]) -> Vec<Sphere> {
     spheres
         .iter()
-        .filter_map(|s| effective_sphere(p, n, s.center, s.radius).map(|(c, r)| Sphere { center: c, radius: r }))
+        .filter_map(|s| {
+            effective_sphere(p, n, s.center, s.radius).map(|(c, r)| Sphere {
+                center: c,
+                radius: r,
+            })
+        })
         .collect()
 }
 
 /// Stratum `s` of a `side × side` grid over [0,1)², jittered.
 pub(crate) fn stratum(s: usize, side: usize, rng: &mut Rng) -> Vec2 {
     let j = rng.uniform_vec2();
-    let u = Vec2::new(((s % side) as f32 + j.x) / side as f32, ((s / side) as f32 + j.y) / side as f32);
+    let u = Vec2::new(
+        ((s % side) as f32 + j.x) / side as f32,
+        ((s / side) as f32 + j.y) / side as f32,
+    );
     u.min(Vec2::splat(1.0 - f32::EPSILON))
 }
 
@@ -58,7 +70,11 @@ fn directions(n: Vec3, index: usize, config: &TruthConfig) -> impl Iterator<Item
     let side = (config.n_samples as f64).sqrt() as usize;
     let stratified = side * side == config.n_samples;
     (0..config.n_samples).map(move |s| {
-        let u = if stratified { stratum(s, side, &mut rng) } else { rng.uniform_vec2().min(Vec2::splat(1.0 - f32::EPSILON)) };
+        let u = if stratified {
+            stratum(s, side, &mut rng)
+        } else {
+            rng.uniform_vec2().min(Vec2::splat(1.0 - f32::EPSILON))
+        };
         frame.to_world(sample_cosine_hemisphere(u))
     })
 }
@@ -80,7 +96,10 @@ pub fn raytrace_spheres(
             let mut sum = [0.0f64; 3];
             for dir in directions(n, i, config) {
                 let ray = Ray::new(p, dir);
-                if !seen.iter().any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some()) {
+                if !seen
+                    .iter()
+                    .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some())
+                {
                     let l = lighting.eval(dir);
                     for c in 0..3 {
                         sum[c] += l[c] as f64;
@@ -95,7 +114,7 @@ pub fn raytrace_spheres(
 /// Exit radiance (albedo 1) with binary visibility against the triangles of `accel`.
 pub fn raytrace_mesh(
     lighting: &ShLighting,
-    accel: &prt_accel::Scene,
+    accel: &prt_accel::Bvh,
     positions: &[Vec3],
     normals: &[Vec3],
     config: &TruthConfig,
@@ -141,8 +160,14 @@ pub fn projected_visibility(
             for s in 0..total {
                 let dir = prt_geom::sampling::sample_uniform_sphere(stratum(s, side, &mut rng));
                 let ray = Ray::new(p, dir);
-                let visible = !seen.iter().any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some());
-                proj.add(dir.to_array(), 4.0 * std::f64::consts::PI / total as f64, [visible as u8 as f32]);
+                let visible = !seen
+                    .iter()
+                    .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some());
+                proj.add(
+                    dir.to_array(),
+                    4.0 * std::f64::consts::PI / total as f64,
+                    [visible as u8 as f32],
+                );
             }
             proj.channel(0)
         })

@@ -28,17 +28,29 @@ fn test_lighting(n_bands: usize) -> ShLighting {
     ShLighting::from_rgb(&rgb, Window::shexp_default(n_bands))
 }
 
-fn random_scene(rng: &mut Rng, n_receivers: usize, n_spheres: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Sphere>) {
+fn random_scene(
+    rng: &mut Rng,
+    n_receivers: usize,
+    n_spheres: usize,
+) -> (Vec<Vec3>, Vec<Vec3>, Vec<Sphere>) {
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     for _ in 0..n_receivers {
-        positions.push(Vec3::new(rng.uniform_f32() * 4.0 - 2.0, rng.uniform_f32() * 0.5, rng.uniform_f32() * 4.0 - 2.0));
+        positions.push(Vec3::new(
+            rng.uniform_f32() * 4.0 - 2.0,
+            rng.uniform_f32() * 0.5,
+            rng.uniform_f32() * 4.0 - 2.0,
+        ));
         let n = Vec3::new(rng.uniform_f32() - 0.5, 1.0, rng.uniform_f32() - 0.5).normalize();
         normals.push(n);
     }
     let spheres = (0..n_spheres)
         .map(|_| Sphere {
-            center: Vec3::new(rng.uniform_f32() * 4.0 - 2.0, rng.uniform_f32() * 1.5, rng.uniform_f32() * 4.0 - 2.0),
+            center: Vec3::new(
+                rng.uniform_f32() * 4.0 - 2.0,
+                rng.uniform_f32() * 1.5,
+                rng.uniform_f32() * 4.0 - 2.0,
+            ),
             radius: 0.05 + 0.4 * rng.uniform_f32(),
         })
         .collect();
@@ -53,13 +65,28 @@ fn simd_block_matches_the_scalar_receiver() {
         let mut rng = Rng::new(3 + n_bands as u64);
         let (positions, normals, mut spheres) = random_scene(&mut rng, 13, 40);
         // Edge cases: zero radius, a receiver inside a sphere, a sphere on the plane.
-        spheres.push(Sphere { center: positions[0], radius: 0.0 });
-        spheres.push(Sphere { center: positions[1] + normals[1] * 0.1, radius: 0.3 });
-        spheres.push(Sphere { center: positions[2] - normals[2] * 0.05, radius: 0.2 });
+        spheres.push(Sphere {
+            center: positions[0],
+            radius: 0.0,
+        });
+        spheres.push(Sphere {
+            center: positions[1] + normals[1] * 0.1,
+            radius: 0.3,
+        });
+        spheres.push(Sphere {
+            center: positions[2] - normals[2] * 0.05,
+            radius: 0.2,
+        });
         for chunk in 0..2 {
             let range = chunk * 8..(chunk * 8 + 8).min(positions.len());
             let mut f = vec![0.0f32; 8 * nc];
-            accumulate_log_block(&ctx.shexp, &positions[range.clone()], &normals[range.clone()], &spheres, &mut f);
+            accumulate_log_block(
+                &ctx.shexp,
+                &positions[range.clone()],
+                &normals[range.clone()],
+                &spheres,
+                &mut f,
+            );
             for (lane, i) in range.enumerate() {
                 let mut scalar = vec![0.0f32; nc];
                 accumulate_log(&ctx.shexp, positions[i], normals[i], &spheres, &mut scalar);
@@ -67,7 +94,10 @@ fn simd_block_matches_the_scalar_receiver() {
                 // Same arithmetic in a different order plus SIMD asin/sqrt: f32 noise,
                 // amplified where a receiver sits inside a sphere (α → π/2, where the
                 // log table is steepest).
-                assert!(e < 2e-3, "n={n_bands} receiver {i}: relative difference {e}");
+                assert!(
+                    e < 2e-3,
+                    "n={n_bands} receiver {i}: relative difference {e}"
+                );
             }
         }
     }
@@ -91,7 +121,11 @@ fn lh_cube_map_matches_the_exact_product() {
     // Bilinear interpolation of a smooth polynomial on 64² faces, clamped at face
     // edges (no interpolation across faces): measured worst 2.7e-3, mean 3e-4.
     println!("LH cube map: worst {worst}, mean {}", sum / 200.0);
-    assert!(worst < 5e-3 && sum / 200.0 < 1e-3, "worst {worst}, mean {}", sum / 200.0);
+    assert!(
+        worst < 5e-3 && sum / 200.0 < 1e-3,
+        "worst {worst}, mean {}",
+        sum / 200.0
+    );
 }
 
 #[test]
@@ -100,7 +134,14 @@ fn no_blockers_gives_the_unshadowed_result_for_every_method() {
     let mut rng = Rng::new(9);
     let (positions, normals, _) = random_scene(&mut rng, 20, 0);
     let mut base = vec![[0.0f32; 3]; 20];
-    shade_frame(&ctx, ShadeMethod::Visibility(VisibilityMethod::Unshadowed), &positions, &normals, &[], &mut base);
+    shade_frame(
+        &ctx,
+        ShadeMethod::Visibility(VisibilityMethod::Unshadowed),
+        &positions,
+        &normals,
+        &[],
+        &mut base,
+    );
     for method in [
         ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)),
         ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 })),
@@ -111,7 +152,10 @@ fn no_blockers_gives_the_unshadowed_result_for_every_method() {
         shade_frame(&ctx, method, &positions, &normals, &[], &mut out);
         for i in 0..20 {
             for c in 0..3 {
-                assert!((out[i][c] - base[i][c]).abs() < 1e-5 * base[i][c].abs().max(1.0), "{method:?}");
+                assert!(
+                    (out[i][c] - base[i][c]).abs() < 1e-5 * base[i][c].abs().max(1.0),
+                    "{method:?}"
+                );
             }
         }
     }
@@ -126,42 +170,86 @@ fn methods_agree_with_ray_traced_ground_truth() {
     let ctx = FrameContext::new(lighting.clone());
     let mut rng = Rng::new(21);
     let n = 300;
-    let positions: Vec<Vec3> = (0..n).map(|_| Vec3::new(rng.uniform_f32() * 3.0 - 1.5, 0.0, rng.uniform_f32() * 3.0 - 1.5)).collect();
+    let positions: Vec<Vec3> = (0..n)
+        .map(|_| {
+            Vec3::new(
+                rng.uniform_f32() * 3.0 - 1.5,
+                0.0,
+                rng.uniform_f32() * 3.0 - 1.5,
+            )
+        })
+        .collect();
     let normals = vec![Vec3::Y; n];
     let spheres: Vec<Sphere> = (0..12)
         .map(|_| Sphere {
-            center: Vec3::new(rng.uniform_f32() * 3.0 - 1.5, 0.3 + rng.uniform_f32() * 0.8, rng.uniform_f32() * 3.0 - 1.5),
+            center: Vec3::new(
+                rng.uniform_f32() * 3.0 - 1.5,
+                0.3 + rng.uniform_f32() * 0.8,
+                rng.uniform_f32() * 3.0 - 1.5,
+            ),
             radius: 0.1 + 0.2 * rng.uniform_f32(),
         })
         .collect();
-    let config = TruthConfig { n_samples: 1024, ..TruthConfig::default() };
+    let config = TruthConfig {
+        n_samples: 1024,
+        ..TruthConfig::default()
+    };
     let truth = raytrace_spheres(&lighting, &positions, &normals, &spheres, &config);
     let projected = projected_visibility(n_bands, &positions, &normals, &spheres, &config);
     let luminance = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
     let mean_err = |out: &[[f32; 3]]| -> f64 {
-        out.iter().zip(&truth).map(|(a, b)| ((luminance(*a) - luminance(*b)).abs() / luminance(*b)) as f64).sum::<f64>() / n as f64
+        out.iter()
+            .zip(&truth)
+            .map(|(a, b)| ((luminance(*a) - luminance(*b)).abs() / luminance(*b)) as f64)
+            .sum::<f64>()
+            / n as f64
     };
     // SH truncation alone: shade the projected ray-cast visibility.
-    let truncated: Vec<[f32; 3]> = (0..n).map(|i| ctx.lh.shade(normals[i], &projected[i])).collect();
+    let truncated: Vec<[f32; 3]> = (0..n)
+        .map(|i| ctx.lh.shade(normals[i], &projected[i]))
+        .collect();
     let e_trunc = mean_err(&truncated);
     let mut report = vec![("sh-truncation".to_string(), e_trunc)];
     // Measured: truncation 0.98%, products 0.80%, exact 0.82%, HYB 0.88%, PS* 0.82%, OL 1.13%.
     for (method, bound) in [
         (VisibilityMethod::Products, 1.1),
         (VisibilityMethod::Shexp(ExpMethod::Exact), 1.1),
-        (VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 }), 1.1),
-        (VisibilityMethod::Shexp(ExpMethod::PsStar { terms: 4, squarings: 2 }), 1.1),
+        (
+            VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 }),
+            1.1,
+        ),
+        (
+            VisibilityMethod::Shexp(ExpMethod::PsStar {
+                terms: 4,
+                squarings: 2,
+            }),
+            1.1,
+        ),
         (VisibilityMethod::Shexp(ExpMethod::Ol), 1.4),
     ] {
         let mut out = vec![[0.0f32; 3]; n];
-        shade_frame(&ctx, ShadeMethod::Visibility(method), &positions, &normals, &spheres, &mut out);
+        shade_frame(
+            &ctx,
+            ShadeMethod::Visibility(method),
+            &positions,
+            &normals,
+            &spheres,
+            &mut out,
+        );
         let e = mean_err(&out);
         report.push((method.label(), e));
         // Each method stays within a small multiple of the truncation error plus 0.2%.
-        assert!(e < bound * e_trunc + 0.002, "{}: {e} vs truncation {e_trunc}", method.label());
+        assert!(
+            e < bound * e_trunc + 0.002,
+            "{}: {e} vs truncation {e_trunc}",
+            method.label()
+        );
     }
     println!("{report:?}");
-    assert!(e_trunc < 0.05, "4-band truncation error on this scene: {e_trunc}");
+    assert!(
+        e_trunc < 0.05,
+        "4-band truncation error on this scene: {e_trunc}"
+    );
 }
 
 #[test]
@@ -170,14 +258,32 @@ fn simd_product_baseline_matches_the_scalar_receiver() {
     let mut rng = Rng::new(31);
     let (positions, normals, spheres) = random_scene(&mut rng, 10, 20);
     let mut out = vec![[0.0f32; 3]; 10];
-    shade_frame(&ctx, ShadeMethod::Visibility(VisibilityMethod::Products), &positions, &normals, &spheres, &mut out);
+    shade_frame(
+        &ctx,
+        ShadeMethod::Visibility(VisibilityMethod::Products),
+        &positions,
+        &normals,
+        &spheres,
+        &mut out,
+    );
     for i in 0..10 {
         let mut g = vec![0.0f32; 16];
-        receiver_visibility(&ctx.shexp, VisibilityMethod::Products, positions[i], normals[i], &spheres, &mut g);
+        receiver_visibility(
+            &ctx.shexp,
+            VisibilityMethod::Products,
+            positions[i],
+            normals[i],
+            &spheres,
+            &mut g,
+        );
         let s = ctx.lh.shade(normals[i], &g);
         // The frame runs the 8-lane kernel (SIMD sqrt and recurrences): f32 rounding only.
         for c in 0..3 {
-            assert!((s[c] - out[i][c]).abs() <= 1e-4 * s[c].abs().max(1e-2), "receiver {i}: {s:?} vs {:?}", out[i]);
+            assert!(
+                (s[c] - out[i][c]).abs() <= 1e-4 * s[c].abs().max(1e-2),
+                "receiver {i}: {s:?} vs {:?}",
+                out[i]
+            );
         }
     }
 }
@@ -190,15 +296,31 @@ fn hierarchy_with_a_tiny_cut_angle_equals_the_flat_frame() {
     let (positions, normals, spheres) = random_scene(&mut rng, 100, 30);
     let method = ExpMethod::Hyb { threshold: 0.25 };
     let mut flat = vec![[0.0f32; 3]; 100];
-    shade_frame(&ctx, ShadeMethod::Visibility(VisibilityMethod::Shexp(method)), &positions, &normals, &spheres, &mut flat);
-    let config = HierarchyConfig { theta_max_deg: 1e-4, theta_min_deg: 1e-5, cluster_size: 16 };
+    shade_frame(
+        &ctx,
+        ShadeMethod::Visibility(VisibilityMethod::Shexp(method)),
+        &positions,
+        &normals,
+        &spheres,
+        &mut flat,
+    );
+    let config = HierarchyConfig {
+        theta_max_deg: 1e-4,
+        theta_min_deg: 1e-5,
+        cluster_size: 16,
+    };
     let mut tree = vec![[0.0f32; 3]; 100];
-    let per_receiver = shade_frame_hierarchical(&ctx, method, &positions, &normals, &spheres, &config, &mut tree);
+    let per_receiver = shade_frame_hierarchical(
+        &ctx, method, &positions, &normals, &spheres, &config, &mut tree,
+    );
     assert_eq!(per_receiver, 30.0, "every leaf, once");
     for i in 0..100 {
         for c in 0..3 {
             // Same spheres summed in tree order instead of list order.
-            assert!((tree[i][c] - flat[i][c]).abs() <= 1e-4 * flat[i][c].abs().max(1e-3), "receiver {i}");
+            assert!(
+                (tree[i][c] - flat[i][c]).abs() <= 1e-4 * flat[i][c].abs().max(1e-3),
+                "receiver {i}"
+            );
         }
     }
 }
@@ -211,26 +333,67 @@ fn hierarchy_cuts_far_spheres_and_stays_close_to_the_flat_frame() {
     let mut rng = Rng::new(91);
     let side = 40;
     let positions: Vec<Vec3> = (0..side * side)
-        .map(|i| Vec3::new((i % side) as f32 / side as f32 * 8.0 - 4.0, 0.0, (i / side) as f32 / side as f32 * 8.0 - 4.0))
+        .map(|i| {
+            Vec3::new(
+                (i % side) as f32 / side as f32 * 8.0 - 4.0,
+                0.0,
+                (i / side) as f32 / side as f32 * 8.0 - 4.0,
+            )
+        })
         .collect();
     let normals = vec![Vec3::Y; positions.len()];
     let spheres: Vec<Sphere> = (0..400)
         .map(|_| Sphere {
-            center: Vec3::new(rng.uniform_f32() * 8.0 - 4.0, 0.2 + rng.uniform_f32() * 0.6, rng.uniform_f32() * 8.0 - 4.0),
+            center: Vec3::new(
+                rng.uniform_f32() * 8.0 - 4.0,
+                0.2 + rng.uniform_f32() * 0.6,
+                rng.uniform_f32() * 8.0 - 4.0,
+            ),
             radius: 0.04 + 0.06 * rng.uniform_f32(),
         })
         .collect();
     let method = ExpMethod::Hyb { threshold: 0.25 };
     let mut flat = vec![[0.0f32; 3]; positions.len()];
-    shade_frame(&ctx, ShadeMethod::Visibility(VisibilityMethod::Shexp(method)), &positions, &normals, &spheres, &mut flat);
+    shade_frame(
+        &ctx,
+        ShadeMethod::Visibility(VisibilityMethod::Shexp(method)),
+        &positions,
+        &normals,
+        &spheres,
+        &mut flat,
+    );
     let mut tree = vec![[0.0f32; 3]; positions.len()];
-    let per_receiver = shade_frame_hierarchical(&ctx, method, &positions, &normals, &spheres, &HierarchyConfig::default(), &mut tree);
+    let per_receiver = shade_frame_hierarchical(
+        &ctx,
+        method,
+        &positions,
+        &normals,
+        &spheres,
+        &HierarchyConfig::default(),
+        &mut tree,
+    );
     let lum = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
     let mean = flat.iter().map(|c| lum(*c) as f64).sum::<f64>() / flat.len() as f64;
-    let rms = (flat.iter().zip(&tree).map(|(a, b)| ((lum(*a) - lum(*b)) as f64).powi(2)).sum::<f64>() / flat.len() as f64).sqrt();
-    println!("hierarchy: {per_receiver:.1} blockers per receiver instead of 400, relative RMS {:.4}", rms / mean);
-    assert!(per_receiver < 200.0, "the cut merges far spheres: {per_receiver}");
-    assert!(rms / mean < 0.02, "relative RMS difference to the flat frame {}", rms / mean);
+    let rms = (flat
+        .iter()
+        .zip(&tree)
+        .map(|(a, b)| ((lum(*a) - lum(*b)) as f64).powi(2))
+        .sum::<f64>()
+        / flat.len() as f64)
+        .sqrt();
+    println!(
+        "hierarchy: {per_receiver:.1} blockers per receiver instead of 400, relative RMS {:.4}",
+        rms / mean
+    );
+    assert!(
+        per_receiver < 200.0,
+        "the cut merges far spheres: {per_receiver}"
+    );
+    assert!(
+        rms / mean < 0.02,
+        "relative RMS difference to the flat frame {}",
+        rms / mean
+    );
 }
 
 #[test]
@@ -244,12 +407,17 @@ fn glossy_lobe_shading_matches_direct_integration() {
     let ctx = FrameContext::new(lighting.clone());
     let r = Vec3::new(0.3, 0.8, -0.52).normalize();
     let mut g = vec![0.0f32; 16];
-    ctx.shexp.log_table.accumulate([0.0, 1.0, 0.0], 0.5, None, &mut g);
+    ctx.shexp
+        .log_table
+        .accumulate([0.0, 1.0, 0.0], 0.5, None, &mut g);
     let mut vis = vec![0.0f32; 16];
     ctx.shexp.exp(ExpMethod::Exact, &g, &mut vis);
     let exponent = 8.0;
     let fast = shade_glossy(&ctx.shexp.tensor, &lighting, &vis, r, exponent);
-    let lobe_zh: Vec<f32> = prt_sh::phong_lobe_zh(n_bands, exponent as f64).iter().map(|&x| x as f32).collect();
+    let lobe_zh: Vec<f32> = prt_sh::phong_lobe_zh(n_bands, exponent as f64)
+        .iter()
+        .map(|&x| x as f32)
+        .collect();
     let mut lobe = vec![0.0f32; 16];
     prt_sh::rotate_zonal(&lobe_zh, r.to_array(), &mut lobe);
     let (zs, ws) = prt_sh::linalg::gauss_legendre(12);
@@ -270,7 +438,12 @@ fn glossy_lobe_shading_matches_direct_integration() {
     for c in 0..3 {
         // The SH product truncates L·g to n bands, but the lobe has only n bands, so the
         // dot product sees exactly the retained part: equal up to f32 rounding.
-        assert!((fast[c] as f64 - brute[c]).abs() < 1e-4 * brute[c].abs().max(1e-3), "channel {c}: {} vs {}", fast[c], brute[c]);
+        assert!(
+            (fast[c] as f64 - brute[c]).abs() < 1e-4 * brute[c].abs().max(1e-3),
+            "channel {c}: {} vs {}",
+            fast[c],
+            brute[c]
+        );
     }
 }
 
@@ -282,12 +455,24 @@ fn weighted_simd_block_matches_the_scalar_weighted_accumulation() {
     let (positions, normals, spheres) = random_scene(&mut rng, 8, 25);
     let weights: Vec<f32> = (0..25 * 4).map(|_| 0.5 + rng.uniform_f32()).collect();
     let mut f = vec![0.0f32; 8 * 16];
-    accumulate_log_block_weighted(&ctx.shexp, &positions, &normals, &spheres, Some(&weights), &mut f);
+    accumulate_log_block_weighted(
+        &ctx.shexp,
+        &positions,
+        &normals,
+        &spheres,
+        Some(&weights),
+        &mut f,
+    );
     for i in 0..8 {
         let mut scalar = vec![0.0f32; 16];
         for (s, sphere) in spheres.iter().enumerate() {
             if let Some(cap) = seen_cap(positions[i], normals[i], sphere.center, sphere.radius) {
-                ctx.shexp.log_table.accumulate(cap.dir.to_array(), cap.alpha, Some(&weights[s * 4..s * 4 + 4]), &mut scalar);
+                ctx.shexp.log_table.accumulate(
+                    cap.dir.to_array(),
+                    cap.alpha,
+                    Some(&weights[s * 4..s * 4 + 4]),
+                    &mut scalar,
+                );
             }
         }
         let e = prt_sh::relative_error(&f[i * 16..(i + 1) * 16], &scalar);

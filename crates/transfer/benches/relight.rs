@@ -14,16 +14,21 @@ fn bench(c: &mut Criterion) {
             n_bands,
             kind: TransferKind::Shadowed,
             albedo: 0.7,
-            vectors: (0..n_vertices * nc).map(|_| rng.uniform_f32() - 0.5).collect(),
+            vectors: (0..n_vertices * nc)
+                .map(|_| rng.uniform_f32() - 0.5)
+                .collect(),
         };
-        let light: Vec<[f32; 3]> = (0..nc).map(|_| [rng.uniform_f32(), rng.uniform_f32(), rng.uniform_f32()]).collect();
+        let light: Vec<[f32; 3]> = (0..nc)
+            .map(|_| [rng.uniform_f32(), rng.uniform_f32(), rng.uniform_f32()])
+            .collect();
         let rot = Mat3::from_axis_angle(Vec3::Y, 0.7);
         c.bench_function(&format!("shade_vertices/{n_bands}_bands/37706v"), |b| {
             b.iter(|| shade_vertices(&bake, &light))
         });
-        c.bench_function(&format!("shade_vertices_rotated/{n_bands}_bands/37706v"), |b| {
-            b.iter(|| shade_vertices_rotated(&bake, &light, rot))
-        });
+        c.bench_function(
+            &format!("shade_vertices_rotated/{n_bands}_bands/37706v"),
+            |b| b.iter(|| shade_vertices_rotated(&bake, &light, rot)),
+        );
     }
 }
 

@@ -56,7 +56,8 @@ pub fn append_mesh(a: &TriangleMesh, b: &TriangleMesh) -> TriangleMesh {
     let mut out = a.clone();
     out.positions.extend_from_slice(&b.positions);
     out.normals.extend_from_slice(&b.normals);
-    out.triangles.extend(b.triangles.iter().map(|t| t.map(|i| i + off)));
+    out.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|i| i + off)));
     out.uvs = match (&a.uvs, &b.uvs) {
         (Some(x), Some(y)) => Some([x.as_slice(), y.as_slice()].concat()),
         _ => None,

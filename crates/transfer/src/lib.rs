@@ -37,7 +37,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{Mat3, Vec3};
-use prt_accel::Scene;
+use prt_accel::Bvh;
 use prt_geom::{Frame, Ray, Rng, lowdisc, sampling};
 use prt_scene::TriangleMesh;
 use prt_sh::{MAX_COEFFS, ShRotation, n_coeffs};
@@ -150,7 +150,10 @@ impl TransferBake {
 /// `10⁻⁴ ×` the mesh's bounding-box diagonal (at least `10⁻⁶`): far enough above the surface
 /// to avoid self-intersection from f32 rounding, close enough not to skip real contact shadows.
 pub fn default_ray_offset(mesh: &TriangleMesh) -> f32 {
-    let diag = mesh.bounding_box().map(|(lo, hi)| (hi - lo).length()).unwrap_or(1.0);
+    let diag = mesh
+        .bounding_box()
+        .map(|(lo, hi)| (hi - lo).length())
+        .unwrap_or(1.0);
     (1e-4 * diag).max(1e-6)
 }
 
@@ -168,7 +171,7 @@ pub fn unshadowed_transfer(n_bands: usize, normal: Vec3, out: &mut [f32]) {
 ///
 /// Precondition: `accel` was built from `mesh.positions` and `mesh.triangles` (so hit
 /// triangle indices refer to `mesh.triangles`); `1 ≤ config.n_bands ≤ 8`.
-pub fn bake_transfer(mesh: &TriangleMesh, accel: &Scene, config: &TransferConfig) -> TransferBake {
+pub fn bake_transfer(mesh: &TriangleMesh, accel: &Bvh, config: &TransferConfig) -> TransferBake {
     bake_transfer_with_progress(mesh, accel, config, &|_, _| {})
 }
 
@@ -176,7 +179,7 @@ pub fn bake_transfer(mesh: &TriangleMesh, accel: &Scene, config: &TransferConfig
 /// callback is called from worker threads.
 pub fn bake_transfer_with_progress(
     mesh: &TriangleMesh,
-    accel: &Scene,
+    accel: &Bvh,
     config: &TransferConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> TransferBake {
@@ -191,7 +194,12 @@ pub fn bake_transfer_with_progress(
                 .zip(&mesh.normals)
                 .for_each(|(out, &n)| unshadowed_transfer(config.n_bands, n, out));
             progress(nv, nv);
-            TransferBake { n_bands: config.n_bands, kind: config.kind, albedo: config.albedo, vectors }
+            TransferBake {
+                n_bands: config.n_bands,
+                kind: config.kind,
+                albedo: config.albedo,
+                vectors,
+            }
         }
         TransferKind::Shadowed => {
             let counter = Counter::new(nv, progress);
@@ -206,8 +214,21 @@ pub fn bake_transfer_with_progress(
         TransferKind::Interreflected { n_bounces } => {
             let counter = Counter::new(nv * (1 + n_bounces as usize), progress);
             let pass = gather_pass(mesh, accel, config, true, &counter);
-            let vectors = bounce(mesh, &pass.hits, &pass.direct, nc, n_bounces, config.albedo, &counter);
-            TransferBake { n_bands: config.n_bands, kind: config.kind, albedo: config.albedo, vectors }
+            let vectors = bounce(
+                mesh,
+                &pass.hits,
+                &pass.direct,
+                nc,
+                n_bounces,
+                config.albedo,
+                &counter,
+            );
+            TransferBake {
+                n_bands: config.n_bands,
+                kind: config.kind,
+                albedo: config.albedo,
+                vectors,
+            }
         }
     }
 }
@@ -221,20 +242,35 @@ pub fn bake_transfer_with_progress(
 /// `direct.n_bands` bands and kind `Interreflected { n_bounces }`.
 pub fn interreflect(
     mesh: &TriangleMesh,
-    accel: &Scene,
+    accel: &Bvh,
     direct: &TransferBake,
     config: &TransferConfig,
     n_bounces: u32,
 ) -> TransferBake {
-    let config = TransferConfig { n_bands: direct.n_bands, ..*config };
+    let config = TransferConfig {
+        n_bands: direct.n_bands,
+        ..*config
+    };
     check_preconditions(mesh, accel, &config);
-    assert_eq!(direct.n_vertices(), mesh.n_vertices(), "direct bake is for another mesh");
+    assert_eq!(
+        direct.n_vertices(),
+        mesh.n_vertices(),
+        "direct bake is for another mesh"
+    );
     let nv = mesh.n_vertices();
     let nc = n_coeffs(config.n_bands);
     let quiet = |_: usize, _: usize| {};
     let counter = Counter::new(nv * (1 + n_bounces as usize), &quiet);
     let pass = gather_pass(mesh, accel, &config, true, &counter);
-    let vectors = bounce(mesh, &pass.hits, &direct.vectors, nc, n_bounces, config.albedo, &counter);
+    let vectors = bounce(
+        mesh,
+        &pass.hits,
+        &direct.vectors,
+        nc,
+        n_bounces,
+        config.albedo,
+        &counter,
+    );
     TransferBake {
         n_bands: config.n_bands,
         kind: TransferKind::Interreflected { n_bounces },
@@ -243,7 +279,7 @@ pub fn interreflect(
     }
 }
 
-fn check_preconditions(mesh: &TriangleMesh, accel: &Scene, config: &TransferConfig) {
+fn check_preconditions(mesh: &TriangleMesh, accel: &Bvh, config: &TransferConfig) {
     assert!(
         (1..=prt_sh::MAX_BANDS).contains(&config.n_bands),
         "n_bands must be in 1..=8, got {}",
@@ -275,7 +311,12 @@ struct Counter<'a> {
 
 impl<'a> Counter<'a> {
     fn new(total: usize, callback: &'a (dyn Fn(usize, usize) + Sync)) -> Self {
-        Self { done: AtomicUsize::new(0), total, step: (total / 100).max(1), callback }
+        Self {
+            done: AtomicUsize::new(0),
+            total,
+            step: (total / 100).max(1),
+            callback,
+        }
     }
 
     fn add(&self, n: usize) {
@@ -343,7 +384,7 @@ fn for_each_sample(
 
 fn gather_pass(
     mesh: &TriangleMesh,
-    accel: &Scene,
+    accel: &Bvh,
     config: &TransferConfig,
     want_hits: bool,
     counter: &Counter<'_>,
@@ -351,9 +392,15 @@ fn gather_pass(
     let nv = mesh.n_vertices();
     let nb = config.n_bands;
     let nc = n_coeffs(nb);
-    let offset = config.ray_offset.unwrap_or_else(|| default_ray_offset(mesh));
+    let offset = config
+        .ray_offset
+        .unwrap_or_else(|| default_ray_offset(mesh));
     let mut direct = vec![0.0f32; nv * nc];
-    let mut hits: Vec<Vec<GatherHit>> = if want_hits { vec![Vec::new(); nv] } else { Vec::new() };
+    let mut hits: Vec<Vec<GatherHit>> = if want_hits {
+        vec![Vec::new(); nv]
+    } else {
+        Vec::new()
+    };
     let process = |v: usize, out: &mut [f32], hit_list: Option<&mut Vec<GatherHit>>| {
         let n = mesh.normals[v];
         let origin = mesh.positions[v] + n * offset;
@@ -366,7 +413,12 @@ fn gather_pass(
                 match accel.intersect(&ray, f32::INFINITY) {
                     Some(hit) => {
                         if faces_ray(mesh, &hit, dir) {
-                            list.push(GatherHit { tri: hit.prim_idx, u: hit.uv.x, v: hit.uv.y, weight: w });
+                            list.push(GatherHit {
+                                tri: hit.prim_idx,
+                                u: hit.uv.x,
+                                v: hit.uv.y,
+                                weight: w,
+                            });
                         }
                         true
                     }
@@ -402,13 +454,16 @@ fn gather_pass(
                 counter.add(hl.len());
             });
     } else {
-        direct.par_chunks_mut(nc * VERTEX_CHUNK).enumerate().for_each(|(c, out)| {
-            let n_here = out.len() / nc;
-            for (k, o) in out.chunks_mut(nc).enumerate() {
-                process(c * VERTEX_CHUNK + k, o, None);
-            }
-            counter.add(n_here);
-        });
+        direct
+            .par_chunks_mut(nc * VERTEX_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let n_here = out.len() / nc;
+                for (k, o) in out.chunks_mut(nc).enumerate() {
+                    process(c * VERTEX_CHUNK + k, o, None);
+                }
+                counter.add(n_here);
+            });
     }
     Pass { direct, hits }
 }
@@ -420,7 +475,11 @@ fn gather_pass(
 fn faces_ray(mesh: &TriangleMesh, hit: &prt_accel::Hit, dir: Vec3) -> bool {
     let t = mesh.triangles[hit.prim_idx as usize];
     let n_sum: Vec3 = t.iter().map(|&i| mesh.normals[i as usize]).sum();
-    let ng = if hit.normal.dot(n_sum) < 0.0 { -hit.normal } else { hit.normal };
+    let ng = if hit.normal.dot(n_sum) < 0.0 {
+        -hit.normal
+    } else {
+        hit.normal
+    };
     ng.dot(dir) < 0.0
 }
 
@@ -439,28 +498,30 @@ fn bounce(
     let mut prev: Vec<f32> = direct.to_vec();
     for _ in 0..n_bounces {
         let mut next = vec![0.0f32; prev.len()];
-        next.par_chunks_mut(nc * VERTEX_CHUNK).enumerate().for_each(|(c, out)| {
-            let n_here = out.len() / nc;
-            for (k, o) in out.chunks_mut(nc).enumerate() {
-                let v = c * VERTEX_CHUNK + k;
-                let mut acc = [0.0f64; MAX_COEFFS];
-                for h in &hits[v] {
-                    let t = mesh.triangles[h.tri as usize];
-                    let b = [1.0 - h.u - h.v, h.u, h.v];
-                    for j in 0..3 {
-                        let wj = f64::from(h.weight * b[j]);
-                        let src = &prev[t[j] as usize * nc..(t[j] as usize + 1) * nc];
-                        for i in 0..nc {
-                            acc[i] += wj * f64::from(src[i]);
+        next.par_chunks_mut(nc * VERTEX_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let n_here = out.len() / nc;
+                for (k, o) in out.chunks_mut(nc).enumerate() {
+                    let v = c * VERTEX_CHUNK + k;
+                    let mut acc = [0.0f64; MAX_COEFFS];
+                    for h in &hits[v] {
+                        let t = mesh.triangles[h.tri as usize];
+                        let b = [1.0 - h.u - h.v, h.u, h.v];
+                        for j in 0..3 {
+                            let wj = f64::from(h.weight * b[j]);
+                            let src = &prev[t[j] as usize * nc..(t[j] as usize + 1) * nc];
+                            for i in 0..nc {
+                                acc[i] += wj * f64::from(src[i]);
+                            }
                         }
                     }
+                    for i in 0..nc {
+                        o[i] = (f64::from(albedo) * acc[i]) as f32;
+                    }
                 }
-                for i in 0..nc {
-                    o[i] = (f64::from(albedo) * acc[i]) as f32;
-                }
-            }
-            counter.add(n_here);
-        });
+                counter.add(n_here);
+            });
         for (t, &x) in total.iter_mut().zip(&next) {
             *t += f64::from(x);
         }
@@ -482,9 +543,14 @@ pub fn shade_vertices(bake: &TransferBake, light: &[[f32; 3]]) -> Vec<[f32; 3]> 
 
 fn shade_scaled(bake: &TransferBake, light: &[[f32; 3]], scale: f32) -> Vec<[f32; 3]> {
     let nc = bake.n_coeffs();
-    assert!(light.len() >= nc, "light has {} coefficients, the bake needs {nc}", light.len());
+    assert!(
+        light.len() >= nc,
+        "light has {} coefficients, the bake needs {nc}",
+        light.len()
+    );
     // Split the light into channels once so the inner loops are plain dot products.
-    let ch: [Vec<f32>; 3] = std::array::from_fn(|c| light[..nc].iter().map(|l| l[c] * scale).collect());
+    let ch: [Vec<f32>; 3] =
+        std::array::from_fn(|c| light[..nc].iter().map(|l| l[c] * scale).collect());
     bake.vectors
         .par_chunks(nc)
         .map(|t| std::array::from_fn(|c| t.iter().zip(&ch[c]).map(|(a, b)| a * b).sum()))
@@ -495,7 +561,11 @@ fn shade_scaled(bake: &TransferBake, light: &[[f32; 3]], scale: f32) -> Vec<[f32
 /// as `prt_envmap::rotate` with the same matrix), by Ivanic–Ruedenberg SH rotation.
 pub fn rotate_light(light: &[[f32; 3]], rotation: Mat3) -> Vec<[f32; 3]> {
     let n_bands = (light.len() as f64).sqrt() as usize;
-    assert_eq!(n_coeffs(n_bands), light.len(), "light length must be a square");
+    assert_eq!(
+        n_coeffs(n_bands),
+        light.len(),
+        "light length must be a square"
+    );
     // glam is column-major; ShRotation wants row-major rows.
     let r = rotation.transpose().to_cols_array_2d();
     let rot = ShRotation::from_matrix_f32(n_bands, r);
@@ -515,7 +585,11 @@ pub fn rotate_light(light: &[[f32; 3]], rotation: Mat3) -> Vec<[f32; 3]> {
 }
 
 /// [`shade_vertices`] under the light rotated by `rotation` (see [`rotate_light`]).
-pub fn shade_vertices_rotated(bake: &TransferBake, light: &[[f32; 3]], rotation: Mat3) -> Vec<[f32; 3]> {
+pub fn shade_vertices_rotated(
+    bake: &TransferBake,
+    light: &[[f32; 3]],
+    rotation: Mat3,
+) -> Vec<[f32; 3]> {
     let nc = bake.n_coeffs();
     let rotated = rotate_light(&light[..nc], rotation);
     shade_vertices(bake, &rotated)

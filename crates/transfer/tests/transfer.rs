@@ -1,7 +1,7 @@
 //! Analytic and consistency tests of the classic PRT bakes.
 
 use glam::{Mat3, Vec3};
-use prt_accel::{Backend, Geometry, Scene};
+use prt_accel::{Backend, Bvh, Geometry};
 use prt_scene::{EnvironmentMap, TriangleMesh};
 use prt_transfer::*;
 
@@ -13,13 +13,25 @@ const TOL_FURNACE: f32 = 1e-4;
 
 /// A UV sphere of radius `r` (rings × segments), normals radial; `inward` flips the normals and
 /// the winding so the inside is the front.
-fn uv_sphere(r: f32, rings: u32, segments: u32, inward: bool, lower_half_only: bool) -> TriangleMesh {
+fn uv_sphere(
+    r: f32,
+    rings: u32,
+    segments: u32,
+    inward: bool,
+    lower_half_only: bool,
+) -> TriangleMesh {
     let mut positions = Vec::new();
     for i in 0..=rings {
         let theta = std::f32::consts::PI * i as f32 / rings as f32;
         for j in 0..segments {
             let phi = 2.0 * std::f32::consts::PI * j as f32 / segments as f32;
-            positions.push(Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * r);
+            positions.push(
+                Vec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                ) * r,
+            );
         }
     }
     let idx = |i: u32, j: u32| i * segments + (j % segments);
@@ -41,33 +53,61 @@ fn uv_sphere(r: f32, rings: u32, segments: u32, inward: bool, lower_half_only: b
     }
     let sign = if inward { -1.0 } else { 1.0 };
     let normals = positions.iter().map(|p| p.normalize() * sign).collect();
-    TriangleMesh { positions, normals, uvs: None, tangents: None, triangles }
+    TriangleMesh {
+        positions,
+        normals,
+        uvs: None,
+        tangents: None,
+        triangles,
+    }
 }
 
-fn accel_of(mesh: &TriangleMesh) -> Scene {
-    Scene::build(
-        &Geometry { positions: &mesh.positions, triangles: &mesh.triangles, spheres: &[] },
+fn accel_of(mesh: &TriangleMesh) -> Bvh {
+    Bvh::build(
+        &Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
         Backend::Obvhs,
     )
     .expect("accel")
 }
 
 fn config(kind: TransferKind, n_bands: usize, n_samples: u32) -> TransferConfig {
-    TransferConfig { n_bands, kind, n_samples, ..TransferConfig::default() }
+    TransferConfig {
+        n_bands,
+        kind,
+        n_samples,
+        ..TransferConfig::default()
+    }
 }
 
 #[test]
 fn shadowed_transfer_of_convex_sphere_equals_unshadowed_zh() {
     let mesh = uv_sphere(1.0, 12, 24, false, false);
     let accel = accel_of(&mesh);
-    for distribution in [SampleDistribution::Cosine, SampleDistribution::UniformSphere] {
-        let cfg = TransferConfig { distribution, ..config(TransferKind::Shadowed, 4, 1024) };
+    for distribution in [
+        SampleDistribution::Cosine,
+        SampleDistribution::UniformSphere,
+    ] {
+        let cfg = TransferConfig {
+            distribution,
+            ..config(TransferKind::Shadowed, 4, 1024)
+        };
         let shadowed = bake_transfer(&mesh, &accel, &cfg);
         let exact = bake_transfer(&mesh, &accel, &config(TransferKind::Unshadowed, 4, 1));
-        let tol = if distribution == SampleDistribution::Cosine { TOL_QMC_1024 } else { 3.0 * TOL_QMC_1024 };
+        let tol = if distribution == SampleDistribution::Cosine {
+            TOL_QMC_1024
+        } else {
+            3.0 * TOL_QMC_1024
+        };
         for v in 0..mesh.n_vertices() {
             for (a, b) in shadowed.vector(v).iter().zip(exact.vector(v)) {
-                assert!((a - b).abs() < tol, "{distribution:?} vertex {v}: {a} vs {b}");
+                assert!(
+                    (a - b).abs() < tol,
+                    "{distribution:?} vertex {v}: {a} vs {b}"
+                );
             }
         }
     }
@@ -95,7 +135,13 @@ fn disk(h: f32, r: f32, n: u32) -> TriangleMesh {
     }
     let triangles = (0..n).map(|k| [0, 1 + k, 1 + (k + 1) % n]).collect();
     let normals = vec![-Vec3::Y; positions.len()];
-    TriangleMesh { positions, normals, uvs: None, tangents: None, triangles }
+    TriangleMesh {
+        positions,
+        normals,
+        uvs: None,
+        tangents: None,
+        triangles,
+    }
 }
 
 #[test]
@@ -105,7 +151,11 @@ fn vertex_under_disk_blocker_loses_cos_squared_of_irradiance() {
     // the cap is π sin²α).
     let (h, r) = (1.0f32, 1.0f32);
     let receiver = TriangleMesh {
-        positions: vec![Vec3::ZERO, Vec3::new(1e-3, 0.0, 0.0), Vec3::new(0.0, 0.0, 1e-3)],
+        positions: vec![
+            Vec3::ZERO,
+            Vec3::new(1e-3, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 1e-3),
+        ],
         normals: vec![Vec3::Y; 3],
         uvs: None,
         tangents: None,
@@ -118,7 +168,10 @@ fn vertex_under_disk_blocker_loses_cos_squared_of_irradiance() {
     let y0 = 0.5 / std::f32::consts::PI.sqrt();
     let expected = y0 * (1.0 - sin2);
     let got = bake.vector(0)[0];
-    assert!((got - expected).abs() < 5e-3, "DC {got}, expected {expected}");
+    assert!(
+        (got - expected).abs() < 5e-3,
+        "DC {got}, expected {expected}"
+    );
     assert!(got < 0.6 * y0, "blocked vertex must lose transfer");
 }
 
@@ -129,11 +182,21 @@ fn interreflection_inside_closed_sphere_is_geometric_series() {
     let mesh = uv_sphere(1.0, 16, 32, true, false);
     let accel = accel_of(&mesh);
     let a = 0.6f32;
-    let direct = bake_transfer(&mesh, &accel, &TransferConfig { albedo: a, ..config(TransferKind::Unshadowed, 3, 1) });
+    let direct = bake_transfer(
+        &mesh,
+        &accel,
+        &TransferConfig {
+            albedo: a,
+            ..config(TransferKind::Unshadowed, 3, 1)
+        },
+    );
     let light = EnvironmentMap::constant(64, 32, [1.0; 3]);
     let l_sh = prt_envmap::project_sh(&light, 3);
     for k in [1u32, 3, 30] {
-        let cfg = TransferConfig { albedo: a, ..config(TransferKind::Shadowed, 3, 64) };
+        let cfg = TransferConfig {
+            albedo: a,
+            ..config(TransferKind::Shadowed, 3, 64)
+        };
         let bake = interreflect(&mesh, &accel, &direct, &cfg, k);
         let expected: f32 = (0..=k).map(|i| a.powi(i as i32)).sum();
         let bad: Vec<(usize, f32)> = relight(&bake, &l_sh)
@@ -142,7 +205,13 @@ fn interreflection_inside_closed_sphere_is_geometric_series() {
             .filter(|(_, c)| (c[0] - expected).abs() >= TOL_FURNACE * expected)
             .map(|(v, c)| (v, c[0]))
             .collect();
-        assert!(bad.is_empty(), "k={k}, expected {expected}: {} bad of {}: {:?}", bad.len(), mesh.n_vertices(), &bad[..bad.len().min(20)]);
+        assert!(
+            bad.is_empty(),
+            "k={k}, expected {expected}: {} bad of {}: {:?}",
+            bad.len(),
+            mesh.n_vertices(),
+            &bad[..bad.len().min(20)]
+        );
     }
     assert!((((0..=30).map(|i| a.powi(i)).sum::<f32>()) - 1.0 / (1.0 - a)).abs() < 1e-5);
 }
@@ -154,18 +223,43 @@ fn white_furnace_bowl_converges_to_environment() {
     let mesh = uv_sphere(1.0, 16, 32, true, true);
     let accel = accel_of(&mesh);
     let light = prt_envmap::project_sh(&EnvironmentMap::constant(64, 32, [1.0; 3]), 2);
-    let shadowed = bake_transfer(&mesh, &accel, &TransferConfig { albedo: 1.0, ..config(TransferKind::Shadowed, 2, 64) });
+    let shadowed = bake_transfer(
+        &mesh,
+        &accel,
+        &TransferConfig {
+            albedo: 1.0,
+            ..config(TransferKind::Shadowed, 2, 64)
+        },
+    );
     let inter = bake_transfer(
         &mesh,
         &accel,
-        &TransferConfig { albedo: 1.0, ..config(TransferKind::Interreflected { n_bounces: 60 }, 2, 64) },
+        &TransferConfig {
+            albedo: 1.0,
+            ..config(TransferKind::Interreflected { n_bounces: 60 }, 2, 64)
+        },
     );
     let s = relight(&shadowed, &light);
     let r = relight(&inter, &light);
-    let bottom = mesh.positions.iter().enumerate().min_by(|a, b| a.1.y.total_cmp(&b.1.y)).map(|x| x.0).unwrap_or(0);
-    assert!(s[bottom][0] < 0.6, "the bowl's bottom sees little sky: {}", s[bottom][0]);
+    let bottom = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.y.total_cmp(&b.1.y))
+        .map(|x| x.0)
+        .unwrap_or(0);
+    assert!(
+        s[bottom][0] < 0.6,
+        "the bowl's bottom sees little sky: {}",
+        s[bottom][0]
+    );
     for (v, c) in r.iter().enumerate() {
-        assert!((c[0] - 1.0).abs() < 2e-3, "vertex {v}: {} (shadowed {})", c[0], s[v][0]);
+        assert!(
+            (c[0] - 1.0).abs() < 2e-3,
+            "vertex {v}: {} (shadowed {})",
+            c[0],
+            s[v][0]
+        );
     }
 }
 
@@ -181,18 +275,27 @@ fn rotated_light_equals_relighting_with_rotated_environment() {
     let rot = Mat3::from_axis_angle(Vec3::new(0.2, 1.0, -0.4).normalize(), 1.1);
     let light = prt_envmap::project_sh(&env, 5);
     let a = shade_vertices_rotated(&bake, &light, rot);
-    let b = shade_vertices(&bake, &prt_envmap::project_sh(&prt_envmap::rotate(&env, rot, 2), 5));
+    let b = shade_vertices(
+        &bake,
+        &prt_envmap::project_sh(&prt_envmap::rotate(&env, rot, 2), 5),
+    );
     // Bilinear resampling of a 256×128 map blurs by about a texel: ~1e-3 of the signal.
     for (x, y) in a.iter().zip(&b) {
         for c in 0..3 {
-            assert!((x[c] - y[c]).abs() < 5e-3 * (1.0 + y[c].abs()), "{x:?} vs {y:?}");
+            assert!(
+                (x[c] - y[c]).abs() < 5e-3 * (1.0 + y[c].abs()),
+                "{x:?} vs {y:?}"
+            );
         }
     }
 }
 
 #[test]
 fn bake_is_identical_at_any_thread_count() {
-    let mesh = append_mesh(&uv_sphere(0.5, 8, 16, false, false), &ground_plane_for((Vec3::splat(-0.5), Vec3::splat(0.5)), 8));
+    let mesh = append_mesh(
+        &uv_sphere(0.5, 8, 16, false, false),
+        &ground_plane_for((Vec3::splat(-0.5), Vec3::splat(0.5)), 8),
+    );
     let accel = accel_of(&mesh);
     let cfg = config(TransferKind::Interreflected { n_bounces: 2 }, 4, 64);
     let run = |threads: usize| {
@@ -222,7 +325,12 @@ fn progress_reaches_total() {
             *l = (d, t);
         }
     };
-    bake_transfer_with_progress(&mesh, &accel, &config(TransferKind::Interreflected { n_bounces: 2 }, 2, 16), &cb);
+    bake_transfer_with_progress(
+        &mesh,
+        &accel,
+        &config(TransferKind::Interreflected { n_bounces: 2 }, 2, 16),
+        &cb,
+    );
     let (d, t) = *last.lock().expect("lock");
     assert_eq!((d, t), (3 * mesh.n_vertices(), 3 * mesh.n_vertices()));
 }

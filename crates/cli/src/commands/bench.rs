@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use prt_accel::{Backend, Geometry, Scene, workload};
+use prt_accel::{Backend, Bvh, Geometry, workload};
 
 /// Arguments of `prt bench`.
 #[derive(clap::Args)]
@@ -103,8 +103,7 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
                 .collect()
         }
     };
-    let mesh = prt_io::load_mesh(&a.mesh)
-        .context("cannot load the mesh")?;
+    let mesh = prt_io::load_mesh(&a.mesh).context("cannot load the mesh")?;
     let (positions, triangles) = (mesh.positions, mesh.triangles);
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = a.threads {
@@ -144,7 +143,7 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
     let mut scenes = Vec::new();
     for backend in backends {
         let t0 = Instant::now();
-        let scene = pool.install(|| Scene::build(&g, backend))?;
+        let scene = pool.install(|| Bvh::build(&g, backend))?;
         let build_s = t0.elapsed().as_secs_f64();
         let mut occluded = vec![false; n];
         let mut hits = vec![None; n];

@@ -10,11 +10,13 @@ use std::time::Instant;
 
 /// Arguments of `prt bench shexp`.
 #[derive(clap::Args, Debug)]
-#[command(long_about = "Shades a dynamic scene of receivers and blocker spheres once per frame with each \
+#[command(
+    long_about = "Shades a dynamic scene of receivers and blocker spheres once per frame with each \
 method and reports the median frame time, frames per second, the speed-up over per-blocker SH products \
 (the shadow-fields baseline) run on the same scene, and the arithmetic rate of the SHEXP kernel. The scene \
 is a grid of receivers on a ground plane (normal +Y) under spheres that move every frame; nothing is \
-precomputed per pose.")]
+precomputed per pose."
+)]
 pub struct Args {
     /// Number of receivers (a square grid of about this many).
     #[arg(long, default_value_t = 40_000)]
@@ -77,27 +79,57 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         None => {
             let side = (args.receivers as f64).sqrt().ceil() as usize;
             let positions: Vec<Vec3> = (0..side * side)
-                .map(|i| Vec3::new((i % side) as f32 / side as f32 * 4.0 - 2.0, 0.0, (i / side) as f32 / side as f32 * 4.0 - 2.0))
+                .map(|i| {
+                    Vec3::new(
+                        (i % side) as f32 / side as f32 * 4.0 - 2.0,
+                        0.0,
+                        (i / side) as f32 / side as f32 * 4.0 - 2.0,
+                    )
+                })
                 .collect();
             let normals = vec![Vec3::Y; positions.len()];
             let mut rng = Rng::new(args.seed);
             let rest = (0..args.blockers)
                 .map(|_| {
-                    let c = Vec3::new(rng.uniform_f32() * 4.0 - 2.0, 0.1 + rng.uniform_f32() * 0.8, rng.uniform_f32() * 4.0 - 2.0);
-                    (c, 0.05 + 0.15 * rng.uniform_f32(), rng.uniform_f32() * std::f32::consts::TAU)
+                    let c = Vec3::new(
+                        rng.uniform_f32() * 4.0 - 2.0,
+                        0.1 + rng.uniform_f32() * 0.8,
+                        rng.uniform_f32() * 4.0 - 2.0,
+                    );
+                    (
+                        c,
+                        0.05 + 0.15 * rng.uniform_f32(),
+                        rng.uniform_f32() * std::f32::consts::TAU,
+                    )
                 })
                 .collect();
             (positions, normals, rest)
         }
         Some(path) => {
-            let mesh = prt_io::load_mesh(path).with_context(|| format!("loading {}", path.display()))?;
-            let config = prt_sphereset::VariationalConfig { n_spheres: args.blockers, ..Default::default() };
+            let mesh =
+                prt_io::load_mesh(path).with_context(|| format!("loading {}", path.display()))?;
+            let config = prt_sphereset::VariationalConfig {
+                n_spheres: args.blockers,
+                ..Default::default()
+            };
             let t = Instant::now();
             let set = prt_sphereset::fit_variational(&mesh, &config, &|_, _| {})
                 .map_err(|e| anyhow::anyhow!("fitting spheres to {}: {e}", path.display()))?;
-            eprintln!("fitted {} spheres in {:.1} s", set.len(), t.elapsed().as_secs_f64());
-            let normals = mesh.normals.iter().map(|n| n.normalize_or(Vec3::Y)).collect();
-            let rest = set.spheres.iter().map(|s| (s.center, s.radius, 0.0)).collect();
+            eprintln!(
+                "fitted {} spheres in {:.1} s",
+                set.len(),
+                t.elapsed().as_secs_f64()
+            );
+            let normals = mesh
+                .normals
+                .iter()
+                .map(|n| n.normalize_or(Vec3::Y))
+                .collect();
+            let rest = set
+                .spheres
+                .iter()
+                .map(|s| (s.center, s.radius, 0.0))
+                .collect();
             (mesh.positions, normals, rest)
         }
     };
@@ -113,7 +145,11 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 center: if moving_mesh {
                     turn * c
                 } else {
-                    c + Vec3::new(0.2 * (t + phase).sin(), 0.1 * (2.0 * t + phase).cos(), 0.2 * (t + phase).cos())
+                    c + Vec3::new(
+                        0.2 * (t + phase).sin(),
+                        0.1 * (2.0 * t + phase).cos(),
+                        0.2 * (t + phase).cos(),
+                    )
                 },
                 radius: r,
             })
@@ -122,30 +158,63 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     let pose_receivers = |frame: usize| -> Option<(Vec<Vec3>, Vec<Vec3>)> {
         moving_mesh.then(|| {
             let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
-            (positions.iter().map(|&p| turn * p).collect(), normals.iter().map(|&n| turn * n).collect())
+            (
+                positions.iter().map(|&p| turn * p).collect(),
+                normals.iter().map(|&n| turn * n).collect(),
+            )
         })
     };
     // A sky-like light: the exact lighting does not change the cost.
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(args.bands)];
     rgb[0] = [3.5, 3.3, 3.0];
     rgb[1] = [1.5, 1.4, 1.2];
-    let ctx = FrameContext::new(ShLighting::from_rgb(&rgb, Window::shexp_default(args.bands)));
+    let ctx = FrameContext::new(ShLighting::from_rgb(
+        &rgb,
+        Window::shexp_default(args.bands),
+    ));
     let n = positions.len();
     println!(
         "SHEXP frame benchmark: {n} receivers × {} spheres ({}), n = {} bands, {threads} thread(s), median of {} frames",
         rest.len(),
-        args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "grid under moving spheres".into()),
+        args.mesh
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "grid under moving spheres".into()),
         args.bands,
         args.frames
     );
     let methods = [
-        (ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)), args.frames),
-        (ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 })), args.frames),
-        (ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 1.5 })), args.frames),
-        (ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::PsStar { terms: 4, squarings: 2 })), args.frames),
-        (ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::PsAdaptive { terms: 4, threshold: 1.0 })), args.frames),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)),
+            args.frames,
+        ),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 })),
+            args.frames,
+        ),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 1.5 })),
+            args.frames,
+        ),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::PsStar {
+                terms: 4,
+                squarings: 2,
+            })),
+            args.frames,
+        ),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::PsAdaptive {
+                terms: 4,
+                threshold: 1.0,
+            })),
+            args.frames,
+        ),
         (ShadeMethod::AmbientOcclusion, args.frames),
-        (ShadeMethod::Visibility(VisibilityMethod::Products), args.product_frames.max(1)),
+        (
+            ShadeMethod::Visibility(VisibilityMethod::Products),
+            args.product_frames.max(1),
+        ),
     ];
     let mut out = vec![[0.0f32; 3]; n];
     let mut results: Vec<(String, f64)> = Vec::new();
@@ -155,7 +224,9 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             let t = Instant::now();
             let spheres = pose(frame);
             let posed = pose_receivers(frame);
-            let (p, nrm) = posed.as_ref().map_or((&positions, &normals), |(p, n)| (p, n));
+            let (p, nrm) = posed
+                .as_ref()
+                .map_or((&positions, &normals), |(p, n)| (p, n));
             shade_frame(&ctx, method, p, nrm, &spheres, &mut out);
             times.push(t.elapsed().as_secs_f64());
         }
@@ -170,18 +241,29 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let t = Instant::now();
         let spheres = pose(frame);
         let posed = pose_receivers(frame);
-        let (p, nrm) = posed.as_ref().map_or((&positions, &normals), |(p, n)| (p, n));
+        let (p, nrm) = posed
+            .as_ref()
+            .map_or((&positions, &normals), |(p, n)| (p, n));
         use rayon::prelude::*;
         let nc = n_coeffs(args.bands);
         out.par_iter_mut().enumerate().for_each(|(i, o)| {
             let mut g = [0.0f32; prt_sh::MAX_COEFFS];
-            prt_shexp::receiver::product_visibility(&ctx.shexp, p[i], nrm[i], &spheres, &mut g[..nc]);
+            prt_shexp::receiver::product_visibility(
+                &ctx.shexp,
+                p[i],
+                nrm[i],
+                &spheres,
+                &mut g[..nc],
+            );
             *o = ctx.lh.shade(nrm[i], &g[..nc]);
         });
         times.push(t.elapsed().as_secs_f64());
     }
     times.sort_by(f64::total_cmp);
-    let scalar_products = ("products (scalar, one receiver at a time)".to_string(), times[times.len() / 2]);
+    let scalar_products = (
+        "products (scalar, one receiver at a time)".to_string(),
+        times[times.len() / 2],
+    );
     // Hierarchical culling: tree build, cluster cuts and ratio vectors every frame.
     let hierarchy = prt_shexp::hierarchy::HierarchyConfig::default();
     let mut times = Vec::new();
@@ -190,7 +272,9 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let t = Instant::now();
         let spheres = pose(frame);
         let posed = pose_receivers(frame);
-        let (p, nrm) = posed.as_ref().map_or((&positions, &normals), |(p, n)| (p, n));
+        let (p, nrm) = posed
+            .as_ref()
+            .map_or((&positions, &normals), |(p, n)| (p, n));
         per_receiver = prt_shexp::hierarchy::shade_frame_hierarchical(
             &ctx,
             ExpMethod::Hyb { threshold: 0.25 },
@@ -203,7 +287,10 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         times.push(t.elapsed().as_secs_f64());
     }
     times.sort_by(f64::total_cmp);
-    let tree_row = (format!("shexp-hyb(t=0.25)+tree ({per_receiver:.0} blockers/receiver)"), times[times.len() / 2]);
+    let tree_row = (
+        format!("shexp-hyb(t=0.25)+tree ({per_receiver:.0} blockers/receiver)"),
+        times[times.len() / 2],
+    );
     results.insert(results.len() - 1, tree_row);
     results.last_mut().expect("the product row").0 = "products (8 receivers per SIMD step)".into();
     results.push(scalar_products);
@@ -218,7 +305,12 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     println!("\n| method | ms / frame | frames / s | speed-up vs SIMD products |");
     println!("|---|---|---|---|");
     for (label, t) in &results {
-        println!("| {label} | {:.2} | {:.1} | {:.1}× |", t * 1e3, 1.0 / t, products / t);
+        println!(
+            "| {label} | {:.2} | {:.1} | {:.1}× |",
+            t * 1e3,
+            1.0 / t,
+            products / t
+        );
     }
     let ol = results[0].1;
     let gflops = n as f64 * rest.len() as f64 * flops_per_pair(args.bands) / ol / 1e9;

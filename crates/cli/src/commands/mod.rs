@@ -2,8 +2,8 @@
 
 pub mod bench;
 pub mod bench_shexp;
-pub mod sh_report;
-pub mod shexp;
 pub mod render;
+pub mod sh_report;
 pub mod shade_vertices;
+pub mod shexp;
 pub mod spheres;

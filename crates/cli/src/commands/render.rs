@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
-use prt_accel::{Backend, Geometry, Scene};
+use prt_accel::{Backend, Bvh, Geometry};
 use prt_render::{
     Background, EnvLight, PathConfig, RasterConfig, RenderScene, frame_bounds, render_raster,
     render_reference,
@@ -139,7 +139,7 @@ pub struct LoadedScene {
     /// Bounding box of the mesh alone.
     pub bounds: (Vec3, Vec3),
     /// Ray casting over `mesh`.
-    pub accel: Scene,
+    pub accel: Bvh,
     /// The environment map, lat-long.
     pub env: EnvironmentMap,
 }
@@ -188,8 +188,12 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
     } else {
         mesh
     };
-    let accel = Scene::build(
-        &Geometry { positions: &mesh.positions, triangles: &mesh.triangles, spheres: &[] },
+    let accel = Bvh::build(
+        &Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
         Backend::Obvhs,
     )
     .with_context(|| format!("building the ray-casting scene of {}", args.mesh.display()))?;
@@ -201,7 +205,13 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
         env.height,
         t0.elapsed().as_secs_f64()
     );
-    Ok(LoadedScene { mesh, n_mesh_vertices, bounds, accel, env })
+    Ok(LoadedScene {
+        mesh,
+        n_mesh_vertices,
+        bounds,
+        accel,
+        env,
+    })
 }
 
 /// The absolute ray offset of `--ray-offset`: relative to the bounding-box diagonal of the
@@ -213,7 +223,12 @@ pub fn ray_offset(scene: &LoadedScene, rel: f32) -> f32 {
 }
 
 /// Bakes transfer vectors of `kind` over the whole scene mesh with a progress bar.
-pub fn bake(scene: &LoadedScene, args: &SceneArgs, kind: TransferKind, n_samples: u32) -> TransferBake {
+pub fn bake(
+    scene: &LoadedScene,
+    args: &SceneArgs,
+    kind: TransferKind,
+    n_samples: u32,
+) -> TransferBake {
     let config = TransferConfig {
         n_bands: args.bands as usize,
         kind,
@@ -269,7 +284,10 @@ pub fn camera(args: &Args, bounds: (Vec3, Vec3)) -> anyhow::Result<Camera> {
                 "target" => target = Some(parse_vec3(v, "--camera target")?),
                 "up" => up = parse_vec3(v, "--camera up")?,
                 "fov" => {
-                    fov = v.trim().parse().with_context(|| format!("--camera fov: not a number: `{v}`"))?
+                    fov = v
+                        .trim()
+                        .parse()
+                        .with_context(|| format!("--camera fov: not a number: `{v}`"))?
                 }
                 other => bail!("--camera: unknown key `{other}` (expected eye, target, up, fov)"),
             }
@@ -300,7 +318,12 @@ pub fn camera(args: &Args, bounds: (Vec3, Vec3)) -> anyhow::Result<Camera> {
     if (cam.target - cam.eye).length() < 1e-9 {
         bail!("camera eye and target coincide");
     }
-    if (cam.target - cam.eye).normalize().cross(up.normalize_or_zero()).length() < 1e-6 {
+    if (cam.target - cam.eye)
+        .normalize()
+        .cross(up.normalize_or_zero())
+        .length()
+        < 1e-6
+    {
         bail!("camera up direction is parallel to the view direction");
     }
     Ok(cam)
@@ -309,12 +332,19 @@ pub fn camera(args: &Args, bounds: (Vec3, Vec3)) -> anyhow::Result<Camera> {
 /// Writes a linear image (after exposure) as PNG, EXR or HDR by extension.
 pub fn write_image(path: &Path, image: &RgbImage, exposure_ev: f32) -> anyhow::Result<()> {
     let img = prt_render::expose(image, exposure_ev);
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     match ext.as_str() {
         "png" => prt_io::write_png_srgb(path, &img),
         "exr" => prt_io::write_exr(path, &img),
         "hdr" => prt_io::write_hdr(path, &img),
-        _ => bail!("{}: unknown image extension (expected .png, .exr or .hdr)", path.display()),
+        _ => bail!(
+            "{}: unknown image extension (expected .png, .exr or .hdr)",
+            path.display()
+        ),
     }
     .with_context(|| format!("writing image {}", path.display()))
 }
@@ -322,13 +352,21 @@ pub fn write_image(path: &Path, image: &RgbImage, exposure_ev: f32) -> anyhow::R
 /// Parses a finite float.
 pub fn parse_finite(s: &str) -> Result<f32, String> {
     let v: f32 = s.parse().map_err(|e| format!("{e}"))?;
-    if v.is_finite() { Ok(v) } else { Err(format!("{s} is not a finite number")) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{s} is not a finite number"))
+    }
 }
 
 /// Parses a float in [0, 1].
 pub fn parse_unit_interval(s: &str) -> Result<f32, String> {
     let v = parse_finite(s)?;
-    if (0.0..=1.0).contains(&v) { Ok(v) } else { Err(format!("{s} is outside 0..=1")) }
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{s} is outside 0..=1"))
+    }
 }
 
 /// Fails early (before any computation) when the output's folder does not exist or the
@@ -337,9 +375,16 @@ pub fn check_out_path(path: &Path) -> anyhow::Result<()> {
     if path.is_dir() {
         bail!("{}: output is a folder, not a file", path.display());
     }
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !parent.is_dir() {
-        bail!("{}: the output folder {} does not exist", path.display(), parent.display());
+        bail!(
+            "{}: the output folder {} does not exist",
+            path.display(),
+            parent.display()
+        );
     }
     Ok(())
 }
@@ -348,7 +393,11 @@ pub fn check_out_path(path: &Path) -> anyhow::Result<()> {
 pub const MAX_RASTER_SAMPLES: u64 = 1 << 27;
 
 fn check_out_extension(path: &Path, allowed: &[&str]) -> anyhow::Result<()> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if !allowed.contains(&ext.as_str()) {
         let list: Vec<String> = allowed.iter().map(|e| format!(".{e}")).collect();
         bail!("{}: output must end in {}", path.display(), list.join(", "));
@@ -361,9 +410,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     check_out_extension(&args.out, &["png", "exr", "hdr"])?;
     check_out_path(&args.out)?;
     if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
-        bail!("image size must be 1..=16384 pixels per side, got {}x{}", args.width, args.height);
+        bail!(
+            "image size must be 1..=16384 pixels per side, got {}x{}",
+            args.width,
+            args.height
+        );
     }
-    let samples = u64::from(args.width) * u64::from(args.height) * u64::from(args.supersample).pow(2);
+    let samples =
+        u64::from(args.width) * u64::from(args.height) * u64::from(args.supersample).pow(2);
     if samples > MAX_RASTER_SAMPLES {
         bail!(
             "{}x{} with --supersample {} needs {samples} raster samples, more than {MAX_RASTER_SAMPLES}: lower the size or the supersampling",
@@ -382,8 +436,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let image = match args.method {
         RenderMethod::Reference => {
             let env = EnvLight::new(&scene.env);
-            let materials =
-                [Material { albedo: Vec3::splat(args.scene.albedo), kind: MaterialKind::Diffuse }];
+            let materials = [Material {
+                albedo: Vec3::splat(args.scene.albedo),
+                kind: MaterialKind::Diffuse,
+            }];
             let rs = RenderScene {
                 mesh: &scene.mesh,
                 accel: &scene.accel,
@@ -420,7 +476,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let kind = match method {
                 RenderMethod::PrtUnshadowed => TransferKind::Unshadowed,
                 RenderMethod::PrtShadowed => TransferKind::Shadowed,
-                _ => TransferKind::Interreflected { n_bounces: args.scene.bounces },
+                _ => TransferKind::Interreflected {
+                    n_bounces: args.scene.bounces,
+                },
             };
             let bake = bake(&scene, &args.scene, kind, args.samples);
             let light = prt_envmap::project_sh(&scene.env, args.scene.bands as usize);

@@ -10,12 +10,14 @@ use std::io::Write;
 
 /// Arguments of `prt sh-report`.
 #[derive(clap::Args, Debug)]
-#[command(long_about = "For random sets of spherical blockers around one receiver, compares the SH \
+#[command(
+    long_about = "For random sets of spherical blockers around one receiver, compares the SH \
 visibility from per-blocker sequential products and from log-space accumulation followed by one \
 exponentiation (exact eigen, OL, HYB, PS*) against the exact product of the binary visibilities, \
 projected on a fine grid. Errors are relative L2 over the coefficients and relative error of the \
 shaded value under a sky light (1 above the horizon, 0.2 below) for normal +z; costs are medians \
-per receiver on one thread.")]
+per receiver on one thread."
+)]
 pub struct Args {
     /// SH band count n (n² coefficients), 2 to 8.
     #[arg(long, default_value_t = 4)]
@@ -46,7 +48,11 @@ pub struct Args {
 /// Runs the report and prints a Markdown table.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     if !(2..=prt_sh::MAX_BANDS).contains(&args.bands) {
-        bail!("--bands must be between 2 and {}, got {}", prt_sh::MAX_BANDS, args.bands);
+        bail!(
+            "--bands must be between 2 and {}, got {}",
+            prt_sh::MAX_BANDS,
+            args.bands
+        );
     }
     if args.blockers.is_empty() || args.trials == 0 {
         bail!("need at least one blocker count and one trial");
@@ -55,9 +61,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         bail!("--blockers and --trials are limited to 10000 each and --grid to 20000");
     }
     if !(args.hyb_threshold > 0.0 && args.hyb_threshold.is_finite()) {
-        bail!("--hyb-threshold must be a positive number, got {}", args.hyb_threshold);
+        bail!(
+            "--hyb-threshold must be a positive number, got {}",
+            args.hyb_threshold
+        );
     }
-    if !(0.0..=90.0).contains(&args.alpha_min_deg) || !(args.alpha_min_deg..=90.0).contains(&args.alpha_max_deg) {
+    if !(0.0..=90.0).contains(&args.alpha_min_deg)
+        || !(args.alpha_min_deg..=90.0).contains(&args.alpha_max_deg)
+    {
         bail!("need 0 ≤ --alpha-min-deg ≤ --alpha-max-deg ≤ 90");
     }
     if args.grid < 10 {
@@ -73,9 +84,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         methods: vec![
             ExpMethod::Exact,
             ExpMethod::Ol,
-            ExpMethod::Hyb { threshold: args.hyb_threshold },
-            ExpMethod::PsStar { terms: 4, squarings: 2 },
-            ExpMethod::PsAdaptive { terms: 4, threshold: 1.0 },
+            ExpMethod::Hyb {
+                threshold: args.hyb_threshold,
+            },
+            ExpMethod::PsStar {
+                terms: 4,
+                squarings: 2,
+            },
+            ExpMethod::PsAdaptive {
+                terms: 4,
+                threshold: 1.0,
+            },
         ],
     };
     let rows = compare_methods(&config, |done, total| {
@@ -90,10 +109,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "SH exponentiation vs exact blocker products: n = {} bands, {} trials per K, cap half-angles {}°–{}°, seed {}",
         args.bands, args.trials, args.alpha_min_deg, args.alpha_max_deg, args.seed
     )?;
-    writeln!(out, "error = mean relative error vs ground truth, coefficients / shading; cost = median µs per receiver (1 thread)")?;
+    writeln!(
+        out,
+        "error = mean relative error vs ground truth, coefficients / shading; cost = median µs per receiver (1 thread)"
+    )?;
     for row in &rows {
-        writeln!(out, "\nK = {} blockers (mean ‖f̂‖ = {:.2})\n", row.n_blockers, row.mean_norm)?;
-        writeln!(out, "| method | coeff. error | shading error | µs / receiver | speed-up vs products |")?;
+        writeln!(
+            out,
+            "\nK = {} blockers (mean ‖f̂‖ = {:.2})\n",
+            row.n_blockers, row.mean_norm
+        )?;
+        writeln!(
+            out,
+            "| method | coeff. error | shading error | µs / receiver | speed-up vs products |"
+        )?;
         writeln!(out, "|---|---|---|---|---|")?;
         let base = row.methods[0].micros_per_receiver;
         for m in &row.methods {

@@ -84,11 +84,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let lighting = match args.method {
                 VertexMethod::ReferenceUnshadowed => VertexLighting::Unshadowed,
                 VertexMethod::ReferenceShadowed => VertexLighting::Shadowed,
-                _ => VertexLighting::Interreflected { n_bounces: args.scene.bounces },
+                _ => VertexLighting::Interreflected {
+                    n_bounces: args.scene.bounces,
+                },
             };
             let env = EnvLight::new(&scene.env);
-            let materials =
-                [Material { albedo: Vec3::splat(args.scene.albedo), kind: MaterialKind::Diffuse }];
+            let materials = [Material {
+                albedo: Vec3::splat(args.scene.albedo),
+                kind: MaterialKind::Diffuse,
+            }];
             let rs = RenderScene {
                 mesh: &scene.mesh,
                 accel: &scene.accel,
@@ -118,7 +122,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let kind = match method {
                 VertexMethod::PrtUnshadowed => TransferKind::Unshadowed,
                 VertexMethod::PrtShadowed => TransferKind::Shadowed,
-                _ => TransferKind::Interreflected { n_bounces: args.scene.bounces },
+                _ => TransferKind::Interreflected {
+                    n_bounces: args.scene.bounces,
+                },
             };
             let bake = bake(&scene, &args.scene, kind, args.samples);
             let light = prt_envmap::project_sh(&scene.env, args.scene.bands as usize);
@@ -130,7 +136,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     eprintln!("{} vertices in {:.2} s", n, t0.elapsed().as_secs_f64());
     let out = &args.out;
     prt_io::write_atomically(out, |w| {
-        let io = |e| prt_io::IoError::Io { path: out.clone(), source: e };
+        let io = |e| prt_io::IoError::Io {
+            path: out.clone(),
+            source: e,
+        };
         writeln!(w, "index,r,g,b").map_err(io)?;
         for (i, c) in values.iter().enumerate() {
             writeln!(w, "{i},{},{},{}", c[0], c[1], c[2]).map_err(io)?;
@@ -143,28 +152,47 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 /// The SHEXP family of `prt shade-vertices`: sphere-set blockers of the mesh itself.
-fn shexp_vertices(args: &Args, scene: &super::render::LoadedScene) -> anyhow::Result<Vec<[f32; 3]>> {
+fn shexp_vertices(
+    args: &Args,
+    scene: &super::render::LoadedScene,
+) -> anyhow::Result<Vec<[f32; 3]>> {
     use prt_sh::ExpMethod;
     use prt_shexp::{FrameContext, ShLighting, ShadeMethod, VisibilityMethod};
     let n = scene.n_mesh_vertices;
     let bands = args.scene.bands as usize;
     if !(2..=prt_sh::MAX_BANDS).contains(&bands) {
-        bail!("--bands must be between 2 and {} for SHEXP methods", prt_sh::MAX_BANDS);
+        bail!(
+            "--bands must be between 2 and {} for SHEXP methods",
+            prt_sh::MAX_BANDS
+        );
     }
-    let lighting = ShLighting::from_rgb(&prt_envmap::project_sh(&scene.env, bands), prt_sh::Window::shexp_default(bands));
+    let lighting = ShLighting::from_rgb(
+        &prt_envmap::project_sh(&scene.env, bands),
+        prt_sh::Window::shexp_default(bands),
+    );
     let positions = &scene.mesh.positions[..n];
-    let normals: Vec<Vec3> = scene.mesh.normals[..n].iter().map(|v| v.normalize_or(Vec3::Y)).collect();
+    let normals: Vec<Vec3> = scene.mesh.normals[..n]
+        .iter()
+        .map(|v| v.normalize_or(Vec3::Y))
+        .collect();
     let truth = prt_shexp::truth::TruthConfig {
         n_samples: args.samples as usize,
         seed: args.scene.seed,
         offset: ray_offset(scene, args.scene.ray_offset),
     };
     if args.method == VertexMethod::RaytraceMesh {
-        return Ok(prt_shexp::truth::raytrace_mesh(&lighting, &scene.accel, positions, &normals, &truth));
+        return Ok(prt_shexp::truth::raytrace_mesh(
+            &lighting,
+            &scene.accel,
+            positions,
+            &normals,
+            &truth,
+        ));
     }
     let spheres = match &args.spheres {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
             prt_sphereset::SphereSetFile::from_json(&text)
                 .and_then(|f| f.sphere_set())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
@@ -173,31 +201,56 @@ fn shexp_vertices(args: &Args, scene: &super::render::LoadedScene) -> anyhow::Re
             let mut mesh = scene.mesh.clone();
             mesh.positions.truncate(n);
             mesh.normals.truncate(n);
-            mesh.triangles.retain(|t| t.iter().all(|&i| (i as usize) < n));
-            let config = prt_sphereset::VariationalConfig { n_spheres: args.sphere_count, ..Default::default() };
-            eprintln!("fitting {} spheres (variational; pass --spheres to reuse a set)", args.sphere_count);
+            mesh.triangles
+                .retain(|t| t.iter().all(|&i| (i as usize) < n));
+            let config = prt_sphereset::VariationalConfig {
+                n_spheres: args.sphere_count,
+                ..Default::default()
+            };
+            eprintln!(
+                "fitting {} spheres (variational; pass --spheres to reuse a set)",
+                args.sphere_count
+            );
             let bar = progress_bar("spheres", 1);
             let set = prt_sphereset::fit_variational(&mesh, &config, &|d, t| {
                 bar.set_length(t as u64);
                 bar.set_position(d as u64)
             })
-            .map_err(|e| anyhow::anyhow!("fitting spheres to {}: {e}", args.scene.mesh.display()))?;
+            .map_err(|e| {
+                anyhow::anyhow!("fitting spheres to {}: {e}", args.scene.mesh.display())
+            })?;
             bar.finish_and_clear();
             set
         }
     };
     if args.method == VertexMethod::RaytraceSpheres {
-        return Ok(prt_shexp::truth::raytrace_spheres(&lighting, positions, &normals, &spheres.spheres, &truth));
+        return Ok(prt_shexp::truth::raytrace_spheres(
+            &lighting,
+            positions,
+            &normals,
+            &spheres.spheres,
+            &truth,
+        ));
     }
     let method = match args.method {
         VertexMethod::ShexpOl => VisibilityMethod::Shexp(ExpMethod::Ol),
         VertexMethod::ShexpHyb => VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 }),
-        VertexMethod::ShexpPs => VisibilityMethod::Shexp(ExpMethod::PsAdaptive { terms: 4, threshold: 1.0 }),
+        VertexMethod::ShexpPs => VisibilityMethod::Shexp(ExpMethod::PsAdaptive {
+            terms: 4,
+            threshold: 1.0,
+        }),
         VertexMethod::ShexpExact => VisibilityMethod::Shexp(ExpMethod::Exact),
         _ => VisibilityMethod::Products,
     };
     let ctx = FrameContext::new(lighting);
     let mut out = vec![[0.0f32; 3]; n];
-    prt_shexp::shade_frame(&ctx, ShadeMethod::Visibility(method), positions, &normals, &spheres.spheres, &mut out);
+    prt_shexp::shade_frame(
+        &ctx,
+        ShadeMethod::Visibility(method),
+        positions,
+        &normals,
+        &spheres.spheres,
+        &mut out,
+    );
     Ok(out)
 }

@@ -8,7 +8,10 @@
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use prt_deform::scenes::{BendConfig, DemoScene, Motion, MovingObjectsConfig, PointBinding, bending, ground_grid, moving_objects, mvc_deform};
+use prt_deform::scenes::{
+    BendConfig, DemoScene, Motion, MovingObjectsConfig, PointBinding, bending, ground_grid,
+    moving_objects, mvc_deform,
+};
 use prt_geom::Sphere;
 use prt_render::{Background, RasterConfig, frame_bounds, render_raster};
 use prt_scene::TriangleMesh;
@@ -66,9 +69,17 @@ impl MethodArg {
         match self {
             MethodArg::Ol => ShadeMethod::Visibility(Shexp(ExpMethod::Ol)),
             MethodArg::Hyb => ShadeMethod::Visibility(Shexp(ExpMethod::Hyb { threshold: 0.25 })),
-            MethodArg::OlFallback => ShadeMethod::Visibility(Shexp(ExpMethod::Hyb { threshold: 1.5 })),
-            MethodArg::Ps => ShadeMethod::Visibility(Shexp(ExpMethod::PsAdaptive { terms: 4, threshold: 1.0 })),
-            MethodArg::Ps2 => ShadeMethod::Visibility(Shexp(ExpMethod::PsStar { terms: 4, squarings: 2 })),
+            MethodArg::OlFallback => {
+                ShadeMethod::Visibility(Shexp(ExpMethod::Hyb { threshold: 1.5 }))
+            }
+            MethodArg::Ps => ShadeMethod::Visibility(Shexp(ExpMethod::PsAdaptive {
+                terms: 4,
+                threshold: 1.0,
+            })),
+            MethodArg::Ps2 => ShadeMethod::Visibility(Shexp(ExpMethod::PsStar {
+                terms: 4,
+                squarings: 2,
+            })),
             MethodArg::Exact => ShadeMethod::Visibility(Shexp(ExpMethod::Exact)),
             MethodArg::Products => ShadeMethod::Visibility(Products),
             MethodArg::Ao => ShadeMethod::AmbientOcclusion,
@@ -79,11 +90,13 @@ impl MethodArg {
 
 /// Arguments of `prt shexp`.
 #[derive(clap::Args, Debug)]
-#[command(long_about = "Runs SHEXP soft shadows (Ren et al. 2006) on a built-in dynamic scene: sphere \
+#[command(
+    long_about = "Runs SHEXP soft shadows (Ren et al. 2006) on a built-in dynamic scene: sphere \
 sets are fitted to each moving object in its rest pose, carried by its motion (rigid, skinned, or mean \
 value coordinates), and every vertex of every object and of the ground is shaded each frame under the \
 environment's windowed SH lighting. Writes PNG frames, per-frame timings and an accuracy summary against \
-ray-cast ground truth (against the culled spheres and against the true meshes).")]
+ray-cast ground truth (against the culled spheres and against the true meshes)."
+)]
 pub struct Args {
     /// Built-in scene.
     #[arg(long, value_enum, default_value = "moving-objects")]
@@ -150,7 +163,8 @@ struct Blocker {
 }
 
 fn load_demo_mesh(path: &str) -> anyhow::Result<TriangleMesh> {
-    prt_io::load_mesh(path).with_context(|| format!("loading the demo mesh {path} (run prt from the repository root)"))
+    prt_io::load_mesh(path)
+        .with_context(|| format!("loading the demo mesh {path} (run prt from the repository root)"))
 }
 
 fn build_scene(name: SceneName) -> anyhow::Result<DemoScene> {
@@ -159,18 +173,39 @@ fn build_scene(name: SceneName) -> anyhow::Result<DemoScene> {
         SceneName::MovingObjects => {
             let meshes = prt_deform::scenes::DEMO_MESHES
                 .iter()
-                .map(|p| Ok((Path::new(p).file_stem().unwrap_or_default().to_string_lossy().into_owned(), load_demo_mesh(p)?)))
+                .map(|p| {
+                    Ok((
+                        Path::new(p)
+                            .file_stem()
+                            .unwrap_or_default()
+                            .to_string_lossy()
+                            .into_owned(),
+                        load_demo_mesh(p)?,
+                    ))
+                })
                 .collect::<anyhow::Result<Vec<_>>>()?;
             // Closer orbits than the default, so that the objects shadow each other.
-            let config = MovingObjectsConfig { object_size: 0.75, orbit_step: 1.1, ground_cells: 96, ..MovingObjectsConfig::default() };
+            let config = MovingObjectsConfig {
+                object_size: 0.75,
+                orbit_step: 1.1,
+                ground_cells: 96,
+                ..MovingObjectsConfig::default()
+            };
             moving_objects(&meshes, &config)
         }
         SceneName::Bending => bending("elephant", &elephant()?, &BendConfig::default()),
         SceneName::MvcDeform => mvc_deform("elephant", &elephant()?, &BendConfig::default()),
     };
     // Scenes of one object get a ground to receive its shadow.
-    if !scene.objects.iter().any(|o| matches!(o.motion, prt_deform::scenes::Motion::Static)) {
-        let (lo, hi) = scene.objects[0].rest.bounding_box().unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
+    if !scene
+        .objects
+        .iter()
+        .any(|o| matches!(o.motion, prt_deform::scenes::Motion::Static))
+    {
+        let (lo, hi) = scene.objects[0]
+            .rest
+            .bounding_box()
+            .unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
         let half = 1.5 * (hi - lo).max_element();
         scene.objects.push(prt_deform::scenes::DemoObject {
             name: "ground".into(),
@@ -182,13 +217,22 @@ fn build_scene(name: SceneName) -> anyhow::Result<DemoScene> {
 }
 
 fn fit_spheres(mesh: &TriangleMesh, n: usize, name: &str) -> anyhow::Result<SphereSet> {
-    let config = VariationalConfig { n_spheres: n, ..VariationalConfig::default() };
+    let config = VariationalConfig {
+        n_spheres: n,
+        ..VariationalConfig::default()
+    };
     match fit_variational(mesh, &config, &|_, _| {}) {
         Ok(s) => Ok(s),
         Err(e) => {
             eprintln!("  {name}: variational fit failed ({e}); using the octree sphere set");
-            fit_octree(mesh, &OctreeConfig { n_spheres: n, ..OctreeConfig::default() })
-                .map_err(|e| anyhow::anyhow!("fitting spheres to {name}: {e}"))
+            fit_octree(
+                mesh,
+                &OctreeConfig {
+                    n_spheres: n,
+                    ..OctreeConfig::default()
+                },
+            )
+            .map_err(|e| anyhow::anyhow!("fitting spheres to {name}: {e}"))
         }
     }
 }
@@ -196,7 +240,11 @@ fn fit_spheres(mesh: &TriangleMesh, n: usize, name: &str) -> anyhow::Result<Sphe
 /// Runs `prt shexp`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     if !(2..=prt_sh::MAX_BANDS).contains(&args.bands) {
-        bail!("--bands must be between 2 and {}, got {}", prt_sh::MAX_BANDS, args.bands);
+        bail!(
+            "--bands must be between 2 and {}, got {}",
+            prt_sh::MAX_BANDS,
+            args.bands
+        );
     }
     if args.frames == 0 || args.spheres == 0 || args.width == 0 || args.height == 0 {
         bail!("--frames, --spheres, --width and --height must be positive");
@@ -211,18 +259,32 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         bail!("--frames (≤ 100000), --spheres (≤ 4096) or --truth-samples (≤ 2^20) is too large");
     }
     if u64::from(args.width) * u64::from(args.height) * 4 > super::render::MAX_RASTER_SAMPLES {
-        bail!("{}x{} is too large for the rasterizer (2× supersampling)", args.width, args.height);
+        bail!(
+            "{}x{} is too large for the rasterizer (2× supersampling)",
+            args.width,
+            args.height
+        );
     }
     if !(args.albedo.is_finite() && (0.0..=1.0).contains(&args.albedo)) {
         bail!("--albedo must be in 0..=1, got {}", args.albedo);
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let t_setup = Instant::now();
-    let env = prt_io::load_environment(&args.env, prt_io::Layout::Auto).with_context(|| format!("loading {}", args.env.display()))?;
-    let lighting = ShLighting::from_rgb(&prt_envmap::project_sh(&env, args.bands), Window::shexp_default(args.bands));
+    let env = prt_io::load_environment(&args.env, prt_io::Layout::Auto)
+        .with_context(|| format!("loading {}", args.env.display()))?;
+    let lighting = ShLighting::from_rgb(
+        &prt_envmap::project_sh(&env, args.bands),
+        Window::shexp_default(args.bands),
+    );
     let ctx = FrameContext::new(lighting.clone());
     let scene = build_scene(args.scene)?;
-    eprintln!("scene {:?}: {} objects, fitting {} spheres per moving object", args.scene, scene.objects.len(), args.spheres);
+    eprintln!(
+        "scene {:?}: {} objects, fitting {} spheres per moving object",
+        args.scene,
+        scene.objects.len(),
+        args.spheres
+    );
     let mut blockers = Vec::new();
     for (i, o) in scene.objects.iter().enumerate() {
         if matches!(o.motion, prt_deform::scenes::Motion::Static) {
@@ -233,13 +295,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let rest_centres: Vec<Vec3> = set.spheres.iter().map(|s| s.center).collect();
         let radii: Vec<f32> = set.spheres.iter().map(|s| s.radius).collect();
         let binding = o.bind_points(&rest_centres, Some(&radii));
-        eprintln!("  {}: {} spheres in {:.2} s", o.name, set.len(), t.elapsed().as_secs_f64());
-        blockers.push(Blocker { object: i, rest_centres, radii, binding });
+        eprintln!(
+            "  {}: {} spheres in {:.2} s",
+            o.name,
+            set.len(),
+            t.elapsed().as_secs_f64()
+        );
+        blockers.push(Blocker {
+            object: i,
+            rest_centres,
+            radii,
+            binding,
+        });
     }
     if args.self_visibility && args.hierarchy {
         bail!("--self-visibility and --hierarchy cannot be combined yet");
     }
-    let selfvis = if args.self_visibility { Some(SelfVis::bake(&scene, &ctx, args.self_visibility_samples)?) } else { None };
+    let selfvis = if args.self_visibility {
+        Some(SelfVis::bake(&scene, &ctx, args.self_visibility_samples)?)
+    } else {
+        None
+    };
     let n_vertices: usize = scene.objects.iter().map(|o| o.rest.positions.len()).sum();
     let all_members = members_of(&scene, &(0..n_vertices).collect::<Vec<_>>());
     let setup_s = t_setup.elapsed().as_secs_f64();
@@ -248,11 +324,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let truth_at: Vec<usize> = if args.truth_frames == 0 {
         Vec::new()
     } else {
-        (0..args.truth_frames.min(args.frames)).map(|k| k * args.frames / args.truth_frames.min(args.frames)).collect()
+        (0..args.truth_frames.min(args.frames))
+            .map(|k| k * args.frames / args.truth_frames.min(args.frames))
+            .collect()
     };
     let method = args.method.shade_method();
     let mut timings = String::from("frame,t_s,n_receivers,n_spheres,pose_ms,shade_ms,raster_ms\n");
-    let mut accuracy = String::from("frame,method,rel_rms_vs_mesh,rel_rms_vs_spheres,mean_ratio_vs_mesh\n");
+    let mut accuracy =
+        String::from("frame,method,rel_rms_vs_mesh,rel_rms_vs_spheres,mean_ratio_vs_mesh\n");
     let mut shade_times = Vec::new();
     let mut camera = None;
     let bar = super::render::progress_bar("frames", args.frames as u64);
@@ -279,17 +358,39 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             }
             _ => match &selfvis {
                 Some(sv) => shade_with_self_visibility(
-                    &ctx, method, &scene, sv, t, &merged.positions, &merged.normals, &all_members, &spheres, &owners, &mut radiance,
+                    &ctx,
+                    method,
+                    &scene,
+                    sv,
+                    t,
+                    &merged.positions,
+                    &merged.normals,
+                    &all_members,
+                    &spheres,
+                    &owners,
+                    &mut radiance,
                 ),
-                None => shade_frame(&ctx, method, &merged.positions, &merged.normals, &spheres, &mut radiance),
+                None => shade_frame(
+                    &ctx,
+                    method,
+                    &merged.positions,
+                    &merged.normals,
+                    &spheres,
+                    &mut radiance,
+                ),
             },
         }
         let shade_ms = t1.elapsed().as_secs_f64() * 1e3;
         shade_times.push(shade_ms);
         let t2 = Instant::now();
-        let colors: Vec<[f32; 3]> = radiance.iter().map(|c| c.map(|x| (x * args.albedo).max(0.0))).collect();
+        let colors: Vec<[f32; 3]> = radiance
+            .iter()
+            .map(|c| c.map(|x| (x * args.albedo).max(0.0)))
+            .collect();
         let (cam, exposure) = *camera.get_or_insert_with(|| {
-            let bounds = merged.bounding_box().unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
+            let bounds = merged
+                .bounding_box()
+                .unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
             // Frame the moving objects (not the whole ground), seen from the front and above.
             let (lo, hi) = objects_bounds(&scene, &posed).unwrap_or(bounds);
             let (lo, hi) = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo));
@@ -299,16 +400,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let exposure = args.exposure.unwrap_or_else(|| {
                 let mut lum: Vec<f32> = colors.iter().map(|c| prt_render::luminance(*c)).collect();
                 lum.sort_by(f32::total_cmp);
-                let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0).max(1e-6);
+                let p95 = lum
+                    .get(lum.len() * 95 / 100)
+                    .copied()
+                    .unwrap_or(1.0)
+                    .max(1e-6);
                 (0.9 / p95).log2()
             });
             (c, exposure)
         });
-        let config = RasterConfig { width: args.width, height: args.height, camera: cam, supersample: 2, ..RasterConfig::default() };
-        let image = render_raster(&merged, Some(&colors), &config, &Background::Environment(&env), &|f| f.color.to_array());
+        let config = RasterConfig {
+            width: args.width,
+            height: args.height,
+            camera: cam,
+            supersample: 2,
+            ..RasterConfig::default()
+        };
+        let image = render_raster(
+            &merged,
+            Some(&colors),
+            &config,
+            &Background::Environment(&env),
+            &|f| f.color.to_array(),
+        );
         let image = prt_render::expose(&image, exposure);
         let path = args.out.join(format!("frame_{frame:04}.png"));
-        prt_io::write_png_srgb(&path, &image).with_context(|| format!("writing {}", path.display()))?;
+        prt_io::write_png_srgb(&path, &image)
+            .with_context(|| format!("writing {}", path.display()))?;
         let raster_ms = t2.elapsed().as_secs_f64() * 1e3;
         timings.push_str(&format!(
             "{frame},{t:.4},{},{},{pose_ms:.3},{shade_ms:.3},{raster_ms:.3}\n",
@@ -316,9 +434,29 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             spheres.len()
         ));
         if truth_at.contains(&frame) {
-            bar.suspend(|| eprintln!("  frame {frame}: ground truth ({} receivers × {} rays)", args.truth_receivers, args.truth_samples));
-            let frame_state = FrameState { t, posed: &posed, merged: &merged, spheres: &spheres, owners: &owners };
-            measure_accuracy(args, &ctx, &lighting, &scene, selfvis.as_ref(), &frame_state, frame, &mut accuracy)?;
+            bar.suspend(|| {
+                eprintln!(
+                    "  frame {frame}: ground truth ({} receivers × {} rays)",
+                    args.truth_receivers, args.truth_samples
+                )
+            });
+            let frame_state = FrameState {
+                t,
+                posed: &posed,
+                merged: &merged,
+                spheres: &spheres,
+                owners: &owners,
+            };
+            measure_accuracy(
+                args,
+                &ctx,
+                &lighting,
+                &scene,
+                selfvis.as_ref(),
+                &frame_state,
+                frame,
+                &mut accuracy,
+            )?;
         }
         bar.inc(1);
     }
@@ -343,7 +481,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.bands,
         method.label(),
         args.env.display(),
-        scene.objects.iter().map(|o| o.rest.positions.len()).sum::<usize>(),
+        scene
+            .objects
+            .iter()
+            .map(|o| o.rest.positions.len())
+            .sum::<usize>(),
         args.spheres,
         1e3 / median,
         rayon::current_num_threads(),
@@ -358,24 +500,42 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     write_text(&args.out.join("summary.md"), &summary)?;
     println!("{summary}");
-    eprintln!("wrote {} frames, timings.csv, accuracy.csv and summary.md to {}", args.frames, args.out.display());
+    eprintln!(
+        "wrote {} frames, timings.csv, accuracy.csv and summary.md to {}",
+        args.frames,
+        args.out.display()
+    );
     Ok(())
 }
 
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
-    prt_io::write_atomically(path, |w| w.write_all(text.as_bytes()).map_err(|e| prt_io::IoError::Io { path: path.to_path_buf(), source: e }))
-        .with_context(|| format!("writing {}", path.display()))
+    prt_io::write_atomically(path, |w| {
+        w.write_all(text.as_bytes())
+            .map_err(|e| prt_io::IoError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            })
+    })
+    .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The posed spheres of every blocker and the object each belongs to.
-fn pose_spheres(scene: &DemoScene, blockers: &[Blocker], posed: &[prt_deform::PosedMesh], t: f32) -> (Vec<Sphere>, Vec<usize>) {
+fn pose_spheres(
+    scene: &DemoScene,
+    blockers: &[Blocker],
+    posed: &[prt_deform::PosedMesh],
+    t: f32,
+) -> (Vec<Sphere>, Vec<usize>) {
     let mut out = Vec::new();
     let mut owners = Vec::new();
     for b in blockers {
         let o = &scene.objects[b.object];
         let centres = o.pose_points_with(t, &b.rest_centres, &b.binding, Some(&posed[b.object]));
         let s = o.radius_scale(t);
-        out.extend(centres.iter().zip(&b.radii).map(|(&c, &r)| Sphere { center: c, radius: r * s }));
+        out.extend(centres.iter().zip(&b.radii).map(|(&c, &r)| Sphere {
+            center: c,
+            radius: r * s,
+        }));
         owners.extend(std::iter::repeat_n(b.object, b.radii.len()));
     }
     (out, owners)
@@ -396,16 +556,47 @@ impl SelfVis {
                     return Ok(None);
                 }
                 let t = Instant::now();
-                let accel = prt_accel::Scene::build(
-                    &prt_accel::Geometry { positions: &o.rest.positions, triangles: &o.rest.triangles, spheres: &[] },
+                let accel = prt_accel::Bvh::build(
+                    &prt_accel::Geometry {
+                        positions: &o.rest.positions,
+                        triangles: &o.rest.triangles,
+                        spheres: &[],
+                    },
                     prt_accel::Backend::Obvhs,
                 )
-                .map_err(|e| anyhow::anyhow!("building the ray-casting scene of {}: {e}", o.name))?;
-                let diag = o.rest.bounding_box().map(|(lo, hi)| (hi - lo).length()).unwrap_or(1.0);
-                let normals: Vec<Vec3> = o.rest.normals.iter().map(|n| n.normalize_or(Vec3::Y)).collect();
-                let config = SelfVisibilityConfig { n_samples: samples, seed: 11, offset: 1e-4 * diag };
-                let bake = bake_self_visibility(&ctx.shexp, &o.rest.positions, &normals, &accel, &config, &|_, _| {});
-                eprintln!("  {}: self-visibility of {} vertices baked in {:.2} s", o.name, normals.len(), t.elapsed().as_secs_f64());
+                .map_err(|e| {
+                    anyhow::anyhow!("building the ray-casting scene of {}: {e}", o.name)
+                })?;
+                let diag = o
+                    .rest
+                    .bounding_box()
+                    .map(|(lo, hi)| (hi - lo).length())
+                    .unwrap_or(1.0);
+                let normals: Vec<Vec3> = o
+                    .rest
+                    .normals
+                    .iter()
+                    .map(|n| n.normalize_or(Vec3::Y))
+                    .collect();
+                let config = SelfVisibilityConfig {
+                    n_samples: samples,
+                    seed: 11,
+                    offset: 1e-4 * diag,
+                };
+                let bake = bake_self_visibility(
+                    &ctx.shexp,
+                    &o.rest.positions,
+                    &normals,
+                    &accel,
+                    &config,
+                    &|_, _| {},
+                );
+                eprintln!(
+                    "  {}: self-visibility of {} vertices baked in {:.2} s",
+                    o.name,
+                    normals.len(),
+                    t.elapsed().as_secs_f64()
+                );
                 Ok(Some(bake))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
@@ -415,7 +606,9 @@ impl SelfVis {
     /// The bake of object `i` rotated to its pose at time `t`.
     fn logs_at(&self, scene: &DemoScene, i: usize, t: f32) -> Option<Vec<f32>> {
         let bake = self.bakes[i].as_ref()?;
-        let Motion::Rigid(track) = &scene.objects[i].motion else { return None };
+        let Motion::Rigid(track) = &scene.objects[i].motion else {
+            return None;
+        };
         let mut out = Vec::new();
         bake.rotated(glam::Mat3::from(track.sample(t).matrix3), &mut out);
         Some(out)
@@ -449,8 +642,16 @@ fn shade_with_self_visibility(
         let mut shaded = vec![[0.0f32; 3]; members.len()];
         match selfvis.logs_at(scene, i, t) {
             Some(all_logs) => {
-                let logs: Vec<f32> = members.iter().flat_map(|&(_, v)| all_logs[v * nc..(v + 1) * nc].iter().copied()).collect();
-                let others: Vec<Sphere> = spheres.iter().zip(owners).filter(|(_, o)| **o != i).map(|(s, _)| *s).collect();
+                let logs: Vec<f32> = members
+                    .iter()
+                    .flat_map(|&(_, v)| all_logs[v * nc..(v + 1) * nc].iter().copied())
+                    .collect();
+                let others: Vec<Sphere> = spheres
+                    .iter()
+                    .zip(owners)
+                    .filter(|(_, o)| **o != i)
+                    .map(|(s, _)| *s)
+                    .collect();
                 shade_frame_with_logs(ctx, method, &p, &n, &others, Some(&logs), &mut shaded);
             }
             None => shade_frame(ctx, method, &p, &n, spheres, &mut shaded),
@@ -546,30 +747,50 @@ fn measure_accuracy(
         bp.extend_from_slice(&p.positions);
         bt.extend(o.rest.triangles.iter().map(|t| t.map(|i| i + base)));
     }
-    let accel = prt_accel::Scene::build(
-        &prt_accel::Geometry { positions: &bp, triangles: &bt, spheres: &[] },
+    let accel = prt_accel::Bvh::build(
+        &prt_accel::Geometry {
+            positions: &bp,
+            triangles: &bt,
+            spheres: &[],
+        },
         prt_accel::Backend::Obvhs,
     )
     .map_err(|e| anyhow::anyhow!("building the ray-casting scene: {e}"))?;
-    let diag = merged.bounding_box().map(|(lo, hi)| (hi - lo).length()).unwrap_or(1.0);
-    let config = TruthConfig { n_samples: args.truth_samples, seed: frame as u64 + 1, offset: 1e-4 * diag };
+    let diag = merged
+        .bounding_box()
+        .map(|(lo, hi)| (hi - lo).length())
+        .unwrap_or(1.0);
+    let config = TruthConfig {
+        n_samples: args.truth_samples,
+        seed: frame as u64 + 1,
+        offset: 1e-4 * diag,
+    };
     let truth_mesh = raytrace_mesh(lighting, &accel, &positions, &normals, &config);
     let truth_spheres = raytrace_spheres(lighting, &positions, &normals, spheres, &config);
     let lum = |c: [f32; 3]| 0.2126 * c[0] as f64 + 0.7152 * c[1] as f64 + 0.0722 * c[2] as f64;
     let stats = |a: &[[f32; 3]], b: &[[f32; 3]]| -> (f64, f64) {
         let mean_b = b.iter().map(|&x| lum(x)).sum::<f64>() / b.len() as f64;
         let mean_a = a.iter().map(|&x| lum(x)).sum::<f64>() / a.len() as f64;
-        let mse = a.iter().zip(b).map(|(&x, &y)| (lum(x) - lum(y)).powi(2)).sum::<f64>() / b.len() as f64;
+        let mse = a
+            .iter()
+            .zip(b)
+            .map(|(&x, &y)| (lum(x) - lum(y)).powi(2))
+            .sum::<f64>()
+            / b.len() as f64;
         (mse.sqrt() / mean_b, mean_a / mean_b)
     };
     let mut row = |label: &str, values: &[[f32; 3]]| {
         let (vs_mesh, ratio) = stats(values, &truth_mesh);
         let (vs_spheres, _) = stats(values, &truth_spheres);
-        out.push_str(&format!("{frame},{label},{vs_mesh:.4},{vs_spheres:.4},{ratio:.4}\n"));
+        out.push_str(&format!(
+            "{frame},{label},{vs_mesh:.4},{vs_spheres:.4},{ratio:.4}\n"
+        ));
     };
     row("raytrace-spheres", &truth_spheres);
     let projected = projected_visibility(args.bands, &positions, &normals, spheres, &config);
-    let truncated: Vec<[f32; 3]> = (0..positions.len()).map(|i| ctx.lh.shade(normals[i], &projected[i])).collect();
+    let truncated: Vec<[f32; 3]> = (0..positions.len())
+        .map(|i| ctx.lh.shade(normals[i], &projected[i]))
+        .collect();
     row("sh-truncation", &truncated);
     for m in [
         MethodArg::Products,
@@ -599,7 +820,17 @@ fn measure_accuracy(
             row("shexp-hyb(t=0.25)+tree", &v);
             if let Some(sv) = selfvis {
                 shade_with_self_visibility(
-                    ctx, m.shade_method(), scene, sv, state.t, &positions, &normals, &sampled_members, spheres, state.owners, &mut v,
+                    ctx,
+                    m.shade_method(),
+                    scene,
+                    sv,
+                    state.t,
+                    &positions,
+                    &normals,
+                    &sampled_members,
+                    spheres,
+                    state.owners,
+                    &mut v,
                 );
                 row("shexp-hyb(t=0.25)+selfvis", &v);
             }

@@ -43,9 +43,21 @@ impl Rng {
 
 pub fn quaternion_matrix([x, y, z, w]: [f64; 4]) -> [[f64; 3]; 3] {
     [
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
     ]
 }
 
@@ -78,7 +90,12 @@ pub fn rel_err_f64(a: &[f64], b: &[f64]) -> f64 {
 
 /// Projects `f` with a Gauss–Legendre (cos θ) × uniform φ product rule: exact for
 /// band-limited polynomials up to degree ≈ 2·n_theta − 1.
-pub fn project_smooth(n_bands: usize, n_theta: usize, n_phi: usize, f: impl Fn([f64; 3]) -> f64) -> Vec<f64> {
+pub fn project_smooth(
+    n_bands: usize,
+    n_theta: usize,
+    n_phi: usize,
+    f: impl Fn([f64; 3]) -> f64,
+) -> Vec<f64> {
     let (zs, ws) = gauss_legendre(n_theta);
     let mut out = vec![0.0; n_coeffs(n_bands)];
     for (&z, &wz) in zs.iter().zip(&ws) {
@@ -98,7 +115,12 @@ pub fn project_smooth(n_bands: usize, n_theta: usize, n_phi: usize, f: impl Fn([
 
 /// Projects a discontinuous function (e.g. binary visibility) on an equal-area
 /// `n_z × n_phi` midpoint grid (uniform in z = cos θ and φ).
-pub fn project_binary(n_bands: usize, n_z: usize, n_phi: usize, f: impl Fn([f64; 3]) -> f64) -> Vec<f64> {
+pub fn project_binary(
+    n_bands: usize,
+    n_z: usize,
+    n_phi: usize,
+    f: impl Fn([f64; 3]) -> f64,
+) -> Vec<f64> {
     let mut out = vec![0.0; n_coeffs(n_bands)];
     let w = 4.0 * PI / (n_z * n_phi) as f64;
     for iz in 0..n_z {
