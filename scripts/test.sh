@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The project's one test command (the README's, and what .ci/run calls).
-# Installs what the tests need when it is missing, then runs every test of the
-# workspace, with the Embree backend and the slow tests enabled, and the independent
-# validation against Mitsuba 3 when its script exists.
+# Installs what the tests need when it is missing, checks formatting and lints, then runs
+# every test of the workspace, with the Embree backend and the slow tests enabled, and the
+# independent validation against Mitsuba 3 when its script exists.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,6 +30,10 @@ if ! cargo nextest --version >/dev/null 2>&1; then
   echo "installing cargo-nextest"
   cargo install --locked cargo-nextest
 fi
+
+# Habits first: formatting and lints are part of the tests.
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --all-features --quiet -- -D warnings
 
 export PRT_SLOW_TESTS=1
 cargo nextest run --workspace --all-features --no-fail-fast
