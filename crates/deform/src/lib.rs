@@ -40,8 +40,8 @@ pub use rigid::{
 };
 pub use scenes::{
     BendConfig, DEMO_MESHES, DemoObject, DemoScene, Motion, MovingObjectsConfig, PointBinding,
-    SkinnedRig, WaveField, bending, capsule_mesh, chain_weights, ground_grid, moving_objects,
-    mvc_deform, normalize_on_ground,
+    SkinnedRig, WaveField, bending, capsule_mesh, chain_weights, moving_objects, mvc_deform,
+    normalize_on_ground,
 };
 pub use skin::{
     Neighbourhood, SkinnedPoints, animated_joint_matrices, bind_points_to_skin, joints_to_affine,

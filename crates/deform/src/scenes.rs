@@ -282,33 +282,6 @@ pub fn normalize_on_ground(mesh: &TriangleMesh, size: f32) -> TriangleMesh {
     out
 }
 
-/// A square ground grid in the plane y = 0: `(n+1)²` vertices over `[−half, half]²`, normals +Y,
-/// counter-clockwise seen from above. A grid (not one quad) so per-vertex shading of the
-/// ground has receivers where the shadows fall.
-pub fn ground_grid(half_size: f32, n: usize) -> TriangleMesh {
-    let n = n.max(1);
-    let mut p = Vec::with_capacity((n + 1) * (n + 1));
-    for j in 0..=n {
-        for i in 0..=n {
-            let x = -half_size + 2.0 * half_size * i as f32 / n as f32;
-            let z = -half_size + 2.0 * half_size * j as f32 / n as f32;
-            p.push(Vec3::new(x, 0.0, z));
-        }
-    }
-    let idx = |i: usize, j: usize| (j * (n + 1) + i) as u32;
-    let mut t = Vec::with_capacity(2 * n * n);
-    for j in 0..n {
-        for i in 0..n {
-            // (i,j) → (i,j+1) → (i+1,j) has normal +Y: dz × dx = +Y.
-            t.push([idx(i, j), idx(i, j + 1), idx(i + 1, j)]);
-            t.push([idx(i + 1, j), idx(i, j + 1), idx(i + 1, j + 1)]);
-        }
-    }
-    let mut m = TriangleMesh::from_positions_and_triangles(p, t);
-    m.normals.iter_mut().for_each(|n| *n = Vec3::Y);
-    m
-}
-
 /// A closed, outward-oriented capsule along +Y from y = 0 to y = `length` + 2·`radius`:
 /// a cylinder of `n_along` segments between two hemispherical caps of `n_cap` rings,
 /// `n_around` vertices per ring. `capsule_mesh(0.25, 1.5, 48, 40, 12)` has 3,074 vertices.
@@ -438,7 +411,7 @@ pub fn moving_objects(meshes: &[(String, TriangleMesh)], cfg: &MovingObjectsConf
     let reach = (meshes.len().max(1) - 1) as f32 * cfg.orbit_step + cfg.object_size * 1.5;
     objects.push(DemoObject {
         name: "ground".into(),
-        rest: ground_grid(reach.max(2.0), cfg.ground_cells),
+        rest: prt_scene::ground_grid(Vec3::ZERO, reach.max(2.0), cfg.ground_cells),
         motion: Motion::Static,
     });
     DemoScene {

@@ -43,11 +43,7 @@ pub struct EnvSample {
     pub pdf: f32,
 }
 
-/// Rec. 709 luminance.
-#[inline]
-pub fn luminance(c: [f32; 3]) -> f32 {
-    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
-}
+pub use prt_scene::luminance;
 
 impl EnvLight {
     /// Builds the sampling tables (`O(W·H)`). Precondition: a valid map (non-empty,

@@ -117,12 +117,7 @@ impl RenderScene<'_> {
     }
 
     pub(crate) fn default_offset(&self) -> f32 {
-        let diag = self
-            .mesh
-            .bounding_box()
-            .map(|(lo, hi)| (hi - lo).length())
-            .unwrap_or(1.0);
-        (1e-4 * diag).max(1e-6)
+        self.mesh.ray_offset()
     }
 }
 

@@ -10,6 +10,10 @@
 //!   per-row solid angles in [`latlong_pixel_solid_angle`].
 //! - [`CubeMap`]: six square faces in the OpenGL / Vulkan cube-map convention,
 //!   [`cube_direction`] / [`cube_face_st`].
+//! - Shared rules: [`ground_grid`] / [`ground_grid_under`] (the one ground),
+//!   [`TriangleMesh::append`] (the one concatenation), [`TriangleMesh::ray_offset`] /
+//!   [`ray_offset_for_bounds`] (the one ray-offset rule, `1e-4 ×` the box diagonal) and
+//!   [`luminance`] (Rec. 709).
 //! - [`RgbImage`]: a plain linear RGB picture (render output, or an environment map in
 //!   a layout other than lat-long before resampling).
 //! - Scene graph for glTF: [`Scene`], [`Node`], [`SceneMesh`], [`SkinWeights`], [`Skin`],
@@ -25,6 +29,7 @@
 
 mod envmap;
 mod graph;
+mod ground;
 mod mesh;
 
 pub use envmap::{
@@ -34,6 +39,10 @@ pub use envmap::{
 pub use graph::{
     Animation, AnimationChannel, ChannelValues, Interpolation, Node, Scene, SceneMesh, Skin,
     SkinWeights,
+};
+pub use ground::{
+    RAY_OFFSET_MIN, RAY_OFFSET_REL, ground_grid, ground_grid_under, luminance,
+    ray_offset_for_bounds,
 };
 pub use mesh::{TriangleMesh, area_weighted_normals};
 

@@ -121,6 +121,44 @@ impl TriangleMesh {
         )
     }
 
+    /// The ray offset of this mesh: [`crate::ray_offset_for_bounds`] of its bounding box
+    /// (`RAY_OFFSET_MIN` for an empty mesh).
+    pub fn ray_offset(&self) -> f32 {
+        self.bounding_box()
+            .map_or(crate::RAY_OFFSET_MIN, crate::ray_offset_for_bounds)
+    }
+
+    /// Appends `other` (its indices shifted past this mesh's vertices). UVs and tangents are
+    /// kept only when both meshes have them (or this mesh is empty and takes `other`'s).
+    pub fn append(&mut self, other: &TriangleMesh) {
+        if self.positions.is_empty() && self.triangles.is_empty() {
+            *self = other.clone();
+            return;
+        }
+        let off = self.positions.len() as u32;
+        self.positions.extend_from_slice(&other.positions);
+        self.normals.extend_from_slice(&other.normals);
+        self.triangles
+            .extend(other.triangles.iter().map(|t| t.map(|i| i + off)));
+        match (&mut self.uvs, &other.uvs) {
+            (Some(x), Some(y)) => x.extend_from_slice(y),
+            _ => self.uvs = None,
+        }
+        match (&mut self.tangents, &other.tangents) {
+            (Some(x), Some(y)) => x.extend_from_slice(y),
+            _ => self.tangents = None,
+        }
+    }
+
+    /// All `meshes` in one, in order (see [`TriangleMesh::append`]).
+    pub fn concat<'a>(meshes: impl IntoIterator<Item = &'a TriangleMesh>) -> TriangleMesh {
+        let mut out = TriangleMesh::default();
+        for m in meshes {
+            out.append(m);
+        }
+        out
+    }
+
     /// Total surface area.
     pub fn surface_area(&self) -> f64 {
         self.triangles
@@ -298,6 +336,25 @@ mod tests {
 
     /// Float tolerance for exact-arithmetic-like results on small coordinates.
     const TOL: f32 = 1e-5;
+
+    #[test]
+    fn append_shifts_indices_and_keeps_shared_attributes() {
+        let a = quad();
+        let mut m = a.clone();
+        m.append(&a);
+        assert_eq!(m.n_vertices(), 2 * a.n_vertices());
+        assert_eq!(m.triangles[a.n_triangles()], a.triangles[0].map(|i| i + 4));
+        assert!(m.validate().is_ok());
+        let mut no_uv = a.clone();
+        no_uv.uvs = Some(vec![Vec2::ZERO; 4]);
+        let mut c = no_uv.clone();
+        c.append(&a);
+        assert_eq!(c.uvs.is_some(), a.uvs.is_some());
+        let all = TriangleMesh::concat([&no_uv, &no_uv, &no_uv]);
+        assert_eq!(all.uvs.as_ref().map(|u| u.len()), Some(12));
+        assert_eq!(all.n_triangles(), 3 * a.n_triangles());
+        assert!((m.ray_offset() - 1e-4 * 2f32.sqrt()).abs() < 1e-9);
+    }
 
     fn quad() -> TriangleMesh {
         // Unit square in the XY plane, facing +Z, as two triangles sharing an edge.

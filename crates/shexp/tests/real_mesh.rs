@@ -58,7 +58,7 @@ fn methods_meet_the_accuracy_targets_on_the_elephant() {
             ..Default::default()
         },
     );
-    let lum = |c: [f32; 3]| (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]) as f64;
+    let lum = |c: [f32; 3]| prt_scene::luminance(c) as f64;
     let mean_truth = truth.iter().map(|c| lum(*c)).sum::<f64>() / truth.len() as f64;
     let rel_rms = |v: &[[f32; 3]], keep: &dyn Fn(usize) -> bool| -> f64 {
         let (mut se, mut k) = (0.0, 0usize);
@@ -176,11 +176,7 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
         .step_by(stride)
         .map(|n| n.normalize())
         .collect();
-    let diag = mesh
-        .bounding_box()
-        .map(|(lo, hi)| (hi - lo).length())
-        .unwrap();
-    let offset = 1e-4 * diag;
+    let offset = mesh.ray_offset();
     let truth = raytrace_mesh(
         &lighting,
         &accel,
@@ -204,7 +200,7 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
         },
         &|_, _| {},
     );
-    let lum = |c: [f32; 3]| (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]) as f64;
+    let lum = |c: [f32; 3]| prt_scene::luminance(c) as f64;
     let mean = truth.iter().map(|c| lum(*c)).sum::<f64>() / truth.len() as f64;
     let err = |v: &[[f32; 3]]| {
         (v.iter()

@@ -196,7 +196,7 @@ fn methods_agree_with_ray_traced_ground_truth() {
     };
     let truth = raytrace_spheres(&lighting, &positions, &normals, &spheres, &config);
     let projected = projected_visibility(n_bands, &positions, &normals, &spheres, &config);
-    let luminance = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    let luminance = prt_scene::luminance;
     let mean_err = |out: &[[f32; 3]]| -> f64 {
         out.iter()
             .zip(&truth)
@@ -372,7 +372,7 @@ fn hierarchy_cuts_far_spheres_and_stays_close_to_the_flat_frame() {
         &HierarchyConfig::default(),
         &mut tree,
     );
-    let lum = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    let lum = prt_scene::luminance;
     let mean = flat.iter().map(|c| lum(*c) as f64).sum::<f64>() / flat.len() as f64;
     let rms = (flat
         .iter()

@@ -28,8 +28,8 @@
 //!
 //! Entry points: [`bake_transfer`] / [`bake_transfer_with_progress`] → [`TransferBake`];
 //! [`interreflect`] (bounces over a given direct term); [`relight`], [`shade_vertices`],
-//! [`rotate_light`], [`shade_vertices_rotated`]; [`ground_plane`] and [`append_mesh`] for an
-//! optional ground plane baked as part of the same mesh.
+//! [`rotate_light`], [`shade_vertices_rotated`]. A ground is
+//! [`prt_scene::ground_grid_under`] appended to the mesh ([`TriangleMesh::append`]).
 //!
 //! What this crate does not do: no IO, no glossy transfer matrices, no RGB albedo in the
 //! interreflected bounces (one scalar albedo per bake), no compression (see `allfreq`).
@@ -42,9 +42,6 @@ use prt_geom::{Frame, Ray, Rng, lowdisc, sampling};
 use prt_scene::TriangleMesh;
 use prt_sh::{MAX_COEFFS, ShRotation, n_coeffs};
 use rayon::prelude::*;
-
-mod ground;
-pub use ground::{append_mesh, ground_plane, ground_plane_for};
 
 /// Which transfer to bake.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -98,7 +95,7 @@ pub struct TransferConfig {
     /// Diffuse albedo of the mesh: scales the bounces and [`shade_vertices`].
     pub albedo: f32,
     /// Distance ray origins are moved along the vertex normal; `None` is
-    /// [`default_ray_offset`] of the mesh.
+    /// [`TriangleMesh::ray_offset`] of the mesh.
     pub ray_offset: Option<f32>,
 }
 
@@ -145,16 +142,6 @@ impl TransferBake {
         let nc = self.n_coeffs();
         &self.vectors[v * nc..(v + 1) * nc]
     }
-}
-
-/// `10⁻⁴ ×` the mesh's bounding-box diagonal (at least `10⁻⁶`): far enough above the surface
-/// to avoid self-intersection from f32 rounding, close enough not to skip real contact shadows.
-pub fn default_ray_offset(mesh: &TriangleMesh) -> f32 {
-    let diag = mesh
-        .bounding_box()
-        .map(|(lo, hi)| (hi - lo).length())
-        .unwrap_or(1.0);
-    (1e-4 * diag).max(1e-6)
 }
 
 /// The exact unshadowed transfer of a vertex with unit normal `normal`: the clamped cosine
@@ -392,9 +379,7 @@ fn gather_pass(
     let nv = mesh.n_vertices();
     let nb = config.n_bands;
     let nc = n_coeffs(nb);
-    let offset = config
-        .ray_offset
-        .unwrap_or_else(|| default_ray_offset(mesh));
+    let offset = config.ray_offset.unwrap_or_else(|| mesh.ray_offset());
     let mut direct = vec![0.0f32; nv * nc];
     let mut hits: Vec<Vec<GatherHit>> = if want_hits {
         vec![Vec::new(); nv]

@@ -161,7 +161,7 @@ fn vertex_under_disk_blocker_loses_cos_squared_of_irradiance() {
         tangents: None,
         triangles: vec![],
     };
-    let mesh = append_mesh(&receiver, &disk(h, r, 256));
+    let mesh = TriangleMesh::concat([&receiver, &disk(h, r, 256)]);
     let accel = accel_of(&mesh);
     let bake = bake_transfer(&mesh, &accel, &config(TransferKind::Shadowed, 3, 4096));
     let sin2 = r * r / (r * r + h * h);
@@ -292,10 +292,10 @@ fn rotated_light_equals_relighting_with_rotated_environment() {
 
 #[test]
 fn bake_is_identical_at_any_thread_count() {
-    let mesh = append_mesh(
+    let mesh = TriangleMesh::concat([
         &uv_sphere(0.5, 8, 16, false, false),
-        &ground_plane_for((Vec3::splat(-0.5), Vec3::splat(0.5)), 8),
-    );
+        &prt_scene::ground_grid_under((Vec3::splat(-0.5), Vec3::splat(0.5)), 8),
+    ]);
     let accel = accel_of(&mesh);
     let cfg = config(TransferKind::Interreflected { n_bounces: 2 }, 4, 64);
     let run = |threads: usize| {

@@ -178,13 +178,15 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
         .with_context(|| format!("mesh {} has no vertices", args.mesh.display()))?;
     let n_mesh_vertices = mesh.n_vertices();
     let mesh = if args.ground_plane {
-        let g = prt_transfer::ground_plane_for(bounds, 64);
+        let g = prt_scene::ground_grid_under(bounds, 64);
         let (lo, hi) = g.bounding_box().unwrap_or(bounds);
         eprintln!(
             "ground plane: y = {:.6}, x in [{:.6}, {:.6}], z in [{:.6}, {:.6}]",
             lo.y, lo.x, hi.x, lo.z, hi.z
         );
-        prt_transfer::append_mesh(&mesh, &g)
+        let mut mesh = mesh;
+        mesh.append(&g);
+        mesh
     } else {
         mesh
     };

@@ -9,8 +9,8 @@
 use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_deform::scenes::{
-    BendConfig, DemoScene, Motion, MovingObjectsConfig, PointBinding, bending, ground_grid,
-    moving_objects, mvc_deform,
+    BendConfig, DemoScene, Motion, MovingObjectsConfig, PointBinding, bending, moving_objects,
+    mvc_deform,
 };
 use prt_geom::Sphere;
 use prt_render::{Background, RasterConfig, frame_bounds, render_raster};
@@ -209,7 +209,7 @@ fn build_scene(name: SceneName) -> anyhow::Result<DemoScene> {
         let half = 1.5 * (hi - lo).max_element();
         scene.objects.push(prt_deform::scenes::DemoObject {
             name: "ground".into(),
-            rest: ground_grid(half, 128),
+            rest: prt_scene::ground_grid(glam::Vec3::ZERO, half, 128),
             motion: prt_deform::scenes::Motion::Static,
         });
     }
@@ -567,11 +567,6 @@ impl SelfVis {
                 .map_err(|e| {
                     anyhow::anyhow!("building the ray-casting scene of {}: {e}", o.name)
                 })?;
-                let diag = o
-                    .rest
-                    .bounding_box()
-                    .map(|(lo, hi)| (hi - lo).length())
-                    .unwrap_or(1.0);
                 let normals: Vec<Vec3> = o
                     .rest
                     .normals
@@ -581,7 +576,7 @@ impl SelfVis {
                 let config = SelfVisibilityConfig {
                     n_samples: samples,
                     seed: 11,
-                    offset: 1e-4 * diag,
+                    offset: o.rest.ray_offset(),
                 };
                 let bake = bake_self_visibility(
                     &ctx.shexp,
@@ -756,18 +751,14 @@ fn measure_accuracy(
         prt_accel::Backend::Obvhs,
     )
     .map_err(|e| anyhow::anyhow!("building the ray-casting scene: {e}"))?;
-    let diag = merged
-        .bounding_box()
-        .map(|(lo, hi)| (hi - lo).length())
-        .unwrap_or(1.0);
     let config = TruthConfig {
         n_samples: args.truth_samples,
         seed: frame as u64 + 1,
-        offset: 1e-4 * diag,
+        offset: merged.ray_offset(),
     };
     let truth_mesh = raytrace_mesh(lighting, &accel, &positions, &normals, &config);
     let truth_spheres = raytrace_spheres(lighting, &positions, &normals, spheres, &config);
-    let lum = |c: [f32; 3]| 0.2126 * c[0] as f64 + 0.7152 * c[1] as f64 + 0.0722 * c[2] as f64;
+    let lum = |c: [f32; 3]| prt_scene::luminance(c) as f64;
     let stats = |a: &[[f32; 3]], b: &[[f32; 3]]| -> (f64, f64) {
         let mean_b = b.iter().map(|&x| lum(x)).sum::<f64>() / b.len() as f64;
         let mean_a = a.iter().map(|&x| lum(x)).sum::<f64>() / a.len() as f64;
