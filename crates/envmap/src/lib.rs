@@ -25,7 +25,8 @@
 //! Entry points: [`sample_bilinear`], [`sample_cube_bilinear`], [`cube_from_latlong`],
 //! [`latlong_from_cube`], [`latlong_from_probe`], [`probe_from_latlong`],
 //! [`latlong_from_cross`], [`cross_from_latlong`], [`cube_from_strip`],
-//! [`strip_from_cube`], [`rotate`], [`project_sh`], [`eval_sh`].
+//! [`strip_from_cube`], [`rotate`], [`project_sh`] (the one SH projection of a map, to a
+//! [`prt_sh::ShLight`]), [`eval_sh_map`].
 //!
 //! Resampling takes `supersample²` stratified samples per output texel, weighted by
 //! their solid angle, each read by bilinear interpolation; this is a box filter of the
@@ -43,7 +44,7 @@ pub use layout::{
     latlong_from_probe, probe_direction, probe_from_latlong, probe_uv, strip_from_cube,
 };
 pub use sample::{rotate, sample_bilinear, sample_cube_bilinear};
-pub use shproj::{eval_sh, eval_sh_map, project_sh};
+pub use shproj::{eval_sh_map, project_sh};
 
 pub use prt_scene::{CubeFace, CubeMap, EnvironmentMap, RgbImage};
 

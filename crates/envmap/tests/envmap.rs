@@ -5,6 +5,7 @@ use std::f32::consts::PI;
 use glam::{Mat3, Vec3};
 use prt_envmap::*;
 use prt_scene::{cube_direction, latlong_pixel_solid_angle, latlong_uv};
+use prt_sh::ShLight;
 
 /// f32 round-off of the basis accumulated over ~10⁵ pixels in f64.
 const TOL_CONSTANT_PROJECTION: f32 = 1e-5;
@@ -30,8 +31,8 @@ fn integral(map: &EnvironmentMap) -> [f64; 3] {
 }
 
 /// A smooth positive test function: a 4-band SH expansion with a large constant term.
-fn smooth_coeffs() -> Vec<[f32; 3]> {
-    (0..16)
+fn smooth_coeffs() -> ShLight {
+    let rgb: Vec<[f32; 3]> = (0..16)
         .map(|i| {
             if i == 0 {
                 [6.0, 5.0, 4.0]
@@ -40,7 +41,8 @@ fn smooth_coeffs() -> Vec<[f32; 3]> {
                 [x, -0.7 * x, 0.3 + 0.2 * x]
             }
         })
-        .collect()
+        .collect();
+    ShLight::from_rgb(&rgb)
 }
 
 /// A narrow bright spot around `centre` on a dim background.
@@ -69,6 +71,9 @@ fn constant_map_projects_to_dc_term() {
     let map = EnvironmentMap::constant(128, 64, c);
     let sh = project_sh(&map, 4);
     let s4pi = (4.0 * PI).sqrt();
+    assert_eq!((sh.n_bands(), sh.window()), (4, prt_sh::Window::None));
+    assert!(sh.is_finite());
+    let sh = sh.to_rgb();
     for k in 0..3 {
         assert!((sh[0][k] - s4pi * c[k]).abs() < TOL_CONSTANT_PROJECTION * s4pi * c[k]);
     }
@@ -100,7 +105,8 @@ fn solid_angles_sum_to_four_pi_for_odd_sizes() {
 fn sh_function_projects_back_to_its_coefficients() {
     let want = smooth_coeffs();
     let map = eval_sh_map(&want, 256, 128);
-    let got = project_sh(&map, 4);
+    let got = project_sh(&map, 4).to_rgb();
+    let want = want.to_rgb();
     let scale = want[0][0];
     let worst = got
         .iter()
@@ -112,7 +118,7 @@ fn sh_function_projects_back_to_its_coefficients() {
         "max coefficient error {worst} of {scale}"
     );
     // Projecting onto more bands than the function has gives zeros in the extra bands.
-    let got = project_sh(&map, 6);
+    let got = project_sh(&map, 6).to_rgb();
     assert!(
         got[16..]
             .iter()
@@ -127,7 +133,7 @@ fn spot_orientation_survives_sh_and_every_layout() {
     let map = spot_map(centre, 256, 128);
     assert!(argmax_direction(&map).dot(centre) > 0.999);
     // Band 1 is √(3/4π)(y, z, x): its vector points at the spot.
-    let sh = project_sh(&map, 2);
+    let sh = project_sh(&map, 2).to_rgb();
     let b1 = Vec3::new(sh[3][0], sh[1][0], sh[2][0]).normalize();
     assert!(b1.dot(centre) > 0.999, "band-1 direction {b1}");
     // Lookups at the spot are bright, and away from it dim.
@@ -224,7 +230,7 @@ fn rotation_about_y_moves_plus_z_to_plus_x() {
     let (u, v) = latlong_uv(d);
     assert!((u - 0.25).abs() < 1.0 / 128.0 && (v - 0.5).abs() < 1.0 / 64.0);
     // Rotating SH coefficients' band 1 agrees with rotating the map.
-    let sh = project_sh(&rotated, 2);
+    let sh = project_sh(&rotated, 2).to_rgb();
     let b1 = Vec3::new(sh[3][0], sh[1][0], sh[2][0]).normalize();
     assert!(b1.dot(Vec3::X) > 0.999);
 }
@@ -249,27 +255,11 @@ fn rotation_by_identity_is_exact_and_inverse_round_trips() {
 }
 
 #[test]
-fn scene_and_sh_lat_long_conventions_agree() {
-    // The convention is implemented twice (f32 in prt-scene for lookups, f64 in prt-sh
-    // for projection); they must be the same mapping.
-    for j in 0..32 {
-        for i in 0..64 {
-            let (u, v) = ((i as f64 + 0.5) / 64.0, (j as f64 + 0.5) / 32.0);
-            let a = prt_scene::latlong_direction(u as f32, v as f32);
-            let b = prt_sh::latlong_direction(u, v);
-            assert!(
-                (a - glam::Vec3::from(b)).length() < 1e-5,
-                "({u}, {v}): {a:?} vs {b:?}"
-            );
-            let (su, sv) = prt_scene::latlong_uv(a);
-            let (hu, hv) = prt_sh::latlong_uv(b);
-            assert!((su as f64 - hu).abs() < 1e-5 && (sv as f64 - hv).abs() < 1e-5);
-            assert!(
-                (prt_scene::latlong_pixel_solid_angle(j, 64, 32)
-                    - prt_sh::latlong_solid_angle(j as usize, 64, 32))
-                .abs()
-                    < 1e-15
-            );
-        }
-    }
+fn projection_of_an_overflowing_map_is_not_finite() {
+    // Texels near f32::MAX are finite, but their SH sums are not representable in f32:
+    // callers refuse such a light through `is_finite`.
+    let map = EnvironmentMap::constant(16, 8, [3e38, 1.0, 1.0]);
+    let sh = project_sh(&map, 2);
+    assert!(!sh.is_finite());
+    assert!(project_sh(&EnvironmentMap::constant(16, 8, [1.0; 3]), 2).is_finite());
 }

@@ -34,7 +34,8 @@
 //! | need | module | entry points |
 //! |---|---|---|
 //! | basis evaluation | [`basis`], [`lanes`] | [`eval_basis`] (hard-coded, f32), [`lanes::eval_basis_lanes`] (the same code on SIMD lanes), [`eval_basis_reference`] (recurrence, f64, any band count) |
-//! | projection | [`project`] | [`Projector`], [`latlong_direction`], [`latlong_solid_angle`] |
+//! | projection | [`project`] | [`Projector`] (weighted samples; lat-long maps are projected by `prt_envmap::project_sh`) |
+//! | RGB lighting | [`light`] | [`ShLight`]: bands, RGB coefficients, the window applied; `eval`, `windowed`, `rotated` |
 //! | rotation | [`rotate`] | [`ShRotation`] (Ivanic–Ruedenberg), [`rotate_zonal`] |
 //! | zonal harmonics, windows | [`zonal`] | [`cap_visibility_zh`], [`clamped_cosine_zh`], [`phong_lobe_zh`], [`Window`] |
 //! | triple products | [`product`] | [`TripleProduct`]: `product`, `square`, `product_matrix` |
@@ -61,6 +62,7 @@ mod basis_generated;
 pub mod exp;
 pub mod experiment;
 pub mod lanes;
+pub mod light;
 pub mod linalg;
 pub mod product;
 mod product_generated;
@@ -74,8 +76,9 @@ pub use exp::{
     ExpMethod, Shexp, exp_exact, exp_hyb, exp_ol, exp_ps, exp_ps_star, hyb_squarings, log_exact,
     split_dc,
 };
+pub use light::ShLight;
 pub use product::TripleProduct;
-pub use project::{Projector, latlong_direction, latlong_solid_angle, latlong_uv, project_latlong};
+pub use project::Projector;
 pub use rotate::{ShRotation, rotate_zonal};
 pub use tables::{LogCapTable, OlTable};
 pub use zonal::{Window, cap_visibility_zh, clamped_cosine_zh, phong_lobe_zh};

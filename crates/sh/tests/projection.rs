@@ -1,30 +1,31 @@
-//! Projection: lat-long images with exact solid angles and Monte Carlo samples
+//! Projection: equal-area quadratures and Monte Carlo samples
 //! recover the coefficients of band-limited functions; properties of products and
 //! exponentials on random coefficient vectors.
 
 mod common;
 use common::*;
 use proptest::prelude::*;
-use prt_sh::{
-    Projector, SQRT_4PI, TripleProduct, eval, exp_exact, exp_ps_star, latlong_direction,
-    project_latlong, rotate_zonal,
-};
+use prt_sh::{Projector, SQRT_4PI, TripleProduct, eval, exp_exact, exp_ps_star, rotate_zonal};
 
 #[test]
-fn latlong_projection_recovers_a_band_limited_function() {
-    // Pixel-centre sampling with exact solid angles: error O(1/height²).
+fn quadrature_projection_recovers_a_band_limited_function() {
+    // Midpoint rule on equal-area cells in (cos θ, φ), each of weight 4π/(w·h):
+    // error O(1/h²). (Lat-long maps are projected by `prt_envmap::project_sh`.)
     let n = 4;
     let mut rng = Rng(4);
     let coeffs: Vec<f32> = (0..16).map(|_| rng.range(-1.0, 1.0) as f32).collect();
     let (w, h) = (512, 256);
-    let mut texels = Vec::with_capacity(w * h);
+    let weight = 4.0 * std::f64::consts::PI / (w * h) as f64;
+    let mut p = Projector::<1>::new(n);
     for row in 0..h {
+        let z = 1.0 - 2.0 * (row as f64 + 0.5) / h as f64;
+        let s = (1.0 - z * z).sqrt();
         for col in 0..w {
-            let d = latlong_direction((col as f64 + 0.5) / w as f64, (row as f64 + 0.5) / h as f64);
-            texels.push([eval(&coeffs, d)]);
+            let phi = 2.0 * std::f64::consts::PI * (col as f64 + 0.5) / w as f64;
+            let d = [(s * phi.cos()) as f32, (s * phi.sin()) as f32, z as f32];
+            p.add(d, weight, [eval(&coeffs, d)]);
         }
     }
-    let p = project_latlong(n, w, h, &texels);
     assert!((p.total_weight() - 4.0 * std::f64::consts::PI).abs() < 1e-9);
     let got = p.channel(0);
     let e = prt_sh::relative_error(&got, &coeffs);

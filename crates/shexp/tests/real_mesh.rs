@@ -28,7 +28,7 @@ fn methods_meet_the_accuracy_targets_on_the_elephant() {
     .expect("sky map ships in assets/");
     let n_bands = 4;
     let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&env, n_bands),
+        &prt_envmap::project_sh(&env, n_bands).to_rgb(),
         Window::shexp_default(n_bands),
     );
     let ctx = FrameContext::new(lighting.clone());
@@ -145,7 +145,7 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
     .expect("studio map ships in assets/");
     let n_bands = 4;
     let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&env, n_bands),
+        &prt_envmap::project_sh(&env, n_bands).to_rgb(),
         Window::shexp_default(n_bands),
     );
     let ctx = FrameContext::new(lighting.clone());

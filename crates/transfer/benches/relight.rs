@@ -18,9 +18,11 @@ fn bench(c: &mut Criterion) {
                 .map(|_| rng.uniform_f32() - 0.5)
                 .collect(),
         };
-        let light: Vec<[f32; 3]> = (0..nc)
-            .map(|_| [rng.uniform_f32(), rng.uniform_f32(), rng.uniform_f32()])
-            .collect();
+        let light = prt_sh::ShLight::from_rgb(
+            &(0..nc)
+                .map(|_| [rng.uniform_f32(), rng.uniform_f32(), rng.uniform_f32()])
+                .collect::<Vec<_>>(),
+        );
         let rot = Mat3::from_axis_angle(Vec3::Y, 0.7);
         c.bench_function(&format!("shade_vertices/{n_bands}_bands/37706v"), |b| {
             b.iter(|| shade_vertices(&bake, &light))

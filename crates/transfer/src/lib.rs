@@ -40,7 +40,7 @@ use glam::{Mat3, Vec3};
 use prt_accel::Bvh;
 use prt_geom::{Frame, Ray, Rng, lowdisc, sampling};
 use prt_scene::TriangleMesh;
-use prt_sh::{MAX_COEFFS, ShRotation, n_coeffs};
+use prt_sh::{MAX_COEFFS, ShLight, ShRotation, n_coeffs};
 use rayon::prelude::*;
 
 /// Which transfer to bake.
@@ -517,65 +517,45 @@ fn bounce(
 
 /// Per-vertex `T_p · L` for RGB light coefficients `light` (at least `n_bands²` of them;
 /// extra bands are ignored): irradiance / π, the outgoing radiance for albedo 1.
-pub fn relight(bake: &TransferBake, light: &[[f32; 3]]) -> Vec<[f32; 3]> {
+pub fn relight(bake: &TransferBake, light: &ShLight) -> Vec<[f32; 3]> {
     shade_scaled(bake, light, 1.0)
 }
 
 /// Per-vertex outgoing radiance `ρ · T_p · L` for the bake's albedo `ρ` (see [`relight`]).
-pub fn shade_vertices(bake: &TransferBake, light: &[[f32; 3]]) -> Vec<[f32; 3]> {
+pub fn shade_vertices(bake: &TransferBake, light: &ShLight) -> Vec<[f32; 3]> {
     shade_scaled(bake, light, bake.albedo)
 }
 
-fn shade_scaled(bake: &TransferBake, light: &[[f32; 3]], scale: f32) -> Vec<[f32; 3]> {
+fn shade_scaled(bake: &TransferBake, light: &ShLight, scale: f32) -> Vec<[f32; 3]> {
     let nc = bake.n_coeffs();
     assert!(
-        light.len() >= nc,
+        light.n_coeffs() >= nc,
         "light has {} coefficients, the bake needs {nc}",
-        light.len()
+        light.n_coeffs()
     );
-    // Split the light into channels once so the inner loops are plain dot products.
+    // Scale the light's channels once so the inner loops are plain dot products.
     let ch: [Vec<f32>; 3] =
-        std::array::from_fn(|c| light[..nc].iter().map(|l| l[c] * scale).collect());
+        std::array::from_fn(|c| light.channel(c)[..nc].iter().map(|l| l * scale).collect());
     bake.vectors
         .par_chunks(nc)
         .map(|t| std::array::from_fn(|c| t.iter().zip(&ch[c]).map(|(a, b)| a * b).sum()))
         .collect()
 }
 
-/// The SH coefficients of the light rotated by `rotation` (the environment `L'(ω) = L(Rᵀω)`,
-/// as `prt_envmap::rotate` with the same matrix), by Ivanic–Ruedenberg SH rotation.
-pub fn rotate_light(light: &[[f32; 3]], rotation: Mat3) -> Vec<[f32; 3]> {
-    let n_bands = (light.len() as f64).sqrt() as usize;
-    assert_eq!(
-        n_coeffs(n_bands),
-        light.len(),
-        "light length must be a square"
-    );
+/// The light rotated by `rotation` (the environment `L'(ω) = L(Rᵀω)`, as
+/// `prt_envmap::rotate` with the same matrix), by Ivanic–Ruedenberg SH rotation.
+pub fn rotate_light(light: &ShLight, rotation: Mat3) -> ShLight {
     // glam is column-major; ShRotation wants row-major rows.
     let r = rotation.transpose().to_cols_array_2d();
-    let rot = ShRotation::from_matrix_f32(n_bands, r);
-    let mut out = vec![[0.0f32; 3]; light.len()];
-    let mut src = vec![0.0f32; light.len()];
-    let mut dst = vec![0.0f32; light.len()];
-    for c in 0..3 {
-        for (s, l) in src.iter_mut().zip(light) {
-            *s = l[c];
-        }
-        rot.apply(&src, &mut dst);
-        for (o, d) in out.iter_mut().zip(&dst) {
-            o[c] = *d;
-        }
-    }
-    out
+    light.rotated(&ShRotation::from_matrix_f32(light.n_bands(), r))
 }
 
 /// [`shade_vertices`] under the light rotated by `rotation` (see [`rotate_light`]).
 pub fn shade_vertices_rotated(
     bake: &TransferBake,
-    light: &[[f32; 3]],
+    light: &ShLight,
     rotation: Mat3,
 ) -> Vec<[f32; 3]> {
-    let nc = bake.n_coeffs();
-    let rotated = rotate_light(&light[..nc], rotation);
+    let rotated = rotate_light(&light.truncated(bake.n_bands), rotation);
     shade_vertices(bake, &rotated)
 }

@@ -167,7 +167,7 @@ fn shexp_vertices(
         );
     }
     let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&scene.env, bands),
+        &prt_envmap::project_sh(&scene.env, bands).to_rgb(),
         prt_sh::Window::shexp_default(bands),
     );
     let positions = &scene.mesh.positions[..n];

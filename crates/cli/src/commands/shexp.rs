@@ -274,7 +274,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let env = prt_io::load_environment(&args.env, prt_io::Layout::Auto)
         .with_context(|| format!("loading {}", args.env.display()))?;
     let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&env, args.bands),
+        &prt_envmap::project_sh(&env, args.bands).to_rgb(),
         Window::shexp_default(args.bands),
     );
     let ctx = FrameContext::new(lighting.clone());
