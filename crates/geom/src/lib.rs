@@ -34,3 +34,20 @@ pub use rng::Rng;
 pub use shapes::{
     Sphere, SphereHit, TriangleEdges, TriangleHit, intersect_sphere, intersect_triangle,
 };
+
+/// Largest coordinate magnitude that geometry may have anywhere in the toolkit (meshes are
+/// refused beyond it by the loaders of `prt-io` and by `prt_accel::Bvh::build`).
+///
+/// Areas, cross products and BVH surface-area costs square the extents: with coordinates
+/// up to 10¹⁸ a squared extent (≤ 4·10³⁶, times the few factors of a SAH cost) stays below
+/// `f32::MAX` ≈ 3.4·10³⁸, while at 10²⁰ it overflows to ∞ and the BVH builder indexes out
+/// of bounds.
+pub const MAX_ABS_COORDINATE: f32 = 1e18;
+
+/// The first position with a coordinate that is not finite or whose magnitude exceeds
+/// [`MAX_ABS_COORDINATE`], if any.
+pub fn first_out_of_range(positions: &[glam::Vec3]) -> Option<usize> {
+    positions
+        .iter()
+        .position(|p| !p.is_finite() || p.abs().max_element() > MAX_ABS_COORDINATE)
+}

@@ -9,6 +9,7 @@
 //! | an environment map, as lat-long | [`load_environment`], [`load_environment_with`] ([`EnvLoadOptions`], [`Layout`]), [`load_environment_cube_faces`] | OpenEXR (DWAA/DWAB included, `exr` ≥ 1.74) and Radiance `.hdr` (`image`), in lat-long, angular probe, vertical cross, cube strip or six files |
 //! | a raw float image | [`load_rgb_image`] | OpenEXR, Radiance `.hdr` |
 //! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`] | all atomic: temporary file, then rename |
+//! | a bake archive | [`write_archive`], [`read_archive`], [`merge_archives`], [`mesh_hash`], [`write_sphere_json`] | safetensors + a checksummed, versioned header ([`archive`](crate::archive) module docs) |
 //!
 //! Every loader also has a `*_from_bytes` form, used by the fuzz tests.
 //!
@@ -41,14 +42,20 @@
 //! # What this crate does not do
 //!
 //! No materials or textures from OBJ / glTF, no morph targets, no PLY triangle strips,
-//! no OFF variants beyond plain `OFF`, no LDR environment maps, no bake archives yet.
+//! no OFF variants beyond plain `OFF`, no LDR environment maps.
 
+pub mod archive;
 mod env;
 mod error;
 mod image;
 mod mesh;
 mod write;
 
+pub use archive::{
+    ARCHIVE_FORMAT_VERSION, Archive, ArchiveExpect, ArchiveHeader, ArchiveKind, Tensor, TensorData,
+    archive_bytes, archive_from_bytes, merge_archives, mesh_hash, read_archive, read_archive_with,
+    write_archive, write_sphere_json,
+};
 pub use env::{
     EnvLoadOptions, EnvLoadReport, Layout, load_environment, load_environment_cube_faces,
     load_environment_from_bytes, load_environment_with,
@@ -58,7 +65,10 @@ pub use image::{
     ClampReport, ImageFormat, clamp_texels, load_rgb_image, load_rgb_image_from_bytes,
 };
 pub use mesh::gltf::{load_gltf_scene, load_gltf_scene_from_bytes, load_gltf_scene_with};
-pub use mesh::{MeshFormat, MeshLoadOptions, load_mesh, load_mesh_from_bytes, load_mesh_with};
+pub use mesh::{
+    MeshFormat, MeshLoadOptions, MeshLoadReport, load_mesh, load_mesh_from_bytes,
+    load_mesh_from_bytes_with_report, load_mesh_with, load_mesh_with_report,
+};
 pub use write::{
     ImageView, linear_to_srgb, write_atomically, write_exr, write_hdr, write_obj, write_png_srgb,
 };

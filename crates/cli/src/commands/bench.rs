@@ -42,25 +42,30 @@ struct RaysArgs {
     /// Backend(s) to measure; `both` skips Embree with a note when it is not compiled in.
     #[arg(long, value_enum, default_value = "both")]
     backend: BackendChoice,
-    /// Surface points, sampled by area.
-    #[arg(long, default_value_t = 4096)]
+    /// Surface points, sampled by area (1 to 2²⁴; points × rays per point at most 2²⁴).
+    #[arg(long, default_value_t = 4096, value_parser = super::common::in_range(1usize, MAX_RAYS))]
     points: usize,
-    /// Cosine-distributed rays per point.
-    #[arg(long, default_value_t = 64)]
+    /// Cosine-distributed rays per point (1 to 2¹⁶).
+    #[arg(long, default_value_t = 64, value_parser = super::common::in_range(1usize, 1 << 16))]
     rays_per_point: usize,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 1024).
+    #[arg(long, value_parser = super::common::in_range(1usize, 1024))]
     threads: Option<usize>,
-    /// Timed repeats per measurement; the median is reported.
-    #[arg(long, default_value_t = 5)]
+    /// Timed repeats per measurement; the median is reported (1 to 1000).
+    #[arg(long, default_value_t = 5, value_parser = super::common::in_range(1usize, 1000))]
     repeats: usize,
     /// Seed of the point and direction sampling.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Shadow-ray origin offset along the normal, relative to the bounding-box diagonal.
-    #[arg(long, default_value_t = 1e-4)]
+    /// Shadow-ray origin offset along the normal, relative to the bounding-box diagonal
+    /// (0 to 1).
+    #[arg(long, default_value_t = 1e-4, value_parser = super::common::in_range(0.0f32, 1.0))]
     offset: f32,
 }
+
+/// Most rays of one `prt bench rays` workload: 2²⁴ rays take about 1.3 GB with their
+/// results for two backends (a 32-byte ray, a 40-byte hit, a flag, each per backend).
+const MAX_RAYS: usize = 1 << 24;
 
 /// Runs `prt bench ...`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -85,9 +90,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
-    if a.repeats == 0 || a.points == 0 || a.rays_per_point == 0 {
-        bail!("--repeats, --points and --rays-per-point must be positive");
-    }
+    super::common::check_product(
+        "--points × --rays-per-point",
+        a.points as u64,
+        a.rays_per_point as u64,
+        MAX_RAYS as u64,
+    )?;
     let backends: Vec<Backend> = match a.backend {
         BackendChoice::Obvhs => vec![Backend::Obvhs],
         BackendChoice::Embree => vec![Backend::Embree],
@@ -103,7 +111,7 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
                 .collect()
         }
     };
-    let mesh = prt_io::load_mesh(&a.mesh).context("cannot load the mesh")?;
+    let mesh = super::common::load_mesh(&a.mesh).context("loading the mesh")?;
     let (positions, triangles) = (mesh.positions, mesh.triangles);
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = a.threads {

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_shexp;
+pub mod common;
 pub mod render;
 pub mod sh_report;
 pub mod shade_vertices;

@@ -9,7 +9,6 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use indicatif::{ProgressBar, ProgressStyle};
 use prt_accel::{Backend, Bvh, Geometry};
 use prt_render::{
     Background, EnvLight, PathConfig, RasterConfig, RenderScene, frame_bounds, render_raster,
@@ -63,7 +62,7 @@ pub struct SceneArgs {
     #[arg(long)]
     pub ground_plane: bool,
     /// Diffuse albedo of every surface (PRT bounces and shading; path-tracer material), 0 to 1.
-    #[arg(long, default_value_t = 0.7, value_parser = parse_unit_interval)]
+    #[arg(long, default_value_t = 0.7, value_parser = super::common::in_range(0.0f32, 1.0))]
     pub albedo: f32,
     /// SH band count for PRT methods (1-8; n² coefficients).
     #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u32).range(1..=8))]
@@ -74,8 +73,9 @@ pub struct SceneArgs {
     /// Seed of every Monte Carlo estimate.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Ray origin offset along normals, as a fraction of the mesh's bounding-box diagonal.
-    #[arg(long, default_value_t = 1e-4)]
+    /// Ray origin offset along normals, as a fraction of the mesh's bounding-box diagonal
+    /// (0 to 1).
+    #[arg(long, default_value_t = 1e-4, value_parser = super::common::in_range(0.0f32, 1.0))]
     pub ray_offset: f32,
 }
 
@@ -87,11 +87,11 @@ pub struct Args {
     /// How to compute the image.
     #[arg(long, value_enum, default_value = "reference")]
     pub method: RenderMethod,
-    /// Samples per pixel of the reference path tracer.
-    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Samples per pixel of the reference path tracer (1 to 2²⁰).
+    #[arg(long, default_value_t = 64, value_parser = super::common::in_range(1u32, 1 << 20))]
     pub spp: u32,
-    /// Ray samples per vertex of the PRT transfer bake.
-    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Ray samples per vertex of the PRT transfer bake (1 to 2²⁰).
+    #[arg(long, default_value_t = 256, value_parser = super::common::in_range(1u32, 1 << 20))]
     pub samples: u32,
     /// Path-tracer surface interactions: 1 = direct light only (Mitsuba max_depth 2), at most 64.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
@@ -120,7 +120,7 @@ pub struct Args {
     #[arg(long)]
     pub fov: Option<f32>,
     /// Exposure in stops applied before writing (2^ev scale).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = super::common::finite)]
     pub exposure: f32,
     /// Rasterizer samples per pixel axis for PRT methods (box filter), 1 to 8.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=8))]
@@ -144,17 +144,7 @@ pub struct LoadedScene {
     pub env: EnvironmentMap,
 }
 
-/// A bar for `total` units, with a label; hidden when stderr is not a terminal.
-pub fn progress_bar(label: &str, total: u64) -> ProgressBar {
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(label.to_string());
-    bar
-}
+pub use super::common::progress_bar;
 
 fn layout(l: EnvLayout) -> prt_io::Layout {
     match l {
@@ -169,10 +159,9 @@ fn layout(l: EnvLayout) -> prt_io::Layout {
 /// Loads mesh and environment, appends the ground plane, builds the accel scene.
 pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
     let t0 = Instant::now();
-    let mesh = prt_io::load_mesh(&args.mesh)
-        .with_context(|| format!("loading mesh {}", args.mesh.display()))?;
-    let env = prt_io::load_environment(&args.env, layout(args.env_layout))
-        .with_context(|| format!("loading environment map {}", args.env.display()))?;
+    let mesh = super::common::load_mesh(&args.mesh).context("loading the mesh")?;
+    let env = super::common::load_environment(&args.env, layout(args.env_layout))
+        .context("loading the environment map")?;
     let bounds = mesh
         .bounding_box()
         .with_context(|| format!("mesh {} has no vertices", args.mesh.display()))?;
@@ -246,7 +235,7 @@ pub fn bake(
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     };
-    let bake = prt_transfer::bake_transfer_with_progress(&scene.mesh, &scene.accel, &config, &cb);
+    let bake = prt_transfer::bake_transfer(&scene.mesh, &scene.accel, &config, &cb);
     bar.finish_and_clear();
     eprintln!(
         "bake: {} transfer, {} bands, {} samples/vertex, {} vertices in {:.2} s",
@@ -305,7 +294,7 @@ pub fn camera(args: &Args, bounds: (Vec3, Vec3)) -> anyhow::Result<Camera> {
         up = parse_vec3(u, "--up")?;
     }
     if let Some(f) = args.fov {
-        fov = f;
+        fov = super::common::check_finite("--fov", f)?;
     }
     if !(fov > 0.0 && fov < 180.0) {
         bail!("field of view must be in (0, 180) degrees, got {fov}");
@@ -351,26 +340,6 @@ pub fn write_image(path: &Path, image: &RgbImage, exposure_ev: f32) -> anyhow::R
     .with_context(|| format!("writing image {}", path.display()))
 }
 
-/// Parses a finite float.
-pub fn parse_finite(s: &str) -> Result<f32, String> {
-    let v: f32 = s.parse().map_err(|e| format!("{e}"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("{s} is not a finite number"))
-    }
-}
-
-/// Parses a float in [0, 1].
-pub fn parse_unit_interval(s: &str) -> Result<f32, String> {
-    let v = parse_finite(s)?;
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("{s} is outside 0..=1"))
-    }
-}
-
 /// Fails early (before any computation) when the output's folder does not exist or the
 /// output names a folder.
 pub fn check_out_path(path: &Path) -> anyhow::Result<()> {
@@ -411,13 +380,8 @@ fn check_out_extension(path: &Path, allowed: &[&str]) -> anyhow::Result<()> {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     check_out_extension(&args.out, &["png", "exr", "hdr"])?;
     check_out_path(&args.out)?;
-    if args.width == 0 || args.height == 0 || args.width > 16384 || args.height > 16384 {
-        bail!(
-            "image size must be 1..=16384 pixels per side, got {}x{}",
-            args.width,
-            args.height
-        );
-    }
+    super::common::check_range("--width", args.width, 1..=16384)?;
+    super::common::check_range("--height", args.height, 1..=16384)?;
     let samples =
         u64::from(args.width) * u64::from(args.height) * u64::from(args.supersample).pow(2);
     if samples > MAX_RASTER_SAMPLES {
@@ -483,7 +447,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 },
             };
             let bake = bake(&scene, &args.scene, kind, args.samples);
-            let light = prt_envmap::project_sh(&scene.env, args.scene.bands as usize);
+            let light =
+                super::common::project_sh(&scene.env, args.scene.bands as usize, &args.scene.env)?;
             let t1 = Instant::now();
             let colors = prt_transfer::shade_vertices(&bake, &light);
             let relight_ms = t1.elapsed().as_secs_f64() * 1e3;

@@ -63,6 +63,24 @@ impl Default for MeshLoadOptions {
     }
 }
 
+/// What loading a mesh skipped or found suspicious, for the caller to report (the CLI
+/// prints it on stderr). A mesh whose triangles are *all* degenerate is an error instead.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MeshLoadReport {
+    /// Triangles of zero area (repeated index, or collinear corners), kept in the mesh:
+    /// they receive no rays and block none.
+    pub degenerate_triangles: usize,
+    /// OBJ polyline elements (`l` lines) ignored: they are not surfaces.
+    pub ignored_lines: usize,
+}
+
+impl MeshLoadReport {
+    /// Whether there is anything to warn about.
+    pub fn is_clean(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// Loads a triangle mesh, choosing the format from the extension (`.obj`, `.ply`,
 /// `.ply.gz`, `.off`, `.gltf`, `.glb`), with default options.
 pub fn load_mesh(path: impl AsRef<Path>) -> Result<TriangleMesh, IoError> {
@@ -74,6 +92,14 @@ pub fn load_mesh_with(
     path: impl AsRef<Path>,
     options: &MeshLoadOptions,
 ) -> Result<TriangleMesh, IoError> {
+    load_mesh_with_report(path, options).map(|(m, _)| m)
+}
+
+/// [`load_mesh_with`], also returning what was skipped or degenerate.
+pub fn load_mesh_with_report(
+    path: impl AsRef<Path>,
+    options: &MeshLoadOptions,
+) -> Result<(TriangleMesh, MeshLoadReport), IoError> {
     let path = path.as_ref();
     let format = MeshFormat::from_path(path).ok_or_else(|| {
         IoError::unsupported(
@@ -83,10 +109,15 @@ pub fn load_mesh_with(
     })?;
     if format == MeshFormat::Gltf {
         let scene = gltf::load_scene_file(path, &options.limits)?;
-        return finish(path, gltf::flatten(path, &scene)?, options);
+        let (mesh, degenerate) = finish(path, gltf::flatten(path, &scene)?, options)?;
+        let report = MeshLoadReport {
+            degenerate_triangles: degenerate,
+            ..MeshLoadReport::default()
+        };
+        return Ok((mesh, report));
     }
     let bytes = read_file(path, &options.limits)?;
-    load_mesh_from_bytes(&bytes, format, path, options)
+    load_mesh_from_bytes_with_report(&bytes, format, path, options)
 }
 
 /// Parses a mesh held in memory; `path` only names the source in error messages (and,
@@ -98,9 +129,24 @@ pub fn load_mesh_from_bytes(
     path: &Path,
     options: &MeshLoadOptions,
 ) -> Result<TriangleMesh, IoError> {
+    load_mesh_from_bytes_with_report(bytes, format, path, options).map(|(m, _)| m)
+}
+
+/// [`load_mesh_from_bytes`], also returning what was skipped or degenerate.
+pub fn load_mesh_from_bytes_with_report(
+    bytes: &[u8],
+    format: MeshFormat,
+    path: &Path,
+    options: &MeshLoadOptions,
+) -> Result<(TriangleMesh, MeshLoadReport), IoError> {
+    let mut report = MeshLoadReport::default();
     let raw = match format {
         MeshFormat::Off => off::parse(bytes, path, &options.limits)?,
-        MeshFormat::Obj => obj::parse(bytes, path, &options.limits)?,
+        MeshFormat::Obj => {
+            let (raw, ignored_lines) = obj::parse(bytes, path, &options.limits)?;
+            report.ignored_lines = ignored_lines;
+            raw
+        }
         MeshFormat::Ply => {
             if bytes.starts_with(&[0x1f, 0x8b]) {
                 let data = crate::gunzip(bytes, path, &options.limits)?;
@@ -114,7 +160,9 @@ pub fn load_mesh_from_bytes(
             gltf::flatten(path, &scene)?
         }
     };
-    finish(path, raw, options)
+    let (mesh, degenerate) = finish(path, raw, options)?;
+    report.degenerate_triangles = degenerate;
+    Ok((mesh, report))
 }
 
 /// What a format parser produces before normals, tangents and validation.
@@ -133,19 +181,39 @@ pub(crate) fn fan(poly: &[u32], out: &mut Vec<[u32; 3]>) {
     }
 }
 
-/// Checks finiteness and index ranges, fills normals (area-weighted where the file has
-/// none or a zero-length one), tangents and welding, and validates.
+/// Whether the triangle `t` has zero area, computed in f64 (exact zero only: a repeated
+/// index or exactly collinear corners).
+fn is_degenerate(p: &[Vec3], t: [u32; 3]) -> bool {
+    let [a, b, c] = t.map(|i| p[i as usize].as_dvec3());
+    (b - a).cross(c - a).length_squared() == 0.0
+}
+
+/// Checks finiteness, extents and index ranges, counts degenerate triangles (refusing a
+/// mesh made only of them), fills normals (area-weighted where the file has none or a
+/// zero-length one), tangents and welding, and validates. Returns the mesh and the
+/// number of degenerate triangles.
 pub(crate) fn finish(
     path: &Path,
     raw: RawMesh,
     options: &MeshLoadOptions,
-) -> Result<TriangleMesh, IoError> {
+) -> Result<(TriangleMesh, usize), IoError> {
     let n = raw.positions.len();
     if let Some(i) = raw.positions.iter().position(|p| !p.is_finite()) {
         return Err(IoError::invalid(
             path,
             format!(
                 "vertex {i} has a non-finite coordinate {:?}",
+                raw.positions[i]
+            ),
+        ));
+    }
+    if let Some(i) = prt_geom::first_out_of_range(&raw.positions) {
+        return Err(IoError::invalid(
+            path,
+            format!(
+                "vertex {i} has a coordinate of magnitude above {:e}: {:?} (areas and ray \
+                 casting would overflow; rescale the mesh)",
+                prt_geom::MAX_ABS_COORDINATE,
                 raw.positions[i]
             ),
         ));
@@ -160,6 +228,20 @@ pub(crate) fn finish(
     }
     if raw.triangles.is_empty() {
         return Err(IoError::invalid(path, "the file contains no faces"));
+    }
+    let degenerate = raw
+        .triangles
+        .iter()
+        .filter(|&&t| is_degenerate(&raw.positions, t))
+        .count();
+    if degenerate == raw.triangles.len() {
+        return Err(IoError::invalid(
+            path,
+            format!(
+                "all {degenerate} triangles have zero area (repeated or collinear corners): \
+                 nothing to shade or to cast rays against"
+            ),
+        ));
     }
     let computed = prt_scene::area_weighted_normals(&raw.positions, &raw.triangles);
     let normals = match raw.normals {
@@ -203,5 +285,5 @@ pub(crate) fn finish(
         mesh.compute_tangents();
     }
     mesh.validate().map_err(|e| IoError::invalid(path, e))?;
-    Ok(mesh)
+    Ok((mesh, degenerate))
 }

@@ -1,7 +1,10 @@
 //! Wavefront OBJ through `tobj`: all objects and groups merged into one mesh, polygons
 //! fan-triangulated, one index per vertex (positions split where their normals or UVs
-//! differ), materials ignored.
+//! differ), materials ignored. Polylines (`l` elements) are not surfaces: they are
+//! skipped and counted (tobj would otherwise read `l 1 2 3` as a triangle). Parse errors
+//! name the first offending line, found by a re-scan after tobj fails.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use glam::{Vec2, Vec3};
@@ -9,7 +12,106 @@ use glam::{Vec2, Vec3};
 use super::RawMesh;
 use crate::{IoError, Limits, guard};
 
-pub(crate) fn parse(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RawMesh, IoError> {
+/// The first word of an OBJ line and the rest, if the line is not blank.
+fn keyword(line: &[u8]) -> Option<(&[u8], &[u8])> {
+    let start = line.iter().position(|b| !b.is_ascii_whitespace())?;
+    let line = &line[start..];
+    let end = line
+        .iter()
+        .position(|b| b.is_ascii_whitespace())
+        .unwrap_or(line.len());
+    Some((&line[..end], &line[end..]))
+}
+
+/// Turns polyline (`l`) lines into comments, keeping line numbers, and counts them.
+fn strip_polylines(bytes: &[u8]) -> (Cow<'_, [u8]>, usize) {
+    let is_polyline = |line: &[u8]| keyword(line).is_some_and(|(k, _)| k == b"l");
+    let n = bytes
+        .split(|&b| b == b'\n')
+        .filter(|l| is_polyline(l))
+        .count();
+    if n == 0 {
+        return (Cow::Borrowed(bytes), 0);
+    }
+    let mut out = Vec::with_capacity(bytes.len());
+    for (i, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        if i > 0 {
+            out.push(b'\n');
+        }
+        if is_polyline(line) {
+            out.push(b'#');
+        }
+        out.extend_from_slice(line);
+    }
+    (Cow::Owned(out), n)
+}
+
+/// The 1-based number and text of the first line that explains tobj's `error`, if found.
+fn locate_error(bytes: &[u8], error: &tobj::LoadError) -> Option<(usize, String)> {
+    use tobj::LoadError as E;
+    let lines = || bytes.split(|&b| b == b'\n').enumerate();
+    let floats_ok = |rest: &[u8], n: usize| {
+        let text = String::from_utf8_lossy(rest);
+        let words: Vec<&str> = text.split_whitespace().collect();
+        words.len() >= n && words[..n].iter().all(|w| w.parse::<f32>().is_ok())
+    };
+    let n_v = lines()
+        .filter(|(_, l)| keyword(l).is_some_and(|(k, _)| k == b"v"))
+        .count() as i64;
+    let index_ok = |w: &str, seen: i64| {
+        let Some(v) = w.split('/').next() else {
+            return false;
+        };
+        match v.parse::<i64>() {
+            Ok(i) if i > 0 => i <= n_v,
+            Ok(i) if i < 0 => -i <= seen,
+            _ => false,
+        }
+    };
+    let mut seen_v = 0i64;
+    for (i, line) in lines() {
+        let Some((k, rest)) = keyword(line) else {
+            continue;
+        };
+        let bad = match (k, error) {
+            (b"v", _) => {
+                seen_v += 1;
+                matches!(error, E::PositionParseError) && !floats_ok(rest, 3)
+            }
+            (b"vn", E::NormalParseError) => !floats_ok(rest, 3),
+            (b"vt", E::TexcoordParseError) => !floats_ok(rest, 2),
+            (b"f", E::FaceParseError) => {
+                let text = String::from_utf8_lossy(rest);
+                text.split_whitespace().any(|w| {
+                    w.split('/')
+                        .enumerate()
+                        .any(|(j, x)| !(x.is_empty() && j > 0) && x.parse::<i64>().is_err())
+                })
+            }
+            (b"f", E::FaceVertexOutOfBounds) => {
+                let text = String::from_utf8_lossy(rest);
+                text.split_whitespace().any(|w| !index_ok(w, seen_v))
+            }
+            _ => false,
+        };
+        if bad {
+            let text = String::from_utf8_lossy(line).trim().to_string();
+            let text: String = text.chars().take(60).collect();
+            return Some((i + 1, text));
+        }
+    }
+    None
+}
+
+/// Parses an OBJ file; also returns the number of polyline elements skipped.
+pub(crate) fn parse(
+    bytes: &[u8],
+    path: &Path,
+    limits: &Limits,
+) -> Result<(RawMesh, usize), IoError> {
+    let original = bytes;
+    let (bytes, ignored_lines) = strip_polylines(bytes);
+    let bytes: &[u8] = &bytes;
     // Every OBJ vertex line is at least "v 0 0 0\n" (8 bytes) and every face "f 1 1 1\n"
     // (8 bytes), so the file size bounds the counts; tobj allocates only as it parses.
     let max_lines = bytes.len() as u64 / 8;
@@ -45,7 +147,14 @@ pub(crate) fn parse(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RawMes
             } else {
                 format!("{kind} ({e})")
             };
-            IoError::invalid(path, format!("obj parse error: {}", detail.to_lowercase()))
+            let place = match locate_error(original, &e) {
+                Some((line, text)) => format!("line {line} (`{text}`): "),
+                None => String::new(),
+            };
+            IoError::invalid(
+                path,
+                format!("{place}obj parse error: {}", detail.to_lowercase()),
+            )
         })
     })?;
 
@@ -106,5 +215,5 @@ pub(crate) fn parse(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RawMes
         raw.normals = None;
         raw.uvs = None;
     }
-    Ok(raw)
+    Ok((raw, ignored_lines))
 }
