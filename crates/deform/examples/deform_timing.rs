@@ -11,11 +11,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use glam::{Affine3A, Quat, Vec3};
-use prt_deform::scenes::Motion;
 use prt_deform::{
     BendConfig, DEMO_MESHES, MovingObjectsConfig, MvcStorage, PosedMesh, animated_joint_matrices,
     bending, bind_mvc, capsule_mesh, moving_objects, mvc_deform, skin_mesh_into, transform_mesh,
 };
+use prt_scene::Motion;
 use prt_scene::TriangleMesh;
 
 fn median_ms(mut f: impl FnMut(), n: usize) -> (f64, f64) {
@@ -82,10 +82,10 @@ fn main() {
     let (med, mean) = median_ms(
         || {
             t += 1.0 / 60.0;
-            let j = animated_joint_matrices(&rig.skeleton, rig.skin, Some(rig.animation), t);
+            let j = animated_joint_matrices(&rig.skeleton, rig.skin, rig.animation, t);
             skin_mesh_into(
-                &o.rest.positions,
-                &o.rest.normals,
+                &o.mesh.positions,
+                &o.mesh.normals,
                 &rig.weights,
                 &j,
                 &mut out,
@@ -95,11 +95,11 @@ fn main() {
     );
     println!(
         "lbs {name} ({} vertices, 3 bones): median {med:.3} ms, mean {mean:.3} ms per frame",
-        o.rest.n_vertices()
+        o.mesh.n_vertices()
     );
     let xf = Affine3A::from_rotation_translation(Quat::from_rotation_y(0.3), Vec3::X);
     let (med, _) = median_ms(
-        || drop(transform_mesh(&xf, &o.rest.positions, &o.rest.normals)),
+        || drop(transform_mesh(&xf, &o.mesh.positions, &o.mesh.normals)),
         100,
     );
     println!("rigid transform {name}: median {med:.3} ms per frame");
@@ -111,11 +111,11 @@ fn main() {
         ("capsule", &capsule, pts.clone()),
         (
             name.as_str(),
-            &o.rest,
-            o.rest
+            &o.mesh,
+            o.mesh
                 .positions
                 .iter()
-                .step_by(o.rest.n_vertices() / 100)
+                .step_by(o.mesh.n_vertices() / 100)
                 .take(100)
                 .map(|&p| p * 0.98)
                 .collect(),
@@ -171,9 +171,9 @@ fn main() {
         for (si, scene) in scenes.iter().enumerate() {
             for f in 0..4 {
                 let t = scene.period * f as f32 / 4.0 + 0.25;
-                for (o, p) in scene.objects.iter().zip(scene.pose(t)) {
+                for (o, p) in scene.objects.iter().zip(prt_deform::pose_scene(scene, t)) {
                     let path = dir.join(format!("{si}_{}_{}_f{f}.obj", scene.name, o.name));
-                    prt_io::write_obj(&path, &p.to_mesh(&o.rest)).expect("write obj");
+                    prt_io::write_obj(&path, &p.to_mesh(&o.mesh)).expect("write obj");
                 }
             }
         }

@@ -2,10 +2,14 @@
 //! frame, with nothing precomputed per pose.
 //!
 //! Entry points:
+//! - Posing ([`pose`]): [`pose()`] / [`pose_scene`] turn a [`prt_scene::SceneObject`] /
+//!   [`prt_scene::AnimatedScene`] (plain data: rest mesh and [`prt_scene::Motion`]) into a
+//!   [`PosedMesh`] at time `t`; [`bind_points`] / [`pose_points`] / [`radius_scale`] carry
+//!   sphere centres with an object.
 //! - Rigid motion ([`rigid`]): [`transform_mesh`], [`transform_points`],
 //!   [`transform_spheres`] (radii scaled by [`max_stretch`], the largest singular value,
-//!   which is the uniform scale of a similarity), and a keyframed [`RigidTrack`]
-//!   (linear or Catmull–Rom translations, slerped rotations, optional looping).
+//!   which is the uniform scale of a similarity). Keyframed tracks are
+//!   [`prt_scene::RigidTrack`] (data and sampling live with the scene model).
 //! - Linear blend skinning ([`skin`]): [`skin_mesh`] / [`skin_mesh_into`] from
 //!   [`prt_scene::SkinWeights`] and joint matrices ([`prt_scene::Skin::joint_matrices`],
 //!   or [`animated_joint_matrices`] for a scene's animation at time `t`); normals by the
@@ -17,10 +21,10 @@
 //! - Mean value coordinates ([`mvc`]; Ju, Schaefer, Warren 2005, "Mean value coordinates
 //!   for closed triangular meshes"): [`mvc_weights`] for one point (`f64` inside, with the
 //!   paper's robust handling of points on vertices and triangles), [`bind_mvc`] for many
-//!   points (dense or sparse [`MvcBinding`]) and [`MvcBinding::eval`] per frame.
-//! - Demo scenes ([`scenes`]): [`moving_objects`], [`bending`], [`mvc_deform`], each a
-//!   [`DemoScene`] of [`DemoObject`]s with rest meshes, [`DemoObject::pose`] at time `t`, and
-//!   [`DemoObject::bind_points`] / [`DemoObject::pose_points`] to carry sphere centres.
+//!   points (dense or sparse [`MvcBinding`]) and [`MvcBinding::eval`] per frame; the
+//!   analytic field of [`prt_scene::WaveField`] poses a mesh by [`deform_by_field`].
+//! - Demo scenes ([`scenes`]): [`moving_objects`], [`bending`], [`mvc_deform`], each an
+//!   [`prt_scene::AnimatedScene`].
 //!
 //! What this crate does not do: no IO (scenes take loaded meshes; [`DEMO_MESHES`] names the
 //! shipped files), no sphere fitting, no shading, no dual-quaternion skinning, no
@@ -29,19 +33,21 @@
 //! stretch (the design note's optional step).
 
 pub mod mvc;
+pub mod pose;
 pub mod rigid;
 pub mod scenes;
 pub mod skin;
 
 pub use mvc::{MvcBinding, MvcStorage, MvcWeights, bind_mvc, mvc_weights};
+pub use pose::{
+    PointBinding, bind_points, deform_by_field, pose, pose_points, pose_scene, radius_scale,
+};
 pub use rigid::{
-    PathInterpolation, RigidKey, RigidTrack, max_stretch, transform_mesh, transform_normals,
-    transform_points, transform_spheres,
+    max_stretch, transform_mesh, transform_normals, transform_points, transform_spheres,
 };
 pub use scenes::{
-    BendConfig, DEMO_MESHES, DemoObject, DemoScene, Motion, MovingObjectsConfig, PointBinding,
-    SkinnedRig, WaveField, bending, capsule_mesh, chain_weights, moving_objects, mvc_deform,
-    normalize_on_ground,
+    BendConfig, DEMO_MESHES, MovingObjectsConfig, bending, capsule_mesh, chain_weights,
+    moving_objects, mvc_deform, normalize_on_ground,
 };
 pub use skin::{
     Neighbourhood, SkinnedPoints, animated_joint_matrices, bind_points_to_skin, joints_to_affine,

@@ -1,4 +1,5 @@
-//! Built-in dynamic demo scenes: plain data plus per-frame pose functions.
+//! Built-in dynamic demo scenes, each an [`AnimatedScene`] (plain data, posed by
+//! [`crate::pose`]).
 //!
 //! - [`moving_objects`]: several meshes moving rigidly over a ground grid on smooth
 //!   periodic paths (one hops and spins in the centre, the others orbit).
@@ -8,24 +9,15 @@
 //!   points (sphere centres) are carried by mean value coordinates bound to the mesh.
 //!
 //! The scenes take already loaded meshes (this crate does no IO); [`DEMO_MESHES`] names
-//! the shipped assets. Every scene is periodic with period [`DemoScene::period`].
+//! the shipped assets. Every scene is periodic with period [`AnimatedScene::period`].
 
 use std::f32::consts::TAU;
 
-use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A};
+use glam::{Mat4, Quat, Vec3};
 use prt_scene::{
-    Animation, AnimationChannel, ChannelValues, Interpolation, Node, Scene, Skin, SkinWeights,
-    TriangleMesh,
-};
-use rayon::prelude::*;
-
-use crate::PosedMesh;
-use crate::mvc::{MvcBinding, MvcStorage, bind_mvc};
-use crate::rigid::{
-    CHUNK, PathInterpolation, RigidKey, RigidTrack, max_stretch, transform_mesh, transform_normal,
-};
-use crate::skin::{
-    Neighbourhood, SkinnedPoints, animated_joint_matrices, bind_points_to_skin, skin_mesh,
+    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, Motion,
+    Node, PathInterpolation, RigidKey, RigidTrack, Scene, SceneObject, Skin, SkinWeights,
+    SkinnedRig, TriangleMesh, WaveField,
 };
 
 /// The meshes the demo scenes are built from, relative to the repository root
@@ -35,238 +27,6 @@ pub const DEMO_MESHES: [&str; 3] = [
     "assets/meshes/teapot_792v.obj",
     "assets/meshes/elephant.off",
 ];
-
-/// A dynamic scene: objects with their rest meshes and motions, periodic in time.
-#[derive(Clone, Debug)]
-pub struct DemoScene {
-    /// Scene name (`moving_objects`, `bending`, `mvc_deform`).
-    pub name: String,
-    /// The objects; their rest meshes are in world space at `t = 0`'s reference pose.
-    pub objects: Vec<DemoObject>,
-    /// Period in seconds: every pose at `t + period` equals the pose at `t`.
-    pub period: f32,
-}
-
-/// One object of a [`DemoScene`].
-#[derive(Clone, Debug)]
-pub struct DemoObject {
-    /// Object name.
-    pub name: String,
-    /// The mesh in its rest pose (for rigid objects: in the object's local frame).
-    pub rest: TriangleMesh,
-    /// How it moves.
-    pub motion: Motion,
-}
-
-/// How a [`DemoObject`] moves.
-#[derive(Clone, Debug)]
-pub enum Motion {
-    /// Never moves (the ground).
-    Static,
-    /// Rigid motion `world_from_local(t)`.
-    Rigid(RigidTrack),
-    /// Linear blend skinning by an animated skeleton.
-    Skinned(SkinnedRig),
-    /// Skeleton-free deformation by an analytic field.
-    Field(WaveField),
-}
-
-/// A skeleton in the glTF model (joint nodes, a skin, a looping animation) and the skin
-/// weights of the object's mesh.
-#[derive(Clone, Debug)]
-pub struct SkinnedRig {
-    /// Joint nodes, skin and animation.
-    pub skeleton: Scene,
-    /// Skin index in `skeleton.skins`.
-    pub skin: usize,
-    /// Animation index in `skeleton.animations`.
-    pub animation: usize,
-    /// Per-vertex weights of the object's rest mesh.
-    pub weights: SkinWeights,
-}
-
-/// A smooth, periodic, skeleton-free deformation along an axis: a twist about the axis and
-/// a travelling sideways wave, both growing from the axis' start (which stays fixed).
-///
-/// With `s = (p − origin)·axis / length ∈ [0, 1]` and phase `φ = 2π t / period`:
-/// `p' = origin + R_axis(twist · sin φ · s) (p − origin) + side · wave · length · s² · sin(φ − π s)`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct WaveField {
-    /// A point on the axis at `s = 0`.
-    pub origin: Vec3,
-    /// Unit axis direction.
-    pub axis: Vec3,
-    /// Extent along the axis.
-    pub length: f32,
-    /// Unit direction of the sideways wave (orthogonal to `axis`).
-    pub side: Vec3,
-    /// Twist amplitude at `s = 1`, radians.
-    pub twist: f32,
-    /// Wave amplitude at `s = 1`, as a fraction of `length`.
-    pub wave: f32,
-    /// Period in seconds.
-    pub period: f32,
-}
-
-impl WaveField {
-    /// The deformed position of rest point `p` at time `t`.
-    pub fn apply(&self, p: Vec3, t: f32) -> Vec3 {
-        let phase = TAU * t / self.period;
-        let e = p - self.origin;
-        let s = e.dot(self.axis) / self.length;
-        let rot = Quat::from_axis_angle(self.axis, self.twist * phase.sin() * s);
-        self.origin
-            + rot * e
-            + self.side
-                * (self.wave * self.length * s * s * (phase - std::f32::consts::PI * s).sin())
-    }
-
-    /// Positions and normals of the deformed mesh: normals by the inverse transpose of the
-    /// field's Jacobian (central differences), so sharp creases of the rest mesh are kept.
-    pub fn apply_mesh(&self, positions: &[Vec3], normals: &[Vec3], t: f32) -> PosedMesh {
-        // Central-difference step: 1e-3 of the length balances truncation (∝ h²) against
-        // f32 cancellation (∝ ε/h) to about 1e-5 relative.
-        let h = 1e-3 * self.length;
-        let (p, n): (Vec<Vec3>, Vec<Vec3>) = positions
-            .par_iter()
-            .zip(normals)
-            .with_min_len(CHUNK)
-            .map(|(&p, &n)| {
-                let col = |d: Vec3| {
-                    Vec3A::from((self.apply(p + d, t) - self.apply(p - d, t)) / (2.0 * h))
-                };
-                let jac = Mat3A::from_cols(col(Vec3::X * h), col(Vec3::Y * h), col(Vec3::Z * h));
-                (
-                    self.apply(p, t),
-                    Vec3::from(transform_normal(jac, n.into())),
-                )
-            })
-            .unzip();
-        PosedMesh {
-            positions: p,
-            normals: n,
-        }
-    }
-}
-
-/// How points (sphere centres) are attached to an object; from [`DemoObject::bind_points`].
-#[derive(Clone, Debug)]
-pub enum PointBinding {
-    /// Carried by the object's rigid transform.
-    Rigid,
-    /// Carried by the skin weights of their rest-pose neighbourhood.
-    Skinned(SkinnedPoints),
-    /// Carried by mean value coordinates bound to the object's mesh.
-    Mvc(MvcBinding),
-}
-
-impl DemoObject {
-    /// The posed mesh (positions, normals) at time `t` seconds.
-    pub fn pose(&self, t: f32) -> PosedMesh {
-        let m = &self.rest;
-        match &self.motion {
-            Motion::Static => PosedMesh {
-                positions: m.positions.clone(),
-                normals: m.normals.clone(),
-            },
-            Motion::Rigid(track) => transform_mesh(&track.sample(t), &m.positions, &m.normals),
-            Motion::Skinned(rig) => {
-                let joints =
-                    animated_joint_matrices(&rig.skeleton, rig.skin, Some(rig.animation), t);
-                skin_mesh(&m.positions, &m.normals, &rig.weights, &joints)
-            }
-            Motion::Field(field) => field.apply_mesh(&m.positions, &m.normals, t),
-        }
-    }
-
-    /// Binds rest-pose points (e.g. sphere centres of a set fitted to `rest`) to the object:
-    /// rigid objects need nothing; skinned objects average the skin weights of the vertices
-    /// within `radii` (the spheres' radii; nearest 8 vertices without radii or where none is
-    /// within); field-deformed objects bind by dense mean value coordinates to the mesh.
-    pub fn bind_points(&self, rest_points: &[Vec3], radii: Option<&[f32]>) -> PointBinding {
-        match &self.motion {
-            Motion::Static | Motion::Rigid(_) => PointBinding::Rigid,
-            Motion::Skinned(rig) => {
-                let nb = match radii {
-                    Some(r) => Neighbourhood::Within {
-                        radii: r.to_vec(),
-                        fallback_k: 8,
-                    },
-                    None => Neighbourhood::Nearest(8),
-                };
-                let n_joints = rig.skeleton.skins[rig.skin].joints.len();
-                PointBinding::Skinned(bind_points_to_skin(
-                    rest_points,
-                    &self.rest.positions,
-                    &rig.weights,
-                    n_joints,
-                    &nb,
-                ))
-            }
-            Motion::Field(_) => PointBinding::Mvc(bind_mvc(
-                rest_points,
-                &self.rest.positions,
-                &self.rest.triangles,
-                MvcStorage::Dense,
-            )),
-        }
-    }
-
-    /// The points at time `t`. `posed` is this object's [`DemoObject::pose`] at `t` if the
-    /// caller has it (MVC evaluation needs the deformed vertices; without it the mesh is
-    /// posed here). `rest_points` must be the points `binding` was made from.
-    pub fn pose_points_with(
-        &self,
-        t: f32,
-        rest_points: &[Vec3],
-        binding: &PointBinding,
-        posed: Option<&PosedMesh>,
-    ) -> Vec<Vec3> {
-        match (binding, &self.motion) {
-            (PointBinding::Rigid, Motion::Rigid(track)) => {
-                let xf = track.sample(t);
-                rest_points
-                    .iter()
-                    .map(|&p| xf.transform_point3(p))
-                    .collect()
-            }
-            (PointBinding::Rigid, _) => rest_points.to_vec(),
-            (PointBinding::Skinned(b), Motion::Skinned(rig)) => b.eval(&animated_joint_matrices(
-                &rig.skeleton,
-                rig.skin,
-                Some(rig.animation),
-                t,
-            )),
-            (PointBinding::Mvc(b), _) => match posed {
-                Some(p) => b.eval(&p.positions),
-                None => b.eval(&self.pose(t).positions),
-            },
-            (PointBinding::Skinned(_), _) => panic!("a skin binding needs a skinned object"),
-        }
-    }
-
-    /// The points at time `t`; see [`DemoObject::pose_points_with`].
-    pub fn pose_points(&self, t: f32, rest_points: &[Vec3], binding: &PointBinding) -> Vec<Vec3> {
-        self.pose_points_with(t, rest_points, binding, None)
-    }
-
-    /// Radius scale at time `t`: [`max_stretch`] of the rigid transform (1 for the demo
-    /// tracks, which do not scale); 1 for skinned and field-deformed objects, whose sphere
-    /// radii are kept unchanged.
-    pub fn radius_scale(&self, t: f32) -> f32 {
-        match &self.motion {
-            Motion::Rigid(track) => max_stretch(track.sample(t).matrix3.into()),
-            _ => 1.0,
-        }
-    }
-}
-
-impl DemoScene {
-    /// All objects posed at time `t` seconds, in the order of [`DemoScene::objects`].
-    pub fn pose(&self, t: f32) -> Vec<PosedMesh> {
-        self.objects.iter().map(|o| o.pose(t)).collect()
-    }
-}
 
 /// The mesh scaled uniformly so its largest bounding-box extent is `size`, centred in x and
 /// z, resting on the plane y = 0. Normals are unchanged (uniform scale).
@@ -368,7 +128,10 @@ const TRACK_KEYS: usize = 64;
 /// object `k ≥ 1` orbits at radius `k · orbit_step` (alternating directions), facing along
 /// its path. Orbits are far enough apart that objects of size `object_size ≤ orbit_step / √2`
 /// never touch. The ground is the last object, `Motion::Static`, sized to hold the orbits.
-pub fn moving_objects(meshes: &[(String, TriangleMesh)], cfg: &MovingObjectsConfig) -> DemoScene {
+pub fn moving_objects(
+    meshes: &[(String, TriangleMesh)],
+    cfg: &MovingObjectsConfig,
+) -> AnimatedScene {
     let period = cfg.period;
     let mut objects = Vec::new();
     for (k, (name, mesh)) in meshes.iter().enumerate() {
@@ -397,9 +160,10 @@ pub fn moving_objects(meshes: &[(String, TriangleMesh)], cfg: &MovingObjectsConf
                 }
             })
             .collect();
-        objects.push(DemoObject {
+        objects.push(SceneObject {
             name: name.clone(),
-            rest,
+            mesh: rest,
+            material: Material::default(),
             motion: Motion::Rigid(RigidTrack {
                 keys,
                 period: Some(period),
@@ -409,15 +173,17 @@ pub fn moving_objects(meshes: &[(String, TriangleMesh)], cfg: &MovingObjectsConf
         });
     }
     let reach = (meshes.len().max(1) - 1) as f32 * cfg.orbit_step + cfg.object_size * 1.5;
-    objects.push(DemoObject {
+    objects.push(SceneObject {
         name: "ground".into(),
-        rest: prt_scene::ground_grid(Vec3::ZERO, reach.max(2.0), cfg.ground_cells),
+        mesh: prt_scene::ground_grid(Vec3::ZERO, reach.max(2.0), cfg.ground_cells),
+        material: Material::default(),
         motion: Motion::Static,
     });
-    DemoScene {
+    AnimatedScene {
         name: "moving_objects".into(),
         objects,
         period,
+        textures: Vec::new(),
     }
 }
 
@@ -502,7 +268,7 @@ pub fn chain_weights(
 /// stays fixed, so a mesh standing on the ground keeps its base there. The skeleton is a
 /// glTF-model [`Scene`] with a looping animation, posed by
 /// [`animated_joint_matrices`] like a loaded glTF skin.
-pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> DemoScene {
+pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedScene {
     let rest = normalize_on_ground(mesh, cfg.size);
     let (a, b, lo, hi) = principal_axes(&rest);
     let axis = Vec3::AXES[a];
@@ -562,26 +328,28 @@ pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> DemoScene {
         ..Scene::default()
     };
     debug_assert!(skeleton.validate().is_ok());
-    DemoScene {
+    AnimatedScene {
         name: "bending".into(),
-        objects: vec![DemoObject {
+        objects: vec![SceneObject {
             name: name.into(),
-            rest,
+            mesh: rest,
+            material: Material::default(),
             motion: Motion::Skinned(SkinnedRig {
                 skeleton,
                 skin: 0,
-                animation: 0,
+                animation: Some(0),
                 weights,
             }),
         }],
         period: cfg.period,
+        textures: Vec::new(),
     }
 }
 
 /// The mesh deformed without a skeleton by a [`WaveField`] along its longest axis (twist of
 /// `max_angle` and a sideways wave of amplitude 0.15 of its length along its second axis);
-/// points are carried by mean value coordinates ([`DemoObject::bind_points`]).
-pub fn mvc_deform(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> DemoScene {
+/// points are carried by mean value coordinates ([`crate::bind_points`]).
+pub fn mvc_deform(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedScene {
     let rest = normalize_on_ground(mesh, cfg.size);
     let (a, b, lo, hi) = principal_axes(&rest);
     let mut origin = (lo + hi) / 2.0;
@@ -595,13 +363,15 @@ pub fn mvc_deform(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> DemoScen
         wave: 0.15,
         period: cfg.period,
     };
-    DemoScene {
+    AnimatedScene {
         name: "mvc_deform".into(),
-        objects: vec![DemoObject {
+        objects: vec![SceneObject {
             name: name.into(),
-            rest,
+            mesh: rest,
+            material: Material::default(),
             motion: Motion::Field(field),
         }],
         period: cfg.period,
+        textures: Vec::new(),
     }
 }

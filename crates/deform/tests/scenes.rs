@@ -5,10 +5,11 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 use prt_deform::{
-    BendConfig, DEMO_MESHES, DemoScene, Motion, MovingObjectsConfig, PointBinding, PosedMesh,
-    bending, capsule_mesh, moving_objects, mvc_deform, mvc_weights,
+    BendConfig, DEMO_MESHES, MovingObjectsConfig, PointBinding, PosedMesh, bending, bind_points,
+    capsule_mesh, moving_objects, mvc_deform, mvc_weights, pose, pose_points, pose_scene,
+    radius_scale,
 };
-use prt_scene::TriangleMesh;
+use prt_scene::{AnimatedScene, Motion, TriangleMesh};
 
 /// f32 round-off of positions of unit-size meshes after a few transforms.
 const TOL_POS: f32 = 1e-4;
@@ -38,15 +39,15 @@ fn max_dist(a: &[Vec3], b: &[Vec3]) -> f32 {
 
 /// Checks, for every object: unit normals, periodicity, and continuity in t (a step of
 /// `dt` moves no vertex by more than `max_speed · dt`, with headroom).
-fn check_scene(scene: &DemoScene, max_speed: f32) {
+fn check_scene(scene: &AnimatedScene, max_speed: f32) {
     let dt = 1e-3 * scene.period;
     for k in 0..20 {
         let t = scene.period * (k as f32 / 20.0) - 0.37;
-        let a = scene.pose(t);
-        let b = scene.pose(t + dt);
-        let c = scene.pose(t + scene.period);
+        let a = pose_scene(&scene, t);
+        let b = pose_scene(&scene, t + dt);
+        let c = pose_scene(&scene, t + scene.period);
         for (o, ((pa, pb), pc)) in scene.objects.iter().zip(a.iter().zip(&b).zip(&c)) {
-            assert_eq!(pa.positions.len(), o.rest.n_vertices());
+            assert_eq!(pa.positions.len(), o.mesh.n_vertices());
             assert!(
                 pa.normals
                     .iter()
@@ -88,7 +89,7 @@ fn moving_objects_scene_is_continuous_periodic_and_above_ground() {
     check_scene(&scene, 4.0);
     for k in 0..40 {
         let t = scene.period * k as f32 / 40.0;
-        let posed = scene.pose(t);
+        let posed = pose_scene(&scene, t);
         for p in &posed[..3] {
             let ymin = p
                 .positions
@@ -112,14 +113,14 @@ fn moving_objects_scene_is_continuous_periodic_and_above_ground() {
     }
     // Rigid points follow the object exactly, with unit radius scale.
     let o = &scene.objects[1];
-    let pts = vec![o.rest.positions[0], o.rest.positions[100]];
-    let b = o.bind_points(&pts, None);
+    let pts = vec![o.mesh.positions[0], o.mesh.positions[100]];
+    let b = bind_points(o, &pts, None);
     assert!(matches!(b, PointBinding::Rigid));
-    let posed = o.pose(1.3);
-    let moved = o.pose_points(1.3, &pts, &b);
+    let posed = pose(o, 1.3);
+    let moved = pose_points(o, 1.3, &pts, &b, None);
     assert!((moved[0] - posed.positions[0]).length() < TOL_POS);
     assert!((moved[1] - posed.positions[100]).length() < TOL_POS);
-    assert!((o.radius_scale(1.3) - 1.0).abs() < 1e-5);
+    assert!((radius_scale(o, 1.3) - 1.0).abs() < 1e-5);
 }
 
 #[test]
@@ -136,21 +137,21 @@ fn bending_scene_sways_with_a_fixed_base_and_carries_points() {
             panic!("not skinned")
         };
         // Vertices fully on the root bone never move.
-        let root: Vec<usize> = (0..o.rest.n_vertices())
+        let root: Vec<usize> = (0..o.mesh.n_vertices())
             .filter(|&i| rig.weights.joints[i][0] == 0 && rig.weights.weights[i][0] == 1.0)
             .collect();
         assert!(
-            root.len() > o.rest.n_vertices() / 10,
+            root.len() > o.mesh.n_vertices() / 10,
             "{name}: root bone too small"
         );
         let mut moved_top = 0.0f32;
         for k in 0..8 {
             let t = scene.period * k as f32 / 8.0;
-            let p = o.pose(t);
+            let p = pose(o, t);
             for &i in &root {
-                assert!((p.positions[i] - o.rest.positions[i]).length() < TOL_POS);
+                assert!((p.positions[i] - o.mesh.positions[i]).length() < TOL_POS);
             }
-            moved_top = moved_top.max(max_dist(&p.positions, &o.rest.positions));
+            moved_top = moved_top.max(max_dist(&p.positions, &o.mesh.positions));
         }
         assert!(
             moved_top > 0.1,
@@ -158,16 +159,16 @@ fn bending_scene_sways_with_a_fixed_base_and_carries_points() {
         );
         // Points carried by the skin: a point at a rigid vertex follows that vertex exactly;
         // points inside follow their neighbourhood closely.
-        let pts = inset_points(&o.rest, 29, 0.01);
+        let pts = inset_points(&o.mesh, 29, 0.01);
         let radii = vec![0.05; pts.len()];
-        let b = o.bind_points(&pts, Some(&radii));
+        let b = bind_points(o, &pts, Some(&radii));
         let t = 1.1;
-        let posed = o.pose(t);
-        let moved = o.pose_points(t, &pts, &b);
-        for (j, i) in (0..o.rest.n_vertices()).step_by(29).enumerate() {
+        let posed = pose(o, t);
+        let moved = pose_points(o, t, &pts, &b, None);
+        for (j, i) in (0..o.mesh.n_vertices()).step_by(29).enumerate() {
             // The inset point moves with a blend of weights near vertex i: within the
             // motion difference across its 5 cm neighbourhood.
-            let d = (moved[j] - (posed.positions[i] - (o.rest.positions[i] - pts[j]))).length();
+            let d = (moved[j] - (posed.positions[i] - (o.mesh.positions[i] - pts[j]))).length();
             assert!(d < 0.03, "{name}: point {j} drifted {d} from its vertex");
         }
     }
@@ -203,20 +204,20 @@ fn mvc_deform_scene_carries_points_close_to_the_field() {
     let Motion::Field(field) = &o.motion else {
         panic!("not a field")
     };
-    let pts = inset_points(&o.rest, 28, 0.01);
-    let b = o.bind_points(&pts, None);
+    let pts = inset_points(&o.mesh, 28, 0.01);
+    let b = bind_points(o, &pts, None);
     let PointBinding::Mvc(mvc) = &b else {
         panic!("not mvc")
     };
-    assert_eq!(mvc.n_weights(), pts.len() * o.rest.n_vertices());
+    assert_eq!(mvc.n_weights(), pts.len() * o.mesh.n_vertices());
     // The rest pose is reproduced (linear precision).
-    let rest = mvc.eval(&o.rest.positions);
+    let rest = mvc.eval(&o.mesh.positions);
     assert!(max_dist(&rest, &pts) < 1e-5 * 1.5);
     let mut worst = 0.0f32;
     for k in 0..8 {
         let t = scene.period * k as f32 / 8.0 + 0.1;
-        let posed = o.pose(t);
-        let moved = o.pose_points_with(t, &pts, &b, Some(&posed));
+        let posed = pose(o, t);
+        let moved = pose_points(o, t, &pts, &b, Some(&posed));
         let truth: Vec<Vec3> = pts.iter().map(|&p| field.apply(p, t)).collect();
         worst = worst.max(max_dist(&moved, &truth));
     }

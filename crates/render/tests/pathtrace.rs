@@ -140,6 +140,7 @@ fn white_sphere_scene(mesh: &TriangleMesh) -> (Bvh, Vec<Material>) {
         vec![Material {
             albedo: Vec3::splat(0.5),
             kind: MaterialKind::Diffuse,
+            ..Material::default()
         }],
     )
 }
@@ -357,6 +358,7 @@ fn blocker_halves_and_shadows_are_consistent() {
     let materials = [Material {
         albedo: Vec3::splat(0.8),
         kind: MaterialKind::Diffuse,
+        ..Material::default()
     }];
     let env = EnvLight::new(&EnvironmentMap::constant(16, 8, [1.0; 3]));
     let scene = RenderScene {
@@ -409,6 +411,7 @@ fn render_is_identical_at_any_thread_count() {
             exponent: 20.0,
             ks: 0.3,
         },
+        ..Material::default()
     }];
     let env = EnvLight::new(&test_env());
     let scene = RenderScene {
@@ -452,6 +455,7 @@ fn phong_sampling_pdf_matches_histogram_mean() {
             exponent: 10.0,
             ks: 0.5,
         },
+        ..Material::default()
     };
     let n = Vec3::Y;
     let wo = Vec3::new(0.5, 0.8, 0.1).normalize();

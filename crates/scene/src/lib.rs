@@ -16,7 +16,11 @@
 //!   [`luminance`] (Rec. 709).
 //! - [`RgbImage`]: a plain linear RGB picture (render output, or an environment map in
 //!   a layout other than lat-long before resampling).
-//! - Scene graph for glTF: [`Scene`], [`Node`], [`SceneMesh`], [`SkinWeights`], [`Skin`],
+//! - One animated scene model: [`AnimatedScene`] of [`SceneObject`]s (name, rest mesh,
+//!   [`Material`], [`Motion`]: static, rigid [`RigidTrack`], skinned [`SkinnedRig`] or an
+//!   analytic [`WaveField`]); built by `prt-deform`'s demo scenes and
+//!   `prt_io::load_gltf_animated`, posed by `prt_deform::pose`.
+//! - Scene graph for glTF (the skeleton container of [`SkinnedRig`]): [`Scene`], [`Node`], [`SceneMesh`], [`SkinWeights`], [`Skin`],
 //!   [`Animation`]; plus [`Camera`] and [`Material`].
 //!
 //! Conventions (fixed for the whole project): world space is right-handed with +Y up,
@@ -27,11 +31,16 @@
 //! The few helpers here (normals, tangents, welding, animation sampling) exist because
 //! they define what a valid value of these types is.
 
+mod animated;
 mod envmap;
 mod graph;
 mod ground;
 mod mesh;
 
+pub use animated::{
+    AnimatedScene, Motion, PathInterpolation, RigidKey, RigidTrack, SceneObject, SkinnedRig,
+    WaveField,
+};
 pub use envmap::{
     CubeFace, CubeMap, EnvironmentMap, RgbImage, cube_direction, cube_face_st, latlong_direction,
     latlong_pixel_solid_angle, latlong_uv,
@@ -73,7 +82,7 @@ impl Default for Camera {
     }
 }
 
-/// The reflectance model of a [`Material`].
+/// The reflectance model of a [`Material`]: diffuse, or diffuse plus one glossy lobe.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MaterialKind {
     /// Lambertian: BRDF `albedo / π`.
@@ -87,13 +96,46 @@ pub enum MaterialKind {
     },
 }
 
-/// A surface material.
+/// Index into [`AnimatedScene::textures`]: a BTF or radiance transfer texture for the
+/// bi-scale methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct TextureRef(pub u32);
+
+/// A surface material: what every method of the toolkit reads from a surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     /// Diffuse albedo, linear RGB in `[0, 1]`.
     pub albedo: Vec3,
-    /// Reflectance model.
+    /// Reflectance model: [`MaterialKind::Phong`] is the optional glossy lobe.
     pub kind: MaterialKind,
+    /// Emitted radiance, linear RGB (area lights; glTF `emissiveFactor` ×
+    /// `KHR_materials_emissive_strength`). Zero for a surface that does not emit.
+    pub emission: Vec3,
+    /// An optional BTF / radiance transfer texture (bi-scale methods).
+    pub texture: Option<TextureRef>,
+}
+
+impl Material {
+    /// A Lambertian material of albedo `albedo`.
+    pub fn diffuse(albedo: Vec3) -> Self {
+        Self {
+            albedo,
+            ..Self::default()
+        }
+    }
+
+    /// The glossy lobe `(exponent, ks)`, if any.
+    pub fn glossy(&self) -> Option<(f32, f32)> {
+        match self.kind {
+            MaterialKind::Diffuse => None,
+            MaterialKind::Phong { exponent, ks } => Some((exponent, ks)),
+        }
+    }
+
+    /// Whether the surface emits light.
+    pub fn is_emissive(&self) -> bool {
+        self.emission.max_element() > 0.0
+    }
 }
 
 impl Default for Material {
@@ -101,6 +143,8 @@ impl Default for Material {
         Self {
             albedo: Vec3::splat(0.7),
             kind: MaterialKind::Diffuse,
+            emission: Vec3::ZERO,
+            texture: None,
         }
     }
 }

@@ -405,6 +405,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let materials = [Material {
                 albedo: Vec3::splat(args.scene.albedo),
                 kind: MaterialKind::Diffuse,
+                ..Material::default()
             }];
             let rs = RenderScene {
                 mesh: &scene.mesh,

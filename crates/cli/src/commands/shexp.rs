@@ -8,13 +8,12 @@
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use prt_deform::scenes::{
-    BendConfig, DemoScene, Motion, MovingObjectsConfig, PointBinding, bending, moving_objects,
-    mvc_deform,
-};
+use prt_deform::scenes::{BendConfig, MovingObjectsConfig, bending, moving_objects, mvc_deform};
+use prt_deform::{PointBinding, bind_points, pose_points, pose_scene, radius_scale};
 use prt_geom::Sphere;
 use prt_render::{Background, RasterConfig, frame_bounds, render_raster};
 use prt_scene::TriangleMesh;
+use prt_scene::{AnimatedScene as DemoScene, Motion};
 use prt_sh::{ExpMethod, Window};
 use prt_shexp::{
     FrameContext, ShLighting, ShadeMethod, VisibilityMethod,
@@ -200,17 +199,18 @@ fn build_scene(name: SceneName) -> anyhow::Result<DemoScene> {
     if !scene
         .objects
         .iter()
-        .any(|o| matches!(o.motion, prt_deform::scenes::Motion::Static))
+        .any(|o| matches!(o.motion, Motion::Static))
     {
         let (lo, hi) = scene.objects[0]
-            .rest
+            .mesh
             .bounding_box()
             .unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
         let half = 1.5 * (hi - lo).max_element();
-        scene.objects.push(prt_deform::scenes::DemoObject {
+        scene.objects.push(prt_scene::SceneObject {
             name: "ground".into(),
-            rest: prt_scene::ground_grid(glam::Vec3::ZERO, half, 128),
-            motion: prt_deform::scenes::Motion::Static,
+            mesh: prt_scene::ground_grid(glam::Vec3::ZERO, half, 128),
+            material: prt_scene::Material::default(),
+            motion: Motion::Static,
         });
     }
     Ok(scene)
@@ -287,14 +287,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     let mut blockers = Vec::new();
     for (i, o) in scene.objects.iter().enumerate() {
-        if matches!(o.motion, prt_deform::scenes::Motion::Static) {
+        if matches!(o.motion, Motion::Static) {
             continue;
         }
         let t = Instant::now();
-        let set = fit_spheres(&o.rest, args.spheres, &o.name)?;
+        let set = fit_spheres(&o.mesh, args.spheres, &o.name)?;
         let rest_centres: Vec<Vec3> = set.spheres.iter().map(|s| s.center).collect();
         let radii: Vec<f32> = set.spheres.iter().map(|s| s.radius).collect();
-        let binding = o.bind_points(&rest_centres, Some(&radii));
+        let binding = bind_points(o, &rest_centres, Some(&radii));
         eprintln!(
             "  {}: {} spheres in {:.2} s",
             o.name,
@@ -316,7 +316,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let n_vertices: usize = scene.objects.iter().map(|o| o.rest.positions.len()).sum();
+    let n_vertices: usize = scene.objects.iter().map(|o| o.mesh.positions.len()).sum();
     let all_members = members_of(&scene, &(0..n_vertices).collect::<Vec<_>>());
     let setup_s = t_setup.elapsed().as_secs_f64();
     let n_spheres: usize = blockers.iter().map(|b| b.radii.len()).sum();
@@ -338,7 +338,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for frame in 0..args.frames {
         let t = scene.period * frame as f32 / args.frames as f32;
         let t0 = Instant::now();
-        let posed = scene.pose(t);
+        let posed = pose_scene(&scene, t);
         let (spheres, owners) = pose_spheres(&scene, &blockers, &posed, t);
         let merged = merge(&scene, &posed);
         let pose_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -484,7 +484,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         scene
             .objects
             .iter()
-            .map(|o| o.rest.positions.len())
+            .map(|o| o.mesh.positions.len())
             .sum::<usize>(),
         args.spheres,
         1e3 / median,
@@ -530,8 +530,8 @@ fn pose_spheres(
     let mut owners = Vec::new();
     for b in blockers {
         let o = &scene.objects[b.object];
-        let centres = o.pose_points_with(t, &b.rest_centres, &b.binding, Some(&posed[b.object]));
-        let s = o.radius_scale(t);
+        let centres = pose_points(o, t, &b.rest_centres, &b.binding, Some(&posed[b.object]));
+        let s = radius_scale(o, t);
         out.extend(centres.iter().zip(&b.radii).map(|(&c, &r)| Sphere {
             center: c,
             radius: r * s,
@@ -558,8 +558,8 @@ impl SelfVis {
                 let t = Instant::now();
                 let accel = prt_accel::Bvh::build(
                     &prt_accel::Geometry {
-                        positions: &o.rest.positions,
-                        triangles: &o.rest.triangles,
+                        positions: &o.mesh.positions,
+                        triangles: &o.mesh.triangles,
                         spheres: &[],
                     },
                     prt_accel::Backend::Obvhs,
@@ -568,7 +568,7 @@ impl SelfVis {
                     anyhow::anyhow!("building the ray-casting scene of {}: {e}", o.name)
                 })?;
                 let normals: Vec<Vec3> = o
-                    .rest
+                    .mesh
                     .normals
                     .iter()
                     .map(|n| n.normalize_or(Vec3::Y))
@@ -576,11 +576,11 @@ impl SelfVis {
                 let config = SelfVisibilityConfig {
                     n_samples: samples,
                     seed: 11,
-                    offset: o.rest.ray_offset(),
+                    offset: o.mesh.ray_offset(),
                 };
                 let bake = bake_self_visibility(
                     &ctx.shexp,
-                    &o.rest.positions,
+                    &o.mesh.positions,
                     &normals,
                     &accel,
                     &config,
@@ -663,7 +663,7 @@ fn members_of(scene: &DemoScene, subset: &[usize]) -> Vec<Vec<(usize, usize)>> {
     let mut offsets = Vec::with_capacity(scene.objects.len() + 1);
     offsets.push(0usize);
     for o in &scene.objects {
-        offsets.push(offsets.last().unwrap() + o.rest.positions.len());
+        offsets.push(offsets.last().unwrap() + o.mesh.positions.len());
     }
     let mut which = vec![Vec::new(); scene.objects.len()];
     for (k, &v) in subset.iter().enumerate() {
@@ -682,7 +682,7 @@ fn merge(scene: &DemoScene, posed: &[prt_deform::PosedMesh]) -> TriangleMesh {
         let base = positions.len() as u32;
         positions.extend_from_slice(&p.positions);
         normals.extend(p.normals.iter().map(|n| n.normalize_or(Vec3::Y)));
-        triangles.extend(o.rest.triangles.iter().map(|t| t.map(|i| i + base)));
+        triangles.extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
     }
     let mut mesh = TriangleMesh::from_positions_and_triangles(positions, triangles);
     mesh.normals = normals;
@@ -693,7 +693,7 @@ fn objects_bounds(scene: &DemoScene, posed: &[prt_deform::PosedMesh]) -> Option<
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for (o, p) in scene.objects.iter().zip(posed) {
-        if matches!(o.motion, prt_deform::scenes::Motion::Static) {
+        if matches!(o.motion, Motion::Static) {
             continue;
         }
         for &v in &p.positions {
@@ -735,12 +735,12 @@ fn measure_accuracy(
     let mut bp = Vec::new();
     let mut bt = Vec::new();
     for (o, p) in scene.objects.iter().zip(posed) {
-        if matches!(o.motion, prt_deform::scenes::Motion::Static) {
+        if matches!(o.motion, Motion::Static) {
             continue;
         }
         let base = bp.len() as u32;
         bp.extend_from_slice(&p.positions);
-        bt.extend(o.rest.triangles.iter().map(|t| t.map(|i| i + base)));
+        bt.extend(o.mesh.triangles.iter().map(|t| t.map(|i| i + base)));
     }
     let accel = prt_accel::Bvh::build(
         &prt_accel::Geometry {
