@@ -196,8 +196,9 @@ const BATCH_CHUNK: usize = 256;
 impl Bvh {
     /// Builds the acceleration structure of `geometry` with `backend`.
     ///
-    /// Errors: [`AccelError::Invalid`] for an index out of range, a non-finite position, or a
-    /// sphere with a non-finite centre or a radius that is not positive and finite;
+    /// Errors: [`AccelError::Invalid`] for an index out of range, a non-finite position, a
+    /// coordinate (or sphere extent) beyond [`prt_geom::MAX_ABS_COORDINATE`], or a sphere
+    /// with a non-finite centre or a radius that is not positive and finite;
     /// [`AccelError::Unsupported`] for a backend not compiled in; [`AccelError::Backend`] when
     /// Embree fails.
     pub fn build(geometry: &Geometry<'_>, backend: Backend) -> Result<Bvh, AccelError> {
@@ -307,6 +308,14 @@ fn validate(g: &Geometry<'_>) -> Result<(), AccelError> {
             g.positions[i]
         )));
     }
+    if let Some(i) = prt_geom::first_out_of_range(g.positions) {
+        return Err(AccelError::Invalid(format!(
+            "position {i} has a coordinate of magnitude above {:e}: {} (box areas would \
+             overflow single precision; rescale the geometry)",
+            prt_geom::MAX_ABS_COORDINATE,
+            g.positions[i]
+        )));
+    }
     let n = g.positions.len();
     if g.triangles.len() >= u32::MAX as usize || g.spheres.len() >= u32::MAX as usize {
         return Err(AccelError::Invalid("more than 2³² − 1 primitives".into()));
@@ -319,6 +328,13 @@ fn validate(g: &Geometry<'_>) -> Result<(), AccelError> {
         }
     }
     for (i, s) in g.spheres.iter().enumerate() {
+        let reach = s.center.abs().max_element() + s.radius;
+        if s.center.is_finite() && s.radius.is_finite() && reach > prt_geom::MAX_ABS_COORDINATE {
+            return Err(AccelError::Invalid(format!(
+                "sphere {i} reaches a coordinate of magnitude {reach:e}, above {:e}",
+                prt_geom::MAX_ABS_COORDINATE
+            )));
+        }
         if !(s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0) {
             return Err(AccelError::Invalid(format!(
                 "sphere {i} has centre {} and radius {}: need finite centre and radius > 0",

@@ -38,11 +38,11 @@ pub use shapes::{
 /// Largest coordinate magnitude that geometry may have anywhere in the toolkit (meshes are
 /// refused beyond it by the loaders of `prt-io` and by `prt_accel::Bvh::build`).
 ///
-/// Areas, cross products and BVH surface-area costs square the extents: with coordinates
-/// up to 10¹⁸ a squared extent (≤ 4·10³⁶, times the few factors of a SAH cost) stays below
-/// `f32::MAX` ≈ 3.4·10³⁸, while at 10²⁰ it overflows to ∞ and the BVH builder indexes out
-/// of bounds.
-pub const MAX_ABS_COORDINATE: f32 = 1e18;
+/// The ray–triangle test (Möller–Trumbore) multiplies three coordinate differences
+/// (`t = e₂·(s × e₁) / det`): with coordinates up to 10¹² such a product stays below about
+/// 5·10³⁷, under `f32::MAX` ≈ 3.4·10³⁸; at 9·10¹⁷ rays from inside a tetrahedron were
+/// measured to miss it, and at 10²⁰ the BVH builder (obvhs) indexes out of bounds.
+pub const MAX_ABS_COORDINATE: f32 = 1e12;
 
 /// The first position with a coordinate that is not finite or whose magnitude exceeds
 /// [`MAX_ABS_COORDINATE`], if any.

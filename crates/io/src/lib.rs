@@ -6,9 +6,10 @@
 //! |---|---|---|
 //! | a triangle mesh | [`load_mesh`], [`load_mesh_with`] ([`MeshLoadOptions`]: limits, welding, tangents) | `.obj` (`tobj`), `.ply` / `.ply.gz` ASCII and binary LE/BE (`ply-rs-bw`, `flate2`), `.off` (by hand), `.gltf` / `.glb` (`gltf`) |
 //! | a glTF scene with skins and animations | [`load_gltf_scene`] | `.gltf`, `.glb` |
+//! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
 //! | an environment map, as lat-long | [`load_environment`], [`load_environment_with`] ([`EnvLoadOptions`], [`Layout`]), [`load_environment_cube_faces`] | OpenEXR (DWAA/DWAB included, `exr` ≥ 1.74) and Radiance `.hdr` (`image`), in lat-long, angular probe, vertical cross, cube strip or six files |
 //! | a raw float image | [`load_rgb_image`] | OpenEXR, Radiance `.hdr` |
-//! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`] | all atomic: temporary file, then rename |
+//! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`], [`write_atomically`] | all atomic: temporary file, then rename; symlinks written through, devices and FIFOs refused; [`remove_temporary_files`] for signal handlers |
 //! | a bake archive | [`write_archive`], [`read_archive`], [`merge_archives`], [`mesh_hash`], [`write_sphere_json`] | safetensors + a checksummed, versioned header ([`archive`](crate::archive) module docs) |
 //!
 //! Every loader also has a `*_from_bytes` form, used by the fuzz tests.
@@ -64,13 +65,17 @@ pub use error::{ErrorKind, IoError, Limits};
 pub use image::{
     ClampReport, ImageFormat, clamp_texels, load_rgb_image, load_rgb_image_from_bytes,
 };
-pub use mesh::gltf::{load_gltf_scene, load_gltf_scene_from_bytes, load_gltf_scene_with};
+pub use mesh::gltf::{
+    load_gltf_animated, load_gltf_animated_from_bytes, load_gltf_scene, load_gltf_scene_from_bytes,
+    load_gltf_scene_with,
+};
 pub use mesh::{
     MeshFormat, MeshLoadOptions, MeshLoadReport, load_mesh, load_mesh_from_bytes,
     load_mesh_from_bytes_with_report, load_mesh_with, load_mesh_with_report,
 };
 pub use write::{
-    ImageView, linear_to_srgb, write_atomically, write_exr, write_hdr, write_obj, write_png_srgb,
+    ImageView, PAUSE_ENV, linear_to_srgb, live_temporary_files, remove_stale_temporaries,
+    remove_temporary_files, write_atomically, write_exr, write_hdr, write_obj, write_png_srgb,
 };
 
 pub(crate) use error::guard;
@@ -93,6 +98,15 @@ pub(crate) fn read_file(path: &Path, limits: &Limits) -> Result<Vec<u8>, IoError
         .read_to_end(&mut bytes)
         .map_err(|e| IoError::io(path, e))?;
     Ok(bytes)
+}
+
+/// The first (up to) `n` bytes of gzip data, decompressed; errors give a shorter prefix.
+pub(crate) fn gunzip_prefix(bytes: &[u8], n: u64) -> Vec<u8> {
+    let mut out = Vec::new();
+    let _ = flate2::read::MultiGzDecoder::new(bytes)
+        .take(n)
+        .read_to_end(&mut out);
+    out
 }
 
 /// Decompresses gzip data, refusing more than `limits.max_file_bytes` of output.

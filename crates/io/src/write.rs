@@ -4,6 +4,7 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use prt_scene::{EnvironmentMap, RgbImage, TriangleMesh};
@@ -63,35 +64,214 @@ impl ImageView<'_> {
 
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let k = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.tmp-{}-{k}", std::process::id()))
+/// Temporary files being written by this process, removed by [`remove_temporary_files`].
+static LIVE_TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Environment variable that makes [`write_atomically`] sleep this many milliseconds after
+/// creating its temporary file, so that tests can interrupt a write deterministically.
+/// Not for users.
+pub const PAUSE_ENV: &str = "PRT_TEST_PAUSE_WRITE_MS";
+
+/// Most symbolic links followed from an output path to its target (as Linux's `ELOOP`).
+const MAX_LINK_DEPTH: usize = 40;
+
+fn live() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    LIVE_TEMPORARIES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Runs `write` on a buffered temporary file beside `path`, then flushes, syncs and
-/// renames it to `path`; on any error the temporary file is removed.
+/// Removes every temporary file that a [`write_atomically`] of this process has created and
+/// not yet renamed into place; returns how many were removed. Called by the `prt` binary's
+/// SIGINT / SIGTERM handler before it exits, so that an interrupted write leaves nothing.
+pub fn remove_temporary_files() -> usize {
+    let mut live = live();
+    let n = live
+        .drain(..)
+        .filter(|p| std::fs::remove_file(p).is_ok())
+        .count();
+    n
+}
+
+/// How many temporary files are being written now (for tests).
+pub fn live_temporary_files() -> usize {
+    live().len()
+}
+
+/// The name of a temporary file of ours for the target file name `name`:
+/// `.NAME.tmp-PID-K`, and the PID of such a name.
+fn temp_name(name: &str, pid: u32, k: u64) -> String {
+    format!(".{name}.tmp-{pid}-{k}")
+}
+
+fn temp_pid(file_name: &str, name: &str) -> Option<u32> {
+    let rest = file_name.strip_prefix(&format!(".{name}.tmp-"))?;
+    let (pid, k) = rest.split_once('-')?;
+    k.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+/// Whether a process with this id is running (Linux: `/proc/PID` exists). Elsewhere every
+/// process counts as alive, so that no other process's temporary file is ever removed.
+fn process_alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        true
+    }
+}
+
+/// Removes stale temporary files of ours beside `target`: names `.NAME.tmp-PID-K` whose
+/// process is gone (a write killed before it could clean up). Returns how many.
+pub fn remove_stale_temporaries(target: &Path) -> usize {
+    let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return 0;
+    };
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let me = std::process::id();
+    entries
+        .flatten()
+        .filter(|e| {
+            let f = e.file_name().to_string_lossy().into_owned();
+            temp_pid(&f, &name).is_some_and(|pid| pid != me && !process_alive(pid))
+                && e.file_type().is_ok_and(|t| t.is_file())
+        })
+        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
+/// The file an output path really names: symbolic links followed (relative links against
+/// the link's folder), up to [`MAX_LINK_DEPTH`]. A dangling link gives the missing target,
+/// which is then created.
+fn resolve_output(path: &Path) -> Result<PathBuf, IoError> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINK_DEPTH {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let link = std::fs::read_link(&p).map_err(|e| IoError::io(path, e))?;
+                p = match p.parent() {
+                    Some(dir) if link.is_relative() => dir.join(link),
+                    _ => link,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(IoError::invalid(
+        path,
+        format!("more than {MAX_LINK_DEPTH} symbolic links to follow"),
+    ))
+}
+
+/// Refuses an existing output that is not a regular file: a folder, a device, a FIFO or
+/// a socket is never replaced by a file, nor streamed to.
+fn check_regular(path: &Path, target: &Path) -> Result<(), IoError> {
+    let Ok(m) = std::fs::metadata(target) else {
+        return Ok(());
+    };
+    let t = m.file_type();
+    if t.is_file() {
+        return Ok(());
+    }
+    let what = if t.is_dir() {
+        "a folder"
+    } else {
+        special_kind(&t)
+    };
+    let via = if target != path {
+        format!(" (through a link to {})", target.display())
+    } else {
+        String::new()
+    };
+    Err(IoError::unsupported(
+        path,
+        format!(
+            "the output is {what}{via}, not a regular file: outputs are written only to regular files (atomically, by renaming a temporary file)"
+        ),
+    ))
+}
+
+#[cfg(unix)]
+fn special_kind(t: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_fifo() {
+        "a fifo (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "a special file"
+    }
+}
+
+#[cfg(not(unix))]
+fn special_kind(_: &std::fs::FileType) -> &'static str {
+    "a special file"
+}
+
+/// Runs `write` on a buffered temporary file beside the target, then flushes, syncs and
+/// renames it onto the target; on any error the temporary file is removed.
+///
+/// - The target is `path` with symbolic links followed: a link is written *through*
+///   (its target is replaced atomically, the link is kept).
+/// - An existing target that is not a regular file (folder, device such as `/dev/full`,
+///   FIFO, socket) is refused with [`ErrorKind::Unsupported`](crate::ErrorKind): nothing is
+///   streamed to it and it is never replaced.
+/// - An existing target's permissions are kept.
+/// - The temporary file `.NAME.tmp-PID-K` is registered until renamed, so that a signal
+///   handler can remove it ([`remove_temporary_files`]); stale ones left by processes that
+///   no longer run are removed first ([`remove_stale_temporaries`]).
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<File>) -> Result<(), IoError>,
 ) -> Result<(), IoError> {
-    let tmp = temp_path(path);
-    let result = (|| {
+    let target = resolve_output(path)?;
+    check_regular(path, &target)?;
+    remove_stale_temporaries(&target);
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| IoError::invalid(path, "the output path has no file name"))?;
+    let k = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    let tmp = target.with_file_name(temp_name(&name, std::process::id(), k));
+    let file = {
+        let mut live = live();
         let file = File::create(&tmp).map_err(|e| IoError::io(path, e))?;
+        live.push(tmp.clone());
+        file
+    };
+    let result = (|| {
+        if let Ok(m) = std::fs::metadata(&target) {
+            let _ = std::fs::set_permissions(&tmp, m.permissions());
+        }
+        if let Some(ms) = std::env::var(PAUSE_ENV)
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+        {
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         let file = w
             .into_inner()
             .map_err(|e| IoError::io(path, e.into_error()))?;
         file.sync_all().map_err(|e| IoError::io(path, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| IoError::io(path, e))
+        std::fs::rename(&tmp, &target).map_err(|e| IoError::io(path, e))
     })();
+    let mut live = live();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
+    live.retain(|p| p != &tmp);
     result
 }
 

@@ -149,6 +149,7 @@ pub fn load_mesh_from_bytes_with_report(
         }
         MeshFormat::Ply => {
             if bytes.starts_with(&[0x1f, 0x8b]) {
+                ply::precheck_header(&crate::gunzip_prefix(bytes, 1 << 16), path)?;
                 let data = crate::gunzip(bytes, path, &options.limits)?;
                 ply::parse(&data, path, &options.limits)?
             } else {

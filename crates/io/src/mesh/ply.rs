@@ -211,6 +211,7 @@ pub(crate) fn parse(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RawMes
             ));
         }
     }
+    check_faces_declared(face, path)?;
     let need: u64 = header
         .elements
         .values()
@@ -336,6 +337,38 @@ pub(crate) fn parse(bytes: &[u8], path: &Path, limits: &Limits) -> Result<RawMes
         uvs,
         triangles,
     })
+}
+
+/// A `face` element declaring no faces is refused from the header alone, before any
+/// vertex data is read (a 240 MB vertex-only file would otherwise be decoded first).
+fn check_faces_declared(face: &ElementDef, path: &Path) -> Result<(), IoError> {
+    if face.count == 0 {
+        return Err(IoError::invalid(
+            path,
+            "the file contains no faces (the header declares 'element face 0')",
+        ));
+    }
+    Ok(())
+}
+
+/// Checks from the start of a (decompressed) PLY file alone that its header declares
+/// faces, so that a gzipped file without faces is refused before it is inflated whole.
+/// Says nothing (`Ok`) when the prefix does not hold the whole header.
+pub(crate) fn precheck_header(prefix: &[u8], path: &Path) -> Result<(), IoError> {
+    let Some(end) = prefix
+        .windows(b"end_header".len())
+        .position(|w| w == b"end_header")
+    else {
+        return Ok(());
+    };
+    let Some(nl) = prefix[end..].iter().position(|&b| b == b'\n') else {
+        return Ok(());
+    };
+    let (header, _) = read_header(&prefix[..end + nl + 1], path)?;
+    match header.elements.get("face") {
+        Some(face) => check_faces_declared(face, path),
+        None => Ok(()),
+    }
 }
 
 fn first_line(s: &str) -> String {
