@@ -7,6 +7,7 @@
 //! | a triangle mesh | [`load_mesh`], [`load_mesh_with`] ([`MeshLoadOptions`]: limits, welding, tangents) | `.obj` (`tobj`), `.ply` / `.ply.gz` ASCII and binary LE/BE (`ply-rs-bw`, `flate2`), `.off` (by hand), `.gltf` / `.glb` (`gltf`) |
 //! | a glTF scene with skins and animations | [`load_gltf_scene`] | `.gltf`, `.glb` |
 //! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
+//! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
 //! | an environment map, as lat-long | [`load_environment`], [`load_environment_with`] ([`EnvLoadOptions`], [`Layout`]), [`load_environment_cube_faces`] | OpenEXR (DWAA/DWAB included, `exr` ≥ 1.74) and Radiance `.hdr` (`image`), in lat-long, angular probe, vertical cross, cube strip or six files |
 //! | a raw float image | [`load_rgb_image`] | OpenEXR, Radiance `.hdr` |
 //! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`], [`write_atomically`] | all atomic: temporary file, then rename; symlinks written through, devices and FIFOs refused; [`remove_temporary_files`] for signal handlers |

@@ -64,6 +64,8 @@ pub struct SceneMesh {
     pub mesh: TriangleMesh,
     /// Skinning weights, one entry per vertex of `mesh`, when the source has them.
     pub skin_weights: Option<SkinWeights>,
+    /// Index into [`Scene::materials`] (the first triangle primitive's material), if any.
+    pub material: Option<usize>,
 }
 
 /// A skeleton binding: joint nodes and their inverse bind matrices (glTF 2.0 §3.7.3).
@@ -239,6 +241,8 @@ pub struct Scene {
     pub skins: Vec<Skin>,
     /// Animations.
     pub animations: Vec<Animation>,
+    /// Materials the meshes refer to.
+    pub materials: Vec<crate::Material>,
 }
 
 impl Scene {
@@ -291,6 +295,14 @@ impl Scene {
         }
         for (k, m) in self.meshes.iter().enumerate() {
             m.mesh.validate().map_err(|e| format!("mesh {k}: {e}"))?;
+            if let Some(i) = m.material
+                && i >= self.materials.len()
+            {
+                return Err(format!(
+                    "mesh {k} uses material {i} but there are {} materials",
+                    self.materials.len()
+                ));
+            }
             if let Some(w) = &m.skin_weights
                 && (w.joints.len() != m.mesh.n_vertices() || w.weights.len() != m.mesh.n_vertices())
             {

@@ -1,6 +1,9 @@
 //! glTF 2.0 (JSON `.gltf` with external or data-URI buffers, or binary `.glb`) through
 //! the `gltf` crate, into a [`prt_scene::Scene`]: nodes, meshes (all triangle
-//! primitives of a mesh merged), skins and animations.
+//! primitives of a mesh merged), skins, animations and materials
+//! (`pbrMetallicRoughness.baseColorFactor` as albedo, `emissiveFactor` ×
+//! `KHR_materials_emissive_strength` as emission); and into the one animated scene model,
+//! [`prt_scene::AnimatedScene`] ([`load_gltf_animated`]).
 //!
 //! Before any accessor is read, every buffer, view and used accessor is checked against
 //! the bytes actually present and against the expected component types, so hostile
@@ -15,12 +18,16 @@ use glam::{Mat3, Mat4, Quat, Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use prt_scene::{
-    Animation, AnimationChannel, ChannelValues, Interpolation, Node, Scene, SceneMesh, Skin,
-    SkinWeights, TriangleMesh,
+    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, Motion,
+    Node, PathInterpolation, RigidKey, RigidTrack, Scene, SceneMesh, SceneObject, Skin,
+    SkinWeights, SkinnedRig, TriangleMesh,
 };
 
 use super::RawMesh;
 use crate::{IoError, Limits, guard, read_file};
+
+/// Extensions a file may list as required: they only add data this loader reads.
+const SUPPORTED_EXTENSIONS: [&str; 1] = ["KHR_materials_emissive_strength"];
 
 /// Loads a glTF file and the external buffers it references (relative to its folder).
 pub(crate) fn load_scene_file(path: &Path, limits: &Limits) -> Result<Scene, IoError> {
@@ -62,7 +69,11 @@ pub(crate) fn load_scene_bytes(
         validate_json(&gltf, path)?;
         Ok(gltf)
     })?;
-    if let Some(ext) = gltf.document.extensions_required().next() {
+    if let Some(ext) = gltf
+        .document
+        .extensions_required()
+        .find(|e| !SUPPORTED_EXTENSIONS.contains(e))
+    {
         return Err(IoError::unsupported(
             path,
             format!("required extension '{ext}'"),
@@ -370,7 +381,37 @@ fn build_scene(
         }
     };
 
+    for mat in doc.materials() {
+        let base = mat.pbr_metallic_roughness().base_color_factor();
+        let strength = mat.emissive_strength().unwrap_or(1.0);
+        let emission = Vec3::from_array(mat.emissive_factor()) * strength;
+        let albedo = Vec3::new(base[0], base[1], base[2]);
+        if !albedo.is_finite() || !emission.is_finite() || emission.min_element() < 0.0 {
+            return Err(IoError::invalid(
+                path,
+                format!(
+                    "material {} has a non-finite or negative color or emission",
+                    mat.index().unwrap_or(0)
+                ),
+            ));
+        }
+        scene.materials.push(Material {
+            albedo: albedo.clamp(Vec3::ZERO, Vec3::ONE),
+            emission,
+            ..Material::default()
+        });
+    }
+
     for mesh in doc.meshes() {
+        let material = mesh
+            .primitives()
+            .find(|p| {
+                matches!(
+                    p.mode(),
+                    Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+                )
+            })
+            .and_then(|p| p.material().index());
         let mut positions: Vec<Vec3> = Vec::new();
         let mut normals: Option<Vec<Vec3>> = Some(Vec::new());
         let mut uvs: Option<Vec<Vec2>> = Some(Vec::new());
@@ -570,6 +611,7 @@ fn build_scene(
             name: mesh.name().map(str::to_string),
             mesh: tm,
             skin_weights,
+            material,
         });
     }
 
@@ -801,4 +843,325 @@ pub fn load_gltf_scene_from_bytes(
     limits: &Limits,
 ) -> Result<Scene, IoError> {
     load_scene_bytes(bytes, None, path, limits)
+}
+
+/// Loads a glTF 2.0 file as an [`AnimatedScene`]: one object per node with a mesh, named
+/// after the node (or its mesh). Skinned nodes become [`Motion::Skinned`] (the whole node
+/// graph as the skeleton, the first animation that moves one of the skin's joints); nodes
+/// moved by TRS channels (their own or an ancestor's) become [`Motion::Rigid`], one key per
+/// distinct channel time of the first animation that moves them, the node's world
+/// transform sampled there (linear translations, slerped rotations; a constant
+/// non-uniform scale is baked into the mesh, an animated scale is held at its first key);
+/// all other nodes are [`Motion::Static`] with the mesh baked into world space. Materials
+/// come from `baseColorFactor` (albedo) and `emissiveFactor` × `KHR_materials_emissive_strength`
+/// (emission). The period is the longest animation's duration.
+pub fn load_gltf_animated(path: impl AsRef<Path>) -> Result<AnimatedScene, IoError> {
+    let path = path.as_ref();
+    let scene = load_scene_file(path, &Limits::default())?;
+    animated_from_scene(&scene, path)
+}
+
+/// [`load_gltf_animated`] for glTF held in memory (as [`load_gltf_scene_from_bytes`]).
+pub fn load_gltf_animated_from_bytes(
+    bytes: &[u8],
+    path: &Path,
+    limits: &Limits,
+) -> Result<AnimatedScene, IoError> {
+    let scene = load_scene_bytes(bytes, None, path, limits)?;
+    animated_from_scene(&scene, path)
+}
+
+/// Relative tolerance under which a scale counts as uniform.
+const TOL_UNIFORM_SCALE: f32 = 1e-4;
+
+fn animated_from_scene(scene: &Scene, path: &Path) -> Result<AnimatedScene, IoError> {
+    let mut parent = vec![None; scene.nodes.len()];
+    for (i, n) in scene.nodes.iter().enumerate() {
+        for &c in &n.children {
+            parent[c] = Some(i);
+        }
+    }
+    let world = scene.world_matrices();
+    // The skeleton of skinned objects: the node graph without meshes and materials.
+    let skeleton = Scene {
+        nodes: scene
+            .nodes
+            .iter()
+            .map(|n| Node {
+                mesh: None,
+                ..n.clone()
+            })
+            .collect(),
+        roots: scene.roots.clone(),
+        meshes: Vec::new(),
+        skins: scene.skins.clone(),
+        animations: scene.animations.clone(),
+        materials: Vec::new(),
+    };
+    let moves = |a: usize, nodes: &[usize]| {
+        scene.animations[a]
+            .channels
+            .iter()
+            .any(|c| nodes.contains(&c.node))
+    };
+    let mut objects = Vec::new();
+    for (i, node) in scene.nodes.iter().enumerate() {
+        let Some(m) = node.mesh else { continue };
+        let sm = &scene.meshes[m];
+        let name = node
+            .name
+            .clone()
+            .or_else(|| sm.name.clone())
+            .unwrap_or_else(|| format!("node{i}"));
+        let material = sm.material.map(|k| scene.materials[k]).unwrap_or_default();
+        let mut chain = vec![i];
+        while let Some(p) = parent[*chain.last().expect("non-empty")] {
+            chain.push(p);
+        }
+        let (mesh, motion) = match (node.skin, &sm.skin_weights) {
+            (Some(skin), Some(weights)) => {
+                let joints = &scene.skins[skin].joints;
+                let animation = (0..scene.animations.len()).find(|&a| moves(a, joints));
+                (
+                    sm.mesh.clone(),
+                    Motion::Skinned(SkinnedRig {
+                        skeleton: skeleton.clone(),
+                        skin,
+                        animation,
+                        weights: weights.clone(),
+                    }),
+                )
+            }
+            _ => match (0..scene.animations.len()).find(|&a| moves(a, &chain)) {
+                None => (transformed(&sm.mesh, world[i]), Motion::Static),
+                Some(a) => rigid_object(scene, a, i, &chain, &sm.mesh),
+            },
+        };
+        objects.push(SceneObject {
+            name,
+            mesh,
+            material,
+            motion,
+        });
+    }
+    if objects.is_empty() {
+        return Err(IoError::invalid(
+            path,
+            "the scene contains no triangle meshes",
+        ));
+    }
+    let out = AnimatedScene {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        objects,
+        period: scene
+            .animations
+            .iter()
+            .map(Animation::duration)
+            .fold(0.0, f32::max),
+        textures: Vec::new(),
+    };
+    out.validate().map_err(|e| IoError::invalid(path, e))?;
+    Ok(out)
+}
+
+/// The mesh moved by `m` (normals by the inverse transpose, winding flipped by mirrors).
+fn transformed(mesh: &TriangleMesh, m: Mat4) -> TriangleMesh {
+    let nmat = Mat3::from_mat4(m).inverse().transpose();
+    let flip = Mat3::from_mat4(m).determinant() < 0.0;
+    let mut out = mesh.clone();
+    out.positions = mesh
+        .positions
+        .iter()
+        .map(|&p| m.transform_point3(p))
+        .collect();
+    out.normals = mesh
+        .normals
+        .iter()
+        .map(|&n| (nmat * n).try_normalize().unwrap_or(Vec3::Y))
+        .collect();
+    out.tangents = None;
+    if flip {
+        out.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    }
+    out
+}
+
+/// Node `i` moved by animation `a` (through any node of `chain`, `i` and its ancestors) as
+/// a rigid track sampled at the channel times.
+fn rigid_object(
+    scene: &Scene,
+    a: usize,
+    i: usize,
+    chain: &[usize],
+    mesh: &TriangleMesh,
+) -> (TriangleMesh, Motion) {
+    let mut times: Vec<f32> = scene.animations[a]
+        .channels
+        .iter()
+        .filter(|c| chain.contains(&c.node))
+        .flat_map(|c| c.times.iter().copied())
+        .filter(|t| t.is_finite())
+        .collect();
+    times.sort_by(f32::total_cmp);
+    times.dedup();
+    let samples: Vec<(f32, Vec3, Quat, Vec3)> = times
+        .iter()
+        .map(|&t| {
+            let w = scene.world_matrices_of(&scene.posed_nodes(a, t))[i];
+            let (s, r, tr) = w.to_scale_rotation_translation();
+            (t, tr, r.normalize(), s)
+        })
+        .collect();
+    let s0 = samples.first().map_or(Vec3::ONE, |k| k.3);
+    let uniform = (s0 - Vec3::splat(s0.x)).abs().max_element()
+        <= TOL_UNIFORM_SCALE * s0.abs().max_element()
+        && s0.x > 0.0;
+    let (mesh, scale) = if uniform {
+        (mesh.clone(), s0.x)
+    } else {
+        (transformed(mesh, Mat4::from_scale(s0)), 1.0)
+    };
+    let keys = samples
+        .into_iter()
+        .map(|(time, translation, rotation, _)| RigidKey {
+            time,
+            translation,
+            rotation,
+        })
+        .collect();
+    (
+        mesh,
+        Motion::Rigid(RigidTrack {
+            keys,
+            period: None,
+            interpolation: PathInterpolation::Linear,
+            scale,
+        }),
+    )
+}
+
+#[cfg(test)]
+mod animated_tests {
+    use super::*;
+    use base64::Engine;
+
+    /// f32 round-off of a few transforms of unit-size values.
+    const TOL: f32 = 1e-5;
+
+    /// A glTF with one triangle mesh instanced by three nodes: static (translated by +2 x),
+    /// animated (translation channel 0 → (0, 1, 0) over 2 s), and skinned to one joint; one
+    /// emissive material with `KHR_materials_emissive_strength`.
+    fn tiny_gltf() -> String {
+        let mut bin = Vec::new();
+        let f = |bin: &mut Vec<u8>, v: &[f32]| v.iter().for_each(|x| bin.extend(x.to_le_bytes()));
+        f(&mut bin, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // positions, 36 B
+        f(&mut bin, &[0.0, 2.0]); // times, 8 B at 36
+        f(&mut bin, &[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // translations, 24 B at 44
+        bin.extend([0u8; 12]); // joints u8 × 4 × 3, 12 B at 68
+        f(&mut bin, &[1.0, 0.0, 0.0, 0.0].repeat(3)); // weights, 48 B at 80
+        f(&mut bin, &Mat4::IDENTITY.to_cols_array()); // inverse bind, 64 B at 128
+        let uri = format!(
+            "data:application/octet-stream;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(&bin)
+        );
+        format!(
+            r#"{{
+  "asset": {{"version": "2.0"}},
+  "extensionsUsed": ["KHR_materials_emissive_strength"],
+  "buffers": [{{"byteLength": {len}, "uri": "{uri}"}}],
+  "bufferViews": [
+    {{"buffer": 0, "byteOffset": 0, "byteLength": 36}},
+    {{"buffer": 0, "byteOffset": 36, "byteLength": 8}},
+    {{"buffer": 0, "byteOffset": 44, "byteLength": 24}},
+    {{"buffer": 0, "byteOffset": 68, "byteLength": 12}},
+    {{"buffer": 0, "byteOffset": 80, "byteLength": 48}},
+    {{"buffer": 0, "byteOffset": 128, "byteLength": 64}}
+  ],
+  "accessors": [
+    {{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]}},
+    {{"bufferView": 1, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [2]}},
+    {{"bufferView": 2, "componentType": 5126, "count": 2, "type": "VEC3"}},
+    {{"bufferView": 3, "componentType": 5121, "count": 3, "type": "VEC4"}},
+    {{"bufferView": 4, "componentType": 5126, "count": 3, "type": "VEC4"}},
+    {{"bufferView": 5, "componentType": 5126, "count": 1, "type": "MAT4"}}
+  ],
+  "materials": [{{
+    "pbrMetallicRoughness": {{"baseColorFactor": [0.25, 0.5, 0.75, 1.0]}},
+    "emissiveFactor": [1.0, 0.5, 0.0],
+    "extensions": {{"KHR_materials_emissive_strength": {{"emissiveStrength": 4.0}}}}
+  }}],
+  "meshes": [
+    {{"name": "tri", "primitives": [{{"attributes": {{"POSITION": 0}}, "material": 0}}]}},
+    {{"name": "skinned", "primitives": [{{"attributes": {{"POSITION": 0, "JOINTS_0": 3, "WEIGHTS_0": 4}}}}]}}
+  ],
+  "skins": [{{"joints": [3], "inverseBindMatrices": 5}}],
+  "nodes": [
+    {{"name": "still", "mesh": 0, "translation": [2, 0, 0]}},
+    {{"name": "mover", "mesh": 0}},
+    {{"name": "body", "mesh": 1, "skin": 0}},
+    {{"name": "joint"}}
+  ],
+  "scenes": [{{"nodes": [0, 1, 2, 3]}}],
+  "animations": [{{
+    "samplers": [{{"input": 1, "output": 2, "interpolation": "LINEAR"}}],
+    "channels": [
+      {{"sampler": 0, "target": {{"node": 1, "path": "translation"}}}}
+    ]
+  }}]
+}}"#,
+            len = bin.len()
+        )
+    }
+
+    #[test]
+    fn objects_motions_and_materials_of_a_tiny_gltf() {
+        let text = tiny_gltf();
+        let path = Path::new("tiny.gltf");
+        let scene =
+            load_gltf_animated_from_bytes(text.as_bytes(), path, &Limits::default()).unwrap();
+        assert_eq!(scene.name, "tiny");
+        assert_eq!(scene.objects.len(), 3);
+        assert!((scene.period - 2.0).abs() < TOL);
+        let [still, mover, body] = [&scene.objects[0], &scene.objects[1], &scene.objects[2]];
+        assert_eq!(
+            (still.name.as_str(), mover.name.as_str(), body.name.as_str()),
+            ("still", "mover", "body")
+        );
+        // Static: baked into world space.
+        assert!(still.motion.is_static());
+        assert!((still.mesh.positions[1] - Vec3::new(3.0, 0.0, 0.0)).length() < TOL);
+        // Rigid: keys at the channel times, halfway at t = 1.
+        let Motion::Rigid(track) = &mover.motion else {
+            panic!("mover is not rigid: {:?}", mover.motion)
+        };
+        assert_eq!(track.keys.len(), 2);
+        let mid = track.sample(1.0).transform_point3(Vec3::ZERO);
+        assert!((mid - Vec3::new(0.0, 0.5, 0.0)).length() < TOL, "{mid}");
+        // Skinned: the whole graph as the skeleton, no animation moves its joint.
+        let Motion::Skinned(rig) = &body.motion else {
+            panic!("body is not skinned")
+        };
+        assert_eq!((rig.skin, rig.animation), (0, None));
+        assert!(rig.skeleton.meshes.is_empty());
+        // Material: base colour and emission × strength; the skinned mesh has none.
+        assert_eq!(still.material.albedo, Vec3::new(0.25, 0.5, 0.75));
+        assert_eq!(still.material.emission, Vec3::new(4.0, 2.0, 0.0));
+        assert!(still.material.is_emissive());
+        assert_eq!(body.material, Material::default());
+    }
+
+    #[test]
+    fn negative_emission_is_rejected() {
+        let text = tiny_gltf().replace("[1.0, 0.5, 0.0]", "[1.0, -0.5, 0.0]");
+        let e = load_gltf_animated_from_bytes(
+            text.as_bytes(),
+            Path::new("bad.gltf"),
+            &Limits::default(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("material 0"), "{e}");
+    }
 }
