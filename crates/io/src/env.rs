@@ -177,13 +177,14 @@ fn resolve_layout(layout: Layout, w: u32, h: u32, path: &Path) -> Result<Layout,
     let ok = match guessed {
         Layout::VerticalCross => w.is_multiple_of(3) && 4 * w64 == 3 * h64,
         Layout::CubeStrip => w64 == 6 * h64 || h64 == 6 * w64,
+        Layout::Probe => w == h,
         _ => true,
     };
     if !ok || w == 0 || h == 0 {
         return Err(IoError::invalid(
             path,
             format!(
-                "a {w}×{h} image cannot be a {guessed:?} map (cross is 3N×4N, strip 6N×N or N×6N)"
+                "a {w}×{h} image cannot be a {guessed:?} map (probe is square, cross 3N×4N, strip 6N×N or N×6N)"
             ),
         ));
     }

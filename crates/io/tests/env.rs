@@ -241,6 +241,13 @@ fn layout_errors_are_clear() {
         e.to_string().contains("wide.exr") && e.to_string().contains("3N×4N"),
         "{e}"
     );
+    // An angular probe must be square (a 2:1 image used to be resampled as one).
+    let e = load_environment(&p, Layout::Probe).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Invalid);
+    assert!(
+        e.to_string().contains("wide.exr") && e.to_string().contains("probe is square"),
+        "{e}"
+    );
     let small = Limits {
         max_pixels: 1000,
         ..Limits::default()
