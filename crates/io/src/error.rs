@@ -151,6 +151,20 @@ impl Limits {
         Ok(())
     }
 
+    /// Any accessor (glTF) holds vertex attributes or indices: at most
+    /// `max(max_vertices, 3 · max_faces)` elements. The message says "elements", not
+    /// "vertices", since an index accessor is not a vertex count.
+    pub(crate) fn check_accessor(&self, path: &Path, k: usize, n: u64) -> Result<(), IoError> {
+        let max = (self.max_vertices as u64).max(3 * self.max_faces as u64);
+        if n > max {
+            return Err(IoError::limit(
+                path,
+                format!("accessor {k} has {n} elements, limit {max}"),
+            ));
+        }
+        Ok(())
+    }
+
     pub(crate) fn check_pixels(&self, path: &Path, width: u64, height: u64) -> Result<(), IoError> {
         let n = width.saturating_mul(height);
         if n > self.max_pixels {

@@ -142,3 +142,44 @@ fn a_gzipped_ply_declaring_no_faces_is_refused_before_it_is_inflated() {
         .unwrap_err();
     assert!(e.to_string().contains("element face 0"), "{e}");
 }
+
+#[test]
+fn an_oversized_gltf_index_accessor_is_not_called_vertices() {
+    use base64::Engine;
+    let data = vec![0u8; 36 + 48];
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&data)
+    );
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},
+        "buffers":[{{"byteLength":84,"uri":"{uri}"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":48}}],
+        "accessors":[
+          {{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[0,0,0]}},
+          {{"bufferView":1,"componentType":5125,"count":12,"type":"SCALAR"}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+        "nodes":[{{"mesh":0}}],"scenes":[{{"nodes":[0]}}],"scene":0}}"#
+    );
+    let options = MeshLoadOptions {
+        limits: prt_io::Limits {
+            max_vertices: 10,
+            max_faces: 2,
+            ..prt_io::Limits::default()
+        },
+        ..MeshLoadOptions::default()
+    };
+    let e = load_mesh_from_bytes_with_report(
+        json.as_bytes(),
+        MeshFormat::Gltf,
+        Path::new("idx.gltf"),
+        &options,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Limit);
+    assert!(
+        e.to_string()
+            .contains("accessor 1 has 12 elements, limit 10"),
+        "{e}"
+    );
+}

@@ -276,7 +276,7 @@ fn check_views_and_accessors(
                 format!("accessor {k} is sparse"),
             ));
         }
-        limits.check_vertices(path, acc.count() as u64)?;
+        limits.check_accessor(path, k, acc.count() as u64)?;
         let Some(view) = acc.view() else { continue };
         if acc.count() == 0 {
             continue;
