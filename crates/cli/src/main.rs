@@ -31,16 +31,50 @@ enum Command {
     Spheres(commands::spheres::Args),
 }
 
-/// Prints errors as one chain of causes (`error: what: why`), without a backtrace, and
-/// exits with status 1.
+/// Prints errors as one chain of causes (`error: what: why`, each cause once), without a
+/// backtrace, and exits with status 1. SIGINT and SIGTERM remove the temporary files of
+/// writes in progress and exit with status 130.
 fn main() -> std::process::ExitCode {
+    install_interrupt_handler();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// On SIGINT / SIGTERM (and SIGHUP): remove what `prt_io::write_atomically` has not yet
+/// renamed into place, then exit 130 (128 + SIGINT, the shell convention).
+fn install_interrupt_handler() {
+    let r = ctrlc::set_handler(|| {
+        let n = prt_io::remove_temporary_files();
+        if n > 0 {
+            eprintln!("\ninterrupted: removed {n} unfinished output file(s)");
+        } else {
+            eprintln!("\ninterrupted");
+        }
+        std::process::exit(130);
+    });
+    if let Err(e) = r {
+        eprintln!("warning: cannot install the interrupt handler: {e}");
+    }
+}
+
+/// The message and its causes joined by `: `, leaving out a cause whose text the
+/// message so far already contains (an error that prints its source, as `std::io`
+/// wrappers do, would otherwise show it twice).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

@@ -85,12 +85,10 @@ fn live() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
 /// not yet renamed into place; returns how many were removed. Called by the `prt` binary's
 /// SIGINT / SIGTERM handler before it exits, so that an interrupted write leaves nothing.
 pub fn remove_temporary_files() -> usize {
-    let mut live = live();
-    let n = live
+    live()
         .drain(..)
         .filter(|p| std::fs::remove_file(p).is_ok())
-        .count();
-    n
+        .count()
 }
 
 /// How many temporary files are being written now (for tests).

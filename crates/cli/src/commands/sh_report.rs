@@ -45,6 +45,19 @@ pub struct Args {
     grid: usize,
 }
 
+/// A speed-up with two significant digits below 10 (`0.013`, `0.50`, `2.4`) and none
+/// above, so that a method much slower than the baseline never shows as `0.0`.
+fn ratio(x: f64) -> String {
+    if !x.is_finite() || x <= 0.0 {
+        return format!("{x}");
+    }
+    if x >= 10.0 {
+        return format!("{x:.0}");
+    }
+    let decimals = (1.0 - x.log10().floor()).max(1.0) as usize;
+    format!("{x:.decimals$}")
+}
+
 /// Runs the report and prints a Markdown table.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     if !(2..=prt_sh::MAX_BANDS).contains(&args.bands) {
@@ -97,12 +110,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             },
         ],
     };
+    let bar = super::common::progress_bar("trials", 1);
     let rows = compare_methods(&config, |done, total| {
-        eprint!("\r  trial {done}/{total}");
-        if done == total {
-            eprintln!();
-        }
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
     });
+    bar.finish_and_clear();
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
@@ -128,15 +141,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         for m in &row.methods {
             writeln!(
                 out,
-                "| {} | {:.2}% | {:.2}% | {:.2} | {:.1}× |",
+                "| {} | {:.2}% | {:.2}% | {:.2} | {}× |",
                 m.label,
                 100.0 * m.coeff_error,
                 100.0 * m.shading_error,
                 m.micros_per_receiver,
-                base / m.micros_per_receiver
+                ratio(base / m.micros_per_receiver)
             )?;
         }
     }
     out.flush().context("writing the report")?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn ratios_keep_two_significant_digits() {
+        assert_eq!(super::ratio(0.0123), "0.012");
+        assert_eq!(super::ratio(0.5), "0.50");
+        assert_eq!(super::ratio(1.0), "1.0");
+        assert_eq!(super::ratio(2.44), "2.4");
+        assert_eq!(super::ratio(123.4), "123");
+        assert_ne!(super::ratio(0.04), "0.0");
+    }
 }
