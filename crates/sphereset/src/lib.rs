@@ -14,8 +14,9 @@
 //!   [`SphereTree::cut`] (descend while a node subtends more than θ_max; shexp.md step 7).
 //! - [`evaluate`]: the error E = Vol((∪S) \ O) / Vol(O) on a voxel grid, the summed
 //!   per-sphere outside volume Σ Vol(S_s \ O) / Vol(O), and coverage fractions.
-//! - [`SphereSet`] and [`SphereSetFile`]: plain data and the JSON file layout
-//!   `{"spheres": [[x, y, z, r], ...], "method": ..., "error_outside_volume": ...}`.
+//! - [`SphereSet`]: plain data, with [`SphereSet::to_arrays`] / [`SphereSet::from_arrays`]
+//!   (`[x, y, z, r]` per sphere) for storage: `prt-io` writes sets as bake archives (and
+//!   exports JSON); this crate serialises nothing.
 //!
 //! The solid is represented by the centres of the inside cells of a voxel grid (filled by ray
 //! parity, so the mesh must be closed: run a manifold repair such as hjwdzh/Manifold first
@@ -26,7 +27,7 @@
 //! Everything is deterministic given the seed, at any thread count (rayon parallelism is over
 //! independent items; reductions run in a fixed order).
 //!
-//! What this crate does not do: IO (the CLI writes the JSON), medial-axis methods, or sphere
+//! What this crate does not do: IO or serialisation (see `prt_io::archive`), medial-axis methods, or sphere
 //! sets for open meshes.
 
 mod cover;
@@ -39,7 +40,6 @@ mod variational;
 
 use glam::Vec3;
 pub use prt_geom::Sphere;
-use serde::{Deserialize, Serialize};
 
 pub use metric::{EvalConfig, FitQuality, evaluate};
 pub use octree::{OctreeConfig, fit_octree};
@@ -51,36 +51,10 @@ pub use variational::{VariationalConfig, fit_variational};
 pub const MAX_SPHERES: usize = 1 << 20;
 
 /// A set of spheres approximating one object.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(from = "SphereSetRepr", into = "SphereSetRepr")]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct SphereSet {
     /// The spheres, each with `radius > 0`.
     pub spheres: Vec<Sphere>,
-}
-
-#[derive(Serialize, Deserialize)]
-struct SphereSetRepr {
-    spheres: Vec<[f32; 4]>,
-}
-
-impl From<SphereSetRepr> for SphereSet {
-    fn from(r: SphereSetRepr) -> Self {
-        Self {
-            spheres: r
-                .spheres
-                .into_iter()
-                .map(|[x, y, z, r]| Sphere::new(Vec3::new(x, y, z), r))
-                .collect(),
-        }
-    }
-}
-
-impl From<SphereSet> for SphereSetRepr {
-    fn from(s: SphereSet) -> Self {
-        Self {
-            spheres: s.spheres.iter().map(sphere_to_array).collect(),
-        }
-    }
 }
 
 fn sphere_to_array(s: &Sphere) -> [f32; 4] {
@@ -91,6 +65,23 @@ impl SphereSet {
     /// Number of spheres.
     pub fn len(&self) -> usize {
         self.spheres.len()
+    }
+
+    /// `[x, y, z, r]` per sphere.
+    pub fn to_arrays(&self) -> Vec<[f32; 4]> {
+        self.spheres.iter().map(sphere_to_array).collect()
+    }
+
+    /// The set of `[x, y, z, r]` spheres, validated ([`SphereSet::validate`]).
+    pub fn from_arrays(spheres: &[[f32; 4]]) -> Result<Self, FitError> {
+        let set = SphereSet {
+            spheres: spheres
+                .iter()
+                .map(|&[x, y, z, r]| Sphere::new(Vec3::new(x, y, z), r))
+                .collect(),
+        };
+        set.validate()?;
+        Ok(set)
     }
 
     /// Whether the set has no spheres.
@@ -145,72 +136,7 @@ impl SphereSet {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum FitError {
     /// The input mesh or parameters cannot give a sphere set (empty mesh, zero volume,
-    /// zero spheres requested, an open mesh) or a file's content is not a valid set.
+    /// zero spheres requested, an open mesh) or stored spheres are not a valid set.
     #[error("invalid sphere-set input: {0}")]
     Invalid(String),
-    /// A file's JSON does not parse.
-    #[error("sphere-set json does not parse: {0}")]
-    Parse(String),
-}
-
-/// The JSON layout written by `prt spheres` and read back by the SHEXP commands.
-///
-/// Only `spheres` is required when reading; the other fields describe how the set was made.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct SphereSetFile {
-    /// `[x, y, z, r]` per sphere, in the mesh's coordinates.
-    pub spheres: Vec<[f32; 4]>,
-    /// `"variational"` or `"octree"` (or anything a producer chose).
-    #[serde(default)]
-    pub method: String,
-    /// E = Vol((∪S) \ O) / Vol(O), the union's outside volume relative to the object volume.
-    #[serde(default)]
-    pub error_outside_volume: f64,
-    /// Σ_s Vol(S_s \ O) / Vol(O), the summed per-sphere outside volume (the paper's objective;
-    /// overlapping outside regions count once per sphere).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error_summed_outside_volume: Option<f64>,
-    /// Fraction of surface samples inside at least one sphere.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub surface_coverage: Option<f64>,
-    /// Mesh file the set was fitted to, as given on the command line.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mesh: Option<String>,
-    /// Seed of the fit.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub seed: Option<u64>,
-}
-
-impl SphereSetFile {
-    /// The file record of `set` with the given method and error.
-    pub fn new(set: &SphereSet, method: &str, error_outside_volume: f64) -> Self {
-        Self {
-            spheres: set.spheres.iter().map(sphere_to_array).collect(),
-            method: method.to_owned(),
-            error_outside_volume,
-            ..Self::default()
-        }
-    }
-
-    /// The sphere set, validated ([`SphereSet::validate`]).
-    pub fn sphere_set(&self) -> Result<SphereSet, FitError> {
-        let set = SphereSet::from(SphereSetRepr {
-            spheres: self.spheres.clone(),
-        });
-        set.validate()?;
-        Ok(set)
-    }
-
-    /// Pretty JSON text.
-    pub fn to_json(&self) -> String {
-        // Serialising plain numbers and strings cannot fail; NaN would become `null`.
-        serde_json::to_string_pretty(self).unwrap_or_default()
-    }
-
-    /// Parses JSON text; the sphere list is checked with [`SphereSet::validate`].
-    pub fn from_json(text: &str) -> Result<Self, FitError> {
-        let f: Self = serde_json::from_str(text).map_err(|e| FitError::Parse(e.to_string()))?;
-        f.sphere_set()?;
-        Ok(f)
-    }
 }

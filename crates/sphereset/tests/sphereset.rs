@@ -6,8 +6,8 @@ use glam::Vec3;
 use prt_scene::TriangleMesh;
 use prt_sphereset::solid::{Solid, mesh_bounds, mesh_volume};
 use prt_sphereset::{
-    EvalConfig, OctreeConfig, Sphere, SphereSet, SphereSetFile, SphereTree, VariationalConfig,
-    evaluate, fit_octree, fit_variational, subtended_angle,
+    EvalConfig, OctreeConfig, Sphere, SphereSet, SphereTree, VariationalConfig, evaluate,
+    fit_octree, fit_variational, subtended_angle,
 };
 
 /// A unit icosphere with `levels` subdivisions, scaled and moved.
@@ -424,21 +424,16 @@ fn tree_cut_extremes_and_conservativeness() {
 }
 
 #[test]
-fn json_round_trips_and_rejects_bad_spheres() {
+fn arrays_round_trip_and_bad_spheres_are_rejected() {
     let set = random_set(5, 1);
-    let mut file = SphereSetFile::new(&set, "variational", 0.25);
-    file.seed = Some(9);
-    let text = file.to_json();
-    let back = SphereSetFile::from_json(&text).unwrap();
-    assert_eq!(back, file);
-    assert_eq!(back.sphere_set().unwrap(), set);
-    let plain: SphereSet = serde_json::from_str(r#"{"spheres": [[0, 1, 2, 0.5]]}"#).unwrap();
+    assert_eq!(SphereSet::from_arrays(&set.to_arrays()).unwrap(), set);
     assert_eq!(
-        plain.spheres,
+        SphereSet::from_arrays(&[[0.0, 1.0, 2.0, 0.5]])
+            .unwrap()
+            .spheres,
         vec![Sphere::new(Vec3::new(0.0, 1.0, 2.0), 0.5)]
     );
-    assert!(SphereSetFile::from_json(r#"{"spheres": [[0, 1, 2, 0]]}"#).is_err());
-    assert!(SphereSetFile::from_json(r#"{"spheres": [[0, 1, 2, -1]]}"#).is_err());
-    assert!(SphereSetFile::from_json(r#"{"spheres": [[0, 1, 2]]}"#).is_err());
-    assert!(SphereSetFile::from_json("{").is_err());
+    assert!(SphereSet::from_arrays(&[[0.0, 1.0, 2.0, 0.0]]).is_err());
+    assert!(SphereSet::from_arrays(&[[0.0, 1.0, 2.0, -1.0]]).is_err());
+    assert!(SphereSet::from_arrays(&[[f32::NAN, 1.0, 2.0, 1.0]]).is_err());
 }

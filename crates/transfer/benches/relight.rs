@@ -17,6 +17,7 @@ fn bench(c: &mut Criterion) {
             vectors: (0..n_vertices * nc)
                 .map(|_| rng.uniform_f32() - 0.5)
                 .collect(),
+            first_vertex: 0,
         };
         let light = prt_sh::ShLight::from_rgb(
             &(0..nc)

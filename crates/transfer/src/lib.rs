@@ -26,7 +26,13 @@
 //! sphere ([`SampleDistribution`]). Every vertex owns its samples and accumulates in `f64`
 //! in sample order, so a bake is bit-identical at any thread count.
 //!
-//! Entry points: [`bake_transfer`] / [`bake_transfer_with_progress`] → [`TransferBake`];
+//! Bakes run on the per-receiver driver of `prt-bake` (receiver `v` draws from
+//! `Rng::for_item(seed, v)`, as before the driver existed), so a shadowed or unshadowed bake
+//! can be split into shards ([`TransferConfig::shard`]) whose vectors, concatenated in shard
+//! order, are bit-identical to the whole bake. Interreflected bakes gather from every vertex
+//! and are not sharded.
+//!
+//! Entry points: [`bake_transfer`] → [`TransferBake`];
 //! [`interreflect`] (bounces over a given direct term); [`relight`], [`shade_vertices`],
 //! [`rotate_light`], [`shade_vertices_rotated`]. A ground is
 //! [`prt_scene::ground_grid_under`] appended to the mesh ([`TriangleMesh::append`]).
@@ -34,10 +40,10 @@
 //! What this crate does not do: no IO, no glossy transfer matrices, no RGB albedo in the
 //! interreflected bounces (one scalar albedo per bake), no compression (see `allfreq`).
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use glam::{Mat3, Vec3};
-use prt_accel::Bvh;
+use prt_accel::{Bvh, Occluder};
+pub use prt_bake::Shard;
+use prt_bake::{BakeSettings, Progress, Receivers, bake_items, bake_records};
 use prt_geom::{Frame, Ray, Rng, lowdisc, sampling};
 use prt_scene::TriangleMesh;
 use prt_sh::{MAX_COEFFS, ShLight, ShRotation, n_coeffs};
@@ -97,6 +103,9 @@ pub struct TransferConfig {
     /// Distance ray origins are moved along the vertex normal; `None` is
     /// [`TriangleMesh::ray_offset`] of the mesh.
     pub ray_offset: Option<f32>,
+    /// Which contiguous part of the vertices to bake ([`Shard::WHOLE`] by default);
+    /// interreflected bakes need the whole mesh.
+    pub shard: Shard,
 }
 
 impl Default for TransferConfig {
@@ -109,6 +118,7 @@ impl Default for TransferConfig {
             distribution: SampleDistribution::Cosine,
             albedo: 0.7,
             ray_offset: None,
+            shard: Shard::WHOLE,
         }
     }
 }
@@ -124,6 +134,8 @@ pub struct TransferBake {
     pub albedo: f32,
     /// `n_vertices × n_bands²` coefficients, vertex-major: `T_p · L` is irradiance / π.
     pub vectors: Vec<f32>,
+    /// Mesh index of the first vertex in `vectors` (0 unless the bake is a shard).
+    pub first_vertex: usize,
 }
 
 impl TransferBake {
@@ -154,69 +166,82 @@ pub fn unshadowed_transfer(n_bands: usize, normal: Vec3, out: &mut [f32]) {
     prt_sh::rotate_zonal(&zh, normal.to_array(), out);
 }
 
-/// Bakes transfer vectors for every vertex of `mesh` (see the crate docs).
+/// Bakes transfer vectors for the vertices of `config.shard` of `mesh` (every vertex by
+/// default; see the crate docs), reporting `(done, total)` work units (vertex passes) as it
+/// goes from worker threads (`&prt_bake::no_progress` for none).
 ///
-/// Precondition: `accel` was built from `mesh.positions` and `mesh.triangles` (so hit
-/// triangle indices refer to `mesh.triangles`); `1 ≤ config.n_bands ≤ 8`.
-pub fn bake_transfer(mesh: &TriangleMesh, accel: &Bvh, config: &TransferConfig) -> TransferBake {
-    bake_transfer_with_progress(mesh, accel, config, &|_, _| {})
-}
-
-/// [`bake_transfer`] reporting `(done, total)` work units (vertex passes) as it goes; the
-/// callback is called from worker threads.
-pub fn bake_transfer_with_progress(
+/// Preconditions: `accel` was built from `mesh.positions` and `mesh.triangles` (so hit
+/// triangle indices refer to `mesh.triangles`); `1 ≤ config.n_bands ≤ 8`; interreflected
+/// bakes use [`Shard::WHOLE`].
+pub fn bake_transfer(
     mesh: &TriangleMesh,
     accel: &Bvh,
     config: &TransferConfig,
-    progress: &(dyn Fn(usize, usize) + Sync),
+    progress: Progress<'_>,
 ) -> TransferBake {
-    check_preconditions(mesh, accel, config);
+    check_preconditions(mesh, accel.n_triangles(), config);
     let nv = mesh.n_vertices();
     let nc = n_coeffs(config.n_bands);
+    let first_vertex = config.shard.range(nv).start;
+    let done = |vectors| TransferBake {
+        n_bands: config.n_bands,
+        kind: config.kind,
+        albedo: config.albedo,
+        vectors,
+        first_vertex,
+    };
     match config.kind {
         TransferKind::Unshadowed => {
-            let mut vectors = vec![0.0f32; nv * nc];
-            vectors
-                .par_chunks_mut(nc)
-                .zip(&mesh.normals)
-                .for_each(|(out, &n)| unshadowed_transfer(config.n_bands, n, out));
-            progress(nv, nv);
-            TransferBake {
-                n_bands: config.n_bands,
-                kind: config.kind,
-                albedo: config.albedo,
-                vectors,
-            }
+            let settings = settings(mesh, config);
+            done(bake_records(
+                &Receivers::from_mesh(mesh),
+                &settings,
+                nc,
+                progress,
+                |r, _, out| unshadowed_transfer(config.n_bands, r.normal, out),
+            ))
         }
-        TransferKind::Shadowed => {
-            let counter = Counter::new(nv, progress);
-            let pass = gather_pass(mesh, accel, config, false, &counter);
-            TransferBake {
-                n_bands: config.n_bands,
-                kind: config.kind,
-                albedo: config.albedo,
-                vectors: pass.direct,
-            }
-        }
+        TransferKind::Shadowed => done(shadowed_pass(mesh, accel, config, progress)),
         TransferKind::Interreflected { n_bounces } => {
-            let counter = Counter::new(nv * (1 + n_bounces as usize), progress);
-            let pass = gather_pass(mesh, accel, config, true, &counter);
-            let vectors = bounce(
+            assert!(
+                config.shard.is_whole(),
+                "interreflected bakes gather from every vertex and cannot be sharded"
+            );
+            let total = nv * (1 + n_bounces as usize);
+            let first = |d: usize, _: usize| progress(d, total);
+            let pass = gather_pass(mesh, accel, config, &first);
+            done(bounce(
                 mesh,
                 &pass.hits,
                 &pass.direct,
                 nc,
                 n_bounces,
                 config.albedo,
-                &counter,
-            );
-            TransferBake {
-                n_bands: config.n_bands,
-                kind: config.kind,
-                albedo: config.albedo,
-                vectors,
-            }
+                &|d, _| progress(d, total),
+            ))
         }
+    }
+}
+
+/// The shadowed transfer (SKS 2002 eq. 8) of the vertices of `config.shard`, visibility
+/// from any [`Occluder`].
+pub fn bake_shadowed(
+    mesh: &TriangleMesh,
+    occluder: &dyn Occluder,
+    config: &TransferConfig,
+    progress: Progress<'_>,
+) -> TransferBake {
+    let config = TransferConfig {
+        kind: TransferKind::Shadowed,
+        ..*config
+    };
+    check_preconditions(mesh, mesh.n_triangles(), &config);
+    TransferBake {
+        n_bands: config.n_bands,
+        kind: config.kind,
+        albedo: config.albedo,
+        vectors: shadowed_pass(mesh, occluder, &config, progress),
+        first_vertex: config.shard.range(mesh.n_vertices()).start,
     }
 }
 
@@ -238,17 +263,18 @@ pub fn interreflect(
         n_bands: direct.n_bands,
         ..*config
     };
-    check_preconditions(mesh, accel, &config);
+    check_preconditions(mesh, accel.n_triangles(), &config);
     assert_eq!(
         direct.n_vertices(),
         mesh.n_vertices(),
         "direct bake is for another mesh"
     );
-    let nv = mesh.n_vertices();
     let nc = n_coeffs(config.n_bands);
-    let quiet = |_: usize, _: usize| {};
-    let counter = Counter::new(nv * (1 + n_bounces as usize), &quiet);
-    let pass = gather_pass(mesh, accel, &config, true, &counter);
+    let whole = TransferConfig {
+        shard: Shard::WHOLE,
+        ..config
+    };
+    let pass = gather_pass(mesh, accel, &whole, &prt_bake::no_progress);
     let vectors = bounce(
         mesh,
         &pass.hits,
@@ -256,17 +282,18 @@ pub fn interreflect(
         nc,
         n_bounces,
         config.albedo,
-        &counter,
+        &prt_bake::no_progress,
     );
     TransferBake {
         n_bands: config.n_bands,
         kind: TransferKind::Interreflected { n_bounces },
         albedo: config.albedo,
         vectors,
+        first_vertex: 0,
     }
 }
 
-fn check_preconditions(mesh: &TriangleMesh, accel: &Bvh, config: &TransferConfig) {
+fn check_preconditions(mesh: &TriangleMesh, accel_triangles: usize, config: &TransferConfig) {
     assert!(
         (1..=prt_sh::MAX_BANDS).contains(&config.n_bands),
         "n_bands must be in 1..=8, got {}",
@@ -280,38 +307,11 @@ fn check_preconditions(mesh: &TriangleMesh, accel: &Bvh, config: &TransferConfig
     if !matches!(config.kind, TransferKind::Unshadowed) {
         assert!(config.n_samples > 0, "n_samples must be positive");
         assert!(
-            accel.n_triangles() == mesh.n_triangles() || accel.n_triangles() == 0,
+            accel_triangles == mesh.n_triangles() || accel_triangles == 0,
             "accel scene has {} triangles but the mesh has {}: build it from the same mesh",
-            accel.n_triangles(),
+            accel_triangles,
             mesh.n_triangles()
         );
-    }
-}
-
-/// Thread-safe progress counter reporting roughly every 1 % of the work.
-struct Counter<'a> {
-    done: AtomicUsize,
-    total: usize,
-    step: usize,
-    callback: &'a (dyn Fn(usize, usize) + Sync),
-}
-
-impl<'a> Counter<'a> {
-    fn new(total: usize, callback: &'a (dyn Fn(usize, usize) + Sync)) -> Self {
-        Self {
-            done: AtomicUsize::new(0),
-            total,
-            step: (total / 100).max(1),
-            callback,
-        }
-    }
-
-    fn add(&self, n: usize) {
-        let before = self.done.fetch_add(n, Ordering::Relaxed);
-        let after = before + n;
-        if after / self.step != before / self.step || after == self.total {
-            (self.callback)(after.min(self.total), self.total);
-        }
     }
 }
 
@@ -330,19 +330,25 @@ struct Pass {
     hits: Vec<Vec<GatherHit>>,
 }
 
-/// Vertices per rayon task: enough rays (≥ 16k at 256 samples) to amortise scheduling.
-const VERTEX_CHUNK: usize = 64;
+/// The driver settings of a bake: samples, seed, offset (the mesh's rule by default), shard.
+fn settings(mesh: &TriangleMesh, config: &TransferConfig) -> BakeSettings {
+    BakeSettings {
+        n_samples: config.n_samples,
+        seed: config.seed,
+        ray_offset: config.ray_offset.unwrap_or_else(|| mesh.ray_offset()),
+        shard: config.shard,
+    }
+}
 
 /// The per-vertex sample directions (world space) and their weights for the estimator
 /// `T ≈ Σ_s w_s V(ω_s) y(ω_s)` of `1/π ∫ V max(n·ω,0) y dω`; samples with zero weight are skipped.
 fn for_each_sample(
     config: &TransferConfig,
-    vertex: usize,
+    rng: &mut Rng,
     normal: Vec3,
     mut f: impl FnMut(Vec3, f32),
 ) {
     let n = config.n_samples;
-    let mut rng = Rng::for_item(config.seed, vertex as u64);
     let offset = rng.uniform_vec2();
     let frame = Frame::from_normal(normal);
     for s in 0..n {
@@ -369,33 +375,63 @@ fn for_each_sample(
     }
 }
 
+/// Adds `w · y(dir)` to `acc` (the estimator of the crate docs).
+fn accumulate(nb: usize, dir: Vec3, w: f32, acc: &mut [f64; MAX_COEFFS]) {
+    let mut y = [0.0f32; MAX_COEFFS];
+    prt_sh::eval_basis(nb, dir.to_array(), &mut y);
+    for i in 0..n_coeffs(nb) {
+        acc[i] += f64::from(w) * f64::from(y[i]);
+    }
+}
+
+/// The shadowed transfer of the shard's vertices: any-hit visibility only.
+fn shadowed_pass(
+    mesh: &TriangleMesh,
+    occluder: &dyn Occluder,
+    config: &TransferConfig,
+    progress: Progress<'_>,
+) -> Vec<f32> {
+    let nb = config.n_bands;
+    let nc = n_coeffs(nb);
+    let settings = settings(mesh, config);
+    bake_records(
+        &Receivers::from_mesh(mesh),
+        &settings,
+        nc,
+        progress,
+        |r, rng, out| {
+            let mut acc = [0.0f64; MAX_COEFFS];
+            for_each_sample(config, rng, r.normal, |dir, w| {
+                if !occluder.occluded(&Ray::new(r.origin, dir), f32::INFINITY) {
+                    accumulate(nb, dir, w, &mut acc);
+                }
+            });
+            for i in 0..nc {
+                out[i] = acc[i] as f32;
+            }
+        },
+    )
+}
+
+/// The shadowed transfer of every vertex plus, per vertex, its front-face gather hits.
 fn gather_pass(
     mesh: &TriangleMesh,
     accel: &Bvh,
     config: &TransferConfig,
-    want_hits: bool,
-    counter: &Counter<'_>,
+    progress: Progress<'_>,
 ) -> Pass {
-    let nv = mesh.n_vertices();
     let nb = config.n_bands;
     let nc = n_coeffs(nb);
-    let offset = config.ray_offset.unwrap_or_else(|| mesh.ray_offset());
-    let mut direct = vec![0.0f32; nv * nc];
-    let mut hits: Vec<Vec<GatherHit>> = if want_hits {
-        vec![Vec::new(); nv]
-    } else {
-        Vec::new()
-    };
-    let process = |v: usize, out: &mut [f32], hit_list: Option<&mut Vec<GatherHit>>| {
-        let n = mesh.normals[v];
-        let origin = mesh.positions[v] + n * offset;
-        let mut acc = [0.0f64; MAX_COEFFS];
-        let mut y = [0.0f32; MAX_COEFFS];
-        let mut list = Vec::new();
-        for_each_sample(config, v, n, |dir, w| {
-            let ray = Ray::new(origin, dir);
-            let blocked = if want_hits {
-                match accel.intersect(&ray, f32::INFINITY) {
+    let settings = settings(mesh, config);
+    let per_vertex = bake_items(
+        &Receivers::from_mesh(mesh),
+        &settings,
+        progress,
+        |r, rng| {
+            let mut acc = [0.0f64; MAX_COEFFS];
+            let mut list = Vec::new();
+            for_each_sample(config, rng, r.normal, |dir, w| {
+                match accel.intersect(&Ray::new(r.origin, dir), f32::INFINITY) {
                     Some(hit) => {
                         if faces_ray(mesh, &hit, dir) {
                             list.push(GatherHit {
@@ -405,50 +441,20 @@ fn gather_pass(
                                 weight: w,
                             });
                         }
-                        true
                     }
-                    None => false,
+                    None => accumulate(nb, dir, w, &mut acc),
                 }
-            } else {
-                accel.occluded(&ray, f32::INFINITY)
-            };
-            if !blocked {
-                prt_sh::eval_basis(nb, dir.to_array(), &mut y);
-                for i in 0..nc {
-                    acc[i] += f64::from(w) * f64::from(y[i]);
-                }
-            }
-        });
-        for i in 0..nc {
-            out[i] = acc[i] as f32;
-        }
-        if let Some(h) = hit_list {
+            });
             list.shrink_to_fit();
-            *h = list;
-        }
-    };
-    if want_hits {
-        direct
-            .par_chunks_mut(nc * VERTEX_CHUNK)
-            .zip(hits.par_chunks_mut(VERTEX_CHUNK))
-            .enumerate()
-            .for_each(|(c, (out, hl))| {
-                for (k, (o, h)) in out.chunks_mut(nc).zip(hl.iter_mut()).enumerate() {
-                    process(c * VERTEX_CHUNK + k, o, Some(h));
-                }
-                counter.add(hl.len());
-            });
-    } else {
-        direct
-            .par_chunks_mut(nc * VERTEX_CHUNK)
-            .enumerate()
-            .for_each(|(c, out)| {
-                let n_here = out.len() / nc;
-                for (k, o) in out.chunks_mut(nc).enumerate() {
-                    process(c * VERTEX_CHUNK + k, o, None);
-                }
-                counter.add(n_here);
-            });
+            let record: Vec<f32> = acc[..nc].iter().map(|&x| x as f32).collect();
+            (record, list)
+        },
+    );
+    let mut direct = Vec::with_capacity(per_vertex.len() * nc);
+    let mut hits = Vec::with_capacity(per_vertex.len());
+    for (record, list) in per_vertex {
+        direct.extend_from_slice(&record);
+        hits.push(list);
     }
     Pass { direct, hits }
 }
@@ -477,36 +483,38 @@ fn bounce(
     nc: usize,
     n_bounces: u32,
     albedo: f32,
-    counter: &Counter<'_>,
+    progress: Progress<'_>,
 ) -> Vec<f32> {
+    let nv = mesh.n_vertices();
+    let receivers = Receivers::from_mesh(mesh);
     let mut total: Vec<f64> = direct.iter().map(|&x| f64::from(x)).collect();
     let mut prev: Vec<f32> = direct.to_vec();
-    for _ in 0..n_bounces {
-        let mut next = vec![0.0f32; prev.len()];
-        next.par_chunks_mut(nc * VERTEX_CHUNK)
-            .enumerate()
-            .for_each(|(c, out)| {
-                let n_here = out.len() / nc;
-                for (k, o) in out.chunks_mut(nc).enumerate() {
-                    let v = c * VERTEX_CHUNK + k;
-                    let mut acc = [0.0f64; MAX_COEFFS];
-                    for h in &hits[v] {
-                        let t = mesh.triangles[h.tri as usize];
-                        let b = [1.0 - h.u - h.v, h.u, h.v];
-                        for j in 0..3 {
-                            let wj = f64::from(h.weight * b[j]);
-                            let src = &prev[t[j] as usize * nc..(t[j] as usize + 1) * nc];
-                            for i in 0..nc {
-                                acc[i] += wj * f64::from(src[i]);
-                            }
+    for b in 0..n_bounces as usize {
+        let done_before = nv * (1 + b);
+        let report = |d: usize, _: usize| progress(done_before + d, 0);
+        let next = bake_records(
+            &receivers,
+            &BakeSettings::default(),
+            nc,
+            &report,
+            |r, _, o: &mut [f32]| {
+                let mut acc = [0.0f64; MAX_COEFFS];
+                for h in &hits[r.index] {
+                    let t = mesh.triangles[h.tri as usize];
+                    let b = [1.0 - h.u - h.v, h.u, h.v];
+                    for j in 0..3 {
+                        let wj = f64::from(h.weight * b[j]);
+                        let src = &prev[t[j] as usize * nc..(t[j] as usize + 1) * nc];
+                        for i in 0..nc {
+                            acc[i] += wj * f64::from(src[i]);
                         }
                     }
-                    for i in 0..nc {
-                        o[i] = (f64::from(albedo) * acc[i]) as f32;
-                    }
                 }
-                counter.add(n_here);
-            });
+                for i in 0..nc {
+                    o[i] = (f64::from(albedo) * acc[i]) as f32;
+                }
+            },
+        );
         for (t, &x) in total.iter_mut().zip(&next) {
             *t += f64::from(x);
         }

@@ -74,6 +74,11 @@ fn accel_of(mesh: &TriangleMesh) -> Bvh {
     .expect("accel")
 }
 
+/// [`bake_transfer`] without progress.
+fn bake(mesh: &TriangleMesh, accel: &prt_accel::Bvh, config: &TransferConfig) -> TransferBake {
+    bake_transfer(mesh, accel, config, &|_, _| {})
+}
+
 fn config(kind: TransferKind, n_bands: usize, n_samples: u32) -> TransferConfig {
     TransferConfig {
         n_bands,
@@ -95,8 +100,8 @@ fn shadowed_transfer_of_convex_sphere_equals_unshadowed_zh() {
             distribution,
             ..config(TransferKind::Shadowed, 4, 1024)
         };
-        let shadowed = bake_transfer(&mesh, &accel, &cfg);
-        let exact = bake_transfer(&mesh, &accel, &config(TransferKind::Unshadowed, 4, 1));
+        let shadowed = bake(&mesh, &accel, &cfg);
+        let exact = bake(&mesh, &accel, &config(TransferKind::Unshadowed, 4, 1));
         let tol = if distribution == SampleDistribution::Cosine {
             TOL_QMC_1024
         } else {
@@ -163,7 +168,7 @@ fn vertex_under_disk_blocker_loses_cos_squared_of_irradiance() {
     };
     let mesh = TriangleMesh::concat([&receiver, &disk(h, r, 256)]);
     let accel = accel_of(&mesh);
-    let bake = bake_transfer(&mesh, &accel, &config(TransferKind::Shadowed, 3, 4096));
+    let bake = bake(&mesh, &accel, &config(TransferKind::Shadowed, 3, 4096));
     let sin2 = r * r / (r * r + h * h);
     let y0 = 0.5 / std::f32::consts::PI.sqrt();
     let expected = y0 * (1.0 - sin2);
@@ -182,7 +187,7 @@ fn interreflection_inside_closed_sphere_is_geometric_series() {
     let mesh = uv_sphere(1.0, 16, 32, true, false);
     let accel = accel_of(&mesh);
     let a = 0.6f32;
-    let direct = bake_transfer(
+    let direct = bake(
         &mesh,
         &accel,
         &TransferConfig {
@@ -223,7 +228,7 @@ fn white_furnace_bowl_converges_to_environment() {
     let mesh = uv_sphere(1.0, 16, 32, true, true);
     let accel = accel_of(&mesh);
     let light = prt_envmap::project_sh(&EnvironmentMap::constant(64, 32, [1.0; 3]), 2);
-    let shadowed = bake_transfer(
+    let shadowed = bake(
         &mesh,
         &accel,
         &TransferConfig {
@@ -231,7 +236,7 @@ fn white_furnace_bowl_converges_to_environment() {
             ..config(TransferKind::Shadowed, 2, 64)
         },
     );
-    let inter = bake_transfer(
+    let inter = bake(
         &mesh,
         &accel,
         &TransferConfig {
@@ -267,7 +272,7 @@ fn white_furnace_bowl_converges_to_environment() {
 fn rotated_light_equals_relighting_with_rotated_environment() {
     let mesh = uv_sphere(1.0, 8, 16, false, false);
     let accel = accel_of(&mesh);
-    let bake = bake_transfer(&mesh, &accel, &config(TransferKind::Unshadowed, 5, 1));
+    let bake = bake(&mesh, &accel, &config(TransferKind::Unshadowed, 5, 1));
     let env = prt_envmap::latlong_from_fn(256, 128, 2, |d| {
         let a = d.dot(Vec3::new(0.3, 0.8, 0.5).normalize()).max(0.0);
         [0.2 + a * a, 0.1 + a, 0.3 + d.x.max(0.0)]
@@ -303,13 +308,13 @@ fn bake_is_identical_at_any_thread_count() {
             .num_threads(threads)
             .build()
             .expect("pool")
-            .install(|| bake_transfer(&mesh, &accel, &cfg))
+            .install(|| bake(&mesh, &accel, &cfg))
     };
     let one = run(1);
     assert_eq!(one, run(3));
     // The sphere on the ground is darker at its bottom than unshadowed.
-    let un = bake_transfer(&mesh, &accel, &config(TransferKind::Unshadowed, 4, 1));
-    let sh = bake_transfer(&mesh, &accel, &config(TransferKind::Shadowed, 4, 64));
+    let un = bake(&mesh, &accel, &config(TransferKind::Unshadowed, 4, 1));
+    let sh = bake(&mesh, &accel, &config(TransferKind::Shadowed, 4, 64));
     let ground_centre = mesh.n_vertices() - 81 + 40;
     assert!(sh.vector(ground_centre)[0] < 0.8 * un.vector(ground_centre)[0]);
 }
@@ -325,7 +330,7 @@ fn progress_reaches_total() {
             *l = (d, t);
         }
     };
-    bake_transfer_with_progress(
+    bake_transfer(
         &mesh,
         &accel,
         &config(TransferKind::Interreflected { n_bounces: 2 }, 2, 16),
@@ -333,4 +338,61 @@ fn progress_reaches_total() {
     );
     let (d, t) = *last.lock().expect("lock");
     assert_eq!((d, t), (3 * mesh.n_vertices(), 3 * mesh.n_vertices()));
+}
+
+#[test]
+fn shards_concatenate_to_the_whole_bake() {
+    let mesh = TriangleMesh::concat([
+        &uv_sphere(0.5, 8, 16, false, false),
+        &prt_scene::ground_grid_under((Vec3::splat(-0.5), Vec3::splat(0.5)), 8),
+    ]);
+    let accel = accel_of(&mesh);
+    for kind in [TransferKind::Unshadowed, TransferKind::Shadowed] {
+        let whole = bake(&mesh, &accel, &config(kind, 3, 32));
+        for count in [2u32, 3, 5] {
+            let mut joined = Vec::new();
+            for index in 0..count {
+                let cfg = TransferConfig {
+                    shard: Shard::new(index, count).unwrap(),
+                    ..config(kind, 3, 32)
+                };
+                let part = bake(&mesh, &accel, &cfg);
+                assert_eq!(part.first_vertex, cfg.shard.range(mesh.n_vertices()).start);
+                joined.extend(part.vectors);
+            }
+            assert_eq!(joined, whole.vectors, "{count} shards of {}", kind.name());
+        }
+    }
+}
+
+#[test]
+fn shadowed_bake_from_any_occluder_matches_the_bvh() {
+    let mesh = TriangleMesh::concat([
+        &uv_sphere(0.5, 6, 12, false, false),
+        &prt_scene::ground_grid_under((Vec3::splat(-0.5), Vec3::splat(0.5)), 4),
+    ]);
+    let accel = accel_of(&mesh);
+    let brute = prt_accel::reference::BruteForce {
+        geometry: Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
+    };
+    let cfg = config(TransferKind::Shadowed, 3, 32);
+    let a = bake(&mesh, &accel, &cfg);
+    let b = bake_shadowed(&mesh, &brute, &cfg, &|_, _| {});
+    let diff = a
+        .vectors
+        .iter()
+        .zip(&b.vectors)
+        .filter(|(x, y)| x != y)
+        .count();
+    // Both backends must give the same visibility bits (ARCHITECTURE-PLAN); allow a handful
+    // of grazing rays that f32 rounding decides differently.
+    assert!(
+        diff * 100 <= a.vectors.len(),
+        "{diff} of {} differ",
+        a.vectors.len()
+    );
 }
