@@ -1,10 +1,9 @@
-//! Per-vertex Monte Carlo ground truth: irradiance / π at every vertex.
-
-use std::sync::atomic::{AtomicUsize, Ordering};
+//! Per-vertex Monte Carlo ground truth: irradiance / π at every vertex, on the per-receiver
+//! driver of `prt-bake` (vertex `v` draws from `Rng::for_item(seed, v)`).
 
 use glam::Vec3;
-use prt_geom::{Frame, Ray, Rng, lowdisc, sampling};
-use rayon::prelude::*;
+use prt_bake::{BakeSettings, Receivers, bake_items};
+use prt_geom::{Frame, Ray, lowdisc, sampling};
 
 use crate::pathtrace::{RenderScene, li};
 
@@ -74,90 +73,76 @@ pub fn vertex_radiance(
     let n_cos = (config.n_samples / 2).max(1);
     let n_env = config.n_samples.saturating_sub(n_cos);
     let (fc, fe) = (n_cos as f32, n_env as f32);
-    let done = AtomicUsize::new(0);
-    let step = (n_vertices / 100).max(1);
-    (0..n_vertices)
-        .into_par_iter()
-        .with_min_len(16)
-        .map(|v| {
-            let n = mesh.normals[v];
-            let origin = mesh.positions[v] + n * offset;
-            let frame = Frame::from_normal(n);
-            let mut rng = Rng::for_item(config.seed, v as u64);
-            let (shift_c, shift_e) = (rng.uniform_vec2(), rng.uniform_vec2());
-            let mut acc = [0.0f64; 3];
-            let mut add = |x: Vec3| {
-                for c in 0..3 {
-                    acc[c] += f64::from(x[c]);
+    let receivers = Receivers::new(&mesh.positions[..n_vertices], &mesh.normals[..n_vertices]);
+    let settings = BakeSettings {
+        n_samples: config.n_samples,
+        seed: config.seed,
+        ray_offset: offset,
+        ..BakeSettings::default()
+    };
+    bake_items(&receivers, &settings, progress, |r, rng| {
+        let (n, origin) = (r.normal, r.origin);
+        let frame = Frame::from_normal(n);
+        let (shift_c, shift_e) = (rng.uniform_vec2(), rng.uniform_vec2());
+        let mut acc = [0.0f64; 3];
+        let mut add = |x: Vec3| {
+            for c in 0..3 {
+                acc[c] += f64::from(x[c]);
+            }
+        };
+        let env_term = |dir: Vec3, cos: f32, rng_blocked: bool| -> Vec3 {
+            if rng_blocked {
+                return Vec3::ZERO;
+            }
+            let p_cos = cos * std::f32::consts::FRAC_1_PI;
+            let denom = fc * p_cos + fe * scene.env.pdf(dir);
+            scene.env.eval(dir) * (p_cos / denom)
+        };
+        for s in 0..n_cos {
+            let u = lowdisc::cranley_patterson(lowdisc::hammersley(s, n_cos), shift_c);
+            let local = sampling::sample_cosine_hemisphere(u);
+            if local.z <= 0.0 {
+                continue;
+            }
+            let dir = frame.to_world(local).normalize();
+            let cos = dir.dot(n);
+            match config.lighting {
+                VertexLighting::Unshadowed => add(env_term(dir, cos, false)),
+                VertexLighting::Shadowed | VertexLighting::Interreflected { n_bounces: 0 } => {
+                    let blocked = scene.accel.occluded(&Ray::new(origin, dir), f32::INFINITY);
+                    add(env_term(dir, cos, blocked));
                 }
-            };
-            let env_term = |dir: Vec3, cos: f32, rng_blocked: bool| -> Vec3 {
-                if rng_blocked {
-                    return Vec3::ZERO;
-                }
-                let p_cos = cos * std::f32::consts::FRAC_1_PI;
-                let denom = fc * p_cos + fe * scene.env.pdf(dir);
-                scene.env.eval(dir) * (p_cos / denom)
-            };
-            for s in 0..n_cos {
-                let u = lowdisc::cranley_patterson(lowdisc::hammersley(s, n_cos), shift_c);
-                let local = sampling::sample_cosine_hemisphere(u);
-                if local.z <= 0.0 {
-                    continue;
-                }
-                let dir = frame.to_world(local).normalize();
-                let cos = dir.dot(n);
-                match config.lighting {
-                    VertexLighting::Unshadowed => add(env_term(dir, cos, false)),
-                    VertexLighting::Shadowed | VertexLighting::Interreflected { n_bounces: 0 } => {
-                        let blocked = scene.accel.occluded(&Ray::new(origin, dir), f32::INFINITY);
-                        add(env_term(dir, cos, blocked));
-                    }
-                    VertexLighting::Interreflected { n_bounces } => {
-                        let ray = Ray::new(origin, dir);
-                        match scene.accel.intersect(&ray, f32::INFINITY) {
-                            None => add(env_term(dir, cos, false)),
-                            Some(h) => {
-                                // The escape of the path from q is weighted against q's NEE, so
-                                // the previous density is q's own BSDF density; `li` starts at q.
-                                let lo = li(
-                                    scene,
-                                    ray,
-                                    Some(h),
-                                    Some(0.0),
-                                    n_bounces,
-                                    3,
-                                    offset,
-                                    &mut rng,
-                                );
-                                if lo.is_finite() {
-                                    add(lo / fc);
-                                }
+                VertexLighting::Interreflected { n_bounces } => {
+                    let ray = Ray::new(origin, dir);
+                    match scene.accel.intersect(&ray, f32::INFINITY) {
+                        None => add(env_term(dir, cos, false)),
+                        Some(h) => {
+                            // The escape of the path from q is weighted against q's NEE, so
+                            // the previous density is q's own BSDF density; `li` starts at q.
+                            let lo = li(scene, ray, Some(h), Some(0.0), n_bounces, 3, offset, rng);
+                            if lo.is_finite() {
+                                add(lo / fc);
                             }
                         }
                     }
                 }
             }
-            for s in 0..n_env {
-                let u = lowdisc::cranley_patterson(lowdisc::hammersley(s, n_env), shift_e);
-                let ls = scene.env.sample(u);
-                let cos = ls.dir.dot(n);
-                if cos <= 0.0 || ls.pdf <= 0.0 {
-                    continue;
-                }
-                let blocked = match config.lighting {
-                    VertexLighting::Unshadowed => false,
-                    _ => scene
-                        .accel
-                        .occluded(&Ray::new(origin, ls.dir), f32::INFINITY),
-                };
-                add(env_term(ls.dir, cos, blocked));
+        }
+        for s in 0..n_env {
+            let u = lowdisc::cranley_patterson(lowdisc::hammersley(s, n_env), shift_e);
+            let ls = scene.env.sample(u);
+            let cos = ls.dir.dot(n);
+            if cos <= 0.0 || ls.pdf <= 0.0 {
+                continue;
             }
-            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-            if d.is_multiple_of(step) || d == n_vertices {
-                progress(d, n_vertices);
-            }
-            acc.map(|x| x as f32)
-        })
-        .collect()
+            let blocked = match config.lighting {
+                VertexLighting::Unshadowed => false,
+                _ => scene
+                    .accel
+                    .occluded(&Ray::new(origin, ls.dir), f32::INFINITY),
+            };
+            add(env_term(ls.dir, cos, blocked));
+        }
+        acc.map(|x| x as f32)
+    })
 }

@@ -9,9 +9,16 @@
 //! The baked function is `V'(ω) = V(ω)` above the vertex's tangent plane and 1 below
 //! it, mirroring the tangent-plane culling of sphere blockers: the cosine kernel ignores
 //! the lower hemisphere, and leaving it unoccluded keeps the log well conditioned.
+//!
+//! The bake runs on the per-receiver driver of `prt-bake`: vertex `v` draws from
+//! `Rng::for_item(seed, v)`, and [`SelfVisibilityConfig::shard`] bakes a contiguous part of
+//! the vertices whose logs, concatenated in shard order, equal the whole bake bit for bit.
 
 use glam::{Mat3, Vec3};
-use prt_geom::{Ray, Rng, sampling::sample_uniform_sphere};
+use prt_accel::Occluder;
+pub use prt_bake::Shard;
+use prt_bake::{BakeSettings, Receivers, bake_records};
+use prt_geom::{Ray, sampling::sample_uniform_sphere};
 use prt_sh::{Projector, ShRotation, Shexp, exp::LOG_EPSILON, log_exact, n_coeffs};
 use rayon::prelude::*;
 
@@ -20,8 +27,10 @@ use rayon::prelude::*;
 pub struct SelfVisibilityBake {
     /// Band count.
     pub n_bands: usize,
-    /// `n_vertices × n²` log coefficients.
+    /// `n_vertices × n²` log coefficients (the vertices of the bake's shard).
     pub logs: Vec<f32>,
+    /// Index of the first vertex in `logs` (0 unless the bake is a shard).
+    pub first_vertex: usize,
 }
 
 /// Settings of [`bake_self_visibility`].
@@ -33,15 +42,29 @@ pub struct SelfVisibilityConfig {
     pub seed: u64,
     /// Ray origin offset along the normal, in mesh units.
     pub offset: f32,
+    /// Which contiguous part of the vertices to bake.
+    pub shard: Shard,
 }
 
-/// Bakes the self-visibility logs of a mesh (`accel` built over the same mesh).
-/// Deterministic at any thread count. `progress(done, total)` is called from worker threads.
+impl Default for SelfVisibilityConfig {
+    fn default() -> Self {
+        SelfVisibilityConfig {
+            n_samples: 1024,
+            seed: 0,
+            offset: prt_scene::RAY_OFFSET_MIN,
+            shard: Shard::WHOLE,
+        }
+    }
+}
+
+/// Bakes the self-visibility logs of the vertices of `config.shard` (`occluder` built over
+/// the same mesh). Deterministic at any thread count and shard split. `progress(done,
+/// total)` is called from worker threads.
 pub fn bake_self_visibility(
     shexp: &Shexp,
     positions: &[Vec3],
     normals: &[Vec3],
-    accel: &prt_accel::Bvh,
+    occluder: &dyn Occluder,
     config: &SelfVisibilityConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> SelfVisibilityBake {
@@ -49,34 +72,33 @@ pub fn bake_self_visibility(
     let nc = n_coeffs(n);
     let side = ((config.n_samples as f64).sqrt() as usize).max(1);
     let total = side * side;
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let logs: Vec<f32> = (0..positions.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let (p, nrm) = (positions[i], normals[i]);
-            let origin = p + nrm * config.offset;
-            let mut rng = Rng::for_item(config.seed, i as u64);
-            let mut proj = Projector::<1>::new(n);
-            for s in 0..total {
-                let dir = sample_uniform_sphere(crate::truth::stratum(s, side, &mut rng));
-                let visible =
-                    dir.dot(nrm) <= 0.0 || !accel.occluded(&Ray::new(origin, dir), f32::INFINITY);
-                proj.add(
-                    dir.to_array(),
-                    4.0 * std::f64::consts::PI / total as f64,
-                    [visible as u8 as f32],
-                );
-            }
-            let g = proj.channel(0);
-            let f = log_exact(&shexp.tensor, &g[..nc], LOG_EPSILON);
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if d.is_multiple_of(256) || d == positions.len() {
-                progress(d, positions.len());
-            }
-            f
-        })
-        .collect();
-    SelfVisibilityBake { n_bands: n, logs }
+    let receivers = Receivers::new(positions, normals);
+    let settings = BakeSettings {
+        n_samples: total as u32,
+        seed: config.seed,
+        ray_offset: config.offset,
+        shard: config.shard,
+    };
+    let logs = bake_records(&receivers, &settings, nc, progress, |r, rng, out| {
+        let mut proj = Projector::<1>::new(n);
+        for s in 0..total {
+            let dir = sample_uniform_sphere(crate::truth::stratum(s, side, rng));
+            let visible = dir.dot(r.normal) <= 0.0
+                || !occluder.occluded(&Ray::new(r.origin, dir), f32::INFINITY);
+            proj.add(
+                dir.to_array(),
+                4.0 * std::f64::consts::PI / total as f64,
+                [visible as u8 as f32],
+            );
+        }
+        let g = proj.channel(0);
+        out.copy_from_slice(&log_exact(&shexp.tensor, &g[..nc], LOG_EPSILON)[..nc]);
+    });
+    SelfVisibilityBake {
+        n_bands: n,
+        logs,
+        first_vertex: config.shard.range(positions.len()).start,
+    }
 }
 
 impl SelfVisibilityBake {

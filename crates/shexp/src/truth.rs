@@ -12,12 +12,16 @@
 //!
 //! Estimates use cosine-weighted hemisphere samples with per-receiver seeded streams,
 //! so `radiance ≈ mean_i L(ω_i) V(ω_i)` (the pdf `cos/π` cancels the cosine kernel ÷ π).
+//! Each runs on the per-receiver driver of `prt-bake` (receiver `i` draws from
+//! `Rng::for_item(seed, i)`; [`projected_visibility`] from `Rng::for_item(seed ^ 0x5eed, i)`).
 
-use crate::{cull::effective_sphere, lighting::ShLighting};
+use crate::cull::effective_sphere;
 use glam::{Vec2, Vec3};
+use prt_accel::Occluder;
+use prt_bake::{BakeSettings, Receivers, bake_items, no_progress};
 use prt_geom::{Frame, Ray, Rng, Sphere, intersect_sphere, sampling::sample_cosine_hemisphere};
 use prt_sh::Projector;
-use rayon::prelude::*;
+use prt_sh::ShLight;
 
 /// Sampling settings of the ground truth.
 #[derive(Clone, Copy, Debug)]
@@ -63,15 +67,28 @@ pub(crate) fn stratum(s: usize, side: usize, rng: &mut Rng) -> Vec2 {
     u.min(Vec2::splat(1.0 - f32::EPSILON))
 }
 
-/// Stratified cosine-weighted directions about `n` for receiver `index`.
-fn directions(n: Vec3, index: usize, config: &TruthConfig) -> impl Iterator<Item = Vec3> {
+/// The driver settings of a truth: every receiver, `config`'s samples, seed and offset.
+fn settings(config: &TruthConfig, seed: u64, offset: f32) -> BakeSettings {
+    BakeSettings {
+        n_samples: config.n_samples as u32,
+        seed,
+        ray_offset: offset,
+        ..BakeSettings::default()
+    }
+}
+
+/// Stratified cosine-weighted directions about `n` from the receiver's stream.
+fn directions<'r>(
+    n: Vec3,
+    rng: &'r mut Rng,
+    config: &TruthConfig,
+) -> impl Iterator<Item = Vec3> + 'r {
     let frame = Frame::from_normal(n);
-    let mut rng = Rng::for_item(config.seed, index as u64);
     let side = (config.n_samples as f64).sqrt() as usize;
     let stratified = side * side == config.n_samples;
     (0..config.n_samples).map(move |s| {
         let u = if stratified {
-            stratum(s, side, &mut rng)
+            stratum(s, side, rng)
         } else {
             rng.uniform_vec2().min(Vec2::splat(1.0 - f32::EPSILON))
         };
@@ -82,60 +99,56 @@ fn directions(n: Vec3, index: usize, config: &TruthConfig) -> impl Iterator<Item
 /// Exit radiance (albedo 1) with binary visibility against each receiver's culled and
 /// shrunk spheres.
 pub fn raytrace_spheres(
-    lighting: &ShLighting,
+    lighting: &ShLight,
     positions: &[Vec3],
     normals: &[Vec3],
     spheres: &[Sphere],
     config: &TruthConfig,
 ) -> Vec<[f32; 3]> {
-    (0..positions.len())
-        .into_par_iter()
-        .map(|i| {
-            let (p, n) = (positions[i], normals[i]);
-            let seen = seen_spheres(p, n, spheres);
-            let mut sum = [0.0f64; 3];
-            for dir in directions(n, i, config) {
-                let ray = Ray::new(p, dir);
-                if !seen
-                    .iter()
-                    .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some())
-                {
-                    let l = lighting.eval(dir);
-                    for c in 0..3 {
-                        sum[c] += l[c] as f64;
-                    }
+    let receivers = Receivers::new(positions, normals);
+    let settings = settings(config, config.seed, 0.0);
+    bake_items(&receivers, &settings, &no_progress, |r, rng| {
+        let (p, n) = (r.position, r.normal);
+        let seen = seen_spheres(p, n, spheres);
+        let mut sum = [0.0f64; 3];
+        for dir in directions(n, rng, config) {
+            let ray = Ray::new(p, dir);
+            if !seen
+                .iter()
+                .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some())
+            {
+                let l = lighting.eval(dir.to_array());
+                for c in 0..3 {
+                    sum[c] += l[c] as f64;
                 }
             }
-            sum.map(|s| (s / config.n_samples as f64) as f32)
-        })
-        .collect()
+        }
+        sum.map(|s| (s / config.n_samples as f64) as f32)
+    })
 }
 
 /// Exit radiance (albedo 1) with binary visibility against the triangles of `accel`.
 pub fn raytrace_mesh(
-    lighting: &ShLighting,
-    accel: &prt_accel::Bvh,
+    lighting: &ShLight,
+    accel: &dyn Occluder,
     positions: &[Vec3],
     normals: &[Vec3],
     config: &TruthConfig,
 ) -> Vec<[f32; 3]> {
-    (0..positions.len())
-        .into_par_iter()
-        .map(|i| {
-            let (p, n) = (positions[i], normals[i]);
-            let origin = p + n * config.offset;
-            let mut sum = [0.0f64; 3];
-            for dir in directions(n, i, config) {
-                if !accel.occluded(&Ray::new(origin, dir), f32::INFINITY) {
-                    let l = lighting.eval(dir);
-                    for c in 0..3 {
-                        sum[c] += l[c] as f64;
-                    }
+    let receivers = Receivers::new(positions, normals);
+    let settings = settings(config, config.seed, config.offset);
+    bake_items(&receivers, &settings, &no_progress, |r, rng| {
+        let mut sum = [0.0f64; 3];
+        for dir in directions(r.normal, rng, config) {
+            if !accel.occluded(&Ray::new(r.origin, dir), f32::INFINITY) {
+                let l = lighting.eval(dir.to_array());
+                for c in 0..3 {
+                    sum[c] += l[c] as f64;
                 }
             }
-            sum.map(|s| (s / config.n_samples as f64) as f32)
-        })
-        .collect()
+        }
+        sum.map(|s| (s / config.n_samples as f64) as f32)
+    })
 }
 
 /// The ray-cast visibility against each receiver's culled spheres, projected onto the
@@ -148,28 +161,26 @@ pub fn projected_visibility(
     spheres: &[Sphere],
     config: &TruthConfig,
 ) -> Vec<Vec<f32>> {
-    (0..positions.len())
-        .into_par_iter()
-        .map(|i| {
-            let (p, n) = (positions[i], normals[i]);
-            let seen = seen_spheres(p, n, spheres);
-            let mut rng = Rng::for_item(config.seed ^ 0x5eed, i as u64);
-            let mut proj = Projector::<1>::new(n_bands);
-            let side = (config.n_samples as f64).sqrt().max(1.0) as usize;
-            let total = side * side;
-            for s in 0..total {
-                let dir = prt_geom::sampling::sample_uniform_sphere(stratum(s, side, &mut rng));
-                let ray = Ray::new(p, dir);
-                let visible = !seen
-                    .iter()
-                    .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some());
-                proj.add(
-                    dir.to_array(),
-                    4.0 * std::f64::consts::PI / total as f64,
-                    [visible as u8 as f32],
-                );
-            }
-            proj.channel(0)
-        })
-        .collect()
+    let receivers = Receivers::new(positions, normals);
+    let settings = settings(config, config.seed ^ 0x5eed, 0.0);
+    bake_items(&receivers, &settings, &no_progress, |r, rng| {
+        let (p, n) = (r.position, r.normal);
+        let seen = seen_spheres(p, n, spheres);
+        let mut proj = Projector::<1>::new(n_bands);
+        let side = (config.n_samples as f64).sqrt().max(1.0) as usize;
+        let total = side * side;
+        for s in 0..total {
+            let dir = prt_geom::sampling::sample_uniform_sphere(stratum(s, side, rng));
+            let ray = Ray::new(p, dir);
+            let visible = !seen
+                .iter()
+                .any(|s| intersect_sphere(&ray, s, f32::INFINITY).is_some());
+            proj.add(
+                dir.to_array(),
+                4.0 * std::f64::consts::PI / total as f64,
+                [visible as u8 as f32],
+            );
+        }
+        proj.channel(0)
+    })
 }
