@@ -27,8 +27,12 @@ enum Command {
     Render(commands::render::Args),
     /// Per-vertex radiance for albedo 1 (irradiance / π) as CSV, by Monte Carlo or classic PRT.
     ShadeVertices(commands::shade_vertices::Args),
-    /// Fit a bounding sphere set (variational or octree) to a closed mesh and write it as JSON.
-    Spheres(commands::spheres::Args),
+    /// Per-vertex bakes as archives, shardable with --shard i/N: `transfer`, `spheres`, `selfvis`.
+    Bake(commands::bake::Args),
+    /// Join the shard archives of one bake into the archive of the whole bake.
+    Merge(commands::merge::Args),
+    /// Print a summary of a bake archive.
+    Inspect(commands::inspect::Args),
 }
 
 /// Prints errors as one chain of causes (`error: what: why`, each cause once), without a
@@ -84,6 +88,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Shexp(args) => commands::shexp::run(&args),
         Command::Render(args) => commands::render::run(&args),
         Command::ShadeVertices(args) => commands::shade_vertices::run(&args),
-        Command::Spheres(args) => commands::spheres::run(&args),
+        Command::Bake(args) => commands::bake::run(&args),
+        Command::Merge(args) => commands::merge::run(&args),
+        Command::Inspect(args) => commands::inspect::run(&args),
     }
 }

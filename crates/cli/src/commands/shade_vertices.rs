@@ -53,26 +53,28 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub method: VertexMethod,
     /// Samples per vertex: Monte Carlo samples (half cosine, half environment) for
-    /// reference-*, ray samples of the transfer bake for prt-*.
-    #[arg(long, default_value_t = 256)]
+    /// reference-*, ray samples of the transfer bake for prt-* (1 to 2²⁰).
+    #[arg(long, default_value_t = 256, value_parser = super::common::in_range(1u32, 1 << 20))]
     pub samples: u32,
     /// Output CSV: header `index,r,g,b`, then one row per mesh vertex (ground plane excluded).
     #[arg(long)]
     pub out: PathBuf,
-    /// Sphere set of the mesh for shexp-* and raytrace-spheres (JSON from `prt spheres`);
-    /// fitted here (variational) when absent.
+    /// Sphere set of the mesh for shexp-* and raytrace-spheres (archive from
+    /// `prt bake spheres`, fitted to the same mesh); fitted here (variational) when absent.
     #[arg(long)]
     pub spheres: Option<PathBuf>,
     /// Number of spheres to fit when `--spheres` is absent.
     #[arg(long, default_value_t = 32)]
     pub sphere_count: usize,
+    /// A stored transfer bake of the same mesh (`prt bake transfer`, merged if sharded) to
+    /// relight with prt-* instead of baking here; its kind must match `--method` and its
+    /// band count is used.
+    #[arg(long)]
+    pub transfer: Option<PathBuf>,
 }
 
 /// Runs `prt shade-vertices`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if args.samples == 0 {
-        bail!("--samples must be positive");
-    }
     super::render::check_out_path(&args.out)?;
     let scene = load_scene(&args.scene)?;
     let n = scene.n_mesh_vertices;
@@ -127,8 +129,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     n_bounces: args.scene.bounces,
                 },
             };
-            let bake = bake(&scene, &args.scene, kind, args.samples);
-            let light = prt_envmap::project_sh(&scene.env, args.scene.bands as usize);
+            let bake = match &args.transfer {
+                Some(path) => read_transfer(path, &scene.mesh, kind)?,
+                None => bake(&scene, &args.scene, kind, args.samples),
+            };
+            let light = super::common::project_sh(&scene.env, bake.n_bands, &args.scene.env)?;
             let mut v = prt_transfer::relight(&bake, &light);
             v.truncate(n);
             v
@@ -158,7 +163,7 @@ fn shexp_vertices(
     scene: &super::render::LoadedScene,
 ) -> anyhow::Result<Vec<[f32; 3]>> {
     use prt_sh::ExpMethod;
-    use prt_shexp::{FrameContext, ShLighting, ShadeMethod, VisibilityMethod};
+    use prt_shexp::{FrameContext, ShadeMethod, VisibilityMethod};
     let n = scene.n_mesh_vertices;
     let bands = args.scene.bands as usize;
     if !(2..=prt_sh::MAX_BANDS).contains(&bands) {
@@ -167,10 +172,8 @@ fn shexp_vertices(
             prt_sh::MAX_BANDS
         );
     }
-    let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&scene.env, bands).to_rgb(),
-        prt_sh::Window::shexp_default(bands),
-    );
+    let lighting = super::common::project_sh(&scene.env, bands, &args.scene.env)?
+        .windowed(prt_sh::Window::shexp_default(bands));
     let positions = &scene.mesh.positions[..n];
     let normals: Vec<Vec3> = scene.mesh.normals[..n]
         .iter()
@@ -191,13 +194,7 @@ fn shexp_vertices(
         ));
     }
     let spheres = match &args.spheres {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            prt_sphereset::SphereSetFile::from_json(&text)
-                .and_then(|f| f.sphere_set())
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
-        }
+        Some(path) => super::spheres::read_sphere_set(path, Some(object_hash(scene)))?,
         None => {
             let mut mesh = scene.mesh.clone();
             mesh.positions.truncate(n);
@@ -254,4 +251,83 @@ fn shexp_vertices(
         &mut out,
     );
     Ok(out)
+}
+
+/// The mesh hash of the loaded mesh without the ground plane `--ground-plane` appends (its
+/// vertices and triangles come after the mesh's own).
+fn object_hash(scene: &super::render::LoadedScene) -> u64 {
+    let n = scene.n_mesh_vertices;
+    let mut mesh = scene.mesh.clone();
+    mesh.positions.truncate(n);
+    mesh.normals.truncate(n);
+    mesh.triangles
+        .retain(|t| t.iter().all(|&i| (i as usize) < n));
+    prt_io::mesh_hash(&mesh)
+}
+
+/// Reads a stored transfer bake for `mesh` (whole, same mesh hash, kind `kind`).
+fn read_transfer(
+    path: &std::path::Path,
+    mesh: &prt_scene::TriangleMesh,
+    kind: TransferKind,
+) -> anyhow::Result<prt_transfer::TransferBake> {
+    let a = prt_io::read_archive(
+        path,
+        &prt_io::ArchiveExpect {
+            kind: Some(prt_io::ArchiveKind::TransferVectors),
+            mesh_hash: Some(prt_io::mesh_hash(mesh)),
+        },
+    )
+    .context(
+        "reading the transfer bake (baked with --ground-plane? bakes are of the mesh file alone)",
+    )?;
+    let h = &a.header;
+    if h.shard_count != 1 {
+        bail!(
+            "{}: is shard {}/{} of a bake: join the shards with `prt merge` first",
+            path.display(),
+            h.shard_index,
+            h.shard_count
+        );
+    }
+    let stored = h.param("transfer_kind").unwrap_or("");
+    if stored != kind.name() {
+        bail!(
+            "{}: holds a {stored} transfer, but --method asks for {}",
+            path.display(),
+            kind.name()
+        );
+    }
+    let n_bands = h.n_bands as usize;
+    if !(1..=prt_sh::MAX_BANDS).contains(&n_bands) {
+        bail!(
+            "{}: band count {n_bands} is not in 1..={}",
+            path.display(),
+            prt_sh::MAX_BANDS
+        );
+    }
+    let vectors = a.f32_rows(path, "vectors", n_bands * n_bands)?.to_vec();
+    let albedo: f32 = h
+        .param("albedo")
+        .and_then(|v| v.parse().ok())
+        .filter(|a: &f32| a.is_finite())
+        .with_context(|| format!("{}: no valid albedo parameter", path.display()))?;
+    let bounces: u32 = h.param("bounces").and_then(|v| v.parse().ok()).unwrap_or(0);
+    eprintln!(
+        "relighting the stored {stored} bake {} ({n_bands} bands, {} samples)",
+        path.display(),
+        h.n_samples
+    );
+    Ok(prt_transfer::TransferBake {
+        n_bands,
+        kind: match kind {
+            TransferKind::Interreflected { .. } => {
+                TransferKind::Interreflected { n_bounces: bounces }
+            }
+            k => k,
+        },
+        albedo,
+        vectors,
+        first_vertex: 0,
+    })
 }

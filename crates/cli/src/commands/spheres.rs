@@ -1,19 +1,34 @@
-//! `prt spheres`: fit a bounding sphere set to a closed mesh and write it as JSON.
+//! `prt bake spheres`: fit a bounding sphere set to a closed mesh and write it as a bake
+//! archive (and, with `--json F`, as JSON).
 //!
-//! `prt spheres --mesh M --count N [--method variational|octree] [--iterations K] [--seed S]
-//! --out S.json` prints the error E = Vol((∪S) \ O) / Vol(O), the summed per-sphere outside
-//! volume, the coverage and the bake time, and writes
-//! `{"spheres": [[x, y, z, r], ...], "method": ..., "error_outside_volume": E, ...}`.
+//! `prt bake spheres --mesh M --count N [--method variational|octree] [--iterations K]
+//! [--seed S] [--grid G] [--eval-grid G] --out S.prt [--json S.json]` prints the error
+//! E = Vol((∪S) \ O) / Vol(O), the summed per-sphere outside volume, the coverage and the bake
+//! time on stdout. The archive holds tensor `spheres` (`[n, 4]`: x, y, z, r) and the fit's
+//! parameters and errors; `prt shade-vertices --spheres S.prt` reads it back.
+//!
+//! Refusals before any work: `--grid` / `--eval-grid` outside 4..=1024 or needing more than
+//! [`MAX_GRID_BYTES`] for the mesh's box, a mesh that encloses no volume, `--shard` other
+//! than `0/1` (a fit is global). A fit whose E is not finite is never written.
 
-use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
+use prt_bake::Shard;
+use prt_io::{Archive, ArchiveHeader, ArchiveKind, Tensor};
+use prt_scene::TriangleMesh;
 use prt_sphereset::{
-    EvalConfig, OctreeConfig, SphereSetFile, SphereTree, VariationalConfig, evaluate, fit_octree,
-    fit_variational,
+    EvalConfig, OctreeConfig, SphereTree, VariationalConfig, evaluate, fit_octree, fit_variational,
 };
+
+use super::common::{in_range, progress_bar};
+
+/// Most memory a voxel grid of the fit or of the evaluation may take (about 17 bytes per
+/// cell: the inside flags, the row prefix sums and the inside cell centres).
+pub const MAX_GRID_BYTES: u64 = 4 << 30;
+/// Bytes per grid cell in the estimate checked against [`MAX_GRID_BYTES`].
+const BYTES_PER_CELL: u64 = 17;
 
 /// Sphere-set construction method.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -24,43 +39,85 @@ enum Method {
     Octree,
 }
 
-/// Arguments of `prt spheres`.
+/// Arguments of `prt bake spheres`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Closed triangle mesh (OBJ, PLY, OFF, glTF).
     #[arg(long)]
     mesh: PathBuf,
     /// Number of spheres (the octree gives at most this many).
-    #[arg(long)]
+    #[arg(long, value_parser = in_range(1usize, prt_sphereset::MAX_SPHERES))]
     count: usize,
     /// Construction method.
     #[arg(long, value_enum, default_value = "variational")]
     method: Method,
     /// Most Lloyd / teleport iterations (variational).
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = in_range(0usize, 10_000))]
     iterations: usize,
     /// Seed of samples and initial centres.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Fitting grid cells along the longest axis (variational); more is tighter and slower.
-    #[arg(long, default_value_t = VariationalConfig::default().grid_resolution)]
+    #[arg(long, default_value_t = VariationalConfig::default().grid_resolution, value_parser = in_range(4usize, 1024))]
     grid: usize,
     /// Surface samples among the fitting points (variational).
-    #[arg(long, default_value_t = VariationalConfig::default().n_surface_samples)]
+    #[arg(long, default_value_t = VariationalConfig::default().n_surface_samples, value_parser = in_range(1usize, 10_000_000))]
     surface_samples: usize,
     /// Grid cells along the longest axis for measuring E.
-    #[arg(long, default_value_t = 160)]
+    #[arg(long, default_value_t = 160, value_parser = in_range(4usize, 1024))]
     eval_grid: usize,
-    /// Output JSON file.
+    /// Accepted for symmetry with the other bakes; a fit is global, so only `0/1` works.
+    #[arg(long, default_value = "0/1", value_parser = super::bake::parse_shard)]
+    shard: Shard,
+    /// Output bake archive.
     #[arg(long)]
     out: PathBuf,
+    /// Also export the set as JSON (`{"spheres": [[x, y, z, r], ...], "method": ..., ...}`).
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
-/// Runs `prt spheres`.
+/// Refuses a grid of `resolution` cells along the longest axis of `mesh`'s box that would
+/// need more than [`MAX_GRID_BYTES`].
+fn check_grid(flag: &str, mesh: &TriangleMesh, resolution: usize) -> anyhow::Result<()> {
+    let (lo, hi) = mesh.bounding_box().context("the mesh has no vertices")?;
+    let grid = prt_sphereset::solid::Grid::covering(lo, hi, resolution);
+    let bytes = (grid.n_cells() as u64).saturating_mul(BYTES_PER_CELL);
+    if bytes > MAX_GRID_BYTES {
+        bail!(
+            "{flag} {resolution} needs a grid of {} cells (about {:.1} GiB), more than the limit of {} GiB: lower {flag}",
+            grid.n_cells(),
+            bytes as f64 / f64::from(1u32 << 30),
+            MAX_GRID_BYTES >> 30
+        );
+    }
+    Ok(())
+}
+
+/// Runs `prt bake spheres`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.count >= 1, "--count must be at least 1");
-    let mesh = prt_io::load_mesh(&args.mesh)
-        .with_context(|| format!("loading mesh {}", args.mesh.display()))?;
+    if !args.shard.is_whole() {
+        bail!(
+            "--shard {}: a sphere fit is global (every sphere sees every point) and cannot be sharded; use --shard 0/1",
+            args.shard
+        );
+    }
+    super::render::check_out_path(&args.out)?;
+    if let Some(j) = &args.json {
+        super::render::check_out_path(j)?;
+    }
+    let mesh = super::common::load_mesh(&args.mesh)?;
+    let volume = prt_sphereset::solid::mesh_volume(&mesh);
+    if !volume.is_finite() || volume.abs() <= 0.0 {
+        bail!(
+            "{}: the mesh encloses no volume (all triangles degenerate, or flat): a sphere set needs a closed solid",
+            args.mesh.display()
+        );
+    }
+    if args.method == Method::Variational {
+        check_grid("--grid", &mesh, args.grid)?;
+    }
+    check_grid("--eval-grid", &mesh, args.eval_grid)?;
     let start = Instant::now();
     let (set, method) = match args.method {
         Method::Variational => {
@@ -72,7 +129,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 n_surface_samples: args.surface_samples,
                 ..VariationalConfig::default()
             };
-            let bar = super::render::progress_bar("spheres", args.iterations as u64);
+            let bar = progress_bar("spheres", args.iterations as u64);
             let set = fit_variational(&mesh, &config, &|done, _| bar.set_position(done as u64));
             bar.finish_and_clear();
             (set, "variational")
@@ -83,11 +140,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 seed: args.seed,
                 ..OctreeConfig::default()
             };
-            (fit_octree(&mesh, &config), "octree")
+            let bar = progress_bar("spheres", 1);
+            let set = fit_octree(&mesh, &config);
+            bar.finish_and_clear();
+            (set, "octree")
         }
     };
     let set = set.with_context(|| format!("fitting spheres to {}", args.mesh.display()))?;
     let bake_s = start.elapsed().as_secs_f64();
+    if set.len() < args.count {
+        eprintln!(
+            "warning: the {method} fit gave {} of the {} spheres asked for{}",
+            set.len(),
+            args.count,
+            if args.method == Method::Variational {
+                " (the grid is too coarse for that many: raise --grid)"
+            } else {
+                ""
+            }
+        );
+    }
+    let bar = progress_bar("evaluate", 1);
     let quality = evaluate(
         &mesh,
         &set,
@@ -96,22 +169,70 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             ..EvalConfig::default()
         },
     );
+    bar.finish_and_clear();
+    for (name, v) in [
+        ("E", quality.error_union),
+        ("summed outside volume", quality.error_summed),
+        ("surface coverage", quality.surface_coverage),
+    ] {
+        if !v.is_finite() {
+            bail!(
+                "{}: the fit's {name} is {v} (the mesh is not a closed solid at this grid): nothing written",
+                args.mesh.display()
+            );
+        }
+    }
     let tree = SphereTree::build(&set);
-    let mut file = SphereSetFile::new(&set, method, quality.error_union);
-    file.error_summed_outside_volume = Some(quality.error_summed);
-    file.surface_coverage = Some(quality.surface_coverage);
-    file.mesh = Some(args.mesh.display().to_string());
-    file.seed = Some(args.seed);
-    let json = file.to_json();
-    prt_io::write_atomically(&args.out, |w| {
-        w.write_all(json.as_bytes())
-            .and_then(|_| w.write_all(b"\n"))
-            .map_err(|source| prt_io::IoError::Io {
-                path: args.out.clone(),
-                source,
-            })
-    })
-    .with_context(|| format!("writing {}", args.out.display()))?;
+    let spheres = set.to_arrays();
+    let mut header = ArchiveHeader {
+        n_items: spheres.len() as u64,
+        n_items_total: spheres.len() as u64,
+        seed: args.seed,
+        n_samples: args.surface_samples.min(u32::MAX as usize) as u32,
+        mesh_hash: prt_io::mesh_hash(&mesh),
+        tool_version: super::bake::tool_version(),
+        ..ArchiveHeader::new(ArchiveKind::SphereSet)
+    };
+    header.params = vec![
+        ("method".into(), method.into()),
+        ("count_requested".into(), args.count.to_string()),
+        ("iterations".into(), args.iterations.to_string()),
+        ("grid".into(), args.grid.to_string()),
+        (
+            "error_outside_volume".into(),
+            quality.error_union.to_string(),
+        ),
+        (
+            "error_summed_outside_volume".into(),
+            quality.error_summed.to_string(),
+        ),
+        (
+            "surface_coverage".into(),
+            quality.surface_coverage.to_string(),
+        ),
+    ];
+    let archive = Archive {
+        header,
+        tensors: vec![Tensor::f32_rows(
+            "spheres",
+            4,
+            spheres.iter().flatten().copied().collect(),
+        )],
+    };
+    prt_io::write_archive(&args.out, &archive)?;
+    if let Some(j) = &args.json {
+        prt_io::write_sphere_json(
+            j,
+            &spheres,
+            method,
+            &[
+                ("error_outside_volume", quality.error_union),
+                ("error_summed_outside_volume", quality.error_summed),
+                ("surface_coverage", quality.surface_coverage),
+                ("seed", args.seed as f64),
+            ],
+        )?;
+    }
     println!(
         "{method}: {} spheres for {} ({} triangles), tree of {} nodes",
         set.len(),
@@ -129,4 +250,26 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     println!("bake time {bake_s:.2} s; wrote {}", args.out.display());
     Ok(())
+}
+
+/// Reads the sphere set of a `prt bake spheres` archive, checking it was fitted to the mesh
+/// of hash `mesh_hash` (when given).
+pub fn read_sphere_set(
+    path: &Path,
+    mesh_hash: Option<u64>,
+) -> anyhow::Result<prt_sphereset::SphereSet> {
+    let a = prt_io::read_archive(
+        path,
+        &prt_io::ArchiveExpect {
+            kind: Some(ArchiveKind::SphereSet),
+            mesh_hash,
+        },
+    )?;
+    let rows = a.f32_rows(path, "spheres", 4)?;
+    let arrays: Vec<[f32; 4]> = rows
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect();
+    prt_sphereset::SphereSet::from_arrays(&arrays)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
