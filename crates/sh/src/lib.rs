@@ -21,7 +21,7 @@
 //!   - `K_l^m = √((2l+1)/(4π) · (l−m)!/(l+m)!)`, `P_l^m` without the (−1)^m factor.
 //!
 //!   So band 1 is `√(3/4π)·(y, z, x)` with positive signs, and the constant function 1
-//!   projects to `(√(4π), 0, …)` ([`unit`]).
+//!   projects to `(√(4π), 0, …)` ([`unit`](fn@unit)).
 //!   The world frame of the toolkit is +Y up; the SH polar axis is still +z of that
 //!   frame. Nothing depends on the polar axis being "up": it only fixes which
 //!   coefficients are zonal.
@@ -33,7 +33,7 @@
 //!
 //! | need | module | entry points |
 //! |---|---|---|
-//! | basis evaluation | [`basis`], [`lanes`] | [`eval_basis`] (hard-coded, f32), [`lanes::eval_basis_lanes`] (the same code on SIMD lanes), [`eval_basis_reference`] (recurrence, f64, any band count) |
+//! | basis evaluation | [`basis`], [`lanes`] | [`eval_basis`] (hard-coded, f32), [`eval_basis_lanes`] (the same code on SIMD lanes, [`lanes::ShLane`]), [`eval_basis_reference`] (recurrence, f64, any band count) |
 //! | projection | [`project`] | [`Projector`] (weighted samples; lat-long maps are projected by `prt_envmap::project_sh`) |
 //! | RGB lighting | [`light`] | [`ShLight`]: bands, RGB coefficients, the window applied; `eval`, `windowed`, `rotated` |
 //! | rotation | [`rotate`] | [`ShRotation`] (Ivanic–Ruedenberg), [`rotate_zonal`] |
@@ -58,20 +58,19 @@
 //! - Sloan 2013, "Efficient spherical harmonic evaluation" (the hard-coded evaluator).
 
 pub mod basis;
-mod basis_generated;
 pub mod exp;
 pub mod experiment;
+mod generated;
 pub mod lanes;
 pub mod light;
 pub mod linalg;
 pub mod product;
-mod product_generated;
 pub mod project;
 pub mod rotate;
 pub mod tables;
 pub mod zonal;
 
-pub use basis::{eval_basis, eval_basis_reference};
+pub use basis::{eval_basis, eval_basis_lanes, eval_basis_reference};
 pub use exp::{
     ExpMethod, Shexp, exp_exact, exp_hyb, exp_ol, exp_ps, exp_ps_star, hyb_squarings, log_exact,
     split_dc,

@@ -207,7 +207,7 @@ impl LogCapTable {
     /// to `acc`: the same sum as calling [`accumulate`](Self::accumulate) per sphere, with
     /// 8 spheres at a time on SIMD lanes (`wide::f32x8`) and one horizontal sum at the end.
     pub fn accumulate_batch(&self, caps: &[([f32; 3], f32)], acc: &mut [f32]) {
-        use crate::lanes::eval_basis_lanes;
+        use crate::eval_basis_lanes;
         use wide::f32x8;
         let n = self.n_bands;
         let nc = n * n;

@@ -1,22 +1,7 @@
-//! Generated code stays in sync with its generator, and agrees with the reference.
+//! The generated kernels agree bit for bit with the reference loop. (That they are what
+//! the generator emits now is checked by `cargo nextest run -p prt-xtask`.)
 
-use prt_sh::{TripleProduct, product::generated_kernels_source};
-
-#[test]
-fn generated_kernels_are_up_to_date() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/product_generated.rs");
-    let want = generated_kernels_source();
-    let have = std::fs::read_to_string(&path).unwrap_or_default();
-    if have != want {
-        if std::env::var_os("PRT_UPDATE_GENERATED").is_some() {
-            std::fs::write(&path, &want).expect("writing src/product_generated.rs");
-        } else {
-            panic!(
-                "src/product_generated.rs is stale: run PRT_UPDATE_GENERATED=1 cargo test -p prt-sh --test generated"
-            );
-        }
-    }
-}
+use prt_sh::TripleProduct;
 
 #[test]
 fn generated_kernels_match_the_sparse_loop() {
