@@ -425,7 +425,7 @@ fn outputs_go_only_to_regular_files() {
 fn an_interrupted_write_leaves_no_temporary_file() {
     use std::time::{Duration, Instant};
     let dir = tiny_scene("sigint");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_prt"))
+    let child = Command::new(env!("CARGO_BIN_EXE_prt"))
         .args(tiny_render(&["--out", "o.png"]))
         .current_dir(&dir)
         .env(prt_io::PAUSE_ENV, "60000")
@@ -442,8 +442,9 @@ fn an_interrupted_write_leaves_no_temporary_file() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+    // The shell's builtin `kill` (no procps needed).
+    let ok = Command::new("sh")
+        .args(["-c", &format!("kill -INT {}", child.id())])
         .status()
         .unwrap();
     assert!(ok.success());

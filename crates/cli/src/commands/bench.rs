@@ -59,7 +59,7 @@ struct RaysArgs {
     seed: u64,
     /// Shadow-ray origin offset along the normal, relative to the bounding-box diagonal
     /// (0 to 1).
-    #[arg(long, default_value_t = 1e-4, value_parser = super::common::in_range(0.0f32, 1.0))]
+    #[arg(long, default_value_t = prt_scene::RAY_OFFSET_REL, value_parser = super::common::in_range(0.0f32, 1.0))]
     offset: f32,
 }
 
@@ -101,7 +101,7 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
         BackendChoice::Embree => vec![Backend::Embree],
         BackendChoice::Both => {
             if !Backend::Embree.is_available() {
-                println!(
+                eprintln!(
                     "note: embree not compiled in (build with `--features embree`); obvhs only"
                 );
             }
@@ -172,7 +172,9 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
     }
     let mut shadow = vec![Vec::new(); scenes.len()];
     let mut closest = vec![Vec::new(); scenes.len()];
+    let bar = super::common::progress_bar("repeats", a.repeats as u64);
     for _ in 0..a.repeats {
+        bar.inc(1);
         for (k, (scene, m)) in scenes.iter().zip(&mut results).enumerate() {
             let t = Instant::now();
             pool.install(|| scene.occluded_batch(&rays, f32::INFINITY, &mut m.occluded));
@@ -182,6 +184,7 @@ fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {
             closest[k].push(n as f64 / t.elapsed().as_secs_f64() / 1e6);
         }
     }
+    bar.finish_and_clear();
     for (k, m) in results.iter_mut().enumerate() {
         m.shadow_mrays = median(std::mem::take(&mut shadow[k]));
         m.closest_mrays = median(std::mem::take(&mut closest[k]));

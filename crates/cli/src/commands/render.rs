@@ -75,7 +75,7 @@ pub struct SceneArgs {
     pub seed: u64,
     /// Ray origin offset along normals, as a fraction of the mesh's bounding-box diagonal
     /// (0 to 1).
-    #[arg(long, default_value_t = 1e-4, value_parser = super::common::in_range(0.0f32, 1.0))]
+    #[arg(long, default_value_t = prt_scene::RAY_OFFSET_REL, value_parser = super::common::in_range(0.0f32, 1.0))]
     pub ray_offset: f32,
 }
 
@@ -208,9 +208,11 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
 /// The absolute ray offset of `--ray-offset`: relative to the bounding-box diagonal of the
 /// loaded mesh (before `--ground-plane` is appended; a mesh file that contains its own
 /// ground counts whole, as the Mitsuba validation assumes).
+/// The default `rel` is `prt_scene::RAY_OFFSET_REL`, which makes this
+/// `prt_scene::ray_offset_for_bounds`; the floor is `prt_scene::RAY_OFFSET_MIN` either way.
 pub fn ray_offset(scene: &LoadedScene, rel: f32) -> f32 {
     let (lo, hi) = scene.bounds;
-    (rel * (hi - lo).length()).max(1e-7)
+    (rel * (hi - lo).length()).max(prt_scene::RAY_OFFSET_MIN)
 }
 
 /// Bakes transfer vectors of `kind` over the whole scene mesh with a progress bar.
@@ -337,7 +339,7 @@ pub fn write_image(path: &Path, image: &RgbImage, exposure_ev: f32) -> anyhow::R
             path.display()
         ),
     }
-    .with_context(|| format!("writing image {}", path.display()))
+    .context("writing the image")
 }
 
 /// Fails early (before any computation) when the output's folder does not exist or the
