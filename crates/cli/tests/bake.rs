@@ -281,6 +281,35 @@ fn bake_refusals_exit_non_zero_and_leave_no_file() {
             vec!["bake", "spheres", "--mesh", m, "--out", o, "--count", "0"],
             "expected a number in 1..",
         ),
+        (
+            vec![
+                "bake", "spheres", "--mesh", m, "--out", o, "--count", "100000",
+            ],
+            "expected a number in 1..=65536",
+        ),
+        // In range, but the grid over the bunny's box would need more than the memory limit:
+        // refused before anything is allocated.
+        (
+            vec![
+                "bake", "spheres", "--mesh", m, "--out", o, "--count", "4", "--grid", "1024",
+            ],
+            "lower --grid",
+        ),
+        (
+            vec![
+                "bake",
+                "spheres",
+                "--mesh",
+                m,
+                "--out",
+                o,
+                "--count",
+                "4",
+                "--eval-grid",
+                "1000",
+            ],
+            "lower --eval-grid",
+        ),
     ] {
         let e = refused(&args);
         assert!(e.contains(needle), "{args:?}: {e}");

@@ -45,8 +45,8 @@ pub struct Args {
     /// Closed triangle mesh (OBJ, PLY, OFF, glTF).
     #[arg(long)]
     mesh: PathBuf,
-    /// Number of spheres (the octree gives at most this many).
-    #[arg(long, value_parser = in_range(1usize, prt_sphereset::MAX_SPHERES))]
+    /// Number of spheres, 1..=65536 (the octree gives at most this many).
+    #[arg(long, value_parser = in_range(1usize, 1 << 16))]
     count: usize,
     /// Construction method.
     #[arg(long, value_enum, default_value = "variational")]
