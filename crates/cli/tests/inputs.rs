@@ -425,37 +425,39 @@ fn outputs_go_only_to_regular_files() {
 fn an_interrupted_write_leaves_no_temporary_file() {
     use std::time::{Duration, Instant};
     let dir = tiny_scene("sigint");
-    let child = Command::new(env!("CARGO_BIN_EXE_prt"))
-        .args(tiny_render(&["--out", "o.png"]))
-        .current_dir(&dir)
-        .env(prt_io::PAUSE_ENV, "60000")
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until the writer has created its temporary file (it then pauses 60 s).
-    let t0 = Instant::now();
-    let tmp_exists = || names(&dir).iter().any(|n| n.starts_with(".o.png.tmp-"));
-    while !tmp_exists() {
+    for signal in ["INT", "TERM"] {
+        let child = Command::new(env!("CARGO_BIN_EXE_prt"))
+            .args(tiny_render(&["--out", "o.png"]))
+            .current_dir(&dir)
+            .env(prt_io::PAUSE_ENV, "60000")
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait until the writer has created its temporary file (it then pauses 60 s).
+        let t0 = Instant::now();
+        let tmp_exists = || names(&dir).iter().any(|n| n.starts_with(".o.png.tmp-"));
+        while !tmp_exists() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(120),
+                "no temporary file appeared"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // The shell's builtin `kill` (no procps needed).
+        let ok = Command::new("sh")
+            .args(["-c", &format!("kill -{signal} {}", child.id())])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "SIG{signal}: {}", stderr(&o));
         assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "no temporary file appeared"
+            stderr(&o).contains("removed 1 unfinished output file"),
+            "SIG{signal}: {}",
+            stderr(&o)
         );
-        std::thread::sleep(Duration::from_millis(20));
+        assert_eq!(names(&dir), ["sky.hdr", "tetra.obj"], "SIG{signal}");
     }
-    // The shell's builtin `kill` (no procps needed).
-    let ok = Command::new("sh")
-        .args(["-c", &format!("kill -INT {}", child.id())])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("removed 1 unfinished output file"),
-        "{}",
-        stderr(&o)
-    );
-    assert_eq!(names(&dir), ["sky.hdr", "tetra.obj"]);
 }
 
 // ---- flags ----

@@ -7,7 +7,6 @@
 //! | a triangle mesh | [`load_mesh`], [`load_mesh_with`] ([`MeshLoadOptions`]: limits, welding, tangents) | `.obj` (`tobj`), `.ply` / `.ply.gz` ASCII and binary LE/BE (`ply-rs-bw`, `flate2`), `.off` (by hand), `.gltf` / `.glb` (`gltf`) |
 //! | a glTF scene with skins and animations | [`load_gltf_scene`] | `.gltf`, `.glb` |
 //! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
-//! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
 //! | an environment map, as lat-long | [`load_environment`], [`load_environment_with`] ([`EnvLoadOptions`], [`Layout`]), [`load_environment_cube_faces`] | OpenEXR (DWAA/DWAB included, `exr` ≥ 1.74) and Radiance `.hdr` (`image`), in lat-long, angular probe, vertical cross, cube strip or six files |
 //! | a raw float image | [`load_rgb_image`] | OpenEXR, Radiance `.hdr` |
 //! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`], [`write_atomically`] | all atomic: temporary file, then rename; symlinks written through, devices and FIFOs refused; [`remove_temporary_files`] for signal handlers |
@@ -15,12 +14,28 @@
 //!
 //! Every loader also has a `*_from_bytes` form, used by the fuzz tests.
 //!
+//! # What writers guarantee
+//!
+//! Everything goes through [`write_atomically`]: a temporary `.NAME.tmp-PID-K` beside the
+//! target, synced and renamed onto it, removed on error. Outputs are regular files only: a
+//! symbolic link is written through (its target replaced, the link kept); an existing
+//! device (`/dev/full`), FIFO, socket or folder is refused (`Unsupported`), never streamed
+//! to nor replaced. Live temporaries are registered so that a signal handler can delete
+//! them ([`remove_temporary_files`]; the `prt` binary does on SIGINT / SIGTERM), and
+//! stale ones of processes that no longer run are removed on the next write to the same
+//! target.
+//!
 //! # What loaders guarantee
 //!
 //! - Meshes come back validated ([`prt_scene::TriangleMesh::validate`]): finite
 //!   positions, indices in range, polygons fan-triangulated, unit normals in every case
 //!   (the file's, normalised, else area-weighted), tangents where UVs exist. A mesh with
-//!   no faces is an error. glTF meshes are placed by their node transforms (skinned ones
+//!   no faces is an error (a PLY declaring `element face 0` is refused from its header,
+//!   before its vertex data is read, gzipped or not), and so is one whose triangles all
+//!   have zero area, or with a coordinate beyond [`prt_geom::MAX_ABS_COORDINATE`] (10¹²,
+//!   where ray casting still works in `f32`). Degenerate triangles are kept and counted,
+//!   OBJ polylines (`l`) are skipped and counted: [`MeshLoadReport`] from
+//!   [`load_mesh_with_report`]. OBJ parse errors name their line. glTF meshes are placed by their node transforms (skinned ones
 //!   by their joints' rest pose) and merged.
 //! - Environment maps come back lat-long in the OpenEXR / Mitsuba 3 orientation (see
 //!   [`prt_scene::EnvironmentMap`]); other layouts are resampled by `prt-envmap`
