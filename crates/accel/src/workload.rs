@@ -53,7 +53,9 @@ pub fn surface_hemisphere_rays(
         |(lo, hi), &q| (lo.min(q), hi.max(q)),
     );
     let eps = cfg.offset_rel * (hi - lo).length();
-    let mut rays = Vec::with_capacity(cfg.n_points * cfg.rays_per_point);
+    // Reserve at most 2²⁴ rays up front: a huge request grows (and fails) as it fills,
+    // instead of overflowing the capacity computation.
+    let mut rays = Vec::with_capacity(cfg.n_points.saturating_mul(cfg.rays_per_point).min(1 << 24));
     for i in 0..cfg.n_points {
         let mut rng = Rng::for_item(cfg.seed, i as u64);
         let x = rng.uniform_f64() * total;
