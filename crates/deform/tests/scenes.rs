@@ -43,9 +43,9 @@ fn check_scene(scene: &AnimatedScene, max_speed: f32) {
     let dt = 1e-3 * scene.period;
     for k in 0..20 {
         let t = scene.period * (k as f32 / 20.0) - 0.37;
-        let a = pose_scene(&scene, t);
-        let b = pose_scene(&scene, t + dt);
-        let c = pose_scene(&scene, t + scene.period);
+        let a = pose_scene(scene, t);
+        let b = pose_scene(scene, t + dt);
+        let c = pose_scene(scene, t + scene.period);
         for (o, ((pa, pb), pc)) in scene.objects.iter().zip(a.iter().zip(&b).zip(&c)) {
             assert_eq!(pa.positions.len(), o.mesh.n_vertices());
             assert!(

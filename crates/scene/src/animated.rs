@@ -49,7 +49,9 @@ impl AnimatedScene {
                     if track.keys.is_empty() {
                         return Err(what("rigid track has no keys".into()));
                     }
-                    if track.keys.windows(2).any(|w| !(w[0].time < w[1].time)) {
+                    if track.keys.windows(2).any(|w| {
+                        w[0].time.partial_cmp(&w[1].time) != Some(std::cmp::Ordering::Less)
+                    }) {
                         return Err(what("rigid track keys are not increasing in time".into()));
                     }
                 }

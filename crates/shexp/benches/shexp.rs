@@ -7,8 +7,7 @@ use glam::Vec3;
 use prt_geom::{Rng, Sphere};
 use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::{
-    FrameContext, ShLighting, ShadeMethod, VisibilityMethod, frame::accumulate_log_block,
-    shade_frame,
+    FrameContext, ShLight, ShadeMethod, VisibilityMethod, frame::accumulate_log_block,
 };
 use std::hint::black_box;
 
@@ -43,7 +42,8 @@ fn benches(c: &mut Criterion) {
         let mut rgb = vec![[0.0f32; 3]; n_coeffs(n_bands)];
         rgb[0] = [3.5, 3.3, 3.0];
         rgb[1] = [1.5, 1.4, 1.2];
-        let ctx = FrameContext::new(ShLighting::from_rgb(&rgb, Window::shexp_default(n_bands)));
+        let ctx =
+            FrameContext::new(ShLight::from_rgb(&rgb).windowed(Window::shexp_default(n_bands)));
         let (p, n, s) = scene(4096, 100);
         let mut group = c.benchmark_group(format!("shexp_n{n_bands}_100_spheres"));
         let mut f = vec![0.0f32; 8 * n_coeffs(n_bands)];
@@ -57,7 +57,9 @@ fn benches(c: &mut Criterion) {
             ShadeMethod::Visibility(VisibilityMethod::Products),
         ] {
             group.bench_function(format!("frame_4096_receivers/{}", method.label()), |b| {
-                b.iter(|| shade_frame(&ctx, method, black_box(&p), &n, &s, &mut out))
+                b.iter(|| {
+                    prt_shexp::shade(&ctx, &method.into(), black_box(&p), &n, &s, None, &mut out)
+                })
             });
         }
         group.finish();

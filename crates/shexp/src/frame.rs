@@ -9,12 +9,12 @@
 
 use crate::{
     cull::FADE_BLEND,
-    lighting::{LhCubeMap, ShLighting},
+    lighting::LhCubeMap,
     receiver::{VisibilityMethod, ambient_occlusion},
 };
 use glam::Vec3;
 use prt_geom::Sphere;
-use prt_sh::{MAX_COEFFS, SQRT_4PI, Shexp, lanes::eval_basis_lanes, n_coeffs};
+use prt_sh::{MAX_COEFFS, SQRT_4PI, ShLight, Shexp, eval_basis_lanes, n_coeffs};
 use rayon::prelude::*;
 use wide::{CmpGt, CmpLt, f32x8};
 
@@ -32,15 +32,15 @@ pub struct FrameContext {
     /// Tensor, log-cap and OL tables.
     pub shexp: Shexp,
     /// Windowed SH lighting.
-    pub lighting: ShLighting,
+    pub lighting: ShLight,
     /// `LH(N)` by normal.
     pub lh: LhCubeMap,
 }
 
 impl FrameContext {
     /// Builds the tables for the lighting's band count and the `LH` cube map.
-    pub fn new(lighting: ShLighting) -> Self {
-        let shexp = Shexp::new(lighting.n_bands);
+    pub fn new(lighting: ShLight) -> Self {
+        let shexp = Shexp::new(lighting.n_bands());
         let lh = LhCubeMap::build(&shexp.tensor, &lighting, LH_FACE_SIZE);
         FrameContext {
             shexp,
@@ -69,23 +69,90 @@ impl ShadeMethod {
     }
 }
 
-/// Exit radiance for albedo 1 at each receiver (`out.len() == positions.len()`).
-/// Normals must be unit length.
-pub fn shade_frame(
+/// How [`shade`] shades: the method, and optional hierarchical culling (SHEXP methods only).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shading {
+    /// Shading method.
+    pub method: ShadeMethod,
+    /// Hierarchical culling ([`crate::hierarchy`]): a sphere tree cut per receiver cluster.
+    pub hierarchy: Option<crate::hierarchy::HierarchyConfig>,
+}
+
+impl From<ShadeMethod> for Shading {
+    fn from(method: ShadeMethod) -> Self {
+        Shading {
+            method,
+            hierarchy: None,
+        }
+    }
+}
+
+impl Shading {
+    /// Why this combination cannot be shaded, if it cannot: hierarchical culling needs a
+    /// SHEXP method.
+    pub fn check(&self) -> Result<(), String> {
+        match (self.hierarchy, self.method) {
+            (Some(_), ShadeMethod::Visibility(VisibilityMethod::Shexp(_))) | (None, _) => Ok(()),
+            (Some(_), m) => Err(format!(
+                "hierarchical culling needs a SHEXP method, not {}",
+                m.label()
+            )),
+        }
+    }
+}
+
+/// The one low-level shading entry point: exit radiance for albedo 1 at each receiver
+/// (`out.len() == positions.len()`, unit normals) against `spheres`, with an optional extra
+/// SH log per receiver (`base_logs`, `n²` each, SHEXP methods only: a rigid object's baked
+/// self-visibility, [`crate::selfvis`]) added to the spheres' sum before exponentiation.
+/// Returns the mean number of blockers a receiver processed with hierarchical culling
+/// (`spheres.len()` without it).
+///
+/// # Panics
+/// If the lengths disagree, or `shading` fails [`Shading::check`], or `base_logs` is given
+/// with hierarchical culling (not supported).
+pub fn shade(
     ctx: &FrameContext,
-    method: ShadeMethod,
+    shading: &Shading,
     positions: &[Vec3],
     normals: &[Vec3],
     spheres: &[Sphere],
+    base_logs: Option<&[f32]>,
     out: &mut [[f32; 3]],
-) {
-    shade_frame_with_logs(ctx, method, positions, normals, spheres, None, out)
+) -> f64 {
+    if let Err(e) = shading.check() {
+        panic!("{e}");
+    }
+    match (shading.hierarchy, shading.method) {
+        (Some(config), ShadeMethod::Visibility(VisibilityMethod::Shexp(exp))) => {
+            assert!(
+                base_logs.is_none(),
+                "base logs are not supported with hierarchical culling"
+            );
+            crate::hierarchy::shade_frame_hierarchical(
+                ctx, exp, positions, normals, spheres, &config, out,
+            )
+        }
+        _ => {
+            shade_frame_with_logs(
+                ctx,
+                shading.method,
+                positions,
+                normals,
+                spheres,
+                base_logs,
+                out,
+            );
+            spheres.len() as f64
+        }
+    }
 }
 
-/// [`shade_frame`] with an extra SH log per receiver (`base_logs`, `n²` each) added to
+/// Exit radiance for albedo 1 at each receiver, with an extra SH log per receiver
+/// (`base_logs`, `n²` each) added to
 /// the spheres' sum before exponentiation: a rigid object's baked self-visibility
 /// ([`crate::selfvis`]). Only SHEXP methods use it; other methods ignore it.
-pub fn shade_frame_with_logs(
+pub(crate) fn shade_frame_with_logs(
     ctx: &FrameContext,
     method: ShadeMethod,
     positions: &[Vec3],

@@ -187,9 +187,9 @@ fn bounding_ball(positions: &[Vec3], idx: &[u32]) -> Sphere {
     }
 }
 
-/// [`crate::shade_frame`] for SHEXP with hierarchical culling: exit radiance for albedo 1
+/// SHEXP with hierarchical culling ([`crate::shade`] with a hierarchy): exit radiance for albedo 1
 /// at each receiver. Returns the mean number of blockers a receiver processed.
-pub fn shade_frame_hierarchical(
+pub(crate) fn shade_frame_hierarchical(
     ctx: &FrameContext,
     method: prt_sh::ExpMethod,
     positions: &[Vec3],

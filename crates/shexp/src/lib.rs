@@ -10,22 +10,25 @@
 //!
 //! # Entry points
 //!
-//! - [`frame::FrameContext::new`] builds the tables and the `LH` cube map for a
-//!   windowed SH lighting ([`lighting::ShLighting`]).
-//! - [`frame::shade_frame`] shades many receivers against a sphere list in one call:
-//!   8-lane SIMD over receivers, rayon over blocks. Methods: SHEXP with any
-//!   [`prt_sh::ExpMethod`], per-blocker SH products, unshadowed, sphere ambient
-//!   occlusion ([`frame::ShadeMethod`]).
+//! - [`ShexpScene`] ([`scene`]): SHEXP on a `prt_scene::AnimatedScene`. Bind sphere sets
+//!   ([`ShexpScene::bind_spheres`]) and optional self-visibility bakes
+//!   ([`ShexpScene::bind_self_visibility`]) to its objects, then [`ShexpScene::shade`] poses
+//!   the scene at time `t` (through `prt-deform`) and shades every vertex
+//!   ([`ShadeOptions`]: method, bands, hierarchy, self-visibility), returning the posed
+//!   meshes and per-object vertex radiance; [`ShexpScene::accuracy`] returns rows against
+//!   ray-cast ground truth. This is what the CLI, the viewer and the GPU runtime drive.
+//! - [`shade`] is the one low-level kernel entry point: many receivers against a sphere
+//!   list ([`Shading`]: a [`ShadeMethod`], optional hierarchical culling), with optional
+//!   baked self-visibility logs; 8-lane SIMD over receivers, rayon over blocks. Methods:
+//!   SHEXP with any [`prt_sh::ExpMethod`], per-blocker SH products, unshadowed, sphere
+//!   ambient occlusion. [`FrameContext::new`] builds its tables and the `LH` cube map for a
+//!   windowed [`prt_sh::ShLight`].
 //! - [`receiver`] is the one-receiver scalar reference the SIMD kernel is tested
-//!   against; [`truth`] is ray-cast ground truth against the spheres and the meshes.
+//!   against; [`truth`] is ray-cast ground truth against the spheres and the meshes;
+//!   [`hierarchy`] the sphere-tree cut per receiver cluster with per-band ratio vectors;
+//!   [`selfvis`] bakes a rigid object's exact self-visibility as per-vertex SH logs.
 //!
 //! # What lives elsewhere
-//!
-//! - [`hierarchy::shade_frame_hierarchical`] adds hierarchical culling: a sphere tree cut
-//!   per receiver cluster with per-band ratio vectors, rebuilt every frame.
-//!
-//! - [`selfvis`] bakes a rigid object's exact self-visibility as per-vertex SH logs, to
-//!   replace its own spheres for its own receivers ([`frame::shade_frame_with_logs`]).
 //!
 //! Sphere-set fitting lives in `prt-sphereset`, mesh deformation in `prt-deform`.
 
@@ -34,9 +37,14 @@ pub mod frame;
 pub mod hierarchy;
 pub mod lighting;
 pub mod receiver;
+pub mod scene;
 pub mod selfvis;
 pub mod truth;
 
-pub use frame::{FrameContext, ShadeMethod, shade_frame};
-pub use lighting::{LhCubeMap, ShLighting};
+pub use frame::{FrameContext, ShadeMethod, Shading, shade};
+pub use lighting::LhCubeMap;
+pub use prt_sh::ShLight;
 pub use receiver::VisibilityMethod;
+pub use scene::{
+    AccuracyRow, ShadeOptions, ShadedFrame, ShexpError, ShexpScene, TruthSettings, accuracy_methods,
+};

@@ -12,41 +12,7 @@
 
 use glam::Vec3;
 use prt_scene::{CubeFace, cube_direction, cube_face_st};
-use prt_sh::{MAX_COEFFS, TripleProduct, Window, clamped_cosine_zh, n_coeffs, rotate_zonal};
-
-/// SH lighting in three channels, windowed.
-#[derive(Clone, Debug)]
-pub struct ShLighting {
-    /// Band count.
-    pub n_bands: usize,
-    /// `coeffs[c][i]`: channel `c` (r, g, b), coefficient `i`, after windowing.
-    pub coeffs: [Vec<f32>; 3],
-}
-
-impl ShLighting {
-    /// From per-coefficient RGB triples (as `prt_envmap::project_sh` returns them),
-    /// with `window` applied.
-    pub fn from_rgb(rgb: &[[f32; 3]], window: Window) -> Self {
-        let n_bands = (rgb.len() as f64).sqrt() as usize;
-        assert_eq!(
-            n_coeffs(n_bands),
-            rgb.len(),
-            "coefficient count must be a square"
-        );
-        let mut coeffs: [Vec<f32>; 3] = std::array::from_fn(|c| rgb.iter().map(|v| v[c]).collect());
-        for ch in &mut coeffs {
-            window.apply(ch);
-        }
-        ShLighting { n_bands, coeffs }
-    }
-
-    /// Radiance of the band-limited lighting in direction `dir`.
-    pub fn eval(&self, dir: Vec3) -> [f32; 3] {
-        let mut y = [0.0f32; MAX_COEFFS];
-        prt_sh::eval_basis(self.n_bands, dir.to_array(), &mut y);
-        std::array::from_fn(|c| prt_sh::dot(&self.coeffs[c], &y[..self.coeffs[c].len()]))
-    }
-}
+use prt_sh::{MAX_COEFFS, ShLight, TripleProduct, clamped_cosine_zh, n_coeffs, rotate_zonal};
 
 /// `LH(N) = H(N) * L` for every normal direction, on a cube map.
 #[derive(Clone, Debug)]
@@ -60,8 +26,8 @@ pub struct LhCubeMap {
 impl LhCubeMap {
     /// Builds the map with `face_size²` texels per face (`LH` is a smooth polynomial of
     /// the normal; [`crate::frame::LH_FACE_SIZE`] = 64 keeps the bilinear error ≲ 0.3%).
-    pub fn build(tensor: &TripleProduct, lighting: &ShLighting, face_size: usize) -> Self {
-        let n = lighting.n_bands;
+    pub fn build(tensor: &TripleProduct, lighting: &ShLight, face_size: usize) -> Self {
+        let n = lighting.n_bands();
         assert_eq!(
             tensor.n_bands(),
             n,
@@ -84,7 +50,7 @@ impl LhCubeMap {
                     let texel = ((face * face_size + j) * face_size + i) * 3 * nc;
                     for c in 0..3 {
                         let out = &mut data[texel + c * nc..texel + (c + 1) * nc];
-                        tensor.product(&h[..nc], &lighting.coeffs[c], out);
+                        tensor.product(&h[..nc], lighting.channel(c), out);
                     }
                 }
             }
@@ -137,8 +103,8 @@ impl LhCubeMap {
 }
 
 /// Exact `LH(normal)` without the cube map (reference for tests): `H(N) * L`.
-pub fn lh_exact(tensor: &TripleProduct, lighting: &ShLighting, normal: Vec3) -> Vec<f32> {
-    let n = lighting.n_bands;
+pub fn lh_exact(tensor: &TripleProduct, lighting: &ShLight, normal: Vec3) -> Vec<f32> {
+    let n = lighting.n_bands();
     let nc = n_coeffs(n);
     let h_zh: Vec<f32> = clamped_cosine_zh(n)
         .iter()
@@ -148,7 +114,7 @@ pub fn lh_exact(tensor: &TripleProduct, lighting: &ShLighting, normal: Vec3) -> 
     rotate_zonal(&h_zh, normal.to_array(), &mut h);
     let mut out = vec![0.0f32; 3 * nc];
     for c in 0..3 {
-        tensor.product(&h, &lighting.coeffs[c], &mut out[c * nc..(c + 1) * nc]);
+        tensor.product(&h, lighting.channel(c), &mut out[c * nc..(c + 1) * nc]);
     }
     out
 }
@@ -176,7 +142,7 @@ impl GlossyLobe {
     pub fn shade(
         &self,
         tensor: &TripleProduct,
-        lighting: &ShLighting,
+        lighting: &ShLight,
         g: &[f32],
         reflect_dir: Vec3,
     ) -> [f32; 3] {
@@ -185,7 +151,7 @@ impl GlossyLobe {
         rotate_zonal(&self.zh, reflect_dir.to_array(), &mut lobe[..nc]);
         let mut lg = [0.0f32; MAX_COEFFS];
         std::array::from_fn(|c| {
-            tensor.product(&lighting.coeffs[c], &g[..nc], &mut lg[..nc]);
+            tensor.product(lighting.channel(c), &g[..nc], &mut lg[..nc]);
             prt_sh::dot(&lobe[..nc], &lg[..nc])
         })
     }
@@ -196,10 +162,10 @@ impl GlossyLobe {
 /// many receivers).
 pub fn shade_glossy(
     tensor: &TripleProduct,
-    lighting: &ShLighting,
+    lighting: &ShLight,
     g: &[f32],
     reflect_dir: Vec3,
     exponent: f32,
 ) -> [f32; 3] {
-    GlossyLobe::new(lighting.n_bands, exponent).shade(tensor, lighting, g, reflect_dir)
+    GlossyLobe::new(lighting.n_bands(), exponent).shade(tensor, lighting, g, reflect_dir)
 }

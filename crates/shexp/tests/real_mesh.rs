@@ -5,9 +5,8 @@
 use glam::Vec3;
 use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::{
-    FrameContext, ShLighting, ShadeMethod, VisibilityMethod,
+    FrameContext, ShadeMethod, VisibilityMethod,
     receiver::accumulate_log,
-    shade_frame,
     truth::{TruthConfig, raytrace_spheres},
 };
 
@@ -27,10 +26,7 @@ fn methods_meet_the_accuracy_targets_on_the_elephant() {
     )
     .expect("sky map ships in assets/");
     let n_bands = 4;
-    let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&env, n_bands).to_rgb(),
-        Window::shexp_default(n_bands),
-    );
+    let lighting = prt_envmap::project_sh(&env, n_bands).windowed(Window::shexp_default(n_bands));
     let ctx = FrameContext::new(lighting.clone());
     let set = prt_sphereset::fit_octree(
         &mesh,
@@ -70,12 +66,13 @@ fn methods_meet_the_accuracy_targets_on_the_elephant() {
     };
     let shade = |m: VisibilityMethod| {
         let mut out = vec![[0.0f32; 3]; positions.len()];
-        shade_frame(
+        prt_shexp::shade(
             &ctx,
-            ShadeMethod::Visibility(m),
+            &ShadeMethod::Visibility(m).into(),
             &positions,
             &normals,
             &set.spheres,
+            None,
             &mut out,
         );
         out
@@ -132,7 +129,6 @@ fn methods_meet_the_accuracy_targets_on_the_elephant() {
 #[test]
 fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
     use prt_shexp::{
-        frame::shade_frame_with_logs,
         selfvis::{SelfVisibilityConfig, bake_self_visibility},
         truth::raytrace_mesh,
     };
@@ -144,10 +140,7 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
     )
     .expect("studio map ships in assets/");
     let n_bands = 4;
-    let lighting = ShLighting::from_rgb(
-        &prt_envmap::project_sh(&env, n_bands).to_rgb(),
-        Window::shexp_default(n_bands),
-    );
+    let lighting = prt_envmap::project_sh(&env, n_bands).windowed(Window::shexp_default(n_bands));
     let ctx = FrameContext::new(lighting.clone());
     // The variational set (E ≈ 1 on the elephant), the best spheres the toolkit fits.
     let set = prt_sphereset::fit_variational(
@@ -197,6 +190,7 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
             n_samples: 1024,
             seed: 5,
             offset,
+            ..Default::default()
         },
         &|_, _| {},
     );
@@ -214,18 +208,19 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
     let method =
         ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 }));
     let mut with_spheres = vec![[0.0f32; 3]; positions.len()];
-    shade_frame(
+    prt_shexp::shade(
         &ctx,
-        method,
+        &method.into(),
         &positions,
         &normals,
         &set.spheres,
+        None,
         &mut with_spheres,
     );
     let mut with_bake = vec![[0.0f32; 3]; positions.len()];
-    shade_frame_with_logs(
+    prt_shexp::shade(
         &ctx,
-        method,
+        &method.into(),
         &positions,
         &normals,
         &[],
@@ -266,13 +261,22 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
             n_samples: 1024,
             seed: 5,
             offset,
+            ..Default::default()
         },
         &|_, _| {},
     );
     let mut a = vec![[0.0f32; 3]; p2.len()];
     let mut b = vec![[0.0f32; 3]; p2.len()];
-    shade_frame_with_logs(&ctx, method, &p2, &n2, &[], Some(&rotated), &mut a);
-    shade_frame_with_logs(&ctx, method, &p2, &n2, &[], Some(&rebaked.logs), &mut b);
+    prt_shexp::shade(&ctx, &method.into(), &p2, &n2, &[], Some(&rotated), &mut a);
+    prt_shexp::shade(
+        &ctx,
+        &method.into(),
+        &p2,
+        &n2,
+        &[],
+        Some(&rebaked.logs),
+        &mut b,
+    );
     let mean_b = b.iter().map(|c| lum(*c)).sum::<f64>() / b.len() as f64;
     let diff = (a
         .iter()

@@ -6,16 +6,15 @@ use glam::Vec3;
 use prt_geom::{Rng, Sphere};
 use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::{
-    FrameContext, ShLighting, ShadeMethod, VisibilityMethod,
+    FrameContext, ShLight, ShadeMethod, VisibilityMethod,
     frame::accumulate_log_block,
     lighting::lh_exact,
     receiver::{accumulate_log, receiver_visibility},
-    shade_frame,
     truth::{TruthConfig, projected_visibility, raytrace_spheres},
 };
 
 /// A sky-like light: bright from +Y, dim from below, with some colour.
-fn test_lighting(n_bands: usize) -> ShLighting {
+fn test_lighting(n_bands: usize) -> ShLight {
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(n_bands)];
     let c0 = 3.544_907_7f32;
     rgb[0] = [1.0 * c0, 0.9 * c0, 0.8 * c0];
@@ -25,7 +24,7 @@ fn test_lighting(n_bands: usize) -> ShLighting {
     if n_bands > 2 {
         rgb[6] = [0.2, 0.2, 0.25];
     }
-    ShLighting::from_rgb(&rgb, Window::shexp_default(n_bands))
+    ShLight::from_rgb(&rgb).windowed(Window::shexp_default(n_bands))
 }
 
 fn random_scene(
@@ -134,12 +133,13 @@ fn no_blockers_gives_the_unshadowed_result_for_every_method() {
     let mut rng = Rng::new(9);
     let (positions, normals, _) = random_scene(&mut rng, 20, 0);
     let mut base = vec![[0.0f32; 3]; 20];
-    shade_frame(
+    prt_shexp::shade(
         &ctx,
-        ShadeMethod::Visibility(VisibilityMethod::Unshadowed),
+        &ShadeMethod::Visibility(VisibilityMethod::Unshadowed).into(),
         &positions,
         &normals,
         &[],
+        None,
         &mut base,
     );
     for method in [
@@ -149,7 +149,15 @@ fn no_blockers_gives_the_unshadowed_result_for_every_method() {
         ShadeMethod::AmbientOcclusion,
     ] {
         let mut out = vec![[0.0f32; 3]; 20];
-        shade_frame(&ctx, method, &positions, &normals, &[], &mut out);
+        prt_shexp::shade(
+            &ctx,
+            &method.into(),
+            &positions,
+            &normals,
+            &[],
+            None,
+            &mut out,
+        );
         for i in 0..20 {
             for c in 0..3 {
                 assert!(
@@ -228,12 +236,13 @@ fn methods_agree_with_ray_traced_ground_truth() {
         (VisibilityMethod::Shexp(ExpMethod::Ol), 1.4),
     ] {
         let mut out = vec![[0.0f32; 3]; n];
-        shade_frame(
+        prt_shexp::shade(
             &ctx,
-            ShadeMethod::Visibility(method),
+            &ShadeMethod::Visibility(method).into(),
             &positions,
             &normals,
             &spheres,
+            None,
             &mut out,
         );
         let e = mean_err(&out);
@@ -258,12 +267,13 @@ fn simd_product_baseline_matches_the_scalar_receiver() {
     let mut rng = Rng::new(31);
     let (positions, normals, spheres) = random_scene(&mut rng, 10, 20);
     let mut out = vec![[0.0f32; 3]; 10];
-    shade_frame(
+    prt_shexp::shade(
         &ctx,
-        ShadeMethod::Visibility(VisibilityMethod::Products),
+        &ShadeMethod::Visibility(VisibilityMethod::Products).into(),
         &positions,
         &normals,
         &spheres,
+        None,
         &mut out,
     );
     for i in 0..10 {
@@ -290,18 +300,19 @@ fn simd_product_baseline_matches_the_scalar_receiver() {
 
 #[test]
 fn hierarchy_with_a_tiny_cut_angle_equals_the_flat_frame() {
-    use prt_shexp::hierarchy::{HierarchyConfig, shade_frame_hierarchical};
+    use prt_shexp::hierarchy::HierarchyConfig;
     let ctx = FrameContext::new(test_lighting(4));
     let mut rng = Rng::new(77);
     let (positions, normals, spheres) = random_scene(&mut rng, 100, 30);
     let method = ExpMethod::Hyb { threshold: 0.25 };
     let mut flat = vec![[0.0f32; 3]; 100];
-    shade_frame(
+    prt_shexp::shade(
         &ctx,
-        ShadeMethod::Visibility(VisibilityMethod::Shexp(method)),
+        &ShadeMethod::Visibility(VisibilityMethod::Shexp(method)).into(),
         &positions,
         &normals,
         &spheres,
+        None,
         &mut flat,
     );
     let config = HierarchyConfig {
@@ -310,8 +321,17 @@ fn hierarchy_with_a_tiny_cut_angle_equals_the_flat_frame() {
         cluster_size: 16,
     };
     let mut tree = vec![[0.0f32; 3]; 100];
-    let per_receiver = shade_frame_hierarchical(
-        &ctx, method, &positions, &normals, &spheres, &config, &mut tree,
+    let per_receiver = prt_shexp::shade(
+        &ctx,
+        &prt_shexp::Shading {
+            method: prt_shexp::ShadeMethod::Visibility(prt_shexp::VisibilityMethod::Shexp(method)),
+            hierarchy: Some(config),
+        },
+        &positions,
+        &normals,
+        &spheres,
+        None,
+        &mut tree,
     );
     assert_eq!(per_receiver, 30.0, "every leaf, once");
     for i in 0..100 {
@@ -327,7 +347,7 @@ fn hierarchy_with_a_tiny_cut_angle_equals_the_flat_frame() {
 
 #[test]
 fn hierarchy_cuts_far_spheres_and_stays_close_to_the_flat_frame() {
-    use prt_shexp::hierarchy::{HierarchyConfig, shade_frame_hierarchical};
+    use prt_shexp::hierarchy::HierarchyConfig;
     // A ground grid of receivers under 400 small spheres spread over a wide area.
     let ctx = FrameContext::new(test_lighting(4));
     let mut rng = Rng::new(91);
@@ -354,22 +374,26 @@ fn hierarchy_cuts_far_spheres_and_stays_close_to_the_flat_frame() {
         .collect();
     let method = ExpMethod::Hyb { threshold: 0.25 };
     let mut flat = vec![[0.0f32; 3]; positions.len()];
-    shade_frame(
+    prt_shexp::shade(
         &ctx,
-        ShadeMethod::Visibility(VisibilityMethod::Shexp(method)),
+        &ShadeMethod::Visibility(VisibilityMethod::Shexp(method)).into(),
         &positions,
         &normals,
         &spheres,
+        None,
         &mut flat,
     );
     let mut tree = vec![[0.0f32; 3]; positions.len()];
-    let per_receiver = shade_frame_hierarchical(
+    let per_receiver = prt_shexp::shade(
         &ctx,
-        method,
+        &prt_shexp::Shading {
+            method: prt_shexp::ShadeMethod::Visibility(prt_shexp::VisibilityMethod::Shexp(method)),
+            hierarchy: Some(HierarchyConfig::default()),
+        },
         &positions,
         &normals,
         &spheres,
-        &HierarchyConfig::default(),
+        None,
         &mut tree,
     );
     let lum = prt_scene::luminance;
@@ -429,7 +453,7 @@ fn glossy_lobe_shading_matches_direct_integration() {
             let d = [(s * phi.cos()) as f32, (s * phi.sin()) as f32, z as f32];
             let w = wz * std::f64::consts::TAU / 24.0;
             let common = prt_sh::eval(&vis, d) as f64 * prt_sh::eval(&lobe, d) as f64 * w;
-            let l = lighting.eval(Vec3::from(d));
+            let l = lighting.eval(d);
             for c in 0..3 {
                 brute[c] += l[c] as f64 * common;
             }

@@ -5,7 +5,7 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_geom::{Rng, Sphere};
 use prt_sh::{ExpMethod, Window, n_coeffs};
-use prt_shexp::{FrameContext, ShLighting, ShadeMethod, VisibilityMethod, shade_frame};
+use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 use std::time::Instant;
 
 /// Arguments of `prt bench shexp`.
@@ -18,11 +18,11 @@ is a grid of receivers on a ground plane (normal +Y) under spheres that move eve
 precomputed per pose."
 )]
 pub struct Args {
-    /// Number of receivers (a square grid of about this many).
-    #[arg(long, default_value_t = 40_000)]
+    /// Number of receivers (a square grid of about this many), at most 16 million.
+    #[arg(long, default_value_t = 40_000, value_parser = super::common::in_range(1usize, MAX_RECEIVERS))]
     receivers: usize,
-    /// Number of blocker spheres.
-    #[arg(long, default_value_t = 100)]
+    /// Number of blocker spheres, at most 100 000 (4096 with --mesh, which fits them).
+    #[arg(long, default_value_t = 100, value_parser = super::common::in_range(1usize, MAX_BLOCKERS))]
     blockers: usize,
     /// SH band count (2 to 8).
     #[arg(long, default_value_t = 4)]
@@ -54,6 +54,55 @@ fn flops_per_pair(n: usize) -> f64 {
     38.0 + 24.0 + 36.0 + 3.0 * n + 4.3 * n * n
 }
 
+/// Upper bound of `--receivers`: 16 M receivers need about 0.8 GB.
+const MAX_RECEIVERS: usize = 1 << 24;
+/// Upper bound of `--blockers`.
+const MAX_BLOCKERS: usize = 100_000;
+/// Upper bound of `--blockers` with `--mesh` (the variational fit's own limit of sense).
+const MAX_MESH_BLOCKERS: usize = 4096;
+/// Upper bound of receiver–sphere pairs per frame (`--receivers × --blockers`): 4·10⁹ pairs
+/// take about a minute per frame of the product baseline on 16 cores.
+const MAX_PAIRS: u64 = 4_000_000_000;
+/// Bytes per receiver: position, normal and output (12 B each), a posed copy of position and
+/// normal (24 B), with headroom for the SIMD blocks.
+const BYTES_PER_RECEIVER: u64 = 96;
+
+/// The memory this machine has available (`MemAvailable` of /proc/meminfo), if known.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Refuses flag values whose work or memory would run away, before anything is allocated.
+fn check_size(args: &Args) -> anyhow::Result<()> {
+    if args.mesh.is_some() && args.blockers > MAX_MESH_BLOCKERS {
+        bail!(
+            "--blockers must be at most {MAX_MESH_BLOCKERS} with --mesh, got {}",
+            args.blockers
+        );
+    }
+    super::common::check_product(
+        "--receivers × --blockers (receiver-sphere pairs per frame)",
+        args.receivers as u64,
+        args.blockers as u64,
+        MAX_PAIRS,
+    )?;
+    let need = args.receivers as u64 * BYTES_PER_RECEIVER;
+    if let Some(avail) = available_memory()
+        && need > avail / 2
+    {
+        bail!(
+            "--receivers {} needs about {} MB, more than half of the {} MB available",
+            args.receivers,
+            need >> 20,
+            avail >> 20
+        );
+    }
+    Ok(())
+}
+
 /// A blocker's rest centre, radius and motion phase.
 type RestSphere = (Vec3, f32, f32);
 
@@ -62,9 +111,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if !(2..=prt_sh::MAX_BANDS).contains(&args.bands) {
         bail!("--bands must be between 2 and {}", prt_sh::MAX_BANDS);
     }
-    if args.receivers == 0 || args.frames == 0 {
-        bail!("need at least one receiver and one frame");
+    if args.frames == 0 {
+        bail!("need at least one frame");
     }
+    check_size(args)?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = args.threads {
         pool = pool.num_threads(t);
@@ -168,10 +218,8 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(args.bands)];
     rgb[0] = [3.5, 3.3, 3.0];
     rgb[1] = [1.5, 1.4, 1.2];
-    let ctx = FrameContext::new(ShLighting::from_rgb(
-        &rgb,
-        Window::shexp_default(args.bands),
-    ));
+    let ctx =
+        FrameContext::new(ShLight::from_rgb(&rgb).windowed(Window::shexp_default(args.bands)));
     let n = positions.len();
     println!(
         "SHEXP frame benchmark: {n} receivers × {} spheres ({}), n = {} bands, {threads} thread(s), median of {} frames",
@@ -227,7 +275,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             let (p, nrm) = posed
                 .as_ref()
                 .map_or((&positions, &normals), |(p, n)| (p, n));
-            shade_frame(&ctx, method, p, nrm, &spheres, &mut out);
+            prt_shexp::shade(&ctx, &method.into(), p, nrm, &spheres, None, &mut out);
             times.push(t.elapsed().as_secs_f64());
         }
         times.sort_by(f64::total_cmp);
@@ -275,13 +323,18 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let (p, nrm) = posed
             .as_ref()
             .map_or((&positions, &normals), |(p, n)| (p, n));
-        per_receiver = prt_shexp::hierarchy::shade_frame_hierarchical(
+        per_receiver = prt_shexp::shade(
             &ctx,
-            ExpMethod::Hyb { threshold: 0.25 },
+            &prt_shexp::Shading {
+                method: prt_shexp::ShadeMethod::Visibility(prt_shexp::VisibilityMethod::Shexp(
+                    ExpMethod::Hyb { threshold: 0.25 },
+                )),
+                hierarchy: Some(hierarchy),
+            },
             p,
             nrm,
             &spheres,
-            &hierarchy,
+            None,
             &mut out,
         );
         times.push(t.elapsed().as_secs_f64());

@@ -10,4 +10,5 @@ pub mod render;
 pub mod sh_report;
 pub mod shade_vertices;
 pub mod shexp;
+pub mod shexp_out;
 pub mod spheres;

@@ -242,12 +242,13 @@ fn shexp_vertices(
     };
     let ctx = FrameContext::new(lighting);
     let mut out = vec![[0.0f32; 3]; n];
-    prt_shexp::shade_frame(
+    prt_shexp::shade(
         &ctx,
-        ShadeMethod::Visibility(method),
+        &ShadeMethod::Visibility(method).into(),
         positions,
         &normals,
         &spheres.spheres,
+        None,
         &mut out,
     );
     Ok(out)
