@@ -81,7 +81,8 @@ cleanup() {
         kill "$munged_pid" 2>/dev/null || true
     fi
     if [ $rc -ne 0 ]; then
-        for f in "$scratch"/*.log "$scratch"/out/*.out; do
+        for f in "$scratch"/munged.log "$scratch"/slurmctld.log "$scratch"/slurmd.log \
+            "$scratch"/*.stderr.log "$scratch"/single.out "$scratch"/out/*.out; do
             [ -f "$f" ] || continue
             echo "--- $f (last lines)" >&2
             tail -n 15 "$f" >&2 || true
@@ -123,7 +124,7 @@ mkdir -p "$scratch/state" "$scratch/spool" "$scratch/out"
 conf=$scratch/slurm.conf
 cat >"$conf" <<CONF
 ClusterName=prttest
-SlurmctldHost=$host
+SlurmctldHost=$host(127.0.0.1)
 SlurmctldPort=$base
 SlurmdPort=$((base + 1))
 SlurmUser=root
@@ -150,7 +151,7 @@ JobCompType=jobcomp/none
 MinJobAge=600
 KillWait=5
 InactiveLimit=0
-NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
+NodeName=$host NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$mem State=UNKNOWN
 PartitionName=prt Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF=$conf
