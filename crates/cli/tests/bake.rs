@@ -524,6 +524,16 @@ fn shade_vertices_relights_a_stored_transfer_bake() {
     ];
     c.extend(["--transfer", s(&t), "--out", s(&x_csv)]);
     assert!(refused(&c).contains("holds a shadowed transfer"));
+    let mut r = vec!["shade-vertices", "--mesh", s(&mesh), "--env", s(&env)];
+    r.extend([
+        "--method",
+        "reference-shadowed",
+        "--transfer",
+        s(&t),
+        "--out",
+        s(&x_csv),
+    ]);
+    assert!(refused(&r).contains("prt-* --method"));
     let shard = d.join("shard.prt");
     bake(
         "transfer",

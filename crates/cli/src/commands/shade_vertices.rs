@@ -76,6 +76,13 @@ pub struct Args {
 /// Runs `prt shade-vertices`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     super::render::check_out_path(&args.out)?;
+    let prt = matches!(
+        args.method,
+        VertexMethod::PrtUnshadowed | VertexMethod::PrtShadowed | VertexMethod::PrtInterreflected
+    );
+    if args.transfer.is_some() && !prt {
+        bail!("--transfer relights a stored bake: use it with a prt-* --method");
+    }
     let scene = load_scene(&args.scene)?;
     let n = scene.n_mesh_vertices;
     let t0 = Instant::now();
