@@ -1,6 +1,6 @@
 //! Fits a sphere set with both methods and prints E and bake times:
 //! `cargo run --release -p prt-sphereset --example fit -- MESH N [ITERATIONS]`.
-//! (`prt spheres` is the user-facing command; this example needs only this crate.)
+//! (`prt bake spheres` is the user-facing command; this example needs only this crate.)
 
 use std::time::Instant;
 

@@ -31,7 +31,7 @@ impl Default for EvalConfig {
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitQuality {
     /// E = Vol((∪S) \ O) / Vol(O): the volume of the union outside the object relative to the
-    /// object's volume (overlaps count once). This is the number `prt spheres` reports.
+    /// object's volume (overlaps count once). This is the number `prt bake spheres` reports.
     pub error_union: f64,
     /// Σ_s Vol(S_s \ O) / Vol(O): summed per-sphere outside volume (the paper's objective;
     /// overlapping outside regions count once per sphere), ≥ `error_union`.
