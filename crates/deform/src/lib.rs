@@ -24,7 +24,7 @@
 //!   points (dense or sparse [`MvcBinding`]) and [`MvcBinding::eval`] per frame; the
 //!   analytic field of [`prt_scene::WaveField`] poses a mesh by [`deform_by_field`].
 //! - Demo scenes ([`scenes`]): [`moving_objects`], [`bending`], [`mvc_deform`], each an
-//!   [`prt_scene::AnimatedScene`].
+//!   [`prt_scene::AnimatedScene`]; [`add_ground`] gives a scene without one a ground grid.
 //!
 //! What this crate does not do: no IO (scenes take loaded meshes; [`DEMO_MESHES`] names the
 //! shipped files), no sphere fitting, no shading, no dual-quaternion skinning, no
@@ -46,7 +46,7 @@ pub use rigid::{
     max_stretch, transform_mesh, transform_normals, transform_points, transform_spheres,
 };
 pub use scenes::{
-    BendConfig, DEMO_MESHES, MovingObjectsConfig, bending, capsule_mesh, chain_weights,
+    BendConfig, DEMO_MESHES, MovingObjectsConfig, add_ground, bending, capsule_mesh, chain_weights,
     moving_objects, mvc_deform, normalize_on_ground,
 };
 pub use skin::{

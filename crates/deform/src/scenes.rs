@@ -187,6 +187,27 @@ pub fn moving_objects(
     }
 }
 
+/// Adds a ground to a scene that has no static object: a [`prt_scene::ground_grid`] in the
+/// plane y = 0 of half side 1.5 × the first object's largest extent, `n_cells²` quads
+/// (the demos put meshes on the ground with [`normalize_on_ground`]). Returns whether it did.
+pub fn add_ground(scene: &mut AnimatedScene, n_cells: usize) -> bool {
+    if scene.has_static_object() {
+        return false;
+    }
+    let (lo, hi) = scene
+        .objects
+        .first()
+        .and_then(|o| o.mesh.bounding_box())
+        .unwrap_or((-Vec3::ONE, Vec3::ONE));
+    scene.objects.push(SceneObject {
+        name: "ground".into(),
+        mesh: prt_scene::ground_grid(Vec3::ZERO, 1.5 * (hi - lo).max_element(), n_cells),
+        material: Material::default(),
+        motion: Motion::Static,
+    });
+    true
+}
+
 /// Settings of [`bending`] and [`mvc_deform`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BendConfig {

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 use prt_deform::{
-    BendConfig, DEMO_MESHES, MovingObjectsConfig, PointBinding, PosedMesh, bending, bind_points,
-    capsule_mesh, moving_objects, mvc_deform, mvc_weights, pose, pose_points, pose_scene,
-    radius_scale,
+    BendConfig, DEMO_MESHES, MovingObjectsConfig, PointBinding, PosedMesh, add_ground, bending,
+    bind_points, capsule_mesh, moving_objects, mvc_deform, mvc_weights, pose, pose_points,
+    pose_scene, radius_scale,
 };
 use prt_scene::{AnimatedScene, Motion, TriangleMesh};
 
@@ -224,4 +224,19 @@ fn mvc_deform_scene_carries_points_close_to_the_field() {
     // MVC is not the field, but for a smooth field it is close: within 2% of the size.
     assert!(worst < 0.02, "mvc points drift {worst} from the field");
     eprintln!("mvc_deform: max distance of MVC-carried points from the field: {worst:.2e}");
+}
+
+#[test]
+fn a_ground_is_added_once_under_a_single_object() {
+    let mut scene = bending(
+        "capsule",
+        &capsule_mesh(0.25, 1.5, 16, 8, 4),
+        &BendConfig::default(),
+    );
+    assert!(add_ground(&mut scene, 8));
+    assert!(!add_ground(&mut scene, 8));
+    let g = &scene.objects[1];
+    assert!(g.motion.is_static() && g.mesh.n_vertices() == 81);
+    let (lo, hi) = g.mesh.bounding_box().unwrap();
+    assert!(lo.y == 0.0 && hi.y == 0.0 && hi.x > 1.0);
 }

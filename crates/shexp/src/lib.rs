@@ -46,5 +46,6 @@ pub use lighting::LhCubeMap;
 pub use prt_sh::ShLight;
 pub use receiver::VisibilityMethod;
 pub use scene::{
-    AccuracyRow, ShadeOptions, ShadedFrame, ShexpError, ShexpScene, TruthSettings, accuracy_methods,
+    AccuracyRow, METHOD_NAMES, ShadeOptions, ShadedFrame, ShexpError, ShexpScene, TruthSettings,
+    accuracy_methods, method_by_name,
 };

@@ -138,6 +138,22 @@ impl ShadedFrame {
         )
     }
 
+    /// The bounding box of the posed moving (non-static) objects, or of everything when all
+    /// are static; `None` for an empty scene. What a camera should frame.
+    pub fn moving_bounds(&self, scene: &AnimatedScene) -> Option<(Vec3, Vec3)> {
+        let any_moving = scene.objects.iter().any(|o| !o.motion.is_static());
+        let points = self
+            .meshes
+            .iter()
+            .zip(&scene.objects)
+            .filter(|(_, o)| !any_moving || !o.motion.is_static())
+            .flat_map(|(m, _)| m.positions.iter().copied());
+        points.fold(None, |acc, p| match acc {
+            None => Some((p, p)),
+            Some((lo, hi)) => Some((p.min(lo), p.max(hi))),
+        })
+    }
+
     /// The radiance of every vertex in object order (matching [`ShadedFrame::merged_mesh`]).
     pub fn merged_radiance(&self) -> Vec<[f32; 3]> {
         self.radiance.iter().flatten().copied().collect()
@@ -190,6 +206,62 @@ pub fn accuracy_methods() -> Vec<ShadeMethod> {
         ShadeMethod::AmbientOcclusion,
         ShadeMethod::Visibility(Unshadowed),
     ]
+}
+
+/// Short names of the shading methods (for command lines and viewers), with a one-line
+/// description each; [`method_by_name`] maps a name to its [`ShadeMethod`].
+pub const METHOD_NAMES: [(&str, &str); 9] = [
+    ("ol", "SHEXP with the optimal linear exponentiation (OL)"),
+    (
+        "hyb",
+        "SHEXP with OL plus scaling and squaring (HYB, T = 0.25)",
+    ),
+    (
+        "ol-fallback",
+        "SHEXP with OL where |f| <= 1.5 and squaring beyond it (HYB, T = 1.5)",
+    ),
+    (
+        "ps",
+        "SHEXP with a 4-term product series and as many squarings as keep |f|/2^s <= 1 (PS*)",
+    ),
+    (
+        "ps2",
+        "SHEXP with a 4-term product series and always 2 squarings (the paper's PS*-2)",
+    ),
+    (
+        "exact",
+        "SHEXP with the exact (eigen) exponentiation: slow reference",
+    ),
+    (
+        "products",
+        "one SH product per blocker sphere (shadow-fields baseline)",
+    ),
+    ("ao", "unshadowed irradiance times sphere ambient occlusion"),
+    ("unshadowed", "no shadows"),
+];
+
+/// The [`ShadeMethod`] of a name of [`METHOD_NAMES`].
+pub fn method_by_name(name: &str) -> Option<ShadeMethod> {
+    use VisibilityMethod::*;
+    let shexp = |e| Some(ShadeMethod::Visibility(Shexp(e)));
+    match name {
+        "ol" => shexp(ExpMethod::Ol),
+        "hyb" => shexp(ExpMethod::Hyb { threshold: 0.25 }),
+        "ol-fallback" => shexp(ExpMethod::Hyb { threshold: 1.5 }),
+        "ps" => shexp(ExpMethod::PsAdaptive {
+            terms: 4,
+            threshold: 1.0,
+        }),
+        "ps2" => shexp(ExpMethod::PsStar {
+            terms: 4,
+            squarings: 2,
+        }),
+        "exact" => shexp(ExpMethod::Exact),
+        "products" => Some(ShadeMethod::Visibility(Products)),
+        "ao" => Some(ShadeMethod::AmbientOcclusion),
+        "unshadowed" => Some(ShadeMethod::Visibility(Unshadowed)),
+        _ => None,
+    }
 }
 
 /// The spheres bound to one object.
@@ -321,6 +393,43 @@ impl ShexpScene {
         }
         self.selfvis[i] = Some(bake);
         Ok(())
+    }
+
+    /// Bakes object `i`'s self-visibility on `n_bands` over its rest mesh
+    /// ([`crate::selfvis::bake_self_visibility`], `n_samples` rays per vertex, its
+    /// [`TriangleMesh::ray_offset`]) and binds it.
+    pub fn bake_self_visibility(
+        &mut self,
+        i: usize,
+        n_bands: usize,
+        n_samples: usize,
+        seed: u64,
+    ) -> Result<(), ShexpError> {
+        let o = self.object(i)?;
+        let accel = prt_accel::Bvh::build(
+            &prt_accel::Geometry {
+                positions: &o.mesh.positions,
+                triangles: &o.mesh.triangles,
+                spheres: &[],
+            },
+            prt_accel::Backend::Obvhs,
+        )
+        .map_err(|e| ShexpError::Accel(e.to_string()))?;
+        let config = crate::selfvis::SelfVisibilityConfig {
+            n_samples,
+            seed,
+            offset: o.mesh.ray_offset(),
+            ..Default::default()
+        };
+        let bake = crate::selfvis::bake_self_visibility(
+            &self.context(n_bands)?.shexp,
+            &o.mesh.positions,
+            &o.mesh.normals,
+            &accel,
+            &config,
+            &|_, _| {},
+        );
+        self.bind_self_visibility(i, bake)
     }
 
     /// Whether object `i` has a self-visibility bake.

@@ -247,3 +247,38 @@ fn self_visibility_bakes_are_checked_and_used() {
             .all(|r| r.rel_rms_vs_mesh.is_finite() && r.mean_ratio_vs_mesh > 0.0)
     );
 }
+
+#[test]
+fn every_method_name_maps_to_a_method_with_a_distinct_label() {
+    let labels: Vec<String> = prt_shexp::METHOD_NAMES
+        .iter()
+        .map(|(n, _)| prt_shexp::method_by_name(n).expect(n).label())
+        .collect();
+    let mut unique = labels.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), labels.len(), "{labels:?}");
+    assert!(prt_shexp::method_by_name("fast").is_none());
+}
+
+#[test]
+fn the_camera_frames_the_moving_objects() {
+    let mut s = ShexpScene::new(scene(), light());
+    s.bind_spheres(
+        0,
+        &[Sphere {
+            center: Vec3::ZERO,
+            radius: 0.3,
+        }],
+    )
+    .unwrap();
+    let f = s.shade(0.0, &ShadeOptions::new(HYB, 4)).unwrap();
+    let (lo, hi) = f.moving_bounds(s.scene()).unwrap();
+    // The ball of radius 0.3 at (0, 0.5, 0), not the 4 × 4 ground.
+    assert!(
+        (hi - lo).max_element() <= 0.6 + 1e-5 && lo.y > 0.19,
+        "{lo} {hi}"
+    );
+    assert_eq!(f.merged_mesh(s.scene()).n_vertices(), s.n_receivers());
+    assert_eq!(f.merged_radiance().len(), s.n_receivers());
+}

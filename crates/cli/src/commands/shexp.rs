@@ -17,10 +17,8 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_deform::scenes::{BendConfig, MovingObjectsConfig, bending, moving_objects, mvc_deform};
 use prt_render::{Background, RasterConfig, frame_bounds, render_raster};
-use prt_scene::{AnimatedScene, Material, Motion, SceneObject, TriangleMesh};
-use prt_sh::ExpMethod;
-use prt_shexp::selfvis::{SelfVisibilityConfig, bake_self_visibility};
-use prt_shexp::{ShadeMethod, ShadeOptions, ShexpScene, TruthSettings, VisibilityMethod};
+use prt_scene::{AnimatedScene, Motion, TriangleMesh};
+use prt_shexp::{ShadeOptions, ShexpScene, TruthSettings};
 use prt_sphereset::{OctreeConfig, VariationalConfig, fit_octree, fit_variational};
 use std::path::{Path, PathBuf};
 
@@ -57,51 +55,13 @@ pub enum SceneName {
     MvcDeform,
 }
 
-/// Shading method of `prt shexp`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum MethodArg {
-    /// SHEXP with the optimal linear exponentiation (OL).
-    Ol,
-    /// SHEXP with OL plus scaling and squaring (HYB, T = 0.25).
-    Hyb,
-    /// SHEXP with OL where ‖f̂‖ ≤ 1.5 and squaring beyond it (HYB, T = 1.5).
-    OlFallback,
-    /// SHEXP with a 4-term product series and as many squarings as keep ‖f̂‖/2^s ≤ 1 (PS*).
-    Ps,
-    /// SHEXP with a 4-term product series and always 2 squarings (the paper's PS*-2).
-    Ps2,
-    /// SHEXP with the exact (eigen) exponentiation: slow reference.
-    Exact,
-    /// One SH product per blocker sphere (shadow-fields baseline).
-    Products,
-    /// Unshadowed irradiance times sphere ambient occlusion.
-    Ao,
-    /// No shadows.
-    Unshadowed,
-}
-
-impl MethodArg {
-    fn shade_method(self) -> ShadeMethod {
-        use VisibilityMethod::*;
-        let shexp = |e| ShadeMethod::Visibility(Shexp(e));
-        match self {
-            MethodArg::Ol => shexp(ExpMethod::Ol),
-            MethodArg::Hyb => shexp(ExpMethod::Hyb { threshold: 0.25 }),
-            MethodArg::OlFallback => shexp(ExpMethod::Hyb { threshold: 1.5 }),
-            MethodArg::Ps => shexp(ExpMethod::PsAdaptive {
-                terms: 4,
-                threshold: 1.0,
-            }),
-            MethodArg::Ps2 => shexp(ExpMethod::PsStar {
-                terms: 4,
-                squarings: 2,
-            }),
-            MethodArg::Exact => shexp(ExpMethod::Exact),
-            MethodArg::Products => ShadeMethod::Visibility(Products),
-            MethodArg::Ao => ShadeMethod::AmbientOcclusion,
-            MethodArg::Unshadowed => ShadeMethod::Visibility(Unshadowed),
-        }
-    }
+/// The `--method` values: the names of `prt_shexp::METHOD_NAMES`, with their descriptions.
+fn method_names() -> clap::builder::PossibleValuesParser {
+    prt_shexp::METHOD_NAMES
+        .iter()
+        .map(|(name, help)| clap::builder::PossibleValue::new(*name).help(*help))
+        .collect::<Vec<_>>()
+        .into()
 }
 
 /// Arguments of `prt shexp`.
@@ -125,8 +85,8 @@ pub struct Args {
     #[arg(long, default_value_t = 4, value_parser = common::in_range(2usize, prt_sh::MAX_BANDS))]
     pub bands: usize,
     /// Shading method of the frames.
-    #[arg(long, value_enum, default_value = "hyb")]
-    pub method: MethodArg,
+    #[arg(long, default_value = "hyb", value_parser = method_names())]
+    pub method: String,
     /// Number of frames, evenly spaced over one period of the scene's motion.
     #[arg(long, default_value_t = 24, value_parser = common::in_range(1usize, 100_000))]
     pub frames: usize,
@@ -225,18 +185,7 @@ fn build_scene(name: SceneName) -> anyhow::Result<AnimatedScene> {
         ),
     };
     // Scenes of one object get a ground to receive its shadow.
-    if !scene.has_static_object() {
-        let (lo, hi) = scene.objects[0]
-            .mesh
-            .bounding_box()
-            .unwrap_or((-Vec3::ONE, Vec3::ONE));
-        scene.objects.push(SceneObject {
-            name: "ground".into(),
-            mesh: prt_scene::ground_grid(Vec3::ZERO, 1.5 * (hi - lo).max_element(), 128),
-            material: Material::default(),
-            motion: Motion::Static,
-        });
-    }
+    prt_deform::scenes::add_ground(&mut scene, 128);
     Ok(scene)
 }
 
@@ -277,14 +226,15 @@ fn check_args(args: &Args) -> anyhow::Result<ShadeOptions> {
         u64::from(args.height),
         super::render::MAX_RASTER_SAMPLES,
     )?;
+    let method = prt_shexp::method_by_name(&args.method).context("unknown --method")?;
     let options = ShadeOptions {
         hierarchy: args.hierarchy,
         self_visibility: args.self_visibility,
-        ..ShadeOptions::new(args.method.shade_method(), args.bands)
+        ..ShadeOptions::new(method, args.bands)
     };
     options
         .check()
-        .map_err(|e| anyhow::anyhow!("--method {:?}: {e}", args.method))?;
+        .map_err(|e| anyhow::anyhow!("--method {}: {e}", args.method))?;
     Ok(options)
 }
 
@@ -322,30 +272,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         eprintln!("  {}: {} spheres", o.name, spheres.len());
         shexp.bind_spheres(i, &spheres)?;
         if args.self_visibility && matches!(o.motion, Motion::Rigid(_)) {
-            let accel = prt_accel::Bvh::build(
-                &prt_accel::Geometry {
-                    positions: &o.mesh.positions,
-                    triangles: &o.mesh.triangles,
-                    spheres: &[],
-                },
-                prt_accel::Backend::Obvhs,
-            )?;
-            let config = SelfVisibilityConfig {
-                n_samples: args.self_visibility_samples,
-                seed: 11,
-                offset: o.mesh.ray_offset(),
-                ..Default::default()
-            };
-            let ctx = shexp.context(args.bands)?;
-            let bake = bake_self_visibility(
-                &ctx.shexp,
-                &o.mesh.positions,
-                &o.mesh.normals,
-                &accel,
-                &config,
-                &|_, _| {},
-            );
-            shexp.bind_self_visibility(i, bake)?;
+            shexp.bake_self_visibility(i, args.bands, args.self_visibility_samples, 11)?;
         }
     }
     let setup_s = t_setup.elapsed().as_secs_f64();
@@ -385,32 +312,17 @@ fn render_frames(
             .collect();
         let (cam, exposure) = *camera.get_or_insert_with(|| {
             // Frame the moving objects (not the whole ground), seen from the front and above.
-            let moving: Vec<Vec3> = scene
-                .objects
-                .iter()
-                .zip(&shaded.meshes)
-                .filter(|(o, _)| !o.motion.is_static())
-                .flat_map(|(_, m)| m.positions.clone())
-                .collect();
-            let (lo, hi) = TriangleMesh {
-                positions: moving,
-                ..Default::default()
-            }
-            .bounding_box()
-            .or(merged.bounding_box())
-            .unwrap_or((-Vec3::ONE, Vec3::ONE));
+            let (lo, hi) = shaded
+                .moving_bounds(scene)
+                .unwrap_or((-Vec3::ONE, Vec3::ONE));
             let (lo, hi) = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo));
             let mut c = frame_bounds((lo, hi), 40.0, args.width as f32 / args.height as f32);
             c.eye = c.target + Vec3::new(0.0, 0.75, 1.0).normalize() * (c.eye - c.target).length();
             let exposure = args.exposure.unwrap_or_else(|| {
                 let mut lum: Vec<f32> = colors.iter().map(|c| prt_scene::luminance(*c)).collect();
                 lum.sort_by(f32::total_cmp);
-                (0.9 / lum
-                    .get(lum.len() * 95 / 100)
-                    .copied()
-                    .unwrap_or(1.0)
-                    .max(1e-6))
-                .log2()
+                let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0);
+                (0.9 / p95.max(1e-6)).log2()
             });
             (c, exposure)
         });
@@ -466,11 +378,9 @@ fn render_frames(
     out.write_text("accuracy.csv", &accuracy)?;
     shade_times.sort_by(f64::total_cmp);
     let median = shade_times[shade_times.len() / 2];
-    let per_object: Vec<String> = (0..scene.objects.len())
-        .map(|i| scene.objects[i].name.clone())
-        .collect();
+    let per_object: Vec<&str> = scene.objects.iter().map(|o| o.name.as_str()).collect();
     let summary = format!(
-        "# prt shexp: {:?}, {} bands, method {}{}{}\n\n\
+        "# prt shexp: {:?}, {} bands, method {}{}\n\n\
          - environment: {}\n- objects: {}\n- receivers (vertices of every object): {}\n- blocker spheres: {} ({} asked per moving object)\n\
          - setup (load, SH projection, sphere fitting and binding): {setup_s:.2} s\n\
          - shading: median {median:.2} ms per frame ({:.1} frames/s, {} threads), {} frames\n\n\
@@ -484,16 +394,12 @@ fn render_frames(
         args.scene,
         args.bands,
         options.method.label(),
-        if options.hierarchy {
-            " + hierarchy"
-        } else {
-            ""
-        },
-        if options.self_visibility {
-            " + self-visibility"
-        } else {
-            ""
-        },
+        [options.hierarchy, options.self_visibility]
+            .iter()
+            .zip([" + hierarchy", " + self-visibility"])
+            .filter(|(on, _)| **on)
+            .map(|(_, s)| s)
+            .collect::<String>(),
         env_path.display(),
         per_object.join(", "),
         shexp.n_receivers(),
