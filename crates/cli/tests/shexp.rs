@@ -272,3 +272,43 @@ fn bench_shexp_sizes_are_bounded() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("| shexp-ol |"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn prt_assets_overrides_the_built_in_assets() {
+    let dir = scratch("assets");
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+    let run = |assets: &Path, out: &str| {
+        let mut args = vec![
+            "shexp",
+            "--scene",
+            "mvc-deform",
+            "--spheres",
+            "4",
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--frames",
+            "1",
+            "--truth-frames",
+            "0",
+            "--out",
+        ];
+        args.push(out);
+        Command::new(env!("CARGO_BIN_EXE_prt"))
+            .args(&args)
+            .current_dir(&dir)
+            .env("PRT_ASSETS", assets)
+            .output()
+            .unwrap()
+    };
+    let o = run(&assets, "ok");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("assets/env/studio_512x256.exr"));
+    // A PRT_ASSETS folder without the assets is an error naming the file, and creates nothing.
+    let o = run(&dir, "never");
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("PRT_ASSETS"), "{}", stderr(&o));
+    assert!(!dir.join("never").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

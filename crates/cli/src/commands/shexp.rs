@@ -252,6 +252,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let (path, bytes) = asset("env/studio_512x256.exr")?;
             let (map, _) = prt_io::load_environment_from_bytes(&bytes, &path, &Default::default())
                 .with_context(|| format!("loading {}", path.display()))?;
+            common::check_environment(&map, &path)?;
             (path, map)
         }
     };
