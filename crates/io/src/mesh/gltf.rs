@@ -1052,8 +1052,8 @@ mod animated_tests {
     const TOL: f32 = 1e-5;
 
     /// A glTF with one triangle mesh instanced by three nodes: static (translated by +2 x),
-    /// animated (translation channel 0 → (0, 1, 0) over 2 s), and skinned to one joint; one
-    /// emissive material with `KHR_materials_emissive_strength`.
+    /// animated (translation channel 0 → (0, 1, 0) over 2 s), and skinned to one joint that
+    /// the same sampler moves; one emissive material with `KHR_materials_emissive_strength`.
     fn tiny_gltf() -> String {
         let mut bin = Vec::new();
         let f = |bin: &mut Vec<u8>, v: &[f32]| v.iter().for_each(|x| bin.extend(x.to_le_bytes()));
@@ -1108,7 +1108,8 @@ mod animated_tests {
   "animations": [{{
     "samplers": [{{"input": 1, "output": 2, "interpolation": "LINEAR"}}],
     "channels": [
-      {{"sampler": 0, "target": {{"node": 1, "path": "translation"}}}}
+      {{"sampler": 0, "target": {{"node": 1, "path": "translation"}}}},
+      {{"sampler": 0, "target": {{"node": 3, "path": "translation"}}}}
     ]
   }}]
 }}"#,
@@ -1140,11 +1141,11 @@ mod animated_tests {
         assert_eq!(track.keys.len(), 2);
         let mid = track.sample(1.0).transform_point3(Vec3::ZERO);
         assert!((mid - Vec3::new(0.0, 0.5, 0.0)).length() < TOL, "{mid}");
-        // Skinned: the whole graph as the skeleton, no animation moves its joint.
+        // Skinned: the whole graph as the skeleton, animated by the channel on its joint.
         let Motion::Skinned(rig) = &body.motion else {
             panic!("body is not skinned")
         };
-        assert_eq!((rig.skin, rig.animation), (0, None));
+        assert_eq!((rig.skin, rig.animation), (0, Some(0)));
         assert!(rig.skeleton.meshes.is_empty());
         // Material: base colour and emission × strength; the skinned mesh has none.
         assert_eq!(still.material.albedo, Vec3::new(0.25, 0.5, 0.75));
