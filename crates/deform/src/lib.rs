@@ -2,7 +2,7 @@
 //! frame, with nothing precomputed per pose.
 //!
 //! Entry points:
-//! - Posing ([`pose`]): [`pose()`] / [`pose_scene`] turn a [`prt_scene::SceneObject`] /
+//! - Posing ([`mod@pose`]): [`pose()`] / [`pose_scene`] turn a [`prt_scene::SceneObject`] /
 //!   [`prt_scene::AnimatedScene`] (plain data: rest mesh and [`prt_scene::Motion`]) into a
 //!   [`PosedMesh`] at time `t`; [`bind_points`] / [`pose_points`] / [`radius_scale`] carry
 //!   sphere centres with an object.

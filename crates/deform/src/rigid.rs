@@ -1,5 +1,5 @@
-//! Rigid (affine) motion of meshes, point sets and sphere sets, and a small keyframed
-//! [`RigidTrack`] for demo animation.
+//! Rigid (affine) motion of meshes, point sets and sphere sets (keyframed tracks are
+//! [`prt_scene::RigidTrack`]).
 
 use glam::{Affine3A, Mat3, Mat3A, Vec3, Vec3A};
 use rayon::prelude::*;

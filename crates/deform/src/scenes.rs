@@ -1,5 +1,5 @@
 //! Built-in dynamic demo scenes, each an [`AnimatedScene`] (plain data, posed by
-//! [`crate::pose`]).
+//! [`crate::pose()`]).
 //!
 //! - [`moving_objects`]: several meshes moving rigidly over a ground grid on smooth
 //!   periodic paths (one hops and spins in the centre, the others orbit).
@@ -288,7 +288,7 @@ pub fn chain_weights(
 /// `max_angle · sin(2π t/T − 0.6 k)`, a slight lag up the chain). The first bone's root
 /// stays fixed, so a mesh standing on the ground keeps its base there. The skeleton is a
 /// glTF-model [`Scene`] with a looping animation, posed by
-/// [`animated_joint_matrices`] like a loaded glTF skin.
+/// [`crate::animated_joint_matrices`] like a loaded glTF skin.
 pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedScene {
     let rest = normalize_on_ground(mesh, cfg.size);
     let (a, b, lo, hi) = principal_axes(&rest);
