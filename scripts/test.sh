@@ -38,6 +38,10 @@ cargo clippy --workspace --all-targets --all-features --quiet -- -D warnings
 export PRT_SLOW_TESTS=1
 cargo nextest run --workspace --all-features --no-fail-fast
 
+# The sharded bake on a real one-node Slurm cluster (installs slurm-wlm and munge when
+# missing), with the binary the tests just built.
+PRT_BIN="$(cd "${CARGO_TARGET_DIR:-target}" && pwd)/debug/prt" bash scripts/slurm_test.sh
+
 if [ -f validation/run.sh ]; then
   bash validation/run.sh
 fi
