@@ -311,13 +311,17 @@ fn obj_errors_name_their_line() {
 fn a_ply_without_faces_is_refused_from_its_header() {
     let dir = tiny_scene("ply-faceless");
     let mut ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n".to_string();
-    ply.push_str("0 0 0\n1 0 0\n0 1 0\n");
+    // Vertex lines that do not parse: refused from the header, they are never read.
+    ply.push_str("not a number\nnot a number\nnot a number\n");
     std::fs::write(dir.join("v.ply"), ply).unwrap();
     let o = prt(
         &dir,
         &["bench", "rays", "--mesh", "v.ply", "--repeats", "1"],
     );
-    assert_fails_with(&o, "v.ply: the file contains no faces");
+    assert_fails_with(
+        &o,
+        "v.ply: the file contains no faces (the header declares 'element face 0')",
+    );
 }
 
 #[test]
