@@ -99,7 +99,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             n_samples: bake_samples,
             ..TransferConfig::default()
         };
-        let e_prt = lum(&relight(&bake_transfer(&mesh, &accel, &cfg, &|_, _| {}), &sh));
+        let e_prt = lum(&relight(
+            &bake_transfer(&mesh, &accel, &cfg, &|_, _| {}),
+            &sh,
+        ));
         let (a, b) = errors(&e_prt, &e_ref);
         let (c, d) = errors(&e_trunc, &e_ref);
         let (e, f) = errors(&e_prt, &e_trunc);
