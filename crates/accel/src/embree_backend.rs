@@ -120,7 +120,7 @@ impl EmbreeScene {
             // SAFETY: the buffers returned by rtcSetNewGeometryBuffer hold `count` items of
             // the given stride (Embree pads vertex buffers for its 16-byte loads); we write
             // exactly that many, then commit, attach (the scene takes its own reference) and
-            // release ours. Indices were validated against `positions` by `Scene::build`.
+            // release ours. Indices were validated against `positions` by `Bvh::build`.
             unsafe {
                 let geom = rtcNewGeometry(device, RTCGeometryType::TRIANGLE);
                 check(device, "rtcNewGeometry(TRIANGLE)")?;

@@ -16,7 +16,7 @@ use std::f32::consts::TAU;
 use glam::{Mat4, Quat, Vec3};
 use prt_scene::{
     AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, Motion,
-    Node, PathInterpolation, RigidKey, RigidTrack, Scene, SceneObject, Skin, SkinWeights,
+    Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph, SceneObject, Skin, SkinWeights,
     SkinnedRig, TriangleMesh, WaveField,
 };
 
@@ -287,7 +287,7 @@ pub fn chain_weights(
 /// back and forth about its second-longest axis (each joint rotating by
 /// `max_angle · sin(2π t/T − 0.6 k)`, a slight lag up the chain). The first bone's root
 /// stays fixed, so a mesh standing on the ground keeps its base there. The skeleton is a
-/// glTF-model [`Scene`] with a looping animation, posed by
+/// glTF-model [`SceneGraph`] with a looping animation, posed by
 /// [`crate::animated_joint_matrices`] like a loaded glTF skin.
 pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedScene {
     let rest = normalize_on_ground(mesh, cfg.size);
@@ -334,7 +334,7 @@ pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedSce
             ),
         })
         .collect();
-    let skeleton = Scene {
+    let skeleton = SceneGraph {
         nodes,
         roots: vec![0],
         skins: vec![Skin {
@@ -346,7 +346,7 @@ pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedSce
             name: Some("sway".into()),
             channels,
         }],
-        ..Scene::default()
+        ..SceneGraph::default()
     };
     debug_assert!(skeleton.validate().is_ok());
     AnimatedScene {

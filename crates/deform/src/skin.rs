@@ -5,7 +5,7 @@
 //! joint matrices `world[joint] · inverse_bind` ([`prt_scene::Skin::joint_matrices`]).
 
 use glam::{Affine3A, Mat3A, Mat4, Vec3, Vec3A};
-use prt_scene::{Scene, SkinWeights};
+use prt_scene::{SceneGraph, SkinWeights};
 use rayon::prelude::*;
 
 use crate::PosedMesh;
@@ -25,7 +25,7 @@ pub fn joints_to_affine(joint_matrices: &[Mat4]) -> Vec<Affine3A> {
 ///
 /// Panics if `skin` or `animation` is out of range (validate the scene first).
 pub fn animated_joint_matrices(
-    scene: &Scene,
+    scene: &SceneGraph,
     skin: usize,
     animation: Option<usize>,
     t: f32,
@@ -428,7 +428,7 @@ mod tests {
                 ..Node::default()
             },
         ];
-        let scene = Scene {
+        let scene = SceneGraph {
             nodes,
             roots: vec![0],
             skins: vec![Skin {
@@ -451,7 +451,7 @@ mod tests {
                     ]),
                 }],
             }],
-            ..Scene::default()
+            ..SceneGraph::default()
         };
         scene.validate().unwrap();
         for m in animated_joint_matrices(&scene, 0, None, 0.0) {

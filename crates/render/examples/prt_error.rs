@@ -14,7 +14,9 @@
 //! with `b > 1 %` of the mean, and as RMS normalised by the mean.
 
 use prt_accel::{Backend, Bvh, Geometry};
-use prt_render::{EnvLight, RenderScene, VertexConfig, VertexLighting, luminance, vertex_radiance};
+use prt_render::{
+    EnvLight, PathTracerInputs, VertexConfig, VertexLighting, luminance, vertex_radiance,
+};
 use prt_scene::Material;
 use prt_transfer::{TransferConfig, TransferKind, bake_transfer, relight};
 
@@ -56,7 +58,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let nv = mesh.n_vertices();
     let quiet = |_: usize, _: usize| {};
     let run_ref = |light: &EnvLight, seed: u64| {
-        let scene = RenderScene {
+        let scene = PathTracerInputs {
             mesh: &mesh,
             accel: &accel,
             materials: &materials,

@@ -6,7 +6,7 @@
 //! - [`EnvLight`]: an environment map as a light: bilinear radiance, importance sampling by
 //!   a piecewise-constant distribution over texels with exact per-texel solid angles
 //!   (pbrt-v4 §12.5), [`EnvLight::sample`] / [`EnvLight::pdf`].
-//! - [`render_reference`] over a [`RenderScene`] with a [`PathConfig`]: unidirectional path
+//! - [`render_reference`] over a [`PathTracerInputs`] with a [`PathConfig`]: unidirectional path
 //!   tracing with Lambertian and modified-Phong materials (`prt_scene::Material`), next-event
 //!   estimation of the environment with multiple importance sampling against BSDF sampling
 //!   (power heuristic, Veach 1997 §9.2), Russian roulette, `max_depth` (1 = direct light
@@ -34,7 +34,7 @@ mod vertex;
 
 pub use camera::{CameraRig, frame_bounds};
 pub use envlight::{EnvLight, EnvSample, luminance};
-pub use pathtrace::{PathConfig, RenderScene, render_reference};
+pub use pathtrace::{PathConfig, PathTracerInputs, render_reference};
 pub use raster::{
     Background, Coverage, Fragment, GBuffer, RasterConfig, rasterize, render_raster, shade,
 };

@@ -15,7 +15,7 @@ use crate::envlight::EnvLight;
 /// What the path tracer renders: one mesh (possibly several objects appended), its
 /// acceleration structure, materials and the environment light.
 #[derive(Clone, Copy)]
-pub struct RenderScene<'a> {
+pub struct PathTracerInputs<'a> {
     /// Geometry and shading normals.
     pub mesh: &'a TriangleMesh,
     /// Built from `mesh.positions` and `mesh.triangles`.
@@ -84,7 +84,7 @@ pub(crate) struct SurfacePoint {
     pub material: Material,
 }
 
-impl RenderScene<'_> {
+impl PathTracerInputs<'_> {
     pub(crate) fn surface(&self, hit: &Hit, incoming_dir: Vec3) -> SurfacePoint {
         let t = self.mesh.triangles[hit.prim_idx as usize];
         let b = [1.0 - hit.uv.x - hit.uv.y, hit.uv.x, hit.uv.y];
@@ -127,7 +127,7 @@ impl RenderScene<'_> {
 /// `prev_pdf` is the BSDF density that generated `ray` (`None` for camera rays: an escape is
 /// counted with weight 1).
 pub(crate) fn li(
-    scene: &RenderScene<'_>,
+    scene: &PathTracerInputs<'_>,
     mut ray: Ray,
     first: Option<Hit>,
     mut prev_pdf: Option<f32>,
@@ -201,7 +201,7 @@ pub(crate) fn li(
 /// Renders the scene with the reference path tracer (see [`PathConfig`]), reporting
 /// `(rows done, rows)`; deterministic at any thread count.
 pub fn render_reference(
-    scene: &RenderScene<'_>,
+    scene: &PathTracerInputs<'_>,
     config: &PathConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> RgbImage {

@@ -5,7 +5,7 @@ use glam::Vec3;
 use prt_bake::{BakeSettings, Receivers, bake_items};
 use prt_geom::{Frame, Ray, lowdisc, sampling};
 
-use crate::pathtrace::{RenderScene, li};
+use crate::pathtrace::{PathTracerInputs, li};
 
 /// Which light reaches the vertices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,7 +59,7 @@ impl Default for VertexConfig {
 /// estimated from the cosine samples alone (`L_o(q) / n_cos`), path-traced from the hit `q`
 /// with `n_bounces` interactions. Reports `(vertices done, total)`.
 pub fn vertex_radiance(
-    scene: &RenderScene<'_>,
+    scene: &PathTracerInputs<'_>,
     n_vertices: usize,
     config: &VertexConfig,
     progress: &(dyn Fn(usize, usize) + Sync),

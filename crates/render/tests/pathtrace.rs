@@ -153,7 +153,7 @@ fn diffuse_sphere_under_constant_env_reflects_albedo_times_radiance() {
     let mesh = sphere(1.0, 16, 32);
     let (accel, materials) = white_sphere_scene(&mesh);
     let env = EnvLight::new(&EnvironmentMap::constant(32, 16, [2.0, 1.0, 0.5]));
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &mesh,
         accel: &accel,
         materials: &materials,
@@ -225,7 +225,7 @@ fn white_furnace_with_bounces_converges() {
     let mesh = sphere(1.0, 12, 24);
     let (accel, materials) = white_sphere_scene(&mesh);
     let env = EnvLight::new(&EnvironmentMap::constant(32, 16, [1.0; 3]));
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &mesh,
         accel: &accel,
         materials: &materials,
@@ -284,7 +284,7 @@ fn plane_under_constant_env_has_pi_l_irradiance_and_converges() {
     let accel = accel_of(&mesh);
     let materials = [Material::default()];
     let env_c = EnvLight::new(&EnvironmentMap::constant(16, 8, [3.0; 3]));
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &mesh,
         accel: &accel,
         materials: &materials,
@@ -307,7 +307,7 @@ fn plane_under_constant_env_has_pi_l_irradiance_and_converges() {
     // fine grid), compared with the estimates at increasing sample counts.
     let map = test_env();
     let env = EnvLight::new(&map);
-    let scene = RenderScene { env: &env, ..scene };
+    let scene = PathTracerInputs { env: &env, ..scene };
     let (gw, gh) = (1024u32, 512u32);
     let mut exact = 0.0f64;
     for j in 0..gh / 2 {
@@ -361,7 +361,7 @@ fn blocker_halves_and_shadows_are_consistent() {
         ..Material::default()
     }];
     let env = EnvLight::new(&EnvironmentMap::constant(16, 8, [1.0; 3]));
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &mesh,
         accel: &accel,
         materials: &materials,
@@ -414,7 +414,7 @@ fn render_is_identical_at_any_thread_count() {
         ..Material::default()
     }];
     let env = EnvLight::new(&test_env());
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &all,
         accel: &accel,
         materials: &materials,
@@ -491,7 +491,7 @@ fn vertex_ground_truth_is_identical_at_any_thread_count() {
     let accel = accel_of(&all);
     let materials = [Material::default()];
     let env = EnvLight::new(&test_env());
-    let scene = RenderScene {
+    let scene = PathTracerInputs {
         mesh: &all,
         accel: &accel,
         materials: &materials,

@@ -8,7 +8,7 @@ use std::f32::consts::TAU;
 
 use glam::{Affine3A, Quat, Vec3};
 
-use crate::{Material, Scene, SkinWeights, TriangleMesh};
+use crate::{Material, SceneGraph, SkinWeights, TriangleMesh};
 
 /// A dynamic scene: objects with their rest meshes, materials and motions.
 #[derive(Clone, Debug, Default)]
@@ -132,7 +132,7 @@ impl Motion {
 #[derive(Clone, Debug)]
 pub struct SkinnedRig {
     /// Joint nodes, skins and animations (meshes need not be kept).
-    pub skeleton: Scene,
+    pub skeleton: SceneGraph,
     /// Skin index in `skeleton.skins`.
     pub skin: usize,
     /// Animation index in `skeleton.animations`; `None` holds the rest pose.

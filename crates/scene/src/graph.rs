@@ -17,11 +17,11 @@ pub struct Node {
     pub rotation: Quat,
     /// Local scale.
     pub scale: Vec3,
-    /// Indices of child nodes in [`Scene::nodes`].
+    /// Indices of child nodes in [`SceneGraph::nodes`].
     pub children: Vec<usize>,
-    /// Index into [`Scene::meshes`] of the mesh this node instantiates.
+    /// Index into [`SceneGraph::meshes`] of the mesh this node instantiates.
     pub mesh: Option<usize>,
-    /// Index into [`Scene::skins`] of the skin deforming this node's mesh.
+    /// Index into [`SceneGraph::skins`] of the skin deforming this node's mesh.
     pub skin: Option<usize>,
 }
 
@@ -64,7 +64,7 @@ pub struct SceneMesh {
     pub mesh: TriangleMesh,
     /// Skinning weights, one entry per vertex of `mesh`, when the source has them.
     pub skin_weights: Option<SkinWeights>,
-    /// Index into [`Scene::materials`] (the first triangle primitive's material), if any.
+    /// Index into [`SceneGraph::materials`] (the first triangle primitive's material), if any.
     pub material: Option<usize>,
 }
 
@@ -118,7 +118,7 @@ pub enum ChannelValues {
 /// One animated property of one node.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AnimationChannel {
-    /// Target node index in [`Scene::nodes`].
+    /// Target node index in [`SceneGraph::nodes`].
     pub node: usize,
     /// Keyframe interpolation.
     pub interpolation: Interpolation,
@@ -230,7 +230,7 @@ impl Animation {
 
 /// A scene graph: nodes, the meshes they instantiate, skins and animations.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Scene {
+pub struct SceneGraph {
     /// All nodes.
     pub nodes: Vec<Node>,
     /// Root nodes of the displayed scene.
@@ -245,7 +245,7 @@ pub struct Scene {
     pub materials: Vec<crate::Material>,
 }
 
-impl Scene {
+impl SceneGraph {
     /// Checks indices (children, meshes, skins, joints, channel targets), that every node
     /// has at most one parent and the graph has no cycle, and that every mesh validates.
     pub fn validate(&self) -> Result<(), String> {
@@ -372,7 +372,7 @@ impl Scene {
     }
 
     /// World matrices (`world_from_node`) of all nodes for the given local transforms.
-    /// Nodes unreachable from [`Scene::roots`] are placed as if they were roots.
+    /// Nodes unreachable from [`SceneGraph::roots`] are placed as if they were roots.
     /// Assumes a valid (acyclic) graph.
     pub fn world_matrices_of(&self, nodes: &[Node]) -> Vec<Mat4> {
         let n = nodes.len();
@@ -418,7 +418,7 @@ mod tests {
     /// Single-precision round-off for a few matrix products.
     const TOL: f32 = 1e-5;
 
-    fn two_node_scene() -> Scene {
+    fn two_node_scene() -> SceneGraph {
         let parent = Node {
             translation: Vec3::new(1.0, 0.0, 0.0),
             children: vec![1],
@@ -439,11 +439,11 @@ mod tests {
                 values: ChannelValues::Translation(vec![Vec3::ZERO, Vec3::new(0.0, 0.0, 4.0)]),
             }],
         };
-        Scene {
+        SceneGraph {
             nodes: vec![parent, child],
             roots: vec![0],
             animations: vec![anim],
-            ..Scene::default()
+            ..SceneGraph::default()
         }
     }
 

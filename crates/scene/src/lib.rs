@@ -20,7 +20,7 @@
 //!   [`Material`], [`Motion`]: static, rigid [`RigidTrack`], skinned [`SkinnedRig`] or an
 //!   analytic [`WaveField`]); built by `prt-deform`'s demo scenes and
 //!   `prt_io::load_gltf_animated`, posed by `prt_deform::pose`.
-//! - Scene graph for glTF (the skeleton container of [`SkinnedRig`]): [`Scene`], [`Node`], [`SceneMesh`], [`SkinWeights`], [`Skin`],
+//! - Scene graph for glTF (the skeleton container of [`SkinnedRig`]): [`SceneGraph`], [`Node`], [`SceneMesh`], [`SkinWeights`], [`Skin`],
 //!   [`Animation`]; plus [`Camera`] and [`Material`].
 //!
 //! Conventions (fixed for the whole project): world space is right-handed with +Y up,
@@ -46,7 +46,7 @@ pub use envmap::{
     latlong_pixel_solid_angle, latlong_uv,
 };
 pub use graph::{
-    Animation, AnimationChannel, ChannelValues, Interpolation, Node, Scene, SceneMesh, Skin,
+    Animation, AnimationChannel, ChannelValues, Interpolation, Node, SceneGraph, SceneMesh, Skin,
     SkinWeights,
 };
 pub use ground::{

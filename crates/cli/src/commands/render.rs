@@ -11,7 +11,7 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry};
 use prt_render::{
-    Background, EnvLight, PathConfig, RasterConfig, RenderScene, frame_bounds, render_raster,
+    Background, EnvLight, PathConfig, PathTracerInputs, RasterConfig, frame_bounds, render_raster,
     render_reference,
 };
 use prt_scene::{Camera, EnvironmentMap, Material, MaterialKind, RgbImage, TriangleMesh};
@@ -131,7 +131,7 @@ pub struct Args {
 }
 
 /// A loaded scene: the mesh (with the ground plane appended when asked) and the light.
-pub struct LoadedScene {
+pub struct LoadedInputs {
     /// Mesh, then ground plane.
     pub mesh: TriangleMesh,
     /// Vertices of the mesh before the ground plane was appended.
@@ -157,7 +157,7 @@ fn layout(l: EnvLayout) -> prt_io::Layout {
 }
 
 /// Loads mesh and environment, appends the ground plane, builds the accel scene.
-pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
+pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedInputs> {
     let t0 = Instant::now();
     let mesh = super::common::load_mesh(&args.mesh).context("loading the mesh")?;
     let env = super::common::load_environment(&args.env, layout(args.env_layout))
@@ -196,7 +196,7 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
         env.height,
         t0.elapsed().as_secs_f64()
     );
-    Ok(LoadedScene {
+    Ok(LoadedInputs {
         mesh,
         n_mesh_vertices,
         bounds,
@@ -210,14 +210,14 @@ pub fn load_scene(args: &SceneArgs) -> anyhow::Result<LoadedScene> {
 /// ground counts whole, as the Mitsuba validation assumes).
 /// The default `rel` is `prt_scene::RAY_OFFSET_REL`, which makes this
 /// `prt_scene::ray_offset_for_bounds`; the floor is `prt_scene::RAY_OFFSET_MIN` either way.
-pub fn ray_offset(scene: &LoadedScene, rel: f32) -> f32 {
+pub fn ray_offset(scene: &LoadedInputs, rel: f32) -> f32 {
     let (lo, hi) = scene.bounds;
     (rel * (hi - lo).length()).max(prt_scene::RAY_OFFSET_MIN)
 }
 
 /// Bakes transfer vectors of `kind` over the whole scene mesh with a progress bar.
 pub fn bake(
-    scene: &LoadedScene,
+    scene: &LoadedInputs,
     args: &SceneArgs,
     kind: TransferKind,
     n_samples: u32,
@@ -409,7 +409,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 kind: MaterialKind::Diffuse,
                 ..Material::default()
             }];
-            let rs = RenderScene {
+            let rs = PathTracerInputs {
                 mesh: &scene.mesh,
                 accel: &scene.accel,
                 materials: &materials,

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use prt_render::{EnvLight, RenderScene, VertexConfig, VertexLighting, vertex_radiance};
+use prt_render::{EnvLight, PathTracerInputs, VertexConfig, VertexLighting, vertex_radiance};
 use prt_scene::{Material, MaterialKind};
 use prt_transfer::TransferKind;
 
@@ -103,7 +103,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 kind: MaterialKind::Diffuse,
                 ..Material::default()
             }];
-            let rs = RenderScene {
+            let rs = PathTracerInputs {
                 mesh: &scene.mesh,
                 accel: &scene.accel,
                 materials: &materials,
@@ -167,7 +167,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// The SHEXP family of `prt shade-vertices`: sphere-set blockers of the mesh itself.
 fn shexp_vertices(
     args: &Args,
-    scene: &super::render::LoadedScene,
+    scene: &super::render::LoadedInputs,
 ) -> anyhow::Result<Vec<[f32; 3]>> {
     use prt_sh::ExpMethod;
     use prt_shexp::{FrameContext, ShadeMethod, VisibilityMethod};
@@ -263,7 +263,7 @@ fn shexp_vertices(
 
 /// The mesh hash of the loaded mesh without the ground plane `--ground-plane` appends (its
 /// vertices and triangles come after the mesh's own).
-fn object_hash(scene: &super::render::LoadedScene) -> u64 {
+fn object_hash(scene: &super::render::LoadedInputs) -> u64 {
     let n = scene.n_mesh_vertices;
     let mut mesh = scene.mesh.clone();
     mesh.positions.truncate(n);

@@ -1,5 +1,5 @@
 //! glTF 2.0 (JSON `.gltf` with external or data-URI buffers, or binary `.glb`) through
-//! the `gltf` crate, into a [`prt_scene::Scene`]: nodes, meshes (all triangle
+//! the `gltf` crate, into a [`prt_scene::SceneGraph`]: nodes, meshes (all triangle
 //! primitives of a mesh merged), skins, animations and materials
 //! (`pbrMetallicRoughness.baseColorFactor` as albedo, `emissiveFactor` ×
 //! `KHR_materials_emissive_strength` as emission); and into the one animated scene model,
@@ -19,7 +19,7 @@ use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use prt_scene::{
     AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, Motion,
-    Node, PathInterpolation, RigidKey, RigidTrack, Scene, SceneMesh, SceneObject, Skin,
+    Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph, SceneMesh, SceneObject, Skin,
     SkinWeights, SkinnedRig, TriangleMesh,
 };
 
@@ -30,7 +30,7 @@ use crate::{IoError, Limits, guard, read_file};
 const SUPPORTED_EXTENSIONS: [&str; 1] = ["KHR_materials_emissive_strength"];
 
 /// Loads a glTF file and the external buffers it references (relative to its folder).
-pub(crate) fn load_scene_file(path: &Path, limits: &Limits) -> Result<Scene, IoError> {
+pub(crate) fn load_scene_file(path: &Path, limits: &Limits) -> Result<SceneGraph, IoError> {
     let bytes = read_file(path, limits)?;
     load_scene_bytes(&bytes, path.parent(), path, limits)
 }
@@ -42,7 +42,7 @@ pub(crate) fn load_scene_bytes(
     base_dir: Option<&Path>,
     path: &Path,
     limits: &Limits,
-) -> Result<Scene, IoError> {
+) -> Result<SceneGraph, IoError> {
     if bytes.starts_with(b"glTF") {
         // `gltf` subtracts the 12-byte header from the declared length unchecked.
         let declared = bytes
@@ -340,9 +340,9 @@ fn build_scene(
     buffers: &[Vec<u8>],
     path: &Path,
     limits: &Limits,
-) -> Result<Scene, IoError> {
+) -> Result<SceneGraph, IoError> {
     let get = |b: gltf::Buffer| buffers.get(b.index()).map(|v| v.as_slice());
-    let mut scene = Scene::default();
+    let mut scene = SceneGraph::default();
 
     for node in doc.nodes() {
         let (t, r, s) = node.transform().decomposed();
@@ -760,7 +760,7 @@ fn build_scene(
 
 /// All mesh instances of the scene at rest, transformed to world space and merged
 /// (normals by the inverse transpose; winding flipped under mirroring transforms).
-pub(crate) fn flatten(path: &Path, scene: &Scene) -> Result<RawMesh, IoError> {
+pub(crate) fn flatten(path: &Path, scene: &SceneGraph) -> Result<RawMesh, IoError> {
     let world = scene.world_matrices();
     let mut raw = RawMesh {
         positions: Vec::new(),
@@ -826,12 +826,15 @@ pub(crate) fn flatten(path: &Path, scene: &Scene) -> Result<RawMesh, IoError> {
 
 /// Loads a glTF 2.0 scene (`.gltf` or `.glb`): nodes, meshes in their local space,
 /// skins and animations.
-pub fn load_gltf_scene(path: impl AsRef<Path>) -> Result<Scene, IoError> {
+pub fn load_gltf_scene(path: impl AsRef<Path>) -> Result<SceneGraph, IoError> {
     load_gltf_scene_with(path, &Limits::default())
 }
 
 /// [`load_gltf_scene`] with explicit limits.
-pub fn load_gltf_scene_with(path: impl AsRef<Path>, limits: &Limits) -> Result<Scene, IoError> {
+pub fn load_gltf_scene_with(
+    path: impl AsRef<Path>,
+    limits: &Limits,
+) -> Result<SceneGraph, IoError> {
     load_scene_file(path.as_ref(), limits)
 }
 
@@ -841,7 +844,7 @@ pub fn load_gltf_scene_from_bytes(
     bytes: &[u8],
     path: &Path,
     limits: &Limits,
-) -> Result<Scene, IoError> {
+) -> Result<SceneGraph, IoError> {
     load_scene_bytes(bytes, None, path, limits)
 }
 
@@ -874,7 +877,7 @@ pub fn load_gltf_animated_from_bytes(
 /// Relative tolerance under which a scale counts as uniform.
 const TOL_UNIFORM_SCALE: f32 = 1e-4;
 
-fn animated_from_scene(scene: &Scene, path: &Path) -> Result<AnimatedScene, IoError> {
+fn animated_from_scene(scene: &SceneGraph, path: &Path) -> Result<AnimatedScene, IoError> {
     let mut parent = vec![None; scene.nodes.len()];
     for (i, n) in scene.nodes.iter().enumerate() {
         for &c in &n.children {
@@ -883,7 +886,7 @@ fn animated_from_scene(scene: &Scene, path: &Path) -> Result<AnimatedScene, IoEr
     }
     let world = scene.world_matrices();
     // The skeleton of skinned objects: the node graph without meshes and materials.
-    let skeleton = Scene {
+    let skeleton = SceneGraph {
         nodes: scene
             .nodes
             .iter()
@@ -992,7 +995,7 @@ fn transformed(mesh: &TriangleMesh, m: Mat4) -> TriangleMesh {
 /// Node `i` moved by animation `a` (through any node of `chain`, `i` and its ancestors) as
 /// a rigid track sampled at the channel times.
 fn rigid_object(
-    scene: &Scene,
+    scene: &SceneGraph,
     a: usize,
     i: usize,
     chain: &[usize],
