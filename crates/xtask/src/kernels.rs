@@ -53,9 +53,12 @@ fn kernel(n: usize, pairs: &[Pair], square: bool) -> String {
         w,
         "/// `out = {what}` for {n} bands (generated), on any [`ShLane`] type."
     );
-    // `#[inline]`, not `always`: the f32 dispatch of `TripleProduct::product` then stays a
-    // small match over calls, as with the f32 copies these kernels replaced.
-    let _ = writeln!(w, "#[inline]");
+    // Products of up to 4 bands are `#[inline(always)]`, as the lane kernels were before
+    // the f32 copies were dropped: the 8-lane product baseline of `prt bench shexp` runs
+    // 3-15 % slower on the bunny scene without it. The larger kernels stay `#[inline]`, so
+    // the f32 dispatch of `TripleProduct::product` stays a small match over calls.
+    let attr = if !square && n <= 4 { "#[inline(always)]" } else { "#[inline]" };
+    let _ = writeln!(w, "{attr}");
     if square {
         let _ = writeln!(
             w,

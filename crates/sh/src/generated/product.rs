@@ -6,7 +6,7 @@
 use crate::lanes::ShLane;
 
 /// `out = f * g` for 2 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_2<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
     let g: &[T; 4] = g[..4].try_into().unwrap();
     let f: &[T; 4] = f[..4].try_into().unwrap();
@@ -51,7 +51,7 @@ pub(crate) fn square_2<T: ShLane>(f: &[T], out: &mut [T]) {
 }
 
 /// `out = f * g` for 3 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_3<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
     let g: &[T; 9] = g[..9].try_into().unwrap();
     let f: &[T; 9] = f[..9].try_into().unwrap();
@@ -252,7 +252,7 @@ pub(crate) fn square_3<T: ShLane>(f: &[T], out: &mut [T]) {
 }
 
 /// `out = f * g` for 4 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_4<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
     let g: &[T; 16] = g[..16].try_into().unwrap();
     let f: &[T; 16] = f[..16].try_into().unwrap();
