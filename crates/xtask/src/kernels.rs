@@ -57,7 +57,11 @@ fn kernel(n: usize, pairs: &[Pair], square: bool) -> String {
     // the f32 copies were dropped: the 8-lane product baseline of `prt bench shexp` runs
     // 3-15 % slower on the bunny scene without it. The larger kernels stay `#[inline]`, so
     // the f32 dispatch of `TripleProduct::product` stays a small match over calls.
-    let attr = if !square && n <= 4 { "#[inline(always)]" } else { "#[inline]" };
+    let attr = if !square && n <= 4 {
+        "#[inline(always)]"
+    } else {
+        "#[inline]"
+    };
     let _ = writeln!(w, "{attr}");
     if square {
         let _ = writeln!(
