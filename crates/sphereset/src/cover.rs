@@ -96,12 +96,21 @@ impl CoverPoints {
 /// Whether sphere `s` holds the ball `(p, margin)` (for margin 0: contains `p`, exactly as
 /// [`crate::SphereSet::contains`] tests it).
 #[inline]
-fn holds(s: &Sphere, p: Vec3, margin: f32) -> bool {
+pub(crate) fn holds(s: &Sphere, p: Vec3, margin: f32) -> bool {
     if margin > 0.0 {
         needed(s, p, margin) <= s.radius
     } else {
         (p - s.center).length_squared() <= s.radius * s.radius
     }
+}
+
+/// The smallest radius of a sphere centred at `c` that [`holds`] the ball `(p, margin)`.
+pub(crate) fn needed_exact(c: Vec3, p: Vec3, margin: f32) -> f32 {
+    let mut r = needed(&Sphere::new(c, 0.0), p, margin);
+    while !holds(&Sphere::new(c, r), p, margin) {
+        r = r.next_up();
+    }
+    r
 }
 
 /// Grows spheres (radius > 0 only) so that every ball of `cover` lies in one sphere.

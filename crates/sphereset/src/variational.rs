@@ -402,10 +402,10 @@ fn initial_centers(pts: &[Vec3], n: usize, seed: u64) -> Vec<Vec3> {
 /// outside volume Σ Vol(S_s \ O).
 ///
 /// `progress(done, total)` is called after each iteration with `total = config.iterations`.
-/// The set may hold fewer than N spheres: the final shrink drops spheres that the others make
-/// redundant (the summed objective does not penalise spheres deep inside the object), and the
-/// re-seeding rounds keep a re-seeded set only when it lowers the outside volume. On the
-/// 75k-face bunny with N = 63 about 54 remain.
+/// The set holds exactly N spheres (N capped by the number of fitting points): the final
+/// shrink empties spheres that the others make redundant (the summed objective does not
+/// penalise spheres deep inside the object); they are re-seeded by splitting the sphere whose
+/// split lowers the outside volume most (see `fill_to`).
 ///
 /// Errors: no triangles, `n_spheres` of 0 or above [`MAX_SPHERES`], or no cell centre inside
 /// the mesh at `grid_resolution` (an open mesh, or one thinner than a cell).
@@ -543,5 +543,162 @@ pub fn fit_variational(
         }
     }
     spheres.retain(|s| s.radius > 0.0);
+    fill_to(&mut spheres, n, &cover_pts, &problem);
     Ok(SphereSet { spheres })
+}
+
+/// How many spheres of `spheres` hold each ball of `cover`.
+fn hold_counts(spheres: &[Sphere], cover: &CoverPoints) -> Vec<u16> {
+    cover
+        .points
+        .par_iter()
+        .zip(cover.margins.par_iter())
+        .map(|(p, m)| {
+            spheres
+                .iter()
+                .filter(|s| cover::holds(s, *p, *m))
+                .count()
+                .min(u16::MAX as usize) as u16
+        })
+        .collect()
+}
+
+/// Spheres ranked for a split in [`fill_to`]: the largest outside volumes.
+const SPLIT_CANDIDATES: usize = 8;
+
+/// Re-seeds the spheres that the final shrink emptied, so that the set holds exactly `n`
+/// (issue 8, item 7): while it holds fewer, the sphere whose split lowers the summed outside
+/// volume most (among the [`SPLIT_CANDIDATES`] with the largest outside volume) is replaced by
+/// two spheres that together hold every ball of `cover` that it alone held, so the union keeps
+/// covering `cover`; the other spheres then shrink again (which may empty one, refilled by the
+/// next round). When no split lowers the outside volume, a sphere of one grid cell around the
+/// deepest inside fitting point is added instead (no outside volume, E unchanged).
+fn fill_to(spheres: &mut Vec<Sphere>, n: usize, cover: &CoverPoints, problem: &Problem) {
+    let ov = |s: &Sphere| problem.outside_volume(s.center, s.radius);
+    for _ in 0..4 * n {
+        spheres.retain(|s| s.radius > 0.0);
+        if spheres.len() >= n {
+            return;
+        }
+        let count = hold_counts(spheres, cover);
+        let mut order: Vec<usize> = (0..spheres.len()).collect();
+        let losses: Vec<f64> = spheres.iter().map(ov).collect();
+        order.sort_by(|&a, &b| losses[b].total_cmp(&losses[a]).then(a.cmp(&b)));
+        let best = order
+            .iter()
+            .take(SPLIT_CANDIDATES)
+            .par_bridge()
+            .filter_map(|&i| {
+                let (a, b) = split_exclusive(&spheres[i], &count, cover, problem)?;
+                Some((ov(&a) + ov(&b) - losses[i], i, a, b))
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        match best {
+            Some((delta, i, a, b)) if delta < 0.0 => {
+                spheres[i] = a;
+                spheres.push(b);
+                let priority: Vec<f64> = spheres.iter().map(ov).collect();
+                cover::shrink(spheres, cover, &priority);
+            }
+            _ => break,
+        }
+    }
+    spheres.retain(|s| s.radius > 0.0);
+    // Fillers: spheres of one cell around the inside points farthest from every sphere centre
+    // that hold no outside volume (these only happen when no split helps).
+    let cell = problem.solid.grid.cell;
+    let inner = &problem.points[..problem.n_inner];
+    while spheres.len() < n {
+        let far = inner
+            .iter()
+            .copied()
+            .filter(|p| problem.outside_volume(*p, cell) <= 1e-3 * sphere_volume(cell as f64))
+            .max_by(|a, b| {
+                let d = |p: &Vec3| {
+                    spheres
+                        .iter()
+                        .map(|s| (*p - s.center).length_squared())
+                        .fold(f32::INFINITY, f32::min)
+                };
+                d(a).total_cmp(&d(b))
+            });
+        let Some(c) = far.or_else(|| inner.first().copied()) else {
+            return;
+        };
+        spheres.push(Sphere::new(c, 0.5 * cell));
+    }
+}
+
+/// Two spheres that hold every ball of `cover` held by `s` alone (`count == 1`): the balls
+/// split by 2-means seeded with their farthest pair, each half held by a sphere whose centre
+/// minimises its outside volume (Nelder–Mead, radius = the farthest ball); `None` when fewer
+/// than two balls are exclusive to `s`.
+fn split_exclusive(
+    s: &Sphere,
+    count: &[u16],
+    cover: &CoverPoints,
+    problem: &Problem,
+) -> Option<(Sphere, Sphere)> {
+    let own: Vec<(Vec3, f32)> = cover
+        .points
+        .par_iter()
+        .zip(cover.margins.par_iter())
+        .zip(count.par_iter())
+        .filter(|((p, m), c)| **c == 1 && cover::holds(s, **p, **m))
+        .map(|((p, m), _)| (*p, *m))
+        .collect();
+    if own.len() < 2 {
+        return None;
+    }
+    let farthest = |from: Vec3| {
+        own.iter()
+            .map(|o| o.0)
+            .max_by(|a, b| {
+                (*a - from)
+                    .length_squared()
+                    .total_cmp(&(*b - from).length_squared())
+            })
+            .unwrap_or(from)
+    };
+    let mut ca = farthest(s.center);
+    let mut cb = farthest(ca);
+    let mut side = vec![false; own.len()];
+    for _ in 0..8 {
+        let (mut sa, mut sb) = ((DVec3::ZERO, 0u64), (DVec3::ZERO, 0u64));
+        for (o, b) in own.iter().zip(side.iter_mut()) {
+            *b = (o.0 - cb).length_squared() < (o.0 - ca).length_squared();
+            let acc = if *b { &mut sb } else { &mut sa };
+            *acc = (acc.0 + o.0.as_dvec3(), acc.1 + 1);
+        }
+        if sa.1 == 0 || sb.1 == 0 {
+            return None;
+        }
+        ca = (sa.0 / sa.1 as f64).as_vec3();
+        cb = (sb.0 / sb.1 as f64).as_vec3();
+    }
+    let fit_half = |which: bool, start: Vec3| {
+        let half: Vec<(Vec3, f32)> = own
+            .iter()
+            .zip(&side)
+            .filter(|(_, b)| **b == which)
+            .map(|(o, _)| *o)
+            .collect();
+        let radius = |c: Vec3| {
+            half.iter()
+                .map(|(p, m)| cover::needed_exact(c, *p, *m))
+                .fold(0.0f32, f32::max)
+        };
+        let mut objective = |c: DVec3| {
+            let c = c.as_vec3();
+            problem.outside_volume(c, radius(c))
+        };
+        let step = (0.25 * radius(start)).max(problem.solid.grid.cell) as f64;
+        let (c, _) =
+            nelder_mead::minimize(&mut objective, start.as_dvec3(), step, problem.fit_evals);
+        let c = c.as_vec3();
+        Sphere::new(c, radius(c))
+    };
+    Some((fit_half(false, ca), fit_half(true, cb)))
 }

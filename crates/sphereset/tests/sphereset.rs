@@ -233,6 +233,7 @@ fn compare_methods(mesh: &TriangleMesh, n: usize, name: &str) {
         qo.surface_coverage
     );
     assert!(qv.error_union < qo.error_union, "{name}: {qv:?} vs {qo:?}");
+    assert_eq!(var.len(), n, "{name}: exactly N spheres");
     assert!(qv.error_summed >= qv.error_union - 1e-9);
     assert_eq!(qv.surface_coverage, 1.0, "{name}: {qv:?}");
     assert!(qv.interior_coverage > 0.9999, "{name}: {qv:?}");
@@ -246,6 +247,35 @@ fn variational_beats_octree_on_bunny_asset() {
 #[test]
 fn variational_beats_octree_on_elephant_asset() {
     compare_methods(&asset_mesh("elephant.off"), 32, "elephant");
+}
+
+/// E of the quick fits before collapsed spheres were re-seeded (they returned fewer spheres:
+/// bunny 56 of 63, elephant 62 of 63), measured at commit c80f4d4 with the same settings; the
+/// re-seeded sets must not be worse. The slack covers the printed rounding of those figures.
+const E_BEFORE_RESEED: [(&str, usize, f64); 4] = [
+    ("bunny_1839v.obj", 32, 0.315),
+    ("bunny_1839v.obj", 63, 0.2492),
+    ("elephant.off", 32, 0.985),
+    ("elephant.off", 63, 0.6791),
+];
+
+#[test]
+fn variational_returns_exactly_n_spheres_no_worse_than_before() {
+    for (name, n, e_before) in E_BEFORE_RESEED {
+        let mesh = asset_mesh(name);
+        let set = fit_variational(&mesh, &quick_config(n), &|_, _| {}).unwrap();
+        let q = evaluate(&mesh, &set, &EvalConfig::default());
+        println!(
+            "{name}, N = {n}: {} spheres, E = {:.4} (before {e_before})",
+            set.len(),
+            q.error_union
+        );
+        assert_eq!(set.len(), n, "{name}");
+        assert!(set.spheres.iter().all(|s| s.radius > 0.0), "{name}");
+        assert!(q.error_union <= e_before + 5e-4, "{name}, N = {n}: {q:?}");
+        assert_eq!(q.surface_coverage, 1.0, "{name}: {q:?}");
+        assert!(q.interior_coverage > 0.9999, "{name}: {q:?}");
+    }
 }
 
 #[test]
