@@ -17,7 +17,8 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-out="${PRT_VALIDATION_OUT:-$root/target/validation}"
+target_dir="${CARGO_TARGET_DIR:-$root/target}"
+out="${PRT_VALIDATION_OUT:-$target_dir/validation}"
 mkdir -p "$out"
 mitsuba_only=0
 [ "${1:-}" = "--mitsuba-only" ] && mitsuba_only=1
@@ -55,7 +56,7 @@ if [ $mitsuba_only = 0 ]; then
     else
         stamp "cargo build --release -p prt-cli"
         cargo build --release -p prt-cli
-        prt="$root/target/release/prt"
+        prt="$target_dir/release/prt"
     fi
     for sub in shade-vertices render; do
         if ! "$prt" "$sub" --help >/dev/null 2>&1; then
