@@ -17,7 +17,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Compare SH exponentiation methods (OL, HYB, PS*, exact) against the exact product of random blockers.
+    /// Compare SH exponentiation methods (OL, HYB, PS*-2, PS4 variants, exact) against the exact product of random blockers.
     ShReport(commands::sh_report::Args),
     /// SHEXP soft shadows on a built-in dynamic scene: PNG frames, timings, accuracy against ray tracing.
     Shexp(commands::shexp::Args),

@@ -13,7 +13,8 @@
 //! |---|---|---|
 //! | exact (eigen, f64) | [`exp_exact`] | one n²×n² eigen decomposition: reference only |
 //! | PS, `K` terms | [`exp_ps`] | `K − 1` products (Horner) |
-//! | PS*, `K` terms, `s` squarings | [`exp_ps_star`] | `K − 1` products + `s` squarings |
+//! | PS*-2 (the dissertation's, fig. 3.11), threshold `T` | [`exp_ps2`] | no products; `k = ⌈log₂(‖f̂‖/T)⌉` squarings |
+//! | PS*, `K` terms, `s` squarings (ours; `K = 4, s = 2` is `ps4-fixed2`) | [`exp_ps_star`] | `K − 1` products + `s` squarings |
 //! | OL | [`exp_ol`] | one norm, one table lookup, `n²` multiplies |
 //! | HYB, threshold `T` | [`exp_hyb`] | OL on `f̂/2^k` + `k = ⌈log₂(‖f̂‖/T)⌉` squarings |
 //!
@@ -95,6 +96,46 @@ pub fn log_exact(tp: &TripleProduct, g: &[f32], epsilon: f64) -> Vec<f32> {
         .collect()
 }
 
+/// The default threshold of [`exp_ps2`]: half of HYB's published 0.25.
+///
+/// Why half: the two-term series `u + x` is a worse linear approximation of `exp*(x)`
+/// than OL's optimal `a u + b x` at the same `‖x‖` (its error is the whole
+/// `x*x/2 + …` tail, ≈ `‖x‖²/2`), so it needs one more halving to reach HYB's accuracy.
+/// One more halving per receiver is also what the dissertation's fig. 3.11 counts
+/// (bunny, 63 spheres, 16,384 receivers): 45,518 PS*-2 squarings (2.78 per receiver)
+/// against 30,784 for HYB at `T = 0.25` (1.88 per receiver): +0.90 per receiver.
+pub const PS2_THRESHOLD: f32 = 0.125;
+
+/// PS*-2 as the dissertation defines it (fig. 3.11; the number after "PS" counts series
+/// terms: PS-21 has `#prod = 327,680 = 20 × 16,384`, one product per term beyond the
+/// first on 16,384 receivers): the **two-term** series `u + f̂/2^k` (the scaled `f̂` with
+/// the constant added to its DC only; no SH product at all) followed by `k` squarings,
+/// with `k` chosen per receiver from `‖f̂‖` by the same rule as HYB,
+/// `k = max(0, ⌈log₂(‖f̂‖/T)⌉)` ([`hyb_squarings`]), so that the series sees
+/// `‖f̂‖/2^k ≤ T`; then the exact DC factor `e^{f_0/√4π}`. This is
+/// `e^{f_0/√4π} (1 + f̂/2^k)^{*2^k}`, the compound-interest limit of `exp`.
+///
+/// The seed text of the dissertation (fig. 3.11, badly extracted) reads:
+/// "(b) PS-21(CPU) … (d) HYB(GPU) (e) PS*-2(CPU) / #prod=494,790; #prod=327,680; #prod=0;
+/// #prod=0; #prod=0; / #squares=0; #squares=0; #squares=0; #squares=30,784;
+/// #squares=45,518; / 2.47Hz 3.27Hz 90.4Hz 82.6Hz 7.53Hz" and "Bunny 63"; its
+/// scaling-and-squaring rule is not legible there beyond these counts, so the threshold
+/// rule is HYB's and its value [`PS2_THRESHOLD`] is chosen as stated there.
+pub fn exp_ps2(tp: &TripleProduct, f: &[f32], threshold: f32, out: &mut [f32]) {
+    let nc = n_coeffs(tp.n_bands());
+    let k = hyb_squarings(norm_without_dc(&f[..nc]), threshold);
+    let dc = (f[0] / SQRT_4PI as f32).exp();
+    let scale = 0.5f32.powi(k as i32);
+    out[0] = SQRT_4PI as f32;
+    for i in 1..nc {
+        out[i] = f[i] * scale;
+    }
+    tp.square_n_times(&mut out[..nc], k);
+    for c in &mut out[..nc] {
+        *c *= dc;
+    }
+}
+
 /// Product series with DC isolation: `e^{f_0/√4π} · Σ_{k<K} f̂^{*k}/k!`, evaluated by
 /// Horner's rule with `K − 1` products. Diverges quickly for large `‖f̂‖`; see
 /// [`exp_ps_star`]. `n_terms ≥ 1`.
@@ -102,8 +143,11 @@ pub fn exp_ps(tp: &TripleProduct, f: &[f32], n_terms: u32, out: &mut [f32]) {
     exp_ps_star(tp, f, n_terms, 0, out);
 }
 
-/// PS*: DC isolation, scaling `f̂ / 2^s`, a `K`-term product series, then `s`
-/// squarings: `exp*(f) = e^{f_0/√4π} (exp*(f̂/2^s))^{*2^s}`.
+/// PS* with a fixed squaring count (ours, not the dissertation's PS*-2, which is
+/// [`exp_ps2`]): DC isolation, scaling `f̂ / 2^s`, a `K`-term product series (`K − 1`
+/// products), then `s` squarings: `exp*(f) = e^{f_0/√4π} (exp*(f̂/2^s))^{*2^s}`.
+/// With `s` fixed the series sees `‖f̂‖/2^s` unbounded and diverges on heavily occluded
+/// receivers; [`ExpMethod::PsAdaptive`] picks `s` per receiver instead.
 pub fn exp_ps_star(tp: &TripleProduct, f: &[f32], n_terms: u32, n_squarings: u32, out: &mut [f32]) {
     let nc = n_coeffs(tp.n_bands());
     let mut x = [0.0f32; MAX_COEFFS];
@@ -207,16 +251,24 @@ pub enum ExpMethod {
         /// Series terms `K` (`K − 1` products).
         terms: u32,
     },
-    /// Product series with scaling and squaring.
+    /// PS*-2 of the dissertation (fig. 3.11, [`exp_ps2`]): the two-term series
+    /// `u + f̂/2^k`, no products, `k = ⌈log₂(‖f̂‖/T)⌉` squarings per receiver.
+    Ps2 {
+        /// `T` bounding the norm the series sees ([`PS2_THRESHOLD`] by default).
+        threshold: f32,
+    },
+    /// Product series with a fixed number of squarings (ours: `K = 4, s = 2` is
+    /// `ps4-fixed2`, not the dissertation's PS*-2, which is [`ExpMethod::Ps2`]).
     PsStar {
         /// Series terms `K`.
         terms: u32,
         /// Squarings `s`.
         squarings: u32,
     },
-    /// PS* with the squarings chosen per input like HYB's:
+    /// PS* (ours) with a `K`-term series and the squarings chosen per input like HYB's:
     /// `s = max(1, ⌈log₂(‖f̂‖/T)⌉)`, so that the series always sees `‖f̂‖/2^s ≤ T`.
-    /// Fixed-`s` PS* diverges on heavily occluded receivers; this does not.
+    /// Our fixed-`s` [`ExpMethod::PsStar`] diverges on heavily occluded receivers; this
+    /// does not.
     PsAdaptive {
         /// Series terms `K`.
         terms: u32,
@@ -226,15 +278,42 @@ pub enum ExpMethod {
 }
 
 impl ExpMethod {
-    /// A short label such as `HYB(T=0.25)` or `PS4+2sq` (no commas: labels go into CSV files).
+    /// A short label such as `HYB(T=0.25)`, `PS*-2(T=0.125)` or `PS4-fixed2` (no commas:
+    /// labels go into CSV files).
     pub fn label(&self) -> String {
         match *self {
             ExpMethod::Exact => "exact".into(),
             ExpMethod::Ol => "OL".into(),
             ExpMethod::Hyb { threshold } => format!("HYB(T={threshold})"),
             ExpMethod::Ps { terms } => format!("PS({terms})"),
-            ExpMethod::PsStar { terms, squarings } => format!("PS{terms}+{squarings}sq"),
+            ExpMethod::Ps2 { threshold } => format!("PS*-2(T={threshold})"),
+            ExpMethod::PsStar { terms, squarings } => format!("PS{terms}-fixed{squarings}"),
             ExpMethod::PsAdaptive { terms, threshold } => format!("PS{terms}+auto(T={threshold})"),
+        }
+    }
+
+    /// The squarings this method performs on the log vector `f` (per receiver).
+    pub fn squarings(&self, f: &[f32]) -> u32 {
+        match *self {
+            ExpMethod::Exact | ExpMethod::Ol | ExpMethod::Ps { .. } => 0,
+            ExpMethod::Hyb { threshold } | ExpMethod::Ps2 { threshold } => {
+                hyb_squarings(norm_without_dc(f), threshold)
+            }
+            ExpMethod::PsStar { squarings, .. } => squarings.min(MAX_SQUARINGS),
+            ExpMethod::PsAdaptive { threshold, .. } => {
+                hyb_squarings(norm_without_dc(f), threshold).max(1)
+            }
+        }
+    }
+
+    /// The SH products (not counting squarings) this method performs per receiver:
+    /// `K − 1` for the `K`-term series (fig. 3.11's `#prod` per receiver), 0 otherwise.
+    pub fn products(&self) -> u32 {
+        match *self {
+            ExpMethod::Ps { terms }
+            | ExpMethod::PsStar { terms, .. }
+            | ExpMethod::PsAdaptive { terms, .. } => terms.max(1) - 1,
+            _ => 0,
         }
     }
 }
@@ -284,6 +363,7 @@ impl Shexp {
                 exp_hyb(&self.ol_table, &self.tensor, f, threshold, out)
             }
             ExpMethod::Ps { terms } => exp_ps(&self.tensor, f, terms, out),
+            ExpMethod::Ps2 { threshold } => exp_ps2(&self.tensor, f, threshold, out),
             ExpMethod::PsStar { terms, squarings } => {
                 exp_ps_star(&self.tensor, f, terms, squarings, out)
             }

@@ -276,6 +276,9 @@ impl Default for CompareConfig {
                 Exact,
                 Ol,
                 Hyb { threshold: 0.25 },
+                Ps2 {
+                    threshold: crate::PS2_THRESHOLD,
+                },
                 PsStar {
                     terms: 4,
                     squarings: 2,

@@ -39,7 +39,7 @@
 //! | rotation | [`rotate`] | [`ShRotation`] (Ivanic–Ruedenberg), [`rotate_zonal`] |
 //! | zonal harmonics, windows | [`zonal`] | [`cap_visibility_zh`], [`clamped_cosine_zh`], [`phong_lobe_zh`], [`Window`] |
 //! | triple products | [`product`] | [`TripleProduct`]: `product`, `square`, `product_matrix` |
-//! | log and exp | [`exp`] | [`exp_exact`], [`log_exact`], [`exp_ps`], [`exp_ps_star`], [`exp_ol`], [`exp_hyb`], [`ExpMethod`], [`Shexp`] |
+//! | log and exp | [`exp`] | [`exp_exact`], [`log_exact`], [`exp_ps`], [`exp_ps2`], [`exp_ps_star`], [`exp_ol`], [`exp_hyb`], [`ExpMethod`], [`Shexp`] |
 //! | SHEXP tables | [`tables`] | [`LogCapTable`], [`OlTable`] |
 //! | linear algebra | [`linalg`] | [`linalg::symmetric_eigen`] (Jacobi, f64) |
 //!
@@ -72,8 +72,8 @@ pub mod zonal;
 
 pub use basis::{eval_basis, eval_basis_lanes, eval_basis_reference};
 pub use exp::{
-    ExpMethod, Shexp, exp_exact, exp_hyb, exp_ol, exp_ps, exp_ps_star, hyb_squarings, log_exact,
-    split_dc,
+    ExpMethod, PS2_THRESHOLD, Shexp, exp_exact, exp_hyb, exp_ol, exp_ps, exp_ps_star, exp_ps2,
+    hyb_squarings, log_exact, split_dc,
 };
 pub use light::ShLight;
 pub use product::TripleProduct;

@@ -1,13 +1,23 @@
 //! `shexp.md` test 10 on a reduced grid: random blocker sets against the exact product
-//! of their binary visibilities, for each way of approximating it. Asserts the
-//! published conclusions: log-space accumulation with exact or careful exponentiation
-//! (HYB, PS*) costs little accuracy over sequential products, while OL degrades as
-//! ‖f̂‖ grows.
+//! of their binary visibilities, for each way of approximating it.
+//!
+//! Blocker distribution (stated, since the figures depend on it): `K` caps per
+//! configuration, axes uniform over the upper hemisphere, half-angles uniform in
+//! 3°–30°, 8 configurations per `K` from seed 3, 4 bands, truth on a 160 × 320
+//! equal-area grid. The bounds are the figures this code measures there × 1.25 (the
+//! measured values in comments); the design note's test-10 table states no distribution
+//! and is not an oracle. Asserts also the conclusions that carry over: log-space
+//! accumulation with exact or careful exponentiation (HYB, PS*-2, PS4+auto) costs little
+//! accuracy over sequential products, while OL degrades as ‖f̂‖ grows.
 
 use prt_sh::{
     ExpMethod,
     experiment::{CompareConfig, compare_methods},
 };
+
+/// Slack on a figure measured here: another Rust toolchain or libm may move the sums a
+/// little; 25 % still separates the methods (OL is 1.7–2.2× the others).
+const TOL_MEASURED: f64 = 1.25;
 
 #[test]
 fn exponentiation_methods_against_exact_blocker_products() {
@@ -22,6 +32,9 @@ fn exponentiation_methods_against_exact_blocker_products() {
             ExpMethod::Exact,
             ExpMethod::Ol,
             ExpMethod::Hyb { threshold: 0.25 },
+            ExpMethod::Ps2 {
+                threshold: prt_sh::PS2_THRESHOLD,
+            },
             ExpMethod::PsAdaptive {
                 terms: 4,
                 threshold: 1.0,
@@ -38,25 +51,34 @@ fn exponentiation_methods_against_exact_blocker_products() {
                 .unwrap()
                 .coeff_error
         };
-        let (products, exact, ol, hyb, ps) = (
+        let (products, exact, ol, hyb, ps2, ps) = (
             err("products"),
             err("exact"),
             err("OL"),
             err("HYB(T=0.25)"),
+            err("PS*-2(T=0.125)"),
             err("PS4+auto(T=1)"),
         );
         println!(
-            "K={}: products {products:.4} exact {exact:.4} OL {ol:.4} HYB {hyb:.4} PS* {ps:.4}",
+            "K={}: products {products:.4} exact {exact:.4} OL {ol:.4} HYB {hyb:.4} PS*-2 {ps2:.4} PS4+auto {ps:.4}",
             row.n_blockers
         );
-        // The published table (K=8: 1.1%/1.1%/1.6%/1.2%; K=20: 4.5%/4.6%/6.8%/4.5%) at a
-        // heavier blocker distribution: the ratios are what carries over.
+        // Measured here: K=8 products 0.0309, exact 0.0332, OL 0.0537, HYB 0.0324,
+        // PS*-2 0.0330, PS4+auto 0.0332; K=20 products 0.0846, exact 0.0891, OL 0.1887,
+        // HYB 0.0880, PS*-2 0.0885, PS4+auto 0.0892.
+        let measured_products = if row.n_blockers == 8 { 0.0309 } else { 0.0846 };
         assert!(
-            products > 0.005 && products < 0.2,
-            "K={}: products {products}",
+            products > measured_products / TOL_MEASURED
+                && products < measured_products * TOL_MEASURED,
+            "K={}: products {products}, measured {measured_products}",
             row.n_blockers
         );
-        for (name, e) in [("exact", exact), ("HYB", hyb), ("PS*", ps)] {
+        for (name, e) in [
+            ("exact", exact),
+            ("HYB", hyb),
+            ("PS*-2", ps2),
+            ("PS4+auto", ps),
+        ] {
             assert!(
                 e <= 1.25 * products,
                 "K={}: {name} {e} vs products {products}",

@@ -408,3 +408,57 @@ fn ol_fallback_and_adaptive_ps_follow_the_norm() {
         );
     }
 }
+
+#[test]
+fn ps2_is_the_two_term_series_with_per_receiver_squarings() {
+    // Fig. 3.11's PS*-2: no products, k = ⌈log₂(‖f̂‖/T)⌉ squarings of u + f̂/2^k.
+    use prt_sh::{PS2_THRESHOLD, exp_ps2, hyb_squarings};
+    let ps2 = ExpMethod::Ps2 {
+        threshold: PS2_THRESHOLD,
+    };
+    assert_eq!(ps2.products(), 0);
+    assert_eq!(
+        ExpMethod::Ps { terms: 21 }.products(),
+        20,
+        "PS-21: 20 products"
+    );
+    let shexp = Shexp::new(4);
+    let mut rng = Rng(11);
+    for k in [1usize, 5, 20, 60] {
+        let mut f = vec![0.0f32; 16];
+        for _ in 0..k {
+            let d = rng.direction().map(|c| c as f32);
+            shexp
+                .log_table
+                .accumulate(d, rng.range(0.05, 0.5) as f32, None, &mut f);
+        }
+        let norm = norm_without_dc(&f);
+        let s = hyb_squarings(norm, PS2_THRESHOLD);
+        assert_eq!(ps2.squarings(&f), s);
+        // By hand: u + f̂/2^s, s squarings, the DC factor.
+        let mut by_hand = vec![0.0f32; 16];
+        by_hand[0] = SQRT_4PI as f32;
+        for i in 1..16 {
+            by_hand[i] = f[i] / 2f32.powi(s as i32);
+        }
+        shexp.tensor.square_n_times(&mut by_hand, s);
+        let dc = (f[0] / SQRT_4PI as f32).exp();
+        by_hand.iter_mut().for_each(|c| *c *= dc);
+        let mut a = vec![0.0f32; 16];
+        shexp.exp(ps2, &f, &mut a);
+        assert!(prt_sh::relative_error(&a, &by_hand) < 1e-6, "K={k}");
+        // Against the exact exponential: the error ~ ‖f̂‖²/2^(s+1) of (1 + x/2^s)^(2^s).
+        let exact = exp_exact(&shexp.tensor, &f);
+        let e = prt_sh::relative_error(&a, &exact);
+        println!("K={k} ‖f̂‖={norm:.3} s={s}: PS*-2 error {e:.5}");
+        assert!(e < 0.03, "K={k} ‖f̂‖={norm}: PS*-2 error {e}");
+        // A finer threshold converges to the exact exponential.
+        let mut fine = vec![0.0f32; 16];
+        exp_ps2(&shexp.tensor, &f, 1e-3, &mut fine);
+        let e_fine = prt_sh::relative_error(&fine, &exact);
+        assert!(
+            e_fine < 2e-3 && e_fine <= e + 1e-4,
+            "K={k}: T=1e-3 {e_fine}"
+        );
+    }
+}

@@ -183,6 +183,13 @@ pub struct AccuracyRow {
     pub rel_rms_vs_spheres: f64,
     /// `mean(method) / mean(mesh truth)`.
     pub mean_ratio_vs_mesh: f64,
+    /// The quadrature residual of `rel_rms_vs_mesh`: the truths this row involves
+    /// estimated again with half the nodes per axis ([`crate::truth::TruthConfig::halved`]),
+    /// their relative RMS change (root sum of squares over the truths involved).
+    /// Differences below it are not resolved.
+    pub noise_vs_mesh: f64,
+    /// The same for `rel_rms_vs_spheres`.
+    pub noise_vs_spheres: f64,
 }
 
 /// The methods [`ShexpScene::accuracy`] measures, in order (after the ray-cast sphere
@@ -192,6 +199,9 @@ pub fn accuracy_methods() -> Vec<ShadeMethod> {
     vec![
         ShadeMethod::Visibility(Products),
         ShadeMethod::Visibility(Shexp(ExpMethod::Exact)),
+        ShadeMethod::Visibility(Shexp(ExpMethod::Ps2 {
+            threshold: prt_sh::PS2_THRESHOLD,
+        })),
         ShadeMethod::Visibility(Shexp(ExpMethod::PsStar {
             terms: 4,
             squarings: 2,
@@ -210,7 +220,7 @@ pub fn accuracy_methods() -> Vec<ShadeMethod> {
 
 /// Short names of the shading methods (for command lines and viewers), with a one-line
 /// description each; [`method_by_name`] maps a name to its [`ShadeMethod`].
-pub const METHOD_NAMES: [(&str, &str); 9] = [
+pub const METHOD_NAMES: [(&str, &str); 10] = [
     ("ol", "SHEXP with the optimal linear exponentiation (OL)"),
     (
         "hyb",
@@ -221,12 +231,17 @@ pub const METHOD_NAMES: [(&str, &str); 9] = [
         "SHEXP with OL where |f| <= 1.5 and squaring beyond it (HYB, T = 1.5)",
     ),
     (
-        "ps",
-        "SHEXP with a 4-term product series and as many squarings as keep |f|/2^s <= 1 (PS*)",
+        "ps2",
+        "SHEXP with the dissertation's PS*-2: the two-term series 1 + f/2^k, no products, \
+         k squarings per receiver keeping |f|/2^k <= 0.125",
     ),
     (
-        "ps2",
-        "SHEXP with a 4-term product series and always 2 squarings (the paper's PS*-2)",
+        "ps",
+        "SHEXP with a 4-term product series and as many squarings as keep |f|/2^s <= 1 (ours)",
+    ),
+    (
+        "ps4-fixed2",
+        "SHEXP with a 4-term product series and always 2 squarings (ours, not the paper's PS*-2)",
     ),
     (
         "exact",
@@ -252,7 +267,10 @@ pub fn method_by_name(name: &str) -> Option<ShadeMethod> {
             terms: 4,
             threshold: 1.0,
         }),
-        "ps2" => shexp(ExpMethod::PsStar {
+        "ps2" => shexp(ExpMethod::Ps2 {
+            threshold: prt_sh::PS2_THRESHOLD,
+        }),
+        "ps4-fixed2" => shexp(ExpMethod::PsStar {
             terms: 4,
             squarings: 2,
         }),
@@ -651,8 +669,28 @@ impl ShexpScene {
                 / b.len() as f64;
             (mse.sqrt() / mean_b, mean_a / mean_b)
         };
+        // The residual of each deterministic rule: the same truth on the halved rule.
+        let half = config.halved();
+        let noise_mesh = stats(
+            &raytrace_mesh(&ctx.lighting, &accel, &positions, &normals, &half),
+            &truth_mesh,
+        )
+        .0;
+        let noise_spheres = stats(
+            &raytrace_spheres(&ctx.lighting, &positions, &normals, spheres, &half),
+            &truth_spheres,
+        )
+        .0;
+        let truncate = |c: &TruthConfig| -> Vec<[f32; 3]> {
+            let projected = projected_visibility(n_bands, &positions, &normals, spheres, c);
+            (0..positions.len())
+                .map(|i| ctx.lh.shade(normals[i], &projected[i]))
+                .collect()
+        };
+        let truncated = truncate(&config);
+        let noise_truncation = stats(&truncate(&half), &truncated).0;
         let mut rows = Vec::new();
-        let mut row = |label: String, values: &[[f32; 3]]| {
+        let mut row = |label: String, values: &[[f32; 3]], own_noise: f64| {
             let (vs_mesh, ratio) = stats(values, &truth_mesh);
             let (vs_spheres, _) = stats(values, &truth_spheres);
             rows.push(AccuracyRow {
@@ -660,32 +698,30 @@ impl ShexpScene {
                 rel_rms_vs_mesh: vs_mesh,
                 rel_rms_vs_spheres: vs_spheres,
                 mean_ratio_vs_mesh: ratio,
+                noise_vs_mesh: noise_mesh.hypot(own_noise),
+                noise_vs_spheres: noise_spheres.hypot(own_noise),
             });
         };
-        row("raytrace-spheres".into(), &truth_spheres);
-        let projected = projected_visibility(n_bands, &positions, &normals, spheres, &config);
-        let truncated: Vec<[f32; 3]> = (0..positions.len())
-            .map(|i| ctx.lh.shade(normals[i], &projected[i]))
-            .collect();
-        row("sh-truncation".into(), &truncated);
+        row("raytrace-spheres".into(), &truth_spheres, noise_spheres);
+        row("sh-truncation".into(), &truncated, noise_truncation);
         let hyb =
             ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb { threshold: 0.25 }));
         let mut v = vec![[0.0f32; 3]; positions.len()];
         for m in accuracy_methods() {
             shade(ctx, &m.into(), &positions, &normals, spheres, None, &mut v);
-            row(m.label(), &v);
+            row(m.label(), &v, 0.0);
             if m == hyb {
                 let tree = Shading {
                     method: m,
                     hierarchy: Some(HierarchyConfig::default()),
                 };
                 shade(ctx, &tree, &positions, &normals, spheres, None, &mut v);
-                row(format!("{}+tree", m.label()), &v);
+                row(format!("{}+tree", m.label()), &v, 0.0);
                 if self.selfvis.iter().any(Option::is_some) {
                     self.shade_sampled_with_self_visibility(
                         ctx, m, frame, &idx, &positions, &normals, &mut v,
                     );
-                    row(format!("{}+selfvis", m.label()), &v);
+                    row(format!("{}+selfvis", m.label()), &v, 0.0);
                 }
             }
         }

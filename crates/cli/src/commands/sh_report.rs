@@ -13,7 +13,8 @@ use std::io::Write;
 #[command(
     long_about = "For random sets of spherical blockers around one receiver, compares the SH \
 visibility from per-blocker sequential products and from log-space accumulation followed by one \
-exponentiation (exact eigen, OL, HYB, PS*) against the exact product of the binary visibilities, \
+exponentiation (exact eigen, OL, HYB, the dissertation's PS*-2 = two-term series with per-receiver squarings, \
+and our 4-term PS4-fixed2 and PS4+auto) against the exact product of the binary visibilities, \
 projected on a fine grid. Errors are relative L2 over the coefficients and relative error of the \
 shaded value under a sky light (1 above the horizon, 0.2 below) for normal +z; costs are medians \
 per receiver on one thread."
@@ -99,6 +100,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             ExpMethod::Ol,
             ExpMethod::Hyb {
                 threshold: args.hyb_threshold,
+            },
+            ExpMethod::Ps2 {
+                threshold: prt_sh::PS2_THRESHOLD,
             },
             ExpMethod::PsStar {
                 terms: 4,

@@ -32,7 +32,7 @@ pub enum VertexMethod {
     ShexpOl,
     /// SHEXP, OL with scaling and squaring (HYB, T = 0.25).
     ShexpHyb,
-    /// SHEXP, 4-term product series with adaptive squarings (PS*).
+    /// SHEXP, 4-term product series with adaptive squarings (ours; not the dissertation's PS*-2).
     ShexpPs,
     /// Sphere-set blockers, one SH product per sphere (shadow-fields baseline).
     ShexpProduct,
