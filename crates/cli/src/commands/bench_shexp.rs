@@ -245,6 +245,12 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             args.frames,
         ),
         (
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ps2 {
+                threshold: prt_sh::PS2_THRESHOLD,
+            })),
+            args.frames,
+        ),
+        (
             ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::PsStar {
                 terms: 4,
                 squarings: 2,
@@ -312,6 +318,35 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         "products (scalar, one receiver at a time)".to_string(),
         times[times.len() / 2],
     );
+    // Squarings per receiver at frame 0 (the dissertation's fig. 3.11 counts them: HYB
+    // 30,784 and PS*-2 45,518 on 16,384 bunny receivers, 1.88 and 2.78 per receiver).
+    {
+        let spheres = pose(0);
+        let nc = n_coeffs(args.bands);
+        let counted = [
+            ExpMethod::Hyb { threshold: 0.25 },
+            ExpMethod::Ps2 {
+                threshold: prt_sh::PS2_THRESHOLD,
+            },
+        ];
+        let mut totals = [0u64; 2];
+        let mut f = [0.0f32; prt_sh::MAX_COEFFS];
+        for (p, nrm) in positions.iter().zip(&normals) {
+            prt_shexp::receiver::accumulate_log(&ctx.shexp, *p, *nrm, &spheres, &mut f);
+            for (t, m) in totals.iter_mut().zip(&counted) {
+                *t += u64::from(m.squarings(&f[..nc]));
+            }
+        }
+        println!(
+            "squarings per receiver at frame 0: {} {:.2} ({} in all), {} {:.2} ({} in all)",
+            counted[0].label(),
+            totals[0] as f64 / n.max(1) as f64,
+            totals[0],
+            counted[1].label(),
+            totals[1] as f64 / n.max(1) as f64,
+            totals[1]
+        );
+    }
     // Hierarchical culling: tree build, cluster cuts and ratio vectors every frame.
     let hierarchy = prt_shexp::hierarchy::HierarchyConfig::default();
     let mut times = Vec::new();
