@@ -46,8 +46,8 @@ pub use rigid::{
     max_stretch, transform_mesh, transform_normals, transform_points, transform_spheres,
 };
 pub use scenes::{
-    BendConfig, DEMO_MESHES, MovingObjectsConfig, add_ground, bending, capsule_mesh, chain_weights,
-    moving_objects, mvc_deform, normalize_on_ground,
+    BendConfig, DEMO_MESHES, DemoScene, MovingObjectsConfig, add_ground, bending, capsule_mesh,
+    chain_weights, moving_objects, mvc_deform, normalize_on_ground,
 };
 pub use skin::{
     Neighbourhood, SkinnedPoints, animated_joint_matrices, bind_points_to_skin, joints_to_affine,

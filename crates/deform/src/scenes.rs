@@ -4,7 +4,8 @@
 //! - [`moving_objects`]: several meshes moving rigidly over a ground grid on smooth
 //!   periodic paths (one hops and spins in the centre, the others orbit).
 //! - [`bending`]: a mesh skinned procedurally to a bone chain along its longest axis
-//!   (smooth falloff weights), swaying back and forth.
+//!   (smooth falloff weights): a rigid root bone (the body) and bones above it that curl
+//!   about the shortest axis like a trunk.
 //! - [`mvc_deform`]: a mesh deformed without a skeleton by an analytic twist-and-wave field;
 //!   points (sphere centres) are carried by mean value coordinates bound to the mesh.
 //!
@@ -187,6 +188,50 @@ pub fn moving_objects(
     }
 }
 
+/// The scenes of the `prt shexp` demo.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DemoScene {
+    /// [`moving_objects`] of the three demo meshes on closer orbits (they shadow each
+    /// other), the centre object spinning on the ground instead of hopping.
+    MovingObjects,
+    /// [`bending`] of the elephant: its raised trunk curls.
+    Bending,
+    /// [`mvc_deform`] of the elephant.
+    MvcDeform,
+}
+
+impl DemoScene {
+    /// The file names (under `assets/meshes/`) of the meshes the scene is built from.
+    pub fn mesh_files(self) -> &'static [&'static str] {
+        match self {
+            DemoScene::MovingObjects => &["bunny_1839v.obj", "teapot_792v.obj", "elephant.off"],
+            DemoScene::Bending | DemoScene::MvcDeform => &["elephant.off"],
+        }
+    }
+
+    /// The scene from the loaded [`DemoScene::mesh_files`] (`(name, mesh)`, same order);
+    /// scenes of one object get a 128-cell ground ([`add_ground`]).
+    pub fn build(self, meshes: &[(String, TriangleMesh)]) -> AnimatedScene {
+        let first = || meshes.first().map(|m| (m.0.as_str(), &m.1));
+        let mut scene = match (self, first()) {
+            (DemoScene::MovingObjects, _) | (_, None) => moving_objects(
+                meshes,
+                &MovingObjectsConfig {
+                    object_size: 0.75,
+                    orbit_step: 1.1,
+                    hop_height: 0.0,
+                    ground_cells: 96,
+                    ..MovingObjectsConfig::default()
+                },
+            ),
+            (DemoScene::Bending, Some((n, m))) => bending(n, m, &BendConfig::default()),
+            (DemoScene::MvcDeform, Some((n, m))) => mvc_deform(n, m, &BendConfig::default()),
+        };
+        add_ground(&mut scene, 128);
+        scene
+    }
+}
+
 /// Adds a ground to a scene that has no static object: a [`prt_scene::ground_grid`] in the
 /// plane y = 0 of half side 1.5 × the first object's largest extent, `n_cells²` quads
 /// (the demos put meshes on the ground with [`normalize_on_ground`]). Returns whether it did.
@@ -221,16 +266,20 @@ pub struct BendConfig {
     pub blend: f32,
     /// Period in seconds.
     pub period: f32,
+    /// Fraction of the chain's length, from its base, that the rigid root bone covers in
+    /// [`bending`] (the body; the bones above it curl like a trunk). [`mvc_deform`] ignores it.
+    pub root_fraction: f32,
 }
 
 impl Default for BendConfig {
     fn default() -> Self {
         Self {
             size: 1.0,
-            n_bones: 3,
+            n_bones: 4,
             max_angle_deg: 20.0,
             blend: 0.6,
             period: 4.0,
+            root_fraction: 0.55,
         }
     }
 }
@@ -262,13 +311,26 @@ pub fn chain_weights(
     blend: f32,
 ) -> SkinWeights {
     let n = n.max(1);
+    chain_weights_at(
+        positions
+            .iter()
+            .map(|&p| (p - start).dot(axis) / length * n as f32),
+        n,
+        blend,
+    )
+}
+
+/// [`chain_weights`] from each vertex's chain parameter `u ∈ [0, n]` (bone `k` covers
+/// `[k, k + 1]`).
+fn chain_weights_at(u: impl Iterator<Item = f32>, n: usize, blend: f32) -> SkinWeights {
+    let n = n.max(1);
     let blend = blend.clamp(1e-3, 1.0);
     let mut out = SkinWeights {
-        joints: Vec::with_capacity(positions.len()),
-        weights: Vec::with_capacity(positions.len()),
+        joints: Vec::new(),
+        weights: Vec::new(),
     };
-    for &p in positions {
-        let u = ((p - start).dot(axis) / length * n as f32).clamp(0.0, n as f32);
+    for u in u {
+        let u = u.clamp(0.0, n as f32);
         if n == 1 {
             out.joints.push([0, 0, 0, 0]);
             out.weights.push([1.0, 0.0, 0.0, 0.0]);
@@ -283,36 +345,89 @@ pub fn chain_weights(
     out
 }
 
-/// A mesh skinned to a chain of `cfg.n_bones` bones along its longest axis, swaying
-/// back and forth about its second-longest axis (each joint rotating by
-/// `max_angle · sin(2π t/T − 0.6 k)`, a slight lag up the chain). The first bone's root
-/// stays fixed, so a mesh standing on the ground keeps its base there. The skeleton is a
+/// The centroid of the vertices within `half_width` of the plane `s = (p − start)·axis`
+/// (projected into that plane), or the point on the axis when none is that close.
+fn slice_centroid(positions: &[Vec3], start: Vec3, axis: Vec3, s: f32, half_width: f32) -> Vec3 {
+    let (sum, n) = positions
+        .iter()
+        .filter(|p| ((**p - start).dot(axis) - s).abs() <= half_width)
+        .fold((Vec3::ZERO, 0u32), |(acc, n), p| (acc + *p, n + 1));
+    let on_axis = start + axis * s;
+    if n == 0 {
+        return on_axis;
+    }
+    let c = sum / n as f32;
+    c - axis * (c - start).dot(axis) + axis * s
+}
+
+/// A mesh skinned to a chain of `cfg.n_bones` bones along its longest axis, bending like a
+/// trunk: the root bone (the first `root_fraction` of the chain from its base: the body)
+/// stays fixed, so a mesh standing on the ground keeps its feet there, and the bones above
+/// it curl about the mesh's shortest axis, each joint by `max_angle · (1 − cos(2π t/T −
+/// 0.5 k))/2` (one way and back, a slight lag up the chain; a curl, not a sway about the
+/// chain's own axis). Joints sit at the centroids of the vertex slices at their heights, so
+/// the chain follows the limb (for the elephant, its raised trunk). The skeleton is a
 /// glTF-model [`SceneGraph`] with a looping animation, posed by
 /// [`crate::animated_joint_matrices`] like a loaded glTF skin.
 pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedScene {
     let rest = normalize_on_ground(mesh, cfg.size);
-    let (a, b, lo, hi) = principal_axes(&rest);
-    let axis = Vec3::AXES[a];
-    let bend_axis = Vec3::AXES[b];
-    let length = hi[a] - lo[a];
+    let (lo, hi) = rest.bounding_box().unwrap_or((Vec3::ZERO, Vec3::ONE));
+    let e = hi - lo;
+    let mut ax = [0usize, 1, 2];
+    ax.sort_by(|&a, &b| e[b].total_cmp(&e[a]));
+    let axis = Vec3::AXES[ax[0]];
+    let bend_axis = Vec3::AXES[ax[2]];
+    let length = e[ax[0]];
     let mut start = (lo + hi) / 2.0;
-    start[a] = lo[a];
+    start[ax[0]] = lo[ax[0]];
     let n = cfg.n_bones.max(1);
-    let weights = chain_weights(&rest.positions, start, axis, length, n, cfg.blend);
-    let bone = axis * (length / n as f32);
+    let f = if n > 1 {
+        cfg.root_fraction.clamp(0.05, 0.95)
+    } else {
+        1.0
+    };
+    // Joint k ≥ 1 at chain parameter f + (1 − f)(k − 1)/(n − 1).
+    let joint_s = |k: usize| {
+        if k == 0 {
+            0.0
+        } else {
+            length * (f + (1.0 - f) * (k - 1) as f32 / (n - 1).max(1) as f32)
+        }
+    };
+    let joints: Vec<Vec3> = (0..n)
+        .map(|k| {
+            if k == 0 {
+                start
+            } else {
+                slice_centroid(&rest.positions, start, axis, joint_s(k), 0.03 * length)
+            }
+        })
+        .collect();
+    // Chain parameter u ∈ [0, n]: the root bone covers [0, f], the others share the rest.
+    let u_of = |p: Vec3| {
+        let s = ((p - start).dot(axis) / length).clamp(0.0, 1.0);
+        if n == 1 || s <= f {
+            s / f
+        } else {
+            1.0 + (s - f) / (1.0 - f) * (n - 1) as f32
+        }
+    };
+    let weights = chain_weights_at(rest.positions.iter().map(|&p| u_of(p)), n, cfg.blend);
     let mut nodes = Vec::new();
     for k in 0..n {
         nodes.push(Node {
             name: Some(format!("bone{k}")),
-            translation: if k == 0 { start } else { bone },
+            translation: if k == 0 {
+                joints[0]
+            } else {
+                joints[k] - joints[k - 1]
+            },
             children: if k + 1 < n { vec![k + 1] } else { vec![] },
             ..Node::default()
         });
     }
-    // Rest world matrices are pure translations start + k·bone.
-    let inverse_bind_matrices = (0..n)
-        .map(|k| Mat4::from_translation(-(start + bone * k as f32)))
-        .collect();
+    // Rest world matrices are pure translations to the joints.
+    let inverse_bind_matrices = joints.iter().map(|j| Mat4::from_translation(-*j)).collect();
     let n_keys = TRACK_KEYS;
     let times: Vec<f32> = (0..=n_keys)
         .map(|i| cfg.period * i as f32 / n_keys as f32)
@@ -327,7 +442,8 @@ pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedSce
                     .iter()
                     .map(|&t| {
                         let ang = cfg.max_angle_deg.to_radians()
-                            * (TAU * t / cfg.period - 0.6 * k as f32).sin();
+                            * 0.5
+                            * (1.0 - (TAU * t / cfg.period - 0.5 * (k - 1) as f32).cos());
                         Quat::from_axis_angle(bend_axis, ang)
                     })
                     .collect(),
@@ -343,7 +459,7 @@ pub fn bending(name: &str, mesh: &TriangleMesh, cfg: &BendConfig) -> AnimatedSce
             inverse_bind_matrices,
         }],
         animations: vec![Animation {
-            name: Some("sway".into()),
+            name: Some("curl".into()),
             channels,
         }],
         ..SceneGraph::default()

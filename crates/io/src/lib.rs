@@ -9,7 +9,7 @@
 //! | an animated scene (objects, materials, motions) | [`load_gltf_animated`] | `.gltf`, `.glb` |
 //! | an environment map, as lat-long | [`load_environment`], [`load_environment_with`] ([`EnvLoadOptions`], [`Layout`]), [`load_environment_cube_faces`] | OpenEXR (DWAA/DWAB included, `exr` ≥ 1.74) and Radiance `.hdr` (`image`), in lat-long, angular probe, vertical cross, cube strip or six files |
 //! | a raw float image | [`load_rgb_image`] | OpenEXR, Radiance `.hdr` |
-//! | output | [`write_png_srgb`], [`write_exr`], [`write_hdr`], [`write_obj`], [`write_atomically`] | all atomic: temporary file, then rename; symlinks written through, devices and FIFOs refused; [`remove_temporary_files`] for signal handlers |
+//! | output | [`write_png_srgb`], [`write_apng_srgb`] (animated), [`write_exr`], [`write_hdr`], [`write_obj`], [`write_atomically`] | all atomic: temporary file, then rename; symlinks written through, devices and FIFOs refused; [`remove_temporary_files`] for signal handlers |
 //! | a bake archive | [`write_archive`], [`read_archive`], [`merge_archives`], [`mesh_hash`], [`write_sphere_json`] | safetensors + a checksummed, versioned header ([`archive`](crate::archive) module docs) |
 //!
 //! Every loader also has a `*_from_bytes` form, used by the fuzz tests.
@@ -91,7 +91,8 @@ pub use mesh::{
 };
 pub use write::{
     ImageView, PAUSE_ENV, linear_to_srgb, live_temporary_files, remove_stale_temporaries,
-    remove_temporary_files, write_atomically, write_exr, write_hdr, write_obj, write_png_srgb,
+    remove_temporary_files, write_apng_srgb, write_atomically, write_exr, write_hdr, write_obj,
+    write_png_srgb,
 };
 
 pub(crate) use error::guard;

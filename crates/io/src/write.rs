@@ -311,6 +311,59 @@ pub fn write_png_srgb<'a>(
     })
 }
 
+/// Writes an animated 8-bit sRGB PNG (APNG, looping forever) of `frames`, each shown for
+/// `1 / fps` seconds, encoded as [`write_png_srgb`] encodes one image; viewers without APNG
+/// support show the first frame. All frames must have the first one's size; at least one
+/// frame, `fps` in `1..=1000`.
+pub fn write_apng_srgb(
+    path: impl AsRef<Path>,
+    frames: &[ImageView<'_>],
+    fps: u16,
+) -> Result<(), IoError> {
+    let path = path.as_ref();
+    let first = frames
+        .first()
+        .ok_or_else(|| IoError::invalid(path, "an animation needs at least one frame"))?;
+    if !(1..=1000).contains(&fps) {
+        return Err(IoError::invalid(
+            path,
+            format!("frame rate {fps} is outside 1..=1000"),
+        ));
+    }
+    for (k, f) in frames.iter().enumerate() {
+        f.check(path)?;
+        if (f.width, f.height) != (first.width, first.height) {
+            return Err(IoError::invalid(
+                path,
+                format!(
+                    "frame {k} is {}x{}, frame 0 is {}x{}",
+                    f.width, f.height, first.width, first.height
+                ),
+            ));
+        }
+    }
+    let n = u32::try_from(frames.len())
+        .map_err(|_| IoError::invalid(path, "too many frames for an APNG"))?;
+    let png_err = |e: png::EncodingError| IoError::invalid(path, format!("apng encoding: {e}"));
+    write_atomically(path, |w| {
+        let mut enc = png::Encoder::new(w, first.width, first.height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_animated(n, 0).map_err(png_err)?;
+        enc.set_frame_delay(1, fps).map_err(png_err)?;
+        let mut writer = enc.write_header().map_err(png_err)?;
+        for f in frames {
+            let bytes: Vec<u8> = f
+                .texels
+                .iter()
+                .flat_map(|t| t.map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
+                .collect();
+            writer.write_image_data(&bytes).map_err(png_err)?;
+        }
+        writer.finish().map_err(png_err)
+    })
+}
+
 /// Writes a float32 RGB OpenEXR file with lossless ZIP compression.
 pub fn write_exr<'a>(
     path: impl AsRef<Path>,

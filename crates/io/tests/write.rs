@@ -179,3 +179,49 @@ fn a_failed_write_leaves_nothing() {
     assert!(r.is_err());
     assert!(names(&dir).is_empty(), "{:?}", names(&dir));
 }
+
+#[test]
+fn apng_has_every_frame_and_refuses_mixed_sizes() {
+    let dir = std::env::temp_dir().join(format!("prt-io-apng-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("anim.png");
+    let frames: Vec<Vec<[f32; 3]>> = (0..3).map(|k| vec![[k as f32 / 2.0; 3]; 4 * 2]).collect();
+    let views: Vec<prt_io::ImageView> = frames
+        .iter()
+        .map(|t| prt_io::ImageView {
+            width: 4,
+            height: 2,
+            texels: t,
+        })
+        .collect();
+    prt_io::write_apng_srgb(&path, &views, 12).unwrap();
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let actl = reader.info().animation_control.unwrap();
+    assert_eq!((actl.num_frames, actl.num_plays), (3, 0));
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    let mut firsts = Vec::new();
+    for _ in 0..3 {
+        reader.next_frame(&mut buf).unwrap();
+        firsts.push(buf[0]);
+    }
+    // sRGB of 0, 0.5 and 1.
+    assert_eq!(firsts, [0, 188, 255]);
+    // A frame of another size: refused, the earlier file kept, no temporary left.
+    let bad = [
+        views[0],
+        prt_io::ImageView {
+            width: 2,
+            height: 4,
+            texels: &frames[1],
+        },
+    ];
+    let err = prt_io::write_apng_srgb(&path, &bad, 12).unwrap_err();
+    assert_eq!(err.kind(), ErrorKind::Invalid, "{err}");
+    assert!(err.to_string().contains("frame 1"), "{err}");
+    assert_eq!(names(&dir), ["anim.png"]);
+    assert!(prt_io::write_apng_srgb(dir.join("none.png"), &[], 12).is_err());
+    assert_eq!(names(&dir), ["anim.png"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -85,6 +85,12 @@ impl CameraRig {
 /// direction `normalize(0, 0.25, 1)` (front, slightly above), far enough that the box's
 /// bounding sphere fits the smaller field of view with 5 % margin.
 pub fn frame_bounds(bounds: (Vec3, Vec3), vfov_deg: f32, aspect: f32) -> Camera {
+    frame_bounds_from(bounds, vfov_deg, aspect, Vec3::new(0.0, 0.25, 1.0))
+}
+
+/// [`frame_bounds`] seen from the direction `from` (towards the eye from the box centre,
+/// normalised here; +Z when zero), e.g. `(0, 0.75, 1)` for a view from above.
+pub fn frame_bounds_from(bounds: (Vec3, Vec3), vfov_deg: f32, aspect: f32, from: Vec3) -> Camera {
     let (lo, hi) = bounds;
     let centre = 0.5 * (lo + hi);
     let radius = (0.5 * (hi - lo).length()).max(1e-6);
@@ -92,7 +98,7 @@ pub fn frame_bounds(bounds: (Vec3, Vec3), vfov_deg: f32, aspect: f32) -> Camera 
     let half_x = (half_y.tan() * aspect).atan();
     let half = half_y.min(half_x);
     let distance = 1.05 * radius / half.sin();
-    let dir = Vec3::new(0.0, 0.25, 1.0).normalize();
+    let dir = from.normalize_or(Vec3::Z);
     Camera {
         eye: centre + dir * distance,
         target: centre,

@@ -17,7 +17,7 @@
 //!   ground truth that PRT bakes are compared with.
 //! - [`rasterize`], [`shade`], [`render_raster`]: z-buffer, near-plane clipping,
 //!   perspective-correct barycentrics, a per-pixel shading hook receiving a [`Fragment`],
-//!   environment background, supersampling; [`expose`] and [`to_srgb8`] for display.
+//!   environment background, supersampling; [`expose`], [`tone_map`] and [`to_srgb8`] for display.
 //! - [`CameraRig`] (the one camera model of both renderers) and [`frame_bounds`] (a default
 //!   camera for a bounding box).
 //!
@@ -32,13 +32,13 @@ mod raster;
 mod tonemap;
 mod vertex;
 
-pub use camera::{CameraRig, frame_bounds};
+pub use camera::{CameraRig, frame_bounds, frame_bounds_from};
 pub use envlight::{EnvLight, EnvSample, luminance};
 pub use pathtrace::{PathConfig, PathTracerInputs, render_reference};
 pub use raster::{
     Background, Coverage, Fragment, GBuffer, RasterConfig, rasterize, render_raster, shade,
 };
-pub use tonemap::{expose, linear_to_srgb, to_srgb8};
+pub use tonemap::{expose, linear_to_srgb, to_srgb8, tone_map};
 pub use vertex::{VertexConfig, VertexLighting, vertex_radiance};
 
 /// BSDF evaluation and sampling (exposed for tests and other renderers).

@@ -16,6 +16,19 @@ pub fn expose(image: &RgbImage, exposure_ev: f32) -> RgbImage {
     }
 }
 
+/// The image scaled by `2^exposure_ev`, then tone-mapped per channel by the extended
+/// Reinhard curve `x (1 + x / w²) / (1 + x)` with white point `w` (maps `w` to 1; below
+/// about 0.2 nearly linear), so bright regions (a lit sky in the background) roll off
+/// instead of clipping. NaN and negative values become 0.
+pub fn tone_map(image: &RgbImage, exposure_ev: f32, white: f32) -> RgbImage {
+    let w2 = (white * white).max(1e-6);
+    let mut out = expose(image, exposure_ev);
+    for t in &mut out.texels {
+        *t = t.map(|x| x * (1.0 + x / w2) / (1.0 + x));
+    }
+    out
+}
+
 /// The sRGB transfer function (IEC 61966-2-1) of a linear value clamped to `[0, 1]`.
 #[inline]
 pub fn linear_to_srgb(x: f32) -> f32 {
