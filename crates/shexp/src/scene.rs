@@ -190,6 +190,9 @@ pub struct AccuracyRow {
     pub noise_vs_mesh: f64,
     /// The same for `rel_rms_vs_spheres`.
     pub noise_vs_spheres: f64,
+    /// The receivers the truth was measured on (every k-th vertex; the true count, not
+    /// [`TruthSettings::receivers`]).
+    pub n_receivers: usize,
 }
 
 /// The methods [`ShexpScene::accuracy`] measures, in order (after the ray-cast sphere
@@ -700,6 +703,7 @@ impl ShexpScene {
                 mean_ratio_vs_mesh: ratio,
                 noise_vs_mesh: noise_mesh.hypot(own_noise),
                 noise_vs_spheres: noise_spheres.hypot(own_noise),
+                n_receivers: positions.len(),
             });
         };
         row("raytrace-spheres".into(), &truth_spheres, noise_spheres);
