@@ -7,6 +7,8 @@
 //! is exponentiated and shaded through the `LH` cube map. Blocks run in parallel with
 //! rayon. Nothing is precomputed per pose: blockers and receivers may all move.
 
+pub use crate::simd::Isa;
+use crate::simd::{BlockKernel, Lane, LaneMask, MAX_LANES};
 use crate::{
     cull::FADE_BLEND,
     lighting::LhCubeMap,
@@ -14,14 +16,14 @@ use crate::{
 };
 use glam::Vec3;
 use prt_geom::Sphere;
-use prt_sh::{MAX_COEFFS, SQRT_4PI, ShLight, Shexp, eval_basis_lanes, n_coeffs};
+use prt_sh::{ExpMethod, MAX_COEFFS, SQRT_4PI, ShLight, Shexp, eval_basis_lanes, n_coeffs};
 use rayon::prelude::*;
-use wide::{CmpGt, CmpLt, f32x8};
 
 /// Texels per cube-map face edge of the `LH` map: bilinear error ≲ 0.3% at 4 bands.
 pub const LH_FACE_SIZE: usize = 64;
 
-/// Receivers per SIMD block.
+/// Receivers per SIMD block of the public block functions ([`accumulate_log_block`],
+/// [`product_visibility_block`]); frames run blocks of [`Isa::lanes`] receivers.
 pub const LANES: usize = 8;
 /// Receivers per rayon task (a multiple of [`LANES`]).
 const TASK: usize = 256;
@@ -35,6 +37,9 @@ pub struct FrameContext {
     pub lighting: ShLight,
     /// `LH(N)` by normal.
     pub lh: LhCubeMap,
+    /// The instruction set frames run on ([`Isa::detect`] by default; an ISA this CPU
+    /// lacks falls back to the widest one below it).
+    pub isa: Isa,
 }
 
 impl FrameContext {
@@ -46,7 +51,14 @@ impl FrameContext {
             shexp,
             lighting,
             lh,
+            isa: Isa::detect(),
         }
+    }
+
+    /// The same context running frames on `isa` (or the widest available ISA below it).
+    pub fn with_isa(mut self, isa: Isa) -> Self {
+        self.isa = isa;
+        self
     }
 }
 
@@ -167,79 +179,275 @@ pub(crate) fn shade_frame_with_logs(
     if let Some(b) = base_logs {
         assert_eq!(b.len(), positions.len() * nc, "one log vector per receiver");
     }
+    let isa = ctx.isa;
     out.par_chunks_mut(TASK)
         .enumerate()
         .for_each(|(task, out)| {
             let base = task * TASK;
-            let p = &positions[base..base + out.len()];
-            let n = &normals[base..base + out.len()];
-            match method {
-                ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
-                    let mut f = vec![0.0f32; LANES * nc];
-                    let mut g = [0.0f32; MAX_COEFFS];
-                    for (b, out) in out.chunks_mut(LANES).enumerate() {
-                        let k = out.len();
-                        accumulate_log_block(
-                            &ctx.shexp,
-                            &p[b * LANES..b * LANES + k],
-                            &n[b * LANES..b * LANES + k],
-                            spheres,
-                            &mut f,
-                        );
-                        if let Some(logs) = base_logs {
-                            let first = (base + b * LANES) * nc;
-                            for (a, l) in f[..k * nc].iter_mut().zip(&logs[first..first + k * nc]) {
-                                *a += l;
-                            }
-                        }
+            let range = base..base + out.len();
+            let logs = base_logs.map(|l| &l[range.start * nc..range.end * nc]);
+            crate::simd::run_task(
+                isa,
+                ctx,
+                method,
+                &positions[range.clone()],
+                &normals[range],
+                spheres,
+                logs,
+                out,
+            );
+        });
+}
+
+/// One rayon task of [`shade_frame_with_logs`] on lane type `L`: blocks of `L::N`
+/// receivers. Inlined into the `#[target_feature]` entry points of [`crate::simd`].
+#[inline(always)]
+pub(crate) fn shade_task<L: Lane>(
+    ctx: &FrameContext,
+    method: ShadeMethod,
+    p: &[Vec3],
+    n: &[Vec3],
+    spheres: &[Sphere],
+    base_logs: Option<&[f32]>,
+    out: &mut [[f32; 3]],
+) {
+    let nc = n_coeffs(ctx.shexp.n_bands());
+    match method {
+        ShadeMethod::Visibility(VisibilityMethod::Shexp(_))
+        | ShadeMethod::Visibility(VisibilityMethod::Products) => match ctx.shexp.n_bands() {
+            2 => lane_task::<L, 2, 4>(ctx, method, p, n, spheres, base_logs, out),
+            3 => lane_task::<L, 3, 9>(ctx, method, p, n, spheres, base_logs, out),
+            4 => lane_task::<L, 4, 16>(ctx, method, p, n, spheres, base_logs, out),
+            5 => lane_task::<L, 5, 25>(ctx, method, p, n, spheres, base_logs, out),
+            6 => lane_task::<L, 6, 36>(ctx, method, p, n, spheres, base_logs, out),
+            7 => lane_task::<L, 7, 49>(ctx, method, p, n, spheres, base_logs, out),
+            8 => lane_task::<L, 8, 64>(ctx, method, p, n, spheres, base_logs, out),
+            b => panic!("SHEXP frames need 2 to 8 bands, got {b}"),
+        },
+        ShadeMethod::Visibility(VisibilityMethod::Unshadowed) => {
+            let mut g = [0.0f32; MAX_COEFFS];
+            g[0] = SQRT_4PI as f32;
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = ctx.lh.shade(n[i], &g[..nc]);
+            }
+        }
+        ShadeMethod::AmbientOcclusion => {
+            let mut g = [0.0f32; MAX_COEFFS];
+            g[0] = SQRT_4PI as f32;
+            for (i, o) in out.iter_mut().enumerate() {
+                let ao = ambient_occlusion(p[i], n[i], spheres);
+                *o = ctx.lh.shade(n[i], &g[..nc]).map(|c| c * ao);
+            }
+        }
+    }
+}
+
+/// SHEXP or products for one task at `N` bands: per block of `L::N` receivers, the
+/// visibility on lanes, then exponentiation (SHEXP) and shading.
+#[inline(always)]
+fn lane_task<L: Lane, const N: usize, const NC: usize>(
+    ctx: &FrameContext,
+    method: ShadeMethod,
+    p: &[Vec3],
+    n: &[Vec3],
+    spheres: &[Sphere],
+    base_logs: Option<&[f32]>,
+    out: &mut [[f32; 3]],
+) {
+    for (b, out) in out.chunks_mut(L::N).enumerate() {
+        let k = out.len();
+        let range = b * L::N..b * L::N + k;
+        let (pb, nb) = (&p[range.clone()], &n[range]);
+        let g = match method {
+            ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
+                let mut acc = block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None);
+                if let Some(logs) = base_logs {
+                    let logs = &logs[b * L::N * NC..(b * L::N + k) * NC];
+                    let mut t = [0.0f32; MAX_LANES];
+                    for (i, a) in acc.iter_mut().enumerate() {
+                        a.store(&mut t);
                         for lane in 0..k {
-                            ctx.shexp
-                                .exp(exp, &f[lane * nc..(lane + 1) * nc], &mut g[..nc]);
-                            out[lane] = ctx.lh.shade(n[b * LANES + lane], &g[..nc]);
+                            t[lane] += logs[lane * NC + i];
                         }
+                        *a = L::load(&t);
                     }
                 }
-                ShadeMethod::Visibility(VisibilityMethod::Products) => {
-                    let mut g = vec![0.0f32; LANES * nc];
-                    for (b, out) in out.chunks_mut(LANES).enumerate() {
-                        let k = out.len();
-                        let range = b * LANES..b * LANES + k;
-                        product_visibility_block(
-                            &ctx.shexp,
-                            &p[range.clone()],
-                            &n[range],
-                            spheres,
-                            &mut g,
-                        );
-                        for lane in 0..k {
-                            out[lane] = ctx
-                                .lh
-                                .shade(n[b * LANES + lane], &g[lane * nc..(lane + 1) * nc]);
-                        }
-                    }
-                }
-                ShadeMethod::Visibility(VisibilityMethod::Unshadowed) => {
-                    let mut g = [0.0f32; MAX_COEFFS];
-                    g[0] = SQRT_4PI as f32;
-                    for (i, o) in out.iter_mut().enumerate() {
-                        *o = ctx.lh.shade(n[i], &g[..nc]);
-                    }
-                }
-                ShadeMethod::AmbientOcclusion => {
-                    let mut g = [0.0f32; MAX_COEFFS];
-                    g[0] = SQRT_4PI as f32;
-                    for (i, o) in out.iter_mut().enumerate() {
-                        let ao = ambient_occlusion(p[i], n[i], spheres);
-                        *o = ctx.lh.shade(n[i], &g[..nc]).map(|c| c * ao);
-                    }
+                exp_lanes::<L, N, NC>(&ctx.shexp, exp, &acc, k)
+            }
+            _ => product_block::<L, N, NC>(&ctx.shexp, pb, nb, spheres),
+        };
+        let g = transpose::<L, NC>(&g);
+        for lane in 0..k {
+            out[lane] = ctx.lh.shade(nb[lane], &g[lane]);
+        }
+    }
+}
+
+/// Lanes to receiver-major coefficient vectors (all `L::N` lanes).
+#[inline(always)]
+fn transpose<L: Lane, const NC: usize>(v: &[L; NC]) -> [[f32; NC]; MAX_LANES] {
+    let mut t = [[0.0f32; MAX_LANES]; NC];
+    for (i, a) in v.iter().enumerate() {
+        a.store(&mut t[i]);
+    }
+    let mut out = [[0.0f32; NC]; MAX_LANES];
+    for (i, row) in t.iter().enumerate() {
+        for (lane, o) in out.iter_mut().enumerate() {
+            o[i] = row[lane];
+        }
+    }
+    out
+}
+
+/// `exp*` of `L::N` log vectors at once. OL and HYB (up to 6 bands) run on lanes with the
+/// arithmetic of [`prt_sh::exp_ol`] / [`prt_sh::exp_hyb`] per lane, the squarings masked
+/// per lane (a lane stops when it has done its own `k`); every other method runs
+/// [`Shexp::exp`] per lane. Lanes at and past `k` are padding.
+#[inline(always)]
+pub(crate) fn exp_lanes<L: Lane, const N: usize, const NC: usize>(
+    shexp: &Shexp,
+    method: ExpMethod,
+    f: &[L; NC],
+    k: usize,
+) -> [L; NC] {
+    match method {
+        ExpMethod::Ol => {
+            let (dc, norm) = dc_and_norm(f);
+            ol_lanes(shexp, f, norm, &dc)
+        }
+        ExpMethod::Hyb { threshold } if N <= 6 => {
+            let (dc, norm) = dc_and_norm(f);
+            let mut nn = [0.0f32; MAX_LANES];
+            norm.store(&mut nn);
+            let (mut scale, mut kf) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+            let mut k_max = 0;
+            for lane in 0..L::N {
+                let kl = prt_sh::hyb_squarings(nn[lane], threshold);
+                scale[lane] = 0.5f32.powi(kl as i32);
+                kf[lane] = kl as f32;
+                if lane < k {
+                    k_max = k_max.max(kl);
                 }
             }
-        });
+            let scale = L::load(&scale);
+            let mut x = [L::splat(0.0); NC];
+            for i in 1..NC {
+                x[i] = f[i] * scale;
+            }
+            let (_, norm_x) = dc_and_norm(&x);
+            let ones = [1.0f32; MAX_LANES];
+            let mut g = ol_lanes(shexp, &x, norm_x, &ones);
+            let kv = L::load(&kf);
+            let mut t = [L::splat(0.0); NC];
+            for s in 0..k_max {
+                shexp.tensor.square_lanes_n::<L, N>(&g, &mut t);
+                let go_on = L::splat(s as f32).lt(kv);
+                for i in 0..NC {
+                    g[i] = L::select(go_on, t[i], g[i]);
+                }
+            }
+            let dcv = L::load(&dc);
+            for c in &mut g {
+                *c = *c * dcv;
+            }
+            g
+        }
+        _ => {
+            let fl = transpose::<L, NC>(f);
+            let mut gl = [[0.0f32; NC]; MAX_LANES];
+            for lane in 0..k {
+                shexp.exp(method, &fl[lane], &mut gl[lane]);
+            }
+            let mut g = [L::splat(0.0); NC];
+            for (i, gi) in g.iter_mut().enumerate() {
+                let mut col = [0.0f32; MAX_LANES];
+                for (c, row) in col.iter_mut().zip(&gl) {
+                    *c = row[i];
+                }
+                *gi = L::load(&col);
+            }
+            g
+        }
+    }
+}
+
+/// Per-lane DC factor `e^{f₀/√4π}`, and `‖f̂‖` summed in the order of
+/// [`prt_sh::exp::norm_without_dc`].
+#[inline(always)]
+fn dc_and_norm<L: Lane, const NC: usize>(f: &[L; NC]) -> ([f32; MAX_LANES], L) {
+    let mut s = L::splat(0.0);
+    for x in &f[1..] {
+        s = s + *x * *x;
+    }
+    let mut dc = [0.0f32; MAX_LANES];
+    f[0].store(&mut dc);
+    for d in &mut dc[..L::N] {
+        *d = (*d / SQRT_4PI as f32).exp();
+    }
+    (dc, s.sqrt())
+}
+
+/// OL on lanes: `a(‖x‖)·dc·√4π` and `b(‖x‖)·dc·x_i` per lane (the arithmetic of
+/// [`prt_sh::exp_ol`]).
+#[inline(always)]
+fn ol_lanes<L: Lane, const NC: usize>(
+    shexp: &Shexp,
+    x: &[L; NC],
+    norm: L,
+    dc: &[f32; MAX_LANES],
+) -> [L; NC] {
+    let mut nn = [0.0f32; MAX_LANES];
+    norm.store(&mut nn);
+    let (mut a, mut b) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+    for lane in 0..L::N {
+        let (al, bl) = shexp.ol_table.lookup(nn[lane]);
+        a[lane] = al * dc[lane] * SQRT_4PI as f32;
+        b[lane] = bl * dc[lane];
+    }
+    let bv = L::load(&b);
+    let mut out = [L::splat(0.0); NC];
+    out[0] = L::load(&a);
+    for i in 1..NC {
+        out[i] = bv * x[i];
+    }
+    out
+}
+
+/// The block kernels with a run-time band count for up to `L::N` receivers (padding lanes
+/// are not written): the public block functions' body, inlined into [`crate::simd`]'s
+/// `#[target_feature]` entry points.
+#[inline(always)]
+pub(crate) fn block_dyn<L: Lane>(
+    kernel: BlockKernel<'_>,
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+    out: &mut [f32],
+) {
+    macro_rules! bands {
+        ($($n:literal => $nc:literal),*) => {
+            match shexp.n_bands() {
+                $($n => {
+                    let acc = match kernel {
+                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w),
+                        BlockKernel::Products => product_block::<L, $n, $nc>(shexp, positions, normals, spheres),
+                    };
+                    let t = transpose::<L, $nc>(&acc);
+                    for (lane, row) in t.iter().enumerate().take(positions.len()) {
+                        out[lane * $nc..(lane + 1) * $nc].copy_from_slice(row);
+                    }
+                })*
+                n => panic!("SHEXP frames need 2 to 8 bands, got {n}"),
+            }
+        };
+    }
+    bands!(2 => 4, 3 => 9, 4 => 16, 5 => 25, 6 => 36, 7 => 49, 8 => 64);
 }
 
 /// Sums the log visibilities of all spheres for up to 8 receivers at once, writing
 /// `n²` coefficients per receiver into `f` (receiver-major). Lanes past
-/// `positions.len()` are padding and are not written.
+/// `positions.len()` are padding and are not written. Runs on [`Isa::detect`].
 ///
 /// Same culling, shrink and fade as [`crate::cull::effective_sphere`]; a test checks
 /// the two agree.
@@ -263,6 +471,28 @@ pub fn accumulate_log_block_weighted(
     band_weights: Option<&[f32]>,
     f: &mut [f32],
 ) {
+    accumulate_log_block_isa(
+        Isa::detect(),
+        shexp,
+        positions,
+        normals,
+        spheres,
+        band_weights,
+        f,
+    )
+}
+
+/// [`accumulate_log_block_weighted`] on a chosen ISA (or the widest available one below
+/// it), for up to `isa.lanes()` receivers: the agreement tests compare the ISAs with it.
+pub fn accumulate_log_block_isa(
+    isa: Isa,
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+    band_weights: Option<&[f32]>,
+    f: &mut [f32],
+) {
     if let Some(w) = band_weights {
         assert_eq!(
             w.len(),
@@ -273,15 +503,30 @@ pub fn accumulate_log_block_weighted(
     if positions.is_empty() {
         return;
     }
-    match shexp.n_bands() {
-        2 => block::<2, 4>(shexp, positions, normals, spheres, band_weights, f),
-        3 => block::<3, 9>(shexp, positions, normals, spheres, band_weights, f),
-        4 => block::<4, 16>(shexp, positions, normals, spheres, band_weights, f),
-        5 => block::<5, 25>(shexp, positions, normals, spheres, band_weights, f),
-        6 => block::<6, 36>(shexp, positions, normals, spheres, band_weights, f),
-        7 => block::<7, 49>(shexp, positions, normals, spheres, band_weights, f),
-        8 => block::<8, 64>(shexp, positions, normals, spheres, band_weights, f),
-        n => panic!("SHEXP frames need 2 to 8 bands, got {n}"),
+    let isa = block_isa(isa, positions.len());
+    crate::simd::run_block(
+        isa,
+        BlockKernel::Logs(band_weights),
+        shexp,
+        positions,
+        normals,
+        spheres,
+        f,
+    );
+}
+
+/// The ISA a block of `k` receivers runs on: `isa` or below, narrowed to 8 lanes for `k ≤ 8`.
+fn block_isa(isa: Isa, k: usize) -> Isa {
+    let isa = isa.or_fallback();
+    assert!(
+        k <= isa.lanes().max(LANES),
+        "a block holds at most {} receivers, got {k}",
+        isa.lanes()
+    );
+    if k <= LANES && isa == Isa::Avx512 {
+        Isa::Avx2.or_fallback()
+    } else {
+        isa
     }
 }
 
@@ -296,34 +541,46 @@ pub fn product_visibility_block(
     spheres: &[Sphere],
     g: &mut [f32],
 ) {
-    if positions.is_empty() {
-        return;
-    }
-    match shexp.n_bands() {
-        2 => product_block::<2, 4>(shexp, positions, normals, spheres, g),
-        3 => product_block::<3, 9>(shexp, positions, normals, spheres, g),
-        4 => product_block::<4, 16>(shexp, positions, normals, spheres, g),
-        5 => product_block::<5, 25>(shexp, positions, normals, spheres, g),
-        6 => product_block::<6, 36>(shexp, positions, normals, spheres, g),
-        7 => product_block::<7, 49>(shexp, positions, normals, spheres, g),
-        8 => product_block::<8, 64>(shexp, positions, normals, spheres, g),
-        n => panic!("SHEXP frames need 2 to 8 bands, got {n}"),
-    }
+    product_visibility_block_isa(Isa::detect(), shexp, positions, normals, spheres, g)
 }
 
-fn product_block<const N: usize, const NC: usize>(
+/// [`product_visibility_block`] on a chosen ISA (or the widest available below it), for up
+/// to `isa.lanes()` receivers.
+pub fn product_visibility_block_isa(
+    isa: Isa,
     shexp: &Shexp,
     positions: &[Vec3],
     normals: &[Vec3],
     spheres: &[Sphere],
     g: &mut [f32],
 ) {
-    let k = positions.len();
-    let rec = LaneReceivers::new(positions, normals);
-    let zero = f32x8::splat(0.0);
-    let one = f32x8::splat(1.0);
+    if positions.is_empty() {
+        return;
+    }
+    let isa = block_isa(isa, positions.len());
+    crate::simd::run_block(
+        isa,
+        BlockKernel::Products,
+        shexp,
+        positions,
+        normals,
+        spheres,
+        g,
+    );
+}
+
+#[inline(always)]
+fn product_block<L: Lane, const N: usize, const NC: usize>(
+    shexp: &Shexp,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+) -> [L; NC] {
+    let rec = LaneReceivers::<L>::new(positions, normals);
+    let zero = L::splat(0.0);
+    let one = L::splat(1.0);
     let mut acc = [zero; NC];
-    acc[0] = f32x8::splat(SQRT_4PI as f32);
+    acc[0] = L::splat(SQRT_4PI as f32);
     let mut y = [zero; NC];
     let mut v = [zero; NC];
     let mut tmp = [zero; NC];
@@ -333,19 +590,18 @@ fn product_block<const N: usize, const NC: usize>(
             continue;
         };
         // Culled lanes get α = 0, whose visibility is the unit function.
-        let c = keep.blend((one - sin_a * sin_a).max(zero).sqrt(), one);
+        let c = L::select(keep, (one - sin_a * sin_a).max(zero).sqrt(), one);
         // Cap visibility ZH by the Legendre recurrence (experiment::cap_visibility_zh_f32),
         // premultiplied by the zonal rotation factor.
         let mut zh = [zero; N];
         let (mut p_prev, mut p) = (one, c);
-        zh[0] = f32x8::splat(sqrt_pi * prt_sh::rotate::zonal_rotation_scale(0)) * (one + c);
+        zh[0] = L::splat(sqrt_pi * prt_sh::rotate::zonal_rotation_scale(0)) * (one + c);
         for l in 1..N {
-            let p_next = (f32x8::splat((2 * l + 1) as f32) * c * p
-                - f32x8::splat(l as f32) * p_prev)
-                * f32x8::splat(1.0 / (l + 1) as f32);
+            let p_next = (L::splat((2 * l + 1) as f32) * c * p - L::splat(l as f32) * p_prev)
+                * L::splat(1.0 / (l + 1) as f32);
             let k_l = -(std::f32::consts::PI / (2 * l + 1) as f32).sqrt()
                 * prt_sh::rotate::zonal_rotation_scale(l);
-            zh[l] = f32x8::splat(k_l) * (p_prev - p_next);
+            zh[l] = L::splat(k_l) * (p_prev - p_next);
             p_prev = p;
             p = p_next;
         }
@@ -355,32 +611,35 @@ fn product_block<const N: usize, const NC: usize>(
                 v[i] = zh[l] * y[i];
             }
         }
-        shexp.tensor.product_lanes(&acc, &v, &mut tmp);
+        shexp.tensor.product_lanes_n::<L, N>(&acc, &v, &mut tmp);
         acc = tmp;
     }
-    for (i, a) in acc.iter().enumerate() {
-        let a = a.to_array();
-        for lane in 0..k {
-            g[lane * NC + i] = a[lane];
-        }
-    }
+    acc
 }
 
 /// Lane `k` of each component of `v` (padding lanes repeat the last receiver).
-fn gather3(v: &[Vec3]) -> [f32x8; 3] {
-    let at = |i: usize| v[i.min(v.len() - 1)];
-    [0, 1, 2].map(|c| f32x8::from(std::array::from_fn::<f32, LANES, _>(|i| at(i)[c])))
+#[inline(always)]
+fn gather3<L: Lane>(v: &[Vec3]) -> [L; 3] {
+    let mut t = [[0.0f32; MAX_LANES]; 3];
+    for i in 0..L::N {
+        let p = v[i.min(v.len() - 1)];
+        t[0][i] = p.x;
+        t[1][i] = p.y;
+        t[2][i] = p.z;
+    }
+    [L::load(&t[0]), L::load(&t[1]), L::load(&t[2])]
 }
 
 /// Receivers of one SIMD block, as lanes.
-struct LaneReceivers {
-    p: [f32x8; 3],
-    n: [f32x8; 3],
+struct LaneReceivers<L> {
+    p: [L; 3],
+    n: [L; 3],
 }
 
-impl LaneReceivers {
+impl<L: Lane> LaneReceivers<L> {
+    #[inline(always)]
     fn new(positions: &[Vec3], normals: &[Vec3]) -> Self {
-        debug_assert!((1..=LANES).contains(&positions.len()));
+        debug_assert!((1..=L::N).contains(&positions.len()));
         LaneReceivers {
             p: gather3(positions),
             n: gather3(normals),
@@ -392,85 +651,80 @@ impl LaneReceivers {
 /// of [`crate::cull::effective_sphere`]): unit direction, `sin α`, and which lanes keep
 /// it. `None` when no lane does.
 #[inline(always)]
-fn lane_cap(rec: &LaneReceivers, s: &Sphere) -> Option<([f32x8; 3], f32x8, f32x8)> {
+fn lane_cap<L: Lane>(rec: &LaneReceivers<L>, s: &Sphere) -> Option<([L; 3], L, L::Mask)> {
     let r = s.radius;
     if r.is_nan() || r <= 0.0 || !s.center.is_finite() {
         return None;
     }
-    let zero = f32x8::splat(0.0);
-    let one = f32x8::splat(1.0);
-    let half = f32x8::splat(0.5);
+    let zero = L::splat(0.0);
+    let one = L::splat(1.0);
+    let half = L::splat(0.5);
     let [px, py, pz] = rec.p;
     let [nx, ny, nz] = rec.n;
-    let rv = f32x8::splat(r);
+    let rv = L::splat(r);
     let (vx, vy, vz) = (
-        f32x8::splat(s.center.x) - px,
-        f32x8::splat(s.center.y) - py,
-        f32x8::splat(s.center.z) - pz,
+        L::splat(s.center.x) - px,
+        L::splat(s.center.y) - py,
+        L::splat(s.center.z) - pz,
     );
     let h = vx * nx + vy * ny + vz * nz;
-    let above = (h + rv).cmp_gt(zero);
+    let above = (h + rv).gt(zero);
     if above.none() {
         return None;
     }
     // Shrink straddling spheres (h < r) to the part above the plane, and fade them
     // near the plane circle, blended out over 0 ≤ h ≤ FADE_BLEND·r. Spheres wholly
     // above every lane's plane (the common case) skip all of it.
-    let straddle = h.cmp_lt(rv);
+    let straddle = h.lt(rv);
     let (shift, radius) = if straddle.none() {
         (zero, rv)
     } else {
-        let shift = straddle.blend(half * (rv - h), zero);
-        let mut radius = straddle.blend(half * (rv + h), rv);
-        let fade_zone = h.cmp_lt(f32x8::splat(FADE_BLEND * r));
+        let shift = L::select(straddle, half * (rv - h), zero);
+        let mut radius = L::select(straddle, half * (rv + h), rv);
+        let fade_zone = h.lt(L::splat(FADE_BLEND * r));
         if fade_zone.any() {
             let (qx, qy, qz) = (vx - h * nx, vy - h * ny, vz - h * nz); // q₁ − p
             let dist = (qx * qx + qy * qy + qz * qz).sqrt();
             let rho = (rv * rv - h * h).max(zero).sqrt();
-            let fade_dist = rho
-                .cmp_gt(zero)
-                .blend(((dist - rho) / rho).max(zero).min(one), one);
-            let blend = (h * f32x8::splat(1.0 / (FADE_BLEND * r)))
-                .max(zero)
-                .min(one);
-            radius *= fade_dist + (one - fade_dist) * blend;
+            let fade_dist = L::select(rho.gt(zero), ((dist - rho) / rho).max(zero).min(one), one);
+            let blend = (h * L::splat(1.0 / (FADE_BLEND * r))).max(zero).min(one);
+            radius = radius * (fade_dist + (one - fade_dist) * blend);
         }
         (shift, radius)
     };
     // Direction and distance to the effective centre c + shift·N.
     let (wx, wy, wz) = (vx + shift * nx, vy + shift * ny, vz + shift * nz);
     let d = (wx * wx + wy * wy + wz * wz).sqrt();
-    let keep = above & radius.cmp_gt(zero);
+    let keep = above & radius.gt(zero);
     if keep.none() {
         return None;
     }
-    let at_centre = d.cmp_gt(zero);
-    let inv_d = at_centre.blend(one / d, zero);
+    let at_centre = d.gt(zero);
+    let inv_d = L::select(at_centre, one / d, zero);
     let dir = [
-        at_centre.blend(wx * inv_d, nx),
-        at_centre.blend(wy * inv_d, ny),
-        at_centre.blend(wz * inv_d, nz),
+        L::select(at_centre, wx * inv_d, nx),
+        L::select(at_centre, wy * inv_d, ny),
+        L::select(at_centre, wz * inv_d, nz),
     ];
-    let sin_a = at_centre.blend((radius * inv_d).min(one), one);
+    let sin_a = L::select(at_centre, (radius * inv_d).min(one), one);
     Some((dir, sin_a, keep))
 }
 
-fn block<const N: usize, const NC: usize>(
+#[inline(always)]
+fn block<L: Lane, const N: usize, const NC: usize>(
     shexp: &Shexp,
     positions: &[Vec3],
     normals: &[Vec3],
     spheres: &[Sphere],
     band_weights: Option<&[f32]>,
-    f: &mut [f32],
-) {
-    let k = positions.len();
-    let rec = LaneReceivers::new(positions, normals);
-    let zero = f32x8::splat(0.0);
+) -> [L; NC] {
+    let rec = LaneReceivers::<L>::new(positions, normals);
+    let zero = L::splat(0.0);
     let mut acc = [zero; NC];
     let table = shexp.log_table.rotated_rows();
     let n_samples = shexp.log_table.n_samples();
-    let to_index = f32x8::splat((n_samples - 1) as f32 / std::f32::consts::FRAC_PI_2);
-    let max_index = f32x8::splat((n_samples - 1) as f32);
+    let to_index = L::splat((n_samples - 1) as f32 / std::f32::consts::FRAC_PI_2);
+    let max_index = L::splat((n_samples - 1) as f32);
     let mut y = [zero; NC];
     for (si, s) in spheres.iter().enumerate() {
         let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else {
@@ -479,36 +733,17 @@ fn block<const N: usize, const NC: usize>(
         let alpha = sin_a.asin();
         // Table lookup per lane (a gather), linear in α; culled lanes get zero weight.
         let x = (alpha * to_index).max(zero).min(max_index);
-        let xa = x.to_array();
-        let keep_bits = keep.move_mask();
-        let mut zl = [[0.0f32; LANES]; N];
-        for lane in 0..LANES {
-            if keep_bits & (1 << lane) == 0 {
-                continue;
-            }
-            let j = (xa[lane] as usize).min(n_samples - 2);
-            let t = xa[lane] - j as f32;
-            let r0 = &table[j * N..(j + 1) * N];
-            let r1 = &table[(j + 1) * N..(j + 2) * N];
-            for l in 0..N {
-                zl[l][lane] = r0[l] + (r1[l] - r0[l]) * t;
-            }
-        }
+        let zl = L::table_lerp::<N>(table, x, n_samples - 2, keep.bits());
         eval_basis_lanes(N, dx, dy, dz, &mut y);
         for l in 0..N {
-            let mut w = f32x8::from(zl[l]);
+            let mut w = zl[l];
             if let Some(bw) = band_weights {
-                w *= f32x8::splat(bw[si * N + l]);
+                w = w * L::splat(bw[si * N + l]);
             }
             for i in l * l..(l + 1) * (l + 1) {
-                acc[i] += w * y[i];
+                acc[i] = w.mul_add(y[i], acc[i]);
             }
         }
     }
-    for (i, a) in acc.iter().enumerate() {
-        let a = a.to_array();
-        for lane in 0..k {
-            f[lane * NC + i] = a[lane];
-        }
-    }
+    acc
 }

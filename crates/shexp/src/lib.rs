@@ -39,9 +39,10 @@ pub mod lighting;
 pub mod receiver;
 pub mod scene;
 pub mod selfvis;
+mod simd;
 pub mod truth;
 
-pub use frame::{FrameContext, ShadeMethod, Shading, shade};
+pub use frame::{FrameContext, Isa, ShadeMethod, Shading, shade};
 pub use lighting::LhCubeMap;
 pub use prt_sh::ShLight;
 pub use receiver::VisibilityMethod;
@@ -49,3 +50,4 @@ pub use scene::{
     AccuracyRow, METHOD_NAMES, ShadeOptions, ShadedFrame, ShexpError, ShexpScene, TruthSettings,
     accuracy_methods, method_by_name,
 };
+pub use simd::measure_peak_gflops;

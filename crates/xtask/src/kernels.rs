@@ -53,15 +53,13 @@ fn kernel(n: usize, pairs: &[Pair], square: bool) -> String {
         w,
         "/// `out = {what}` for {n} bands (generated), on any [`ShLane`] type."
     );
-    // Products of up to 4 bands are `#[inline(always)]`, as the lane kernels were before
-    // the f32 copies were dropped: the 8-lane product baseline of `prt bench shexp` runs
-    // 3-15 % slower on the bunny scene without it. The larger kernels stay `#[inline]`, so
-    // the f32 dispatch of `TripleProduct::product` stays a small match over calls.
-    let attr = if !square && n <= 4 {
-        "#[inline(always)]"
-    } else {
-        "#[inline]"
-    };
+    // Every kernel is `#[inline(always)]`: the lane types of `prt-shexp`'s AVX2 and AVX-512
+    // paths are `std::arch` intrinsics that only inline into a `#[target_feature]` function,
+    // so a kernel LLVM declines to inline would run every lane operation as a call (20×
+    // slower). Callers dispatch on a const band count (`prt_sh::lanes::product_lanes_n`), so
+    // only one body is inlined per call site; the f32 dispatch of `TripleProduct::product`
+    // holds one copy of each.
+    let attr = "#[inline(always)]";
     let _ = writeln!(w, "{attr}");
     if square {
         let _ = writeln!(

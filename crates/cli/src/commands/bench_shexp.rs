@@ -44,6 +44,12 @@ pub struct Args {
     /// scene: the bunny with 63 spheres), moved rigidly every frame.
     #[arg(long)]
     mesh: Option<std::path::PathBuf>,
+    /// Instruction set of the kernels: `sse` (the x86-64 baseline fallback), `avx2` (AVX2 +
+    /// FMA), `avx512`, `auto` (the widest this CPU has), or `all`: the main table on `auto`,
+    /// then OL, HYB and the SIMD product baseline on every ISA this CPU has, side by side,
+    /// with each ISA's peak measured by a multiply-add loop on all threads.
+    #[arg(long, default_value = "all", value_parser = ["sse", "avx2", "avx512", "auto", "all"])]
+    isa: String,
 }
 
 /// Floating-point operations of the SIMD kernel per receiver–sphere pair at `n` bands,
@@ -218,18 +224,28 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(args.bands)];
     rgb[0] = [3.5, 3.3, 3.0];
     rgb[1] = [1.5, 1.4, 1.2];
+    let main_isa = prt_shexp::Isa::parse(&args.isa).unwrap_or_else(prt_shexp::Isa::detect);
+    if main_isa.or_fallback() != main_isa {
+        println!(
+            "--isa {}: not available on this CPU, running {}",
+            main_isa.name(),
+            main_isa.or_fallback().name()
+        );
+    }
     let ctx =
-        FrameContext::new(ShLight::from_rgb(&rgb).windowed(Window::shexp_default(args.bands)));
+        FrameContext::new(ShLight::from_rgb(&rgb).windowed(Window::shexp_default(args.bands)))
+            .with_isa(main_isa);
     let n = positions.len();
     println!(
-        "SHEXP frame benchmark: {n} receivers × {} spheres ({}), n = {} bands, {threads} thread(s), median of {} frames",
+        "SHEXP frame benchmark: {n} receivers × {} spheres ({}), n = {} bands, {threads} thread(s), median of {} frames, ISA {}",
         rest.len(),
         args.mesh
             .as_ref()
             .map(|p| p.display().to_string())
             .unwrap_or_else(|| "grid under moving spheres".into()),
         args.bands,
-        args.frames
+        args.frames,
+        main_isa.or_fallback().name()
     );
     let methods = [
         (
@@ -412,6 +428,86 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         100.0 * gflops / peak_hw,
         fma_lanes as u32
     );
+    if args.isa == "all" {
+        let time =
+            |ctx: &FrameContext, method: ShadeMethod, frames: usize, out: &mut [[f32; 3]]| {
+                let mut times = Vec::with_capacity(frames);
+                for frame in 0..frames {
+                    let t = Instant::now();
+                    let spheres = pose(frame);
+                    let posed = pose_receivers(frame);
+                    let (p, nrm) = posed
+                        .as_ref()
+                        .map_or((&positions, &normals), |(p, n)| (p, n));
+                    prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
+                    times.push(t.elapsed().as_secs_f64());
+                }
+                times.sort_by(f64::total_cmp);
+                times[times.len() / 2]
+            };
+        let isa_methods = [
+            (
+                ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)),
+                args.frames,
+            ),
+            (
+                ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Hyb {
+                    threshold: 0.25,
+                })),
+                args.frames,
+            ),
+            (
+                ShadeMethod::Visibility(VisibilityMethod::Products),
+                args.product_frames.max(1),
+            ),
+        ];
+        let mut peaks = Vec::new();
+        for isa in prt_shexp::Isa::ALL {
+            if isa.available() {
+                peaks.push((isa, prt_shexp::measure_peak_gflops(isa, 0.6)));
+            } else {
+                println!("\nISA {}: skipped (this CPU lacks it)", isa.name());
+            }
+        }
+        let top_peak = peaks.iter().map(|p| p.1).fold(0.0, f64::max);
+        println!(
+            "\nPer ISA (same process, same scene; peak = multiply-add loop on {threads} thread(s); \
+             GFLOP/s by the operation-count model above, SHEXP rows only):\n"
+        );
+        println!(
+            "| ISA | measured peak GFLOP/s | method | ms / frame | frames / s | GFLOP/s (model) | % of this ISA's peak | % of the best peak | speed-up vs products, same ISA |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
+        for &(isa, peak) in &peaks {
+            let ctx = ctx.clone().with_isa(isa);
+            let rows: Vec<(ShadeMethod, f64)> = isa_methods
+                .iter()
+                .map(|&(m, frames)| (m, time(&ctx, m, frames, &mut out)))
+                .collect();
+            let products = rows.last().expect("the product row").1;
+            for (m, t) in &rows {
+                let (model, frac, frac_top) =
+                    if matches!(m, ShadeMethod::Visibility(VisibilityMethod::Products)) {
+                        ("—".to_string(), "—".to_string(), "—".to_string())
+                    } else {
+                        let g = n as f64 * rest.len() as f64 * flops_per_pair(args.bands) / t / 1e9;
+                        (
+                            format!("{g:.1}"),
+                            format!("{:.0}%", 100.0 * g / peak),
+                            format!("{:.0}%", 100.0 * g / top_peak),
+                        )
+                    };
+                println!(
+                    "| {} | {peak:.0} | {} | {:.2} | {:.1} | {model} | {frac} | {frac_top} | {:.1}× |",
+                    isa.name(),
+                    m.label(),
+                    t * 1e3,
+                    1.0 / t,
+                    products / t
+                );
+            }
+        }
+    }
     Ok(())
 }
 

@@ -29,7 +29,7 @@ pub(crate) fn product_2<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
 }
 
 /// `out = f * f` for 2 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn square_2<T: ShLane>(f: &[T], out: &mut [T]) {
     let f: &[T; 4] = f[..4].try_into().unwrap();
     let mut o = [T::splat(0.0); 4];
@@ -152,7 +152,7 @@ pub(crate) fn product_3<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
 }
 
 /// `out = f * f` for 3 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn square_3<T: ShLane>(f: &[T], out: &mut [T]) {
     let f: &[T; 9] = f[..9].try_into().unwrap();
     let mut o = [T::splat(0.0); 9];
@@ -580,7 +580,7 @@ pub(crate) fn product_4<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
 }
 
 /// `out = f * f` for 4 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn square_4<T: ShLane>(f: &[T], out: &mut [T]) {
     let f: &[T; 16] = f[..16].try_into().unwrap();
     let mut o = [T::splat(0.0); 16];
@@ -907,7 +907,7 @@ pub(crate) fn square_4<T: ShLane>(f: &[T], out: &mut [T]) {
 }
 
 /// `out = f * g` for 5 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_5<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
     let g: &[T; 25] = g[..25].try_into().unwrap();
     let f: &[T; 25] = f[..25].try_into().unwrap();
@@ -1849,7 +1849,7 @@ pub(crate) fn product_5<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
 }
 
 /// `out = f * f` for 5 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn square_5<T: ShLane>(f: &[T], out: &mut [T]) {
     let f: &[T; 25] = f[..25].try_into().unwrap();
     let mut o = [T::splat(0.0); 25];
@@ -2790,7 +2790,7 @@ pub(crate) fn square_5<T: ShLane>(f: &[T], out: &mut [T]) {
 }
 
 /// `out = f * g` for 6 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn product_6<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
     let g: &[T; 36] = g[..36].try_into().unwrap();
     let f: &[T; 36] = f[..36].try_into().unwrap();
@@ -4962,7 +4962,7 @@ pub(crate) fn product_6<T: ShLane>(f: &[T], g: &[T], out: &mut [T]) {
 }
 
 /// `out = f * f` for 6 bands (generated), on any [`ShLane`] type.
-#[inline]
+#[inline(always)]
 pub(crate) fn square_6<T: ShLane>(f: &[T], out: &mut [T]) {
     let f: &[T; 36] = f[..36].try_into().unwrap();
     let mut o = [T::splat(0.0); 36];
