@@ -21,8 +21,224 @@
 //!   π/2 as the receiver approaches `q₁` (a receiver inside a sphere always has `h < r`,
 //!   so the sphere is always shrunk for it).
 //! - Zero or negative radii and non-finite input are dropped.
+//!
+//! # Distance culling ([`DistanceCull`])
+//!
+//! Optionally, a blocker whose cap can hide only a negligible part of the receiver's
+//! cosine-weighted hemisphere is skipped. Removing one blocker changes the binary
+//! visibility only inside its cap `C` (half-angle `α`, axis at polar angle `θ` from `N`),
+//! so the diffuse exit radiance (albedo 1) changes by at most
+//!
+//! `ΔR ≤ (1/π) ∫_C L(ω) max(ω·N, 0) dω ≤ L_max · w`,  `w = min(sin²α, 2(1 − cos α) · c⁺)`,
+//!
+//! where `c⁺ = max(0, cos(max(θ − α, 0)))` is the largest cosine over the cap: the first
+//! term is the projected solid angle of a cap at the zenith, π sin²α, the most any cap of
+//! half-angle α can have; the second is the solid angle 2π(1 − cos α) times the largest
+//! cosine on it (small for caps near the horizon). [`cap_weight`] computes `w`. A
+//! blocker is dropped when `w < min_weight`, so the error of one receiver is at most
+//! `L_max · Σ_dropped w_i < L_max · (dropped count) · min_weight` — a bound on the true
+//! (binary) visibility; the SH shading inherits it up to truncation, and the tests and
+//! `prt bench shexp` measure the real change. `w` is evaluated on the *unshrunk*
+//! sphere, whose cap contains the shrunk and faded one ([`effective_sphere`] keeps the
+//! sphere inside the original), so the test is conservative. With
+//! `min_weight = sin²(α₀)` ([`DistanceCull::from_angle`]) a blocker at the zenith is
+//! dropped when its cap is narrower than α₀; towards the horizon wider caps are dropped.
+//!
+//! The bound is for diffuse receivers (the cosine kernel). For glossy receivers the lobe
+//! replaces the cosine: the same `w` bounds the lobe-weighted change only up to the lobe's
+//! peak `(s+1)/2` over the cosine's `1/π` and is not enforced.
 
 use glam::Vec3;
+use prt_geom::Sphere;
+use wide::{CmpGe, CmpGt, CmpLe, f32x8};
+
+/// Distance culling: skip blockers whose cap bound [`cap_weight`] is below `min_weight`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DistanceCull {
+    /// Threshold on `w` (the fraction of the cosine-weighted hemisphere the cap can cover).
+    pub min_weight: f32,
+}
+
+impl DistanceCull {
+    /// Drops a blocker at the zenith whose cap half-angle is below `alpha0_deg` degrees
+    /// (`min_weight = sin²α₀`), and wider caps the nearer they are to the horizon.
+    pub fn from_angle(alpha0_deg: f32) -> Self {
+        let s = alpha0_deg.to_radians().sin();
+        DistanceCull { min_weight: s * s }
+    }
+
+    /// The default: α₀ = 3° (`w < 2.7e-3` per dropped blocker).
+    pub fn standard() -> Self {
+        Self::from_angle(3.0)
+    }
+}
+
+/// `w = min(sin²α, 2(1 − cos α) · c⁺)` for sphere `(c, r)` seen from `(p, n)`: an upper
+/// bound on the fraction `(1/π) ∫_cap max(ω·N, 0) dω` of the receiver's cosine-weighted
+/// hemisphere the sphere can hide (module docs). 1 when the receiver is inside the
+/// sphere, 0 when the sphere lies below the tangent plane or is invalid.
+pub fn cap_weight(p: Vec3, n: Vec3, c: Vec3, r: f32) -> f32 {
+    if r.is_nan() || r <= 0.0 || !c.is_finite() {
+        return 0.0;
+    }
+    let v = c - p;
+    let h = v.dot(n);
+    if h + r <= 0.0 {
+        return 0.0;
+    }
+    let d2 = v.length_squared();
+    if d2 <= r * r {
+        return 1.0;
+    }
+    let sin2 = r * r / d2;
+    let cos_a = (1.0 - sin2).max(0.0).sqrt();
+    let cos_t = (h / d2.sqrt()).clamp(-1.0, 1.0);
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let c_max = if cos_t >= cos_a {
+        1.0
+    } else {
+        (cos_t * cos_a + sin_t * sin2.sqrt()).max(0.0)
+    };
+    sin2.min(2.0 * (1.0 - cos_a) * c_max)
+}
+
+/// `cap_weight` on 8 receivers at once (padding lanes repeat the last receiver).
+#[inline(always)]
+fn cap_weight_lanes(p: &[f32x8; 3], n: &[f32x8; 3], s: &Sphere) -> f32x8 {
+    let zero = f32x8::splat(0.0);
+    let one = f32x8::splat(1.0);
+    let r = f32x8::splat(s.radius);
+    let r2 = r * r;
+    let v = [
+        f32x8::splat(s.center.x) - p[0],
+        f32x8::splat(s.center.y) - p[1],
+        f32x8::splat(s.center.z) - p[2],
+    ];
+    let h = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    let inside = d2.cmp_le(r2);
+    let below = (h + r).cmp_le(zero);
+    let sin2 = (r2 / d2).min(one);
+    let cos_a = (one - sin2).max(zero).sqrt();
+    let cos_t = (h / d2.sqrt()).max(-one).min(one);
+    let sin_t = (one - cos_t * cos_t).max(zero).sqrt();
+    let c_max = cos_t
+        .cmp_ge(cos_a)
+        .blend(one, (cos_t * cos_a + sin_t * sin2.sqrt()).max(zero));
+    let w = sin2.min(f32x8::splat(2.0) * (one - cos_a) * c_max);
+    below.blend(zero, inside.blend(one, w))
+}
+
+/// The spheres a block of receivers (any count; the kernels use 8 or 16) must process under `cull`: all of `spheres`
+/// without culling (no copy), else those some receiver of the block sees with
+/// [`cap_weight`] `≥ min_weight`, compacted into `kept`. The per-block pre-pass of
+/// [`crate::frame`]: a sphere dropped for the block is below the threshold for every
+/// receiver in it, so the per-receiver bound holds.
+pub fn block_spheres<'a>(
+    cull: Option<&DistanceCull>,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &'a [Sphere],
+    kept: &'a mut Vec<Sphere>,
+) -> &'a [Sphere] {
+    let Some(cull) = cull else {
+        return spheres;
+    };
+    if positions.is_empty() {
+        return spheres;
+    }
+    let lanes = |v: &[Vec3]| -> [f32x8; 3] {
+        let at = |i: usize| v[i.min(v.len() - 1)];
+        [0, 1, 2].map(|c| f32x8::from(std::array::from_fn::<f32, 8, _>(|i| at(i)[c])))
+    };
+    // Receivers in groups of 8 lanes (a block of 16 is two groups), on the stack.
+    assert!(
+        positions.len() <= 8 * MAX_GROUPS && normals.len() == positions.len(),
+        "a block of at most {} receivers with one normal each",
+        8 * MAX_GROUPS
+    );
+    let zero = [f32x8::splat(0.0); 3];
+    let mut all = [(zero, zero); MAX_GROUPS];
+    let mut n_groups = 0;
+    for (p, n) in positions.chunks(8).zip(normals.chunks(8)) {
+        all[n_groups] = (lanes(p), lanes(n));
+        n_groups += 1;
+    }
+    let groups = &all[..n_groups];
+    let threshold = f32x8::splat(cull.min_weight);
+    kept.clear();
+    kept.extend(spheres.iter().filter(|s| {
+        !(s.radius.is_nan() || s.radius <= 0.0 || !s.center.is_finite())
+            && groups.iter().any(|(p, n)| {
+                // Fast reject without roots: w ≤ sin²α = r²/d², and below the plane w = 0.
+                let r = f32x8::splat(s.radius);
+                let v = [
+                    f32x8::splat(s.center.x) - p[0],
+                    f32x8::splat(s.center.y) - p[1],
+                    f32x8::splat(s.center.z) - p[2],
+                ];
+                let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                let h = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+                let maybe = (r * r).cmp_ge(threshold * d2) & (h + r).cmp_gt(f32x8::splat(0.0));
+                maybe.any() && cap_weight_lanes(p, n, s).cmp_ge(threshold).any()
+            })
+    }));
+    kept
+}
+
+/// Receiver groups of 8 in one [`block_spheres`] call (blocks of up to 32 receivers).
+const MAX_GROUPS: usize = 4;
+
+/// Statistics of distance culling over receivers: the mean number of spheres a receiver's
+/// 8-block processes (what the kernel does), the mean a receiver keeps alone, the mean
+/// number it would process without culling (those above its tangent plane), and the
+/// largest bound `Σ_dropped w` of any receiver (times `L_max`: its worst radiance change).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CullStats {
+    /// Mean spheres per receiver after the block pre-pass.
+    pub per_receiver_block: f64,
+    /// Mean spheres per receiver if each receiver culled alone.
+    pub per_receiver_alone: f64,
+    /// Mean spheres per receiver above the tangent plane (no distance culling).
+    pub per_receiver_uncull: f64,
+    /// Largest `Σ_dropped w` over receivers.
+    pub max_dropped_weight: f64,
+}
+
+/// [`CullStats`] for a frame (single-threaded; a report, not the hot path).
+pub fn cull_stats(
+    cull: &DistanceCull,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    spheres: &[Sphere],
+) -> CullStats {
+    let mut st = CullStats::default();
+    let mut kept = Vec::new();
+    for (p, n) in positions.chunks(8).zip(normals.chunks(8)) {
+        let k = block_spheres(Some(cull), p, n, spheres, &mut kept).len();
+        st.per_receiver_block += (k * p.len()) as f64;
+        for (&pi, &ni) in p.iter().zip(n) {
+            let mut dropped = 0.0f64;
+            for s in spheres {
+                let w = cap_weight(pi, ni, s.center, s.radius);
+                if w > 0.0 {
+                    st.per_receiver_uncull += 1.0;
+                }
+                if w >= cull.min_weight {
+                    st.per_receiver_alone += 1.0;
+                } else {
+                    dropped += w as f64;
+                }
+            }
+            st.max_dropped_weight = st.max_dropped_weight.max(dropped);
+        }
+    }
+    let m = positions.len().max(1) as f64;
+    st.per_receiver_block /= m;
+    st.per_receiver_alone /= m;
+    st.per_receiver_uncull /= m;
+    st
+}
 
 /// Width of the band `0 ≤ h ≤ FADE_BLEND · r` over which the fade is blended out.
 pub const FADE_BLEND: f32 = 0.25;
@@ -93,6 +309,105 @@ pub fn seen_cap(p: Vec3, n: Vec3, c: Vec3, r: f32) -> Option<SeenCap> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `(1/π) ∫_cap max(ω·N, 0) dω` by quadrature over the cap (polar grid about its axis).
+    fn projected_cap_fraction(axis: Vec3, alpha: f32) -> f64 {
+        let (t, b) = axis.any_orthonormal_pair();
+        let (nt, np) = (400, 400);
+        let mut sum = 0.0f64;
+        let ca = (alpha as f64).cos();
+        for i in 0..nt {
+            // Uniform in cos θ' over [cos α, 1].
+            let z = 1.0 - (1.0 - ca) * (i as f64 + 0.5) / nt as f64;
+            let s = (1.0 - z * z).max(0.0).sqrt();
+            for j in 0..np {
+                let phi = std::f64::consts::TAU * (j as f64 + 0.5) / np as f64;
+                let w = axis.as_dvec3() * z
+                    + t.as_dvec3() * (s * phi.cos())
+                    + b.as_dvec3() * (s * phi.sin());
+                sum += w.y.max(0.0);
+            }
+        }
+        sum * std::f64::consts::TAU * (1.0 - ca) / (nt * np) as f64 / std::f64::consts::PI
+    }
+
+    #[test]
+    fn cap_weight_bounds_the_projected_solid_angle() {
+        // Receiver at the origin, N = +Y; spheres at every elevation and several sizes.
+        for &(elev_deg, dist, r) in &[
+            (90.0f32, 3.0f32, 0.3f32),
+            (60.0, 2.0, 0.5),
+            (30.0, 4.0, 1.0),
+            (10.0, 2.0, 0.3),
+            (5.0, 1.5, 0.6),
+            (-3.0, 3.0, 0.5),
+            (45.0, 1.2, 1.0),
+        ] {
+            let e = elev_deg.to_radians();
+            let c = Vec3::new(e.cos(), e.sin(), 0.0) * dist;
+            let w = cap_weight(Vec3::ZERO, N, c, r);
+            let alpha = (r / dist).asin();
+            let exact = projected_cap_fraction(c.normalize(), alpha);
+            assert!(
+                w as f64 >= exact * (1.0 - 1e-3),
+                "w = {w} below the projected fraction {exact} at elevation {elev_deg}°"
+            );
+            // And not wildly loose: within a factor 2.5 for caps above the horizon.
+            if elev_deg > 20.0 {
+                assert!(
+                    (w as f64) < 2.5 * exact,
+                    "w = {w} vs {exact} at {elev_deg}°"
+                );
+            }
+        }
+        assert_eq!(
+            cap_weight(Vec3::ZERO, N, Vec3::new(0.0, 0.5, 0.0), 1.0),
+            1.0
+        );
+        assert_eq!(
+            cap_weight(Vec3::ZERO, N, Vec3::new(0.0, -2.0, 0.0), 1.0),
+            0.0
+        );
+    }
+
+    #[test]
+    fn block_prepass_keeps_what_any_lane_needs_and_agrees_with_scalar() {
+        let mut rng = prt_geom::Rng::new(7);
+        let spheres: Vec<Sphere> = (0..200)
+            .map(|_| Sphere {
+                center: Vec3::new(
+                    rng.uniform_f32() * 8.0 - 4.0,
+                    rng.uniform_f32() * 2.0 - 0.5,
+                    rng.uniform_f32() * 8.0 - 4.0,
+                ),
+                radius: 0.02 + 0.3 * rng.uniform_f32(),
+            })
+            .collect();
+        let cull = DistanceCull::from_angle(4.0);
+        let mut kept = Vec::new();
+        for k in [1usize, 5, 8] {
+            let p: Vec<Vec3> = (0..k)
+                .map(|i| Vec3::new(i as f32 * 0.1, 0.0, 0.0))
+                .collect();
+            let n = vec![Vec3::new(0.2, 1.0, 0.0).normalize(); k];
+            let out = block_spheres(Some(&cull), &p, &n, &spheres, &mut kept).to_vec();
+            for s in &spheres {
+                let any = p.iter().zip(&n).any(|(&pi, &ni)| {
+                    cap_weight(pi, ni, s.center, s.radius) >= cull.min_weight * 1.0001
+                });
+                let none = p.iter().zip(&n).all(|(&pi, &ni)| {
+                    cap_weight(pi, ni, s.center, s.radius) < cull.min_weight * 0.9999
+                });
+                let kept_it = out.contains(s);
+                assert!(!any || kept_it, "dropped a sphere a lane needs: {s:?}");
+                assert!(!none || !kept_it, "kept a sphere no lane needs: {s:?}");
+            }
+        }
+        assert_eq!(
+            block_spheres(None, &[Vec3::ZERO], &[N], &spheres, &mut kept).len(),
+            200
+        );
+    }
 
     const N: Vec3 = Vec3::Y;
 

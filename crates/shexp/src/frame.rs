@@ -37,6 +37,9 @@ pub struct FrameContext {
     pub lighting: ShLight,
     /// `LH(N)` by normal.
     pub lh: LhCubeMap,
+    /// Distance culling of blockers per receiver block ([`crate::cull::block_spheres`]);
+    /// `None` (the default) processes every sphere above the tangent plane.
+    pub cull: Option<crate::cull::DistanceCull>,
     /// The instruction set frames run on ([`Isa::detect`] by default; an ISA this CPU
     /// lacks falls back to the widest one below it).
     pub isa: Isa,
@@ -51,6 +54,7 @@ impl FrameContext {
             shexp,
             lighting,
             lh,
+            cull: None,
             isa: Isa::detect(),
         }
     }
@@ -254,10 +258,12 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
     base_logs: Option<&[f32]>,
     out: &mut [[f32; 3]],
 ) {
+    let mut kept = Vec::new();
     for (b, out) in out.chunks_mut(L::N).enumerate() {
         let k = out.len();
         let range = b * L::N..b * L::N + k;
         let (pb, nb) = (&p[range.clone()], &n[range]);
+        let spheres = crate::cull::block_spheres(ctx.cull.as_ref(), pb, nb, spheres, &mut kept);
         let g = match method {
             ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
                 let mut acc = block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None);

@@ -34,6 +34,7 @@
 
 pub mod cull;
 pub mod frame;
+pub mod glossy;
 pub mod hierarchy;
 pub mod lighting;
 pub mod receiver;
@@ -43,7 +44,7 @@ mod simd;
 pub mod truth;
 
 pub use frame::{FrameContext, Isa, ShadeMethod, Shading, shade};
-pub use lighting::LhCubeMap;
+pub use lighting::{GlossyCubeMap, LhCubeMap};
 pub use prt_sh::ShLight;
 pub use receiver::VisibilityMethod;
 pub use scene::{

@@ -7,71 +7,55 @@
 //! product; it is looked up bilinearly within a face.
 //!
 //! Glossy shading uses a normalised Phong lobe as a zonal harmonic about the
-//! reflection direction: `R = Σ_lm √(4π/(2l+1)) b_l y_lm(r) (L * g)_lm`, one SH
-//! product per receiver ([`shade_glossy`]).
+//! reflection direction: `R = Σ_lm √(4π/(2l+1)) b_l y_lm(r) (L * g)_lm`. The reference
+//! path ([`GlossyLobe::shade`], [`shade_glossy`]) does one SH product per channel and
+//! receiver; [`GlossyCubeMap`] tabulates `B_r * L` by the reflection direction (one map
+//! per Phong exponent, dissertation eq. 3.49) so a receiver costs one lookup and a dot
+//! product, as for diffuse.
 
 use glam::Vec3;
 use prt_scene::{CubeFace, cube_direction, cube_face_st};
 use prt_sh::{MAX_COEFFS, ShLight, TripleProduct, clamped_cosine_zh, n_coeffs, rotate_zonal};
 
-/// `LH(N) = H(N) * L` for every normal direction, on a cube map.
+/// `3 × n²` floats per direction on a cube map (channel-major per texel), bilinear
+/// within a face: the storage of [`LhCubeMap`] and [`GlossyCubeMap`].
 #[derive(Clone, Debug)]
-pub struct LhCubeMap {
+struct ShCubeTable {
     n_bands: usize,
     face_size: usize,
-    /// Per texel: `3 × n²` floats (channel-major).
     data: Vec<f32>,
 }
 
-impl LhCubeMap {
-    /// Builds the map with `face_size²` texels per face (`LH` is a smooth polynomial of
-    /// the normal; [`crate::frame::LH_FACE_SIZE`] = 64 keeps the bilinear error ≲ 0.3%).
-    pub fn build(tensor: &TripleProduct, lighting: &ShLight, face_size: usize) -> Self {
-        let n = lighting.n_bands();
-        assert_eq!(
-            tensor.n_bands(),
-            n,
-            "tensor and lighting band counts differ"
+impl ShCubeTable {
+    /// Fills every texel with `texel(direction, out)` (`out`: `3 × n²`).
+    fn build(n_bands: usize, face_size: usize, mut texel: impl FnMut(Vec3, &mut [f32])) -> Self {
+        assert!(
+            face_size > 0,
+            "a cube map needs at least one texel per face"
         );
-        let nc = n_coeffs(n);
-        let h_zh: Vec<f32> = clamped_cosine_zh(n)
-            .iter()
-            .map(|h| (h / std::f64::consts::PI) as f32)
-            .collect();
+        let nc = n_coeffs(n_bands);
         let mut data = vec![0.0f32; 6 * face_size * face_size * 3 * nc];
-        let mut h = [0.0f32; MAX_COEFFS];
         for face in 0..6 {
             for j in 0..face_size {
                 for i in 0..face_size {
                     let s = (i as f32 + 0.5) / face_size as f32;
                     let t = (j as f32 + 0.5) / face_size as f32;
-                    let normal = cube_direction(CubeFace::from_index(face), s, t);
-                    rotate_zonal(&h_zh, normal.to_array(), &mut h[..nc]);
-                    let texel = ((face * face_size + j) * face_size + i) * 3 * nc;
-                    for c in 0..3 {
-                        let out = &mut data[texel + c * nc..texel + (c + 1) * nc];
-                        tensor.product(&h[..nc], lighting.channel(c), out);
-                    }
+                    let dir = cube_direction(CubeFace::from_index(face), s, t);
+                    let at = ((face * face_size + j) * face_size + i) * 3 * nc;
+                    texel(dir, &mut data[at..at + 3 * nc]);
                 }
             }
         }
-        LhCubeMap {
-            n_bands: n,
+        ShCubeTable {
+            n_bands,
             face_size,
             data,
         }
     }
 
-    /// Band count.
-    pub fn n_bands(&self) -> usize {
-        self.n_bands
-    }
-
-    /// Writes `LH(normal)` (3 × n², channel-major) into `out`, bilinearly interpolated
-    /// within the face the normal hits (clamped at face edges).
-    pub fn lookup(&self, normal: Vec3, out: &mut [f32]) {
+    fn lookup(&self, dir: Vec3, out: &mut [f32]) {
         let nc = n_coeffs(self.n_bands);
-        let (face, s, t) = cube_face_st(normal);
+        let (face, s, t) = cube_face_st(dir);
         let fs = self.face_size;
         let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
         let y = (t * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
@@ -92,14 +76,164 @@ impl LhCubeMap {
         }
     }
 
+    #[inline]
+    fn shade(&self, dir: Vec3, g: &[f32]) -> [f32; 3] {
+        let nc = n_coeffs(self.n_bands);
+        let mut v = [0.0f32; 3 * MAX_COEFFS];
+        self.lookup(dir, &mut v);
+        std::array::from_fn(|c| prt_sh::dot(&v[c * nc..(c + 1) * nc], &g[..nc]))
+    }
+}
+
+/// `LH(N) = H(N) * L` for every normal direction, on a cube map.
+#[derive(Clone, Debug)]
+pub struct LhCubeMap {
+    table: ShCubeTable,
+}
+
+impl LhCubeMap {
+    /// Builds the map with `face_size²` texels per face (`LH` is a smooth polynomial of
+    /// the normal; [`crate::frame::LH_FACE_SIZE`] = 64 keeps the bilinear error ≲ 0.3%).
+    pub fn build(tensor: &TripleProduct, lighting: &ShLight, face_size: usize) -> Self {
+        let n = lighting.n_bands();
+        assert_eq!(
+            tensor.n_bands(),
+            n,
+            "tensor and lighting band counts differ"
+        );
+        let nc = n_coeffs(n);
+        let h_zh: Vec<f32> = clamped_cosine_zh(n)
+            .iter()
+            .map(|h| (h / std::f64::consts::PI) as f32)
+            .collect();
+        let mut h = [0.0f32; MAX_COEFFS];
+        let table = ShCubeTable::build(n, face_size, |normal, out| {
+            rotate_zonal(&h_zh, normal.to_array(), &mut h[..nc]);
+            for c in 0..3 {
+                tensor.product(
+                    &h[..nc],
+                    lighting.channel(c),
+                    &mut out[c * nc..(c + 1) * nc],
+                );
+            }
+        });
+        LhCubeMap { table }
+    }
+
+    /// Band count.
+    pub fn n_bands(&self) -> usize {
+        self.table.n_bands
+    }
+
+    /// Writes `LH(normal)` (3 × n², channel-major) into `out`, bilinearly interpolated
+    /// within the face the normal hits (clamped at face edges).
+    pub fn lookup(&self, normal: Vec3, out: &mut [f32]) {
+        self.table.lookup(normal, out)
+    }
+
     /// `LH(normal) · g` per channel: exit radiance for albedo 1.
     #[inline]
     pub fn shade(&self, normal: Vec3, g: &[f32]) -> [f32; 3] {
-        let nc = n_coeffs(self.n_bands);
-        let mut lh = [0.0f32; 3 * MAX_COEFFS];
-        self.lookup(normal, &mut lh);
-        std::array::from_fn(|c| prt_sh::dot(&lh[c * nc..(c + 1) * nc], &g[..nc]))
+        self.table.shade(normal, g)
     }
+}
+
+/// Glossy transfer without a product per receiver (dissertation §3.6.3, eq. 3.49): the
+/// rotated Phong lobe times the lighting, `LG(r) = B_r * L`, tabulated on a cube map
+/// indexed by the reflection direction `r`, one map per Phong exponent.
+///
+/// Γ is fully symmetric, so `B_r · (L * g) = Σ B_i Γ_ijk L_j g_k = (B_r * L) · g`: the
+/// per-channel product of [`GlossyLobe::shade`] (kept as the reference) moves into the
+/// table, and a glossy receiver costs one lookup and one `n²` dot product per channel
+/// after exponentiation, as a diffuse one does through [`LhCubeMap`]. `LG(r)` is a
+/// polynomial of degree `n − 1` in `r` (the lobe's SH coefficients are `y_lm(r)` scaled),
+/// as smooth as `LH(N)`, so the same face size holds the bilinear error to ≲ 0.3 %.
+///
+/// What it computes is the band-limited glossy term: the normalised Phong lobe
+/// `(s+1)/(2π) max(r·ω, 0)^s` projected on `n` bands. At 4 bands a lobe sharper than
+/// `s ≈ 8` is blurred (its ZH falls slowly with `l`); tests measure the error against
+/// quadrature of the true lobe.
+#[derive(Clone, Debug)]
+pub struct GlossyCubeMap {
+    exponent: f32,
+    table: ShCubeTable,
+}
+
+impl GlossyCubeMap {
+    /// `B_r * L` for Phong `exponent` on the lighting's bands, `face_size²` texels per face
+    /// ([`crate::frame::LH_FACE_SIZE`] is a good default).
+    pub fn build(
+        tensor: &TripleProduct,
+        lighting: &ShLight,
+        exponent: f32,
+        face_size: usize,
+    ) -> Self {
+        let n = lighting.n_bands();
+        assert_eq!(
+            tensor.n_bands(),
+            n,
+            "tensor and lighting band counts differ"
+        );
+        let nc = n_coeffs(n);
+        let lobe = GlossyLobe::new(n, exponent);
+        let mut b = [0.0f32; MAX_COEFFS];
+        let table = ShCubeTable::build(n, face_size, |r, out| {
+            rotate_zonal(&lobe.zh, r.to_array(), &mut b[..nc]);
+            for c in 0..3 {
+                tensor.product(
+                    &b[..nc],
+                    lighting.channel(c),
+                    &mut out[c * nc..(c + 1) * nc],
+                );
+            }
+        });
+        GlossyCubeMap { exponent, table }
+    }
+
+    /// The map for a frame's tensor and lighting.
+    pub fn for_frame(ctx: &crate::FrameContext, exponent: f32) -> Self {
+        Self::build(
+            &ctx.shexp.tensor,
+            &ctx.lighting,
+            exponent,
+            crate::frame::LH_FACE_SIZE,
+        )
+    }
+
+    /// Phong exponent.
+    pub fn exponent(&self) -> f32 {
+        self.exponent
+    }
+
+    /// Band count.
+    pub fn n_bands(&self) -> usize {
+        self.table.n_bands
+    }
+
+    /// Writes `B_r * L` (3 × n², channel-major) for reflection direction `reflect_dir`.
+    pub fn lookup(&self, reflect_dir: Vec3, out: &mut [f32]) {
+        self.table.lookup(reflect_dir, out)
+    }
+
+    /// Glossy exit radiance `(B_r * L) · g` per channel for visibility `g` and unit
+    /// reflection direction `reflect_dir`: one lookup and one dot product per channel.
+    #[inline]
+    pub fn shade(&self, reflect_dir: Vec3, g: &[f32]) -> [f32; 3] {
+        self.table.shade(reflect_dir, g)
+    }
+
+    /// [`shade`](Self::shade) for a receiver with unit `normal` seen from unit direction
+    /// `to_eye` (surface → eye): `r = 2 (N·V) N − V`.
+    #[inline]
+    pub fn shade_view(&self, normal: Vec3, to_eye: Vec3, g: &[f32]) -> [f32; 3] {
+        self.shade(reflect(normal, to_eye), g)
+    }
+}
+
+/// Mirror direction of unit `to_eye` about unit `normal`: `2 (N·V) N − V`.
+#[inline]
+pub fn reflect(normal: Vec3, to_eye: Vec3) -> Vec3 {
+    (2.0 * normal.dot(to_eye) * normal - to_eye).normalize_or(normal)
 }
 
 /// Exact `LH(normal)` without the cube map (reference for tests): `H(N) * L`.

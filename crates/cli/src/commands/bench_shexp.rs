@@ -50,6 +50,11 @@ pub struct Args {
     /// with each ISA's peak measured by a multiply-add loop on all threads.
     #[arg(long, default_value = "all", value_parser = ["sse", "avx2", "avx512", "auto", "all"])]
     isa: String,
+    /// Distance-culling threshold angles α₀ in degrees (comma-separated): for each, HYB and OL
+    /// with and without culling side by side, blockers per receiver and the radiance change
+    /// (`prt_shexp::cull`). Empty (`--cull-deg=`) skips the table.
+    #[arg(long, value_delimiter = ',', default_value = "2,5")]
+    cull_deg: Vec<f32>,
 }
 
 /// Floating-point operations of the SIMD kernel per receiver–sphere pair at `n` bands,
@@ -508,6 +513,15 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             }
         }
     }
+    super::bench_cull::report(
+        &ctx,
+        &args.cull_deg,
+        args.frames,
+        &positions,
+        &normals,
+        &pose,
+        &pose_receivers,
+    );
     Ok(())
 }
 

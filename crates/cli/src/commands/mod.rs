@@ -2,6 +2,7 @@
 
 pub mod bake;
 pub mod bench;
+pub mod bench_cull;
 pub mod bench_shexp;
 pub mod common;
 pub mod inspect;
