@@ -33,6 +33,7 @@
 //! Sphere-set fitting lives in `prt-sphereset`, mesh deformation in `prt-deform`.
 
 pub mod cull;
+pub mod demo;
 pub mod frame;
 pub mod glossy;
 pub mod hierarchy;
