@@ -38,6 +38,8 @@ fn tiny(cwd: &Path, frames: &str, extra: &[&str]) -> Output {
         "48",
         "--frames",
         frames,
+        "--strip-samples",
+        "16",
     ];
     if !extra.iter().any(|a| a.starts_with("--truth-frames")) {
         args.push("--truth-frames=0");
@@ -82,6 +84,8 @@ fn runs_from_any_folder_and_writes_a_complete_set() {
             "50",
             "--truth-samples",
             "16",
+            "--strip-samples",
+            "16",
             "--out",
             "out",
         ],
@@ -92,8 +96,10 @@ fn runs_from_any_folder_and_writes_a_complete_set() {
         names(&out),
         [
             "accuracy.csv",
+            "animation.png",
             "frame_0000.png",
             "frame_0001.png",
+            "strip.png",
             "summary.md",
             "timings.csv"
         ]
@@ -122,6 +128,22 @@ fn runs_from_any_folder_and_writes_a_complete_set() {
         2775 + 129 * 129,
         "elephant vertices plus the 128² ground grid"
     );
+    // The animation holds every frame at the frames' size; the strip is four half-size
+    // panels (HYB, products, ray tracing, error) side by side.
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(out.join("animation.png")).unwrap(),
+    ));
+    let reader = decoder.read_info().unwrap();
+    let info = reader.info();
+    assert_eq!(info.animation_control.unwrap().num_frames, 2);
+    assert_eq!((info.width, info.height), (64, 48));
+    let strip = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(out.join("strip.png")).unwrap(),
+    ))
+    .read_info()
+    .unwrap();
+    assert_eq!((strip.info().width, strip.info().height), (4 * 32, 24));
+    assert!(summary.contains("## Side by side"), "{summary}");
     let accuracy = std::fs::read_to_string(out.join("accuracy.csv")).unwrap();
     assert!(
         accuracy
@@ -138,7 +160,7 @@ fn a_rerun_replaces_earlier_outputs_and_foreign_folders_need_force() {
     let out = dir.join("out");
     let out_s = out.to_str().unwrap();
     assert!(tiny(&dir, "3", &["--out", out_s]).status.success());
-    assert_eq!(names(&out).len(), 6);
+    assert_eq!(names(&out).len(), 8);
     // An earlier prt shexp output is replaced whole: no frame 2 beside a 2-frame summary.
     let o = tiny(&dir, "2", &["--out", out_s]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -146,8 +168,10 @@ fn a_rerun_replaces_earlier_outputs_and_foreign_folders_need_force() {
         names(&out),
         [
             "accuracy.csv",
+            "animation.png",
             "frame_0000.png",
             "frame_0001.png",
+            "strip.png",
             "summary.md",
             "timings.csv"
         ]
@@ -167,8 +191,10 @@ fn a_rerun_replaces_earlier_outputs_and_foreign_folders_need_force() {
         names(&other),
         [
             "accuracy.csv",
+            "animation.png",
             "frame_0000.png",
             "notes.txt",
+            "strip.png",
             "summary.md",
             "timings.csv"
         ]

@@ -1,8 +1,11 @@
 //! `prt shexp`: the SHEXP demo on a dynamic scene, as glue around `prt_shexp::ShexpScene`:
 //! flags → demo scene (`prt_deform::scenes`) → sphere fits → frames, images, CSVs, summary.
 //!
-//! Outputs in `--out DIR`: `frame_NNNN.png`, `timings.csv` (one row per frame),
-//! `accuracy.csv` (one row per method and truth frame) and `summary.md`. They are written
+//! Outputs in `--out DIR`: `frame_NNNN.png`, `animation.png` (an APNG of the frames),
+//! `strip.png` (HYB, products, ray tracing and the error image of one frame side by side),
+//! `timings.csv` (one row per frame), `accuracy.csv` (one row per method and truth frame)
+//! and `summary.md`. The library half (blockers, ground proxy, glossy object, exposure,
+//! reference image, summary) is `prt_shexp::demo`. They are written
 //! into a hidden staging folder inside `DIR` and moved in only when all are complete, so
 //! `DIR` never holds a partial or mixed set. `DIR` may be missing, empty, or hold an
 //! earlier `prt shexp` output (recognised by its `summary.md`), whose outputs are then
@@ -14,12 +17,11 @@
 //! `PRT_ASSETS=DIR` set they are read from `DIR/meshes/…` and `DIR/env/…` instead.
 
 use anyhow::{Context, bail};
-use glam::Vec3;
-use prt_deform::scenes::{BendConfig, MovingObjectsConfig, bending, moving_objects, mvc_deform};
-use prt_render::{Background, RasterConfig, frame_bounds, render_raster};
-use prt_scene::{AnimatedScene, Motion, TriangleMesh};
+use prt_deform::scenes::DemoScene;
+use prt_render::{Background, RasterConfig, frame_bounds_from, render_raster, tone_map};
+use prt_scene::{AnimatedScene, Motion, RgbImage, TriangleMesh};
+use prt_shexp::demo::{self, DemoSummary, GlossyObject};
 use prt_shexp::{ShadeOptions, ShexpScene, TruthSettings};
-use prt_sphereset::{OctreeConfig, VariationalConfig, fit_octree, fit_variational};
 use std::path::{Path, PathBuf};
 
 use super::common;
@@ -49,7 +51,7 @@ const ASSETS: [(&str, &[u8]); 4] = [
 pub enum SceneName {
     /// Bunny, teapot and elephant moving rigidly over a ground plane.
     MovingObjects,
-    /// The elephant skinned to a 3-bone chain, swaying (linear blend skinning).
+    /// The elephant skinned to a bone chain, its raised trunk curling (linear blend skinning).
     Bending,
     /// The elephant deformed by a twist-and-wave field, spheres bound by mean value coordinates.
     MvcDeform,
@@ -103,10 +105,10 @@ pub struct Args {
     #[arg(long, default_value_t = 1024, value_parser = common::in_range(1usize, 1 << 20))]
     pub truth_samples: usize,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 480, value_parser = common::in_range(1u32, 16384))]
+    #[arg(long, default_value_t = 1280, value_parser = common::in_range(1u32, 16384))]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 320, value_parser = common::in_range(1u32, 16384))]
+    #[arg(long, default_value_t = 720, value_parser = common::in_range(1u32, 16384))]
     pub height: u32,
     /// Diffuse albedo of every surface.
     #[arg(long, default_value_t = 0.7, value_parser = common::in_range(0.0f32, 1.0))]
@@ -115,6 +117,25 @@ pub struct Args {
     /// so that the 95th percentile of the vertex radiance maps to 0.9.
     #[arg(long, value_parser = common::finite, allow_hyphen_values = true)]
     pub exposure: Option<f32>,
+    /// The object with a glossy Phong material: the first whose name starts with this (none
+    /// if no name does).
+    #[arg(long, default_value = "teapot")]
+    pub glossy_object: String,
+    /// Phong exponent of the glossy object.
+    #[arg(long, default_value_t = 16.0, value_parser = common::in_range(1.0f32, 128.0))]
+    pub phong: f32,
+    /// Specular weight k_s of the glossy object (the diffuse part gets 1 − k_s).
+    #[arg(long, default_value_t = 0.5, value_parser = common::in_range(0.0f32, 1.0))]
+    pub specular: f32,
+    /// The ground receives only (no proxy sphere blocks the objects from below).
+    #[arg(long)]
+    pub no_ground_blocker: bool,
+    /// Frames per second of `animation.png`.
+    #[arg(long, default_value_t = 12, value_parser = common::in_range(1u16, 1000))]
+    pub fps: u16,
+    /// Rays per vertex of the ray-traced panel of `strip.png` (0: no strip).
+    #[arg(long, default_value_t = 256, value_parser = common::in_range(0usize, 1 << 16))]
+    pub strip_samples: usize,
     /// Hierarchical culling: a sphere tree cut per receiver cluster (SHEXP methods only).
     #[arg(long)]
     pub hierarchy: bool,
@@ -158,57 +179,13 @@ fn demo_mesh(name: &str) -> anyhow::Result<(String, TriangleMesh)> {
 }
 
 fn build_scene(name: SceneName) -> anyhow::Result<AnimatedScene> {
-    let mut scene = match name {
-        SceneName::MovingObjects => {
-            let meshes = ["bunny_1839v.obj", "teapot_792v.obj", "elephant.off"]
-                .map(demo_mesh)
-                .into_iter()
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            // Closer orbits than the default, so that the objects shadow each other.
-            let config = MovingObjectsConfig {
-                object_size: 0.75,
-                orbit_step: 1.1,
-                ground_cells: 96,
-                ..MovingObjectsConfig::default()
-            };
-            moving_objects(&meshes, &config)
-        }
-        SceneName::Bending => bending(
-            "elephant",
-            &demo_mesh("elephant.off")?.1,
-            &BendConfig::default(),
-        ),
-        SceneName::MvcDeform => mvc_deform(
-            "elephant",
-            &demo_mesh("elephant.off")?.1,
-            &BendConfig::default(),
-        ),
+    let kind = match name {
+        SceneName::MovingObjects => DemoScene::MovingObjects,
+        SceneName::Bending => DemoScene::Bending,
+        SceneName::MvcDeform => DemoScene::MvcDeform,
     };
-    // Scenes of one object get a ground to receive its shadow.
-    prt_deform::scenes::add_ground(&mut scene, 128);
-    Ok(scene)
-}
-
-fn fit_spheres(mesh: &TriangleMesh, n: usize, name: &str) -> anyhow::Result<Vec<prt_geom::Sphere>> {
-    let config = VariationalConfig {
-        n_spheres: n,
-        ..VariationalConfig::default()
-    };
-    let set = match fit_variational(mesh, &config, &|_, _| {}) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("  {name}: variational fit failed ({e}); using the octree sphere set");
-            fit_octree(
-                mesh,
-                &OctreeConfig {
-                    n_spheres: n,
-                    ..OctreeConfig::default()
-                },
-            )
-            .map_err(|e| anyhow::anyhow!("fitting spheres to {name}: {e}"))?
-        }
-    };
-    Ok(set.spheres)
+    let meshes = kind.mesh_files().iter().map(|n| demo_mesh(n));
+    Ok(kind.build(&meshes.collect::<anyhow::Result<Vec<_>>>()?))
 }
 
 /// The flags that contradict each other, checked before anything is loaded or created.
@@ -265,160 +242,231 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.spheres
     );
     let mut shexp = ShexpScene::new(scene.clone(), light);
-    for (i, o) in scene.objects.iter().enumerate() {
-        if o.motion.is_static() {
-            continue;
+    let ground = (!args.no_ground_blocker).then_some(demo::GROUND_PROXY_RADIUS_REL);
+    let bound = demo::bind_demo_blockers(&mut shexp, args.spheres, ground)?;
+    for (o, b) in scene.objects.iter().zip(&bound) {
+        if let Some((n, source)) = b {
+            eprintln!("  {}: {n} spheres ({source:?})", o.name);
         }
-        let spheres = fit_spheres(&o.mesh, args.spheres, &o.name)?;
-        eprintln!("  {}: {} spheres", o.name, spheres.len());
-        shexp.bind_spheres(i, &spheres)?;
+    }
+    for (i, o) in scene.objects.iter().enumerate() {
         if args.self_visibility && matches!(o.motion, Motion::Rigid(_)) {
             shexp.bake_self_visibility(i, args.bands, args.self_visibility_samples, 11)?;
         }
     }
+    let glossy = match scene
+        .objects
+        .iter()
+        .position(|o| o.name == args.glossy_object)
+    {
+        Some(i) => Some(GlossyObject::new(
+            &shexp,
+            args.bands,
+            i,
+            args.phong,
+            args.specular,
+        )?),
+        None => None,
+    };
     let setup_s = t_setup.elapsed().as_secs_f64();
     let out = out.begin()?;
-    let result = render_frames(args, &options, &shexp, &env, &out, setup_s, &env_path);
+    let run = Run {
+        args,
+        options: &options,
+        shexp: &shexp,
+        env: &env,
+        glossy: glossy.as_ref(),
+    };
+    let result = run.frames(&out, setup_s, &env_path);
     out.finish(result)
 }
 
-fn render_frames(
-    args: &Args,
-    options: &ShadeOptions,
-    shexp: &ShexpScene,
-    env: &prt_scene::EnvironmentMap,
-    out: &super::shexp_out::Staging,
-    setup_s: f64,
-    env_path: &Path,
-) -> anyhow::Result<()> {
-    let scene = shexp.scene();
-    let truth_at: Vec<usize> = (0..args.truth_frames)
-        .map(|k| k * args.frames / args.truth_frames)
-        .collect();
-    let mut timings = String::from("frame,t_s,n_receivers,n_spheres,pose_ms,shade_ms,raster_ms\n");
-    let mut accuracy =
-        String::from("frame,method,rel_rms_vs_mesh,rel_rms_vs_spheres,mean_ratio_vs_mesh\n");
-    let (mut shade_times, mut camera) = (Vec::new(), None);
-    let bar = common::progress_bar("frames", args.frames as u64);
-    for frame in 0..args.frames {
-        let t = scene.period * frame as f32 / args.frames as f32;
-        let shaded = shexp.shade(t, options)?;
-        shade_times.push(shaded.shade_s * 1e3);
-        let t2 = std::time::Instant::now();
-        let merged = shaded.merged_mesh(scene);
-        let colors: Vec<[f32; 3]> = shaded
-            .merged_radiance()
-            .iter()
-            .map(|c| c.map(|x| (x * args.albedo).max(0.0)))
-            .collect();
-        let (cam, exposure) = *camera.get_or_insert_with(|| {
-            // Frame the moving objects (not the whole ground), seen from the front and above.
-            let (lo, hi) = shaded
-                .moving_bounds(scene)
-                .unwrap_or((-Vec3::ONE, Vec3::ONE));
-            let (lo, hi) = (lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo));
-            let mut c = frame_bounds((lo, hi), 40.0, args.width as f32 / args.height as f32);
-            c.eye = c.target + Vec3::new(0.0, 0.75, 1.0).normalize() * (c.eye - c.target).length();
-            let exposure = args.exposure.unwrap_or_else(|| {
-                let mut lum: Vec<f32> = colors.iter().map(|c| prt_scene::luminance(*c)).collect();
-                lum.sort_by(f32::total_cmp);
-                let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0);
-                (0.9 / p95.max(1e-6)).log2()
-            });
-            (c, exposure)
-        });
+/// One run's settings, shared by its steps.
+struct Run<'a> {
+    args: &'a Args,
+    options: &'a ShadeOptions,
+    shexp: &'a ShexpScene,
+    env: &'a prt_scene::EnvironmentMap,
+    glossy: Option<&'a GlossyObject>,
+}
+
+impl Run<'_> {
+    /// Rasterizes per-vertex colours at `1/scale` size, tone-mapped, with the environment
+    /// (or black) behind.
+    fn image(
+        &self,
+        frame: &prt_shexp::ShadedFrame,
+        colors: &[[f32; 3]],
+        view: &View,
+        scale: u32,
+        env_behind: bool,
+    ) -> RgbImage {
         let config = RasterConfig {
-            width: args.width,
-            height: args.height,
-            camera: cam,
+            width: (self.args.width / scale).max(1),
+            height: (self.args.height / scale).max(1),
+            camera: view.camera,
             supersample: 2,
             ..RasterConfig::default()
         };
+        let mesh = frame.merged_mesh(self.shexp.scene());
         let image = render_raster(
-            &merged,
-            Some(&colors),
+            &mesh,
+            Some(colors),
             &config,
-            &Background::Environment(env),
+            &if env_behind {
+                Background::Environment(self.env)
+            } else {
+                Background::Constant([0.0; 3])
+            },
             &|f| f.color.to_array(),
         );
-        out.write_png(
-            &format!("frame_{frame:04}.png"),
-            &prt_render::expose(&image, exposure),
-        )?;
-        timings.push_str(&format!(
-            "{frame},{t:.4},{},{},{:.3},{:.3},{:.3}\n",
-            shexp.n_receivers(),
-            shaded.spheres.len(),
-            shaded.pose_s * 1e3,
-            shaded.shade_s * 1e3,
-            t2.elapsed().as_secs_f64() * 1e3
-        ));
-        if truth_at.contains(&frame) {
-            bar.suspend(|| {
-                eprintln!(
-                    "  frame {frame}: ground truth ({} receivers × {} rays)",
-                    args.truth_receivers, args.truth_samples
-                )
-            });
-            let truth = TruthSettings {
-                receivers: args.truth_receivers,
-                samples: args.truth_samples,
-                seed: frame as u64 + 1,
-            };
-            for r in shexp.accuracy(&shaded, args.bands, &truth)? {
-                accuracy.push_str(&format!(
-                    "{frame},{},{:.4},{:.4},{:.4}\n",
-                    r.method, r.rel_rms_vs_mesh, r.rel_rms_vs_spheres, r.mean_ratio_vs_mesh
-                ));
-            }
-        }
-        bar.inc(1);
+        tone_map(&image, view.exposure, 4.0)
     }
-    bar.finish_and_clear();
-    out.write_text("timings.csv", &timings)?;
-    out.write_text("accuracy.csv", &accuracy)?;
-    shade_times.sort_by(f64::total_cmp);
-    let median = shade_times[shade_times.len() / 2];
-    let per_object: Vec<&str> = scene.objects.iter().map(|o| o.name.as_str()).collect();
-    let summary = format!(
-        "# prt shexp: {:?}, {} bands, method {}{}\n\n\
-         - environment: {}\n- objects: {}\n- receivers (vertices of every object): {}\n- blocker spheres: {} ({} asked per moving object)\n\
-         - setup (load, SH projection, sphere fitting and binding): {setup_s:.2} s\n\
-         - shading: median {median:.2} ms per frame ({:.1} frames/s, {} threads), {} frames\n\n\
-         ## Accuracy against ray-cast ground truth\n\n\
-         Relative RMS error of the per-vertex luminance (√mean((a−b)²) / mean(b)) over about {} receivers, \
-         {} rays each, same windowed SH lighting; `vs mesh` casts rays against the true triangles of the \
-         moving objects (static objects such as the ground are receivers only), `vs spheres` against each \
-         receiver's culled and shrunk spheres, so their gap is the sphere approximation and the rest is SH \
-         truncation and exponentiation (`sh-truncation` shades the ray-cast sphere visibility projected on {} bands).\n\n\
-         | frame | method | rel. RMS vs mesh | rel. RMS vs spheres | mean ratio vs mesh |\n|---|---|---|---|---|\n{}",
-        args.scene,
-        args.bands,
-        options.method.label(),
-        [options.hierarchy, options.self_visibility]
+
+    fn frames(
+        &self,
+        out: &super::shexp_out::Staging,
+        setup_s: f64,
+        env_path: &Path,
+    ) -> anyhow::Result<()> {
+        let (args, shexp) = (self.args, self.shexp);
+        let scene = shexp.scene();
+        let truth_at: Vec<usize> = (0..args.truth_frames)
+            .map(|k| k * args.frames / args.truth_frames)
+            .collect();
+        let mut timings =
+            String::from("frame,t_s,n_receivers,n_spheres,pose_ms,shade_ms,raster_ms\n");
+        let (mut accuracy, mut shade_ms, mut images) = (Vec::new(), Vec::new(), Vec::new());
+        let mut view: Option<View> = None;
+        let bar = common::progress_bar("frames", args.frames as u64);
+        for frame in 0..args.frames {
+            let t = scene.period * frame as f32 / args.frames as f32;
+            let shaded = shexp.shade(t, self.options)?;
+            shade_ms.push(shaded.shade_s * 1e3);
+            let t2 = std::time::Instant::now();
+            let v = *view.get_or_insert_with(|| View::new(args, &shaded, scene));
+            let glossy = self.glossy.map(|g| (g, v.camera.eye));
+            let colors = demo::vertex_colors(shexp, &shaded, self.options, args.albedo, glossy)?;
+            if frame == 0 && args.exposure.is_none() {
+                view = Some(View {
+                    exposure: demo::auto_exposure(&colors),
+                    ..v
+                });
+            }
+            let image = self.image(&shaded, &colors, view.as_ref().unwrap_or(&v), 1, true);
+            out.write_png(&format!("frame_{frame:04}.png"), &image)?;
+            images.push(image);
+            timings.push_str(&format!(
+                "{frame},{t:.4},{},{},{:.3},{:.3},{:.3}\n",
+                shexp.n_receivers(),
+                shaded.spheres.len(),
+                shaded.pose_s * 1e3,
+                shaded.shade_s * 1e3,
+                t2.elapsed().as_secs_f64() * 1e3
+            ));
+            if truth_at.contains(&frame) {
+                bar.suspend(|| {
+                    eprintln!(
+                        "  frame {frame}: ground truth ({} receivers × {} rays)",
+                        args.truth_receivers, args.truth_samples
+                    )
+                });
+                let truth = TruthSettings {
+                    receivers: args.truth_receivers,
+                    samples: args.truth_samples,
+                    seed: frame as u64 + 1,
+                };
+                for r in shexp.accuracy(&shaded, args.bands, &truth)? {
+                    accuracy.push((frame, r));
+                }
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let views: Vec<prt_io::ImageView> = images.iter().map(Into::into).collect();
+        out.write_apng("animation.png", &views, args.fps)?;
+        drop(views);
+        let strip = match (args.strip_samples, view) {
+            (0, _) | (_, None) => None,
+            (_, Some(v)) => Some(self.strip(out, &v)?),
+        };
+        let summary = DemoSummary {
+            scene: format!("{:?}", args.scene),
+            n_bands: args.bands,
+            method: format!(
+                "{}{}{}",
+                self.options.method.label(),
+                if args.hierarchy { " + hierarchy" } else { "" },
+                if args.self_visibility {
+                    " + self-visibility"
+                } else {
+                    ""
+                }
+            ),
+            environment: env_path.display().to_string(),
+            objects: scene.objects.iter().map(|o| o.name.clone()).collect(),
+            n_receivers: shexp.n_receivers(),
+            n_spheres: shexp.n_spheres(),
+            spheres_asked: args.spheres,
+            ground_blocks: !args.no_ground_blocker && scene.has_static_object(),
+            setup_s,
+            shade_ms,
+            threads: rayon::current_num_threads(),
+            truth_receivers: args.truth_receivers,
+            truth_samples: args.truth_samples,
+            accuracy,
+            strip,
+        };
+        out.write_text("timings.csv", &timings)?;
+        out.write_text("accuracy.csv", &summary.accuracy_csv())?;
+        let md = summary.markdown();
+        out.write_text("summary.md", &md)?;
+        println!("{md}");
+        Ok(())
+    }
+
+    /// `strip.png` of frame 0 at half size ([`demo::strip`], diffuse); returns the frame and the
+    /// method's and the products' relative RMS against ray tracing.
+    fn strip(
+        &self,
+        out: &super::shexp_out::Staging,
+        view: &View,
+    ) -> anyhow::Result<(usize, f64, f64)> {
+        // Diffuse everywhere: the ray-traced reference has no glossy term.
+        let args = self.args;
+        let s = demo::strip(
+            self.shexp,
+            self.options,
+            args.albedo,
+            None,
+            args.strip_samples,
+        )?;
+        let panels: Vec<RgbImage> = s
+            .panels
             .iter()
-            .zip([" + hierarchy", " + self-visibility"])
-            .filter(|(on, _)| **on)
-            .map(|(_, s)| s)
-            .collect::<String>(),
-        env_path.display(),
-        per_object.join(", "),
-        shexp.n_receivers(),
-        shexp.n_spheres(),
-        args.spheres,
-        1e3 / median,
-        rayon::current_num_threads(),
-        args.frames,
-        args.truth_receivers,
-        args.truth_samples,
-        args.bands,
-        accuracy
-            .lines()
-            .skip(1)
-            .map(|l| format!("| {} |\n", l.split(',').collect::<Vec<_>>().join(" | ")))
-            .collect::<String>()
-    );
-    out.write_text("summary.md", &summary)?;
-    println!("{summary}");
-    Ok(())
+            .enumerate()
+            .map(|(k, c)| self.image(&s.frame, c, view, 2, k < 3))
+            .collect();
+        out.write_png("strip.png", &demo::side_by_side(&panels))?;
+        Ok((0, s.rel_rms[0], s.rel_rms[1]))
+    }
+}
+
+/// The camera and exposure, fixed on the first frame.
+#[derive(Clone, Copy)]
+struct View {
+    camera: prt_scene::Camera,
+    exposure: f32,
+}
+
+impl View {
+    /// Frames the moving objects from the front and above.
+    fn new(args: &Args, frame: &prt_shexp::ShadedFrame, scene: &AnimatedScene) -> View {
+        let bounds = demo::framing_bounds(frame, scene);
+        let aspect = args.width as f32 / args.height as f32;
+        View {
+            camera: frame_bounds_from(bounds, 40.0, aspect, glam::Vec3::new(0.0, 0.6, 1.0)),
+            exposure: args.exposure.unwrap_or(0.0),
+        }
+    }
 }

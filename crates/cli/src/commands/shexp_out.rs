@@ -6,7 +6,8 @@
 //! `--force`. [`OutputDir::begin`] then creates the folder and a hidden staging folder
 //! inside it (stale staging folders of interrupted runs are removed first); every output is
 //! written there, and [`Staging::finish`] removes this command's earlier outputs
-//! (`frame_NNNN.png`, `timings.csv`, `accuracy.csv`, `summary.md`), moves the new ones in
+//! (`frame_NNNN.png`, `animation.png`, `strip.png`, `timings.csv`, `accuracy.csv`,
+//! `summary.md`), moves the new ones in
 //! and removes the staging folder. On an error the staging folder is removed (and the
 //! output folder too if this run created it), so the folder keeps its earlier outputs.
 
@@ -24,7 +25,11 @@ fn is_own_output(name: &str) -> bool {
         .strip_prefix("frame_")
         .and_then(|r| r.strip_suffix(".png"))
         .is_some_and(|d| d.len() >= 4 && d.bytes().all(|b| b.is_ascii_digit()));
-    frame || matches!(name, "timings.csv" | "accuracy.csv" | SUMMARY)
+    frame
+        || matches!(
+            name,
+            "animation.png" | "strip.png" | "timings.csv" | "accuracy.csv" | SUMMARY
+        )
 }
 
 /// A checked `--out` folder, not created yet.
@@ -106,6 +111,18 @@ impl Staging {
         prt_io::write_png_srgb(&path, image).with_context(|| format!("writing {}", path.display()))
     }
 
+    /// Writes an animated sRGB PNG (APNG) named `name`.
+    pub fn write_apng(
+        &self,
+        name: &str,
+        frames: &[prt_io::ImageView<'_>],
+        fps: u16,
+    ) -> anyhow::Result<()> {
+        let path = self.staging.join(name);
+        prt_io::write_apng_srgb(&path, frames, fps)
+            .with_context(|| format!("writing {}", path.display()))
+    }
+
     /// Writes a text file named `name`.
     pub fn write_text(&self, name: &str, text: &str) -> anyhow::Result<()> {
         let path = self.staging.join(name);
@@ -162,6 +179,7 @@ mod tests {
     fn own_outputs_are_recognised_by_name() {
         assert!(is_own_output("frame_0000.png") && is_own_output("frame_12345.png"));
         assert!(is_own_output("summary.md") && is_own_output("timings.csv"));
+        assert!(is_own_output("animation.png") && is_own_output("strip.png"));
         assert!(!is_own_output("frame_01.png") && !is_own_output("frame_abcd.png"));
         assert!(!is_own_output("notes.txt") && !is_own_output("frame_0000.png.bak"));
     }
