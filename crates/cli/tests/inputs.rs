@@ -222,7 +222,8 @@ fn sh_report_prints_a_table_with_no_zero_speed_ups() {
     let out = stdout(&o);
     assert!(out.contains("| method |"), "{out}");
     let rows: Vec<&str> = out.lines().filter(|l| l.ends_with("× |")).collect();
-    assert_eq!(rows.len(), 6, "{out}");
+    // products, exact, OL, HYB, PS*-2, PS4-fixed2, PS4+auto.
+    assert_eq!(rows.len(), 7, "{out}");
     assert!(
         !out.contains("| 0.0× |"),
         "a speed-up printed as 0.0: {out}"
