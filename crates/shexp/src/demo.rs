@@ -228,12 +228,20 @@ pub struct DemoSummary {
 impl DemoSummary {
     /// `accuracy.csv`: one row per frame and method.
     pub fn accuracy_csv(&self) -> String {
-        let mut s =
-            String::from("frame,method,rel_rms_vs_mesh,rel_rms_vs_spheres,mean_ratio_vs_mesh\n");
+        let mut s = String::from(
+            "frame,method,rel_rms_vs_mesh,rel_rms_vs_spheres,mean_ratio_vs_mesh,\
+             noise_vs_mesh,noise_vs_spheres,receivers\n",
+        );
         for (f, r) in &self.accuracy {
             s.push_str(&format!(
-                "{f},{},{:.4},{:.4},{:.4}\n",
-                r.method, r.rel_rms_vs_mesh, r.rel_rms_vs_spheres, r.mean_ratio_vs_mesh
+                "{f},{},{:.4},{:.4},{:.4},{:.4},{:.4},{}\n",
+                r.method,
+                r.rel_rms_vs_mesh,
+                r.rel_rms_vs_spheres,
+                r.mean_ratio_vs_mesh,
+                r.noise_vs_mesh,
+                r.noise_vs_spheres,
+                r.n_receivers
             ));
         }
         s
@@ -257,13 +265,15 @@ impl DemoSummary {
              - setup (load, SH projection, sphere fitting and binding): {:.2} s\n\
              - shading: median {median:.2} ms per frame ({:.1} frames/s, {} threads), {} frames\n\n\
              ## Accuracy against ray-cast ground truth\n\n\
-             Relative RMS error of the per-vertex luminance (√mean((a−b)²) / mean(b)) over about {} \
-             receivers, {} rays each, same windowed SH lighting; `vs mesh` casts rays against the true \
+             Relative RMS error of the per-vertex luminance (√mean((a−b)²) / mean(b)) over {} \
+             receivers (every k-th vertex), each truth a deterministic quadrature of about {} nodes \
+             per receiver (no Monte Carlo noise; the `noise` columns are the change from a rule with \
+             half the nodes per axis), same windowed SH lighting; `vs mesh` casts rays against the true \
              triangles of the moving objects ({ground}), `vs spheres` against each receiver's culled and \
              shrunk spheres, so their gap is the sphere approximation and the rest is SH truncation and \
              exponentiation (`sh-truncation` shades the ray-cast sphere visibility projected on {} bands).\n\n\
-             | frame | method | rel. RMS vs mesh | rel. RMS vs spheres | mean ratio vs mesh |\n\
-             |---|---|---|---|---|\n",
+             | frame | method | rel. RMS vs mesh | rel. RMS vs spheres | mean ratio vs mesh | noise vs mesh | noise vs spheres |\n\
+             |---|---|---|---|---|---|---|\n",
             self.scene,
             self.n_bands,
             self.method,
@@ -281,14 +291,21 @@ impl DemoSummary {
             1e3 / median.max(1e-9),
             self.threads,
             self.shade_ms.len(),
-            self.truth_receivers,
+            self.accuracy
+                .first()
+                .map_or(self.truth_receivers, |(_, r)| r.n_receivers),
             self.truth_samples,
             self.n_bands,
         );
         for (f, r) in &self.accuracy {
             s.push_str(&format!(
-                "| {f} | {} | {:.4} | {:.4} | {:.4} |\n",
-                r.method, r.rel_rms_vs_mesh, r.rel_rms_vs_spheres, r.mean_ratio_vs_mesh
+                "| {f} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+                r.method,
+                r.rel_rms_vs_mesh,
+                r.rel_rms_vs_spheres,
+                r.mean_ratio_vs_mesh,
+                r.noise_vs_mesh,
+                r.noise_vs_spheres
             ));
         }
         if let Some((f, hyb, prod)) = self.strip {
