@@ -8,30 +8,11 @@ use std::process::{Command, Output};
 
 use prt_scene::RgbImage;
 
-/// A fresh folder for one test (nextest runs each test in its own process).
+mod common;
+use common::{prt, stderr, stdout};
+
 fn scratch(test: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("prt-cli-inputs")
-        .join(format!("{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn prt(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prt"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("cannot run prt")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    common::scratch("inputs", test)
 }
 
 /// Exit status 1 (a runtime error, not a panic), one `error:` line containing `needle`.

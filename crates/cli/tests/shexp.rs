@@ -5,22 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// A fresh empty scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("prt-shexp-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{prt, stderr};
 
-/// Runs `prt` in `cwd` with `args` (no `PRT_ASSETS`: the built-in assets are used).
-fn prt(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_prt"))
-        .args(args)
-        .current_dir(cwd)
-        .env_remove("PRT_ASSETS")
-        .output()
-        .expect("running prt")
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("shexp", name)
 }
 
 /// Tiny settings: the single-object scene (one sphere fit), 8 spheres, 64×48 frames, no
@@ -55,10 +44,6 @@ fn names(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]

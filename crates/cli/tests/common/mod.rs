@@ -1,0 +1,39 @@
+//! Helpers shared by the CLI integration tests: a scratch folder per test and the real
+//! `prt` binary run in it.
+
+#![allow(dead_code)] // each test binary uses a different subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A fresh empty folder for one test of `suite`, outside the repository (so commands are
+/// tried from a folder that is not the repository root); nextest runs each test in its own
+/// process, so the process id keeps concurrent runs apart.
+pub fn scratch(suite: &str, test: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("prt-cli-{suite}"))
+        .join(format!("{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `prt` in `cwd` with `args`, without `PRT_ASSETS` (the built-in demo assets are used).
+pub fn prt(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_prt"))
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("PRT_ASSETS")
+        .output()
+        .expect("cannot run prt")
+}
+
+/// Standard error as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Standard output as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
