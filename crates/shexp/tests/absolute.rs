@@ -6,18 +6,14 @@
 //! slack covers toolchain rounding, not a change of method.
 
 use glam::Vec3;
-use prt_sh::{ExpMethod, PS2_THRESHOLD, Window};
+use prt_sh::{ExpMethod, PS2_THRESHOLD};
 use prt_shexp::{
     FrameContext, ShadeMethod, VisibilityMethod,
     cull::seen_cap,
     truth::{TruthConfig, raytrace_spheres},
 };
 
-fn repo_file(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-}
+mod common;
 
 /// Slack on a figure measured here.
 const TOL_MEASURED: f64 = 1.25;
@@ -95,16 +91,8 @@ fn errors(
 
 #[test]
 fn products_hyb_and_ps2_against_the_sphere_truth() {
-    let mesh = prt_io::load_mesh(repo_file("assets/meshes/elephant.off"))
-        .expect("elephant.off ships in assets/");
-    let env = prt_io::load_environment(
-        repo_file("assets/env/sky_512x256.exr"),
-        prt_io::Layout::LatLong,
-    )
-    .expect("sky map ships in assets/");
     let n_bands = 4;
-    let lighting = prt_envmap::project_sh(&env, n_bands).windowed(Window::shexp_default(n_bands));
-    let ctx = FrameContext::new(lighting.clone());
+    let (mesh, lighting, ctx) = common::lit_asset("elephant.off", "sky_512x256.exr", n_bands);
     let set = prt_sphereset::fit_octree(
         &mesh,
         &prt_sphereset::OctreeConfig {

@@ -3,31 +3,19 @@
 //! 1.25× of the per-blocker product method's error; OL within 2× where ‖f̂‖ ≤ 1.5.
 
 use glam::Vec3;
-use prt_sh::{ExpMethod, Window, n_coeffs};
+use prt_sh::{ExpMethod, n_coeffs};
 use prt_shexp::{
-    FrameContext, ShadeMethod, VisibilityMethod,
+    ShadeMethod, VisibilityMethod,
     receiver::accumulate_log,
     truth::{TruthConfig, raytrace_spheres},
 };
 
-fn repo_file(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-}
+mod common;
 
 #[test]
 fn methods_meet_the_accuracy_targets_on_the_elephant() {
-    let mesh = prt_io::load_mesh(repo_file("assets/meshes/elephant.off"))
-        .expect("elephant.off ships in assets/");
-    let env = prt_io::load_environment(
-        repo_file("assets/env/sky_512x256.exr"),
-        prt_io::Layout::LatLong,
-    )
-    .expect("sky map ships in assets/");
     let n_bands = 4;
-    let lighting = prt_envmap::project_sh(&env, n_bands).windowed(Window::shexp_default(n_bands));
-    let ctx = FrameContext::new(lighting.clone());
+    let (mesh, lighting, ctx) = common::lit_asset("elephant.off", "sky_512x256.exr", n_bands);
     let set = prt_sphereset::fit_octree(
         &mesh,
         &prt_sphereset::OctreeConfig {
@@ -132,16 +120,8 @@ fn baked_self_visibility_beats_own_spheres_on_the_elephant() {
         selfvis::{SelfVisibilityConfig, bake_self_visibility},
         truth::raytrace_mesh,
     };
-    let mesh = prt_io::load_mesh(repo_file("assets/meshes/elephant.off"))
-        .expect("elephant.off ships in assets/");
-    let env = prt_io::load_environment(
-        repo_file("assets/env/studio_512x256.exr"),
-        prt_io::Layout::LatLong,
-    )
-    .expect("studio map ships in assets/");
     let n_bands = 4;
-    let lighting = prt_envmap::project_sh(&env, n_bands).windowed(Window::shexp_default(n_bands));
-    let ctx = FrameContext::new(lighting.clone());
+    let (mesh, lighting, ctx) = common::lit_asset("elephant.off", "studio_512x256.exr", n_bands);
     // The variational set (E ≈ 1 on the elephant), the best spheres the toolkit fits.
     let set = prt_sphereset::fit_variational(
         &mesh,
