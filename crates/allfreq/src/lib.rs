@@ -1,0 +1,66 @@
+//! All-frequency bi-scale radiance transfer with lossless biclustering: method 4 of Zhong
+//! Ren's dissertation (§4.3, eqs. 4.8–4.17, Algorithms 3 and 4; published as "Radiance
+//! Transfer Biclustering for Real-Time All-Frequency Biscale Rendering", IEEE TVCG 2011).
+//! The reconstruction and what is inferred are in `design/methods/biscale.md` §3.
+//!
+//! # Pipeline
+//!
+//! | step | entry point | equation |
+//! |---|---|---|
+//! | lighting `L` in a 6×N×N cube-map basis (N = 32: 6,144 texels), with rotation | [`CubeLighting::from_latlong`], [`CubeBasis`] | — |
+//! | bake: per vertex a frame and one visibility bit per 2×2 sub-direction of every texel | [`bake_transfer`] → [`AllFreqBake`] | — |
+//! | transfer matrix `M` (`64n × 6N²`, entries `level · c_k`) | [`transfer_matrix`] → [`TransferMatrix`] | 4.9 |
+//! | lossless biclustering `M = Σ B_i + D` | [`bicluster`] → [`BiclusteredTransfer`], [`reconstruct`] | 4.11–4.16, Alg. 3 |
+//! | relighting `L_p = M_p L` | [`relight_biclustered`] (Alg. 4), [`relight_matrix`], [`CsrBaseline`], [`relight_reference`] | 4.12, 4.13, 4.15 |
+//! | shading `R = b · L_p` with the 64 local light directions | [`responses`], [`shade`] | 4.8, 4.10 |
+//!
+//! # Choices (inferred where the dissertation is silent; each says why)
+//!
+//! - **Local layout** (inferred): 64 equal-solid-angle bins from an equal-area
+//!   concentric map of the hemisphere, bin `j = 8·by + bx` ([`local`] module docs). Equal
+//!   areas keep every bin equally fine and avoid a degenerate pole cell.
+//! - **Frames**: `prt_geom::Frame::from_normal` of the vertex normal (Duff et al. 2017),
+//!   continuous except across `n.z = 0`; neighbouring vertices then bin alike, which is what
+//!   makes rows identical.
+//! - **Entries** (inferred, biscale.md §3(a)): 2×2 sub-directions per texel, each cast as a
+//!   shadow ray and binned; `(M_p)_{jk} = level · Δω_k/4`, `level ∈ {1,2,3,4}`, with the
+//!   exact texel solid angle `Δω_k`. Sub-directions are equally spaced in face
+//!   coordinates, so counting each as `Δω_k/4` is exact only to the texel's solid-angle
+//!   variation (< 1 % at N = 32). This gives the "0, ¼, ½, ¾, 1" levels the dissertation lists.
+//! - **Storage of the bake** (ours): the bits and the frame rather than the sparse matrix
+//!   (3 KiB vs ≈ 10 KB per vertex, fixed width so shards merge as plain rows);
+//!   [`transfer_matrix`] rebuilds `M` exactly.
+//! - **Response** (ours, for Lambert/Phong without a BTF): the bin mean of BRDF × cosine
+//!   ([`local::response`]); for a BTF it would be the BTF's 64 values at the texel.
+//! - **Biclustering** (inferred move set and seeds, [`bicluster`] module docs): greedy row
+//!   additions within one local bin, candidates from an inverted `(column, level)` index.
+//!   Equality is tested on the integer levels, which is bit equality of the values.
+//! - **Eq. 4.17** (summation by parts over sorted values) is not used: with levels as small
+//!   integers a bicluster's dot product is already one multiply-add per column.
+//!
+//! # What this crate does not do
+//!
+//! No file IO (archives are written by the CLI through `prt-io`), no interreflection (direct
+//! light only, as the dissertation's all-frequency path), no BTF yet (a Lambertian or Phong
+//! material stands in; its 64 responses are the BRDF × cosine), no GPU path.
+//!
+//! Papers: Ren, dissertation §4.3; Ng, Ramamoorthi, Hanrahan 2003 (all-frequency shadows
+//! with a cube-map pixel basis); Sloan, Kautz, Snyder 2002 (PRT).
+
+pub mod bake;
+pub mod basis;
+pub mod bicluster;
+pub mod local;
+pub mod relight;
+
+pub use bake::{
+    AllFreqBake, AllFreqConfig, TransferMatrix, bake_transfer, transfer_matrix, vertex_frame,
+    words_per_vertex,
+};
+pub use basis::{CubeBasis, CubeLighting, DEFAULT_FACE_SIZE, MAX_FACE_SIZE};
+pub use bicluster::{BiclusterConfig, BiclusterStats, BiclusteredTransfer, bicluster, reconstruct};
+pub use local::{N_LOCAL, local_bin};
+pub use relight::{
+    CsrBaseline, RelightScratch, Responses, Rgb, relight_biclustered, relight_matrix,
+    relight_reference, responses, shade,
+};

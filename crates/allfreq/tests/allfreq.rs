@@ -1,0 +1,366 @@
+//! Lossless biclustering, fast paths against references, shards, and absolute accuracy of
+//! all-frequency relighting against ray-cast quadrature.
+
+use glam::{Vec3, Vec4};
+use prt_accel::{Backend, Bvh, Geometry};
+use prt_allfreq::*;
+use prt_bake::{Receivers, Shard};
+use prt_geom::Rng;
+use prt_scene::{Material, TriangleMesh};
+
+/// f32 sums of ≤ a few thousand positive terms against f64: relative rounding ≲ 1e-5;
+/// 1e-4 of the row's magnitude leaves margin for the different summation orders.
+const TOL_SUM_ORDER: f64 = 1e-4;
+
+fn random_matrix(seed: u64, n_vertices: usize, face_size: u32, density: f32) -> TransferMatrix {
+    // Rows drawn from a few prototypes with random edits, so biclusters exist but rows differ.
+    let n_cols = 6 * (face_size * face_size) as usize;
+    let mut rng = Rng::for_item(seed, 0);
+    let prototypes: Vec<Vec<(u16, u8)>> = (0..5)
+        .map(|_| {
+            let mut row = Vec::new();
+            for k in 0..n_cols {
+                if rng.uniform_f32() < density {
+                    row.push((k as u16, 1 + (rng.uniform_f32() * 4.0).min(3.0) as u8));
+                }
+            }
+            row
+        })
+        .collect();
+    let mut m = TransferMatrix {
+        n_vertices,
+        face_size,
+        row_ptr: vec![0],
+        cols: Vec::new(),
+        levels: Vec::new(),
+    };
+    for _ in 0..n_vertices * N_LOCAL {
+        let proto = &prototypes[(rng.uniform_f32() * 5.0) as usize % 5];
+        for &(k, l) in proto {
+            let u = rng.uniform_f32();
+            if u < 0.1 {
+                continue; // dropped
+            }
+            let l = if u < 0.2 { 1 + (l % 4) } else { l }; // changed level
+            m.cols.push(k);
+            m.levels.push(l);
+        }
+        m.row_ptr.push(m.cols.len() as u64);
+    }
+    m
+}
+
+fn check_lossless(m: &TransferMatrix, b: &BiclusteredTransfer) {
+    assert_eq!(&reconstruct(b), m, "Σ B_i + D differs from M");
+    let s = b.stats();
+    assert_eq!(s.nnz_matrix, m.nnz());
+    assert!(
+        s.flops <= s.flops_csr,
+        "W {} > 2 nnz {}",
+        s.flops,
+        s.flops_csr
+    );
+    // Every bicluster has r ≥ 2 rows and ≥ 1 column.
+    let mut rows = vec![0usize; b.n_clusters()];
+    for &c in &b.row_clusters {
+        rows[c as usize] += 1;
+    }
+    for i in 0..b.n_clusters() {
+        assert!(rows[i] >= 2, "bicluster {i} has {} rows", rows[i]);
+        assert!(b.cluster_ptr[i + 1] > b.cluster_ptr[i]);
+    }
+}
+
+#[test]
+fn biclustering_random_matrices_is_lossless_and_deterministic() {
+    for seed in 0..4 {
+        let m = random_matrix(seed, 40, 4, 0.3);
+        let b = bicluster(&m, &BiclusterConfig::default());
+        check_lossless(&m, &b);
+        assert!(b.n_clusters() > 0);
+        let single = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| bicluster(&m, &BiclusterConfig::default()));
+        assert_eq!(single, b, "thread count changed the result");
+    }
+}
+
+#[test]
+fn identical_rows_form_one_bicluster_per_bin() {
+    let mut m = random_matrix(7, 1, 4, 0.5);
+    let one_vertex = m.clone();
+    for _ in 1..30 {
+        let base = m.cols.len() as u64;
+        m.cols.extend_from_slice(&one_vertex.cols);
+        m.levels.extend_from_slice(&one_vertex.levels);
+        m.row_ptr
+            .extend(one_vertex.row_ptr[1..].iter().map(|&x| x + base));
+    }
+    m.n_vertices = 30;
+    let b = bicluster(&m, &BiclusterConfig::default());
+    check_lossless(&m, &b);
+    let non_empty = (0..N_LOCAL)
+        .filter(|&j| !one_vertex.row(j).0.is_empty())
+        .count();
+    assert_eq!(b.n_clusters(), non_empty);
+    assert_eq!(b.residual_cols.len(), 0);
+    // W = Σ (n + 2l − 1).
+    let s = b.stats();
+    let expect: usize = (0..N_LOCAL)
+        .map(|j| one_vertex.row(j).0.len())
+        .filter(|&l| l > 0)
+        .map(|l| 30 + 2 * l - 1)
+        .sum();
+    assert_eq!(s.flops, expect);
+}
+
+#[test]
+fn distinct_rows_leave_everything_in_the_residual() {
+    // Row r has the single entry (r mod n_cols, 1): no two rows of a bin share an entry.
+    let n_cols = 6 * 16;
+    let mut m = TransferMatrix {
+        n_vertices: 1,
+        face_size: 4,
+        row_ptr: vec![0],
+        cols: Vec::new(),
+        levels: Vec::new(),
+    };
+    for r in 0..N_LOCAL {
+        m.cols.push((r % n_cols) as u16);
+        m.levels.push(1);
+        m.row_ptr.push(m.cols.len() as u64);
+    }
+    let b = bicluster(&m, &BiclusterConfig::default());
+    check_lossless(&m, &b);
+    assert_eq!(b.n_clusters(), 0);
+    assert_eq!(b.residual_cols.len(), N_LOCAL);
+}
+
+/// A floor quad (y = 0, 2×2) under a square plate at height `h` covering x ∈ [−0.5, 0.5].
+fn floor_and_plate(h: f32) -> TriangleMesh {
+    let positions = vec![
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::new(-0.5, h, -0.5),
+        Vec3::new(0.5, h, -0.5),
+        Vec3::new(0.5, h, 0.5),
+        Vec3::new(-0.5, h, 0.5),
+    ];
+    let normals = vec![Vec3::Y; 4]
+        .into_iter()
+        .chain(vec![Vec3::NEG_Y; 4])
+        .collect();
+    TriangleMesh {
+        positions,
+        normals,
+        triangles: vec![[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]],
+        ..TriangleMesh::default()
+    }
+}
+
+/// Receivers on the floor (normal +Y) along x, some under the plate's shadow.
+fn floor_receivers(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
+    let p = (0..n)
+        .map(|i| Vec3::new(-0.9 + 1.8 * (i as f32 + 0.5) / n as f32, 0.0, 0.1))
+        .collect();
+    (p, vec![Vec3::Y; n])
+}
+
+fn bvh(mesh: &TriangleMesh) -> Bvh {
+    Bvh::build(
+        &Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
+        Backend::Obvhs,
+    )
+    .unwrap()
+}
+
+fn some_lighting(face_size: u32) -> CubeLighting {
+    let sun = Vec3::new(0.3, 0.8, 0.2).normalize();
+    let cube = prt_envmap::cube_from_fn(face_size, 2, |d| {
+        let s = if d.dot(sun) > 0.99 { 50.0 } else { 0.0 };
+        [0.3 + s + d.x.max(0.0), 0.4 + s, 0.5 + s * 0.5 + d.y.abs()]
+    });
+    CubeLighting::from_cube(&cube)
+}
+
+#[test]
+fn fast_paths_match_the_reference_on_a_bake() {
+    let mesh = floor_and_plate(0.4);
+    let accel = bvh(&mesh);
+    let (p, n) = floor_receivers(24);
+    let config = AllFreqConfig {
+        face_size: 8,
+        ray_offset: 1e-4,
+        shard: Shard::WHOLE,
+    };
+    let bake = bake_transfer(&Receivers::new(&p, &n), &accel, &config, &|_, _| {});
+    let m = transfer_matrix(&bake);
+    assert!(m.levels.iter().all(|&l| (1..=4).contains(&l)));
+    let b = bicluster(&m, &BiclusterConfig::default());
+    check_lossless(&m, &b);
+    let basis = CubeBasis::new(8);
+    let scales = basis.column_scales();
+    let light = some_lighting(8);
+    let scaled = light.scaled(&scales);
+    let reference = relight_reference(&m, &scaled);
+    let mut fast = Vec::new();
+    relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut fast);
+    let mut plain = Vec::new();
+    relight_matrix(&m, &scaled, &mut plain);
+    let csr = CsrBaseline::new(&m, &scales);
+    let rgb: Vec<Rgb> = light
+        .texels
+        .iter()
+        .map(|t| Rgb(Vec4::new(t[0], t[1], t[2], 0.0)))
+        .collect();
+    let mut sparse = Vec::new();
+    csr.relight(&rgb, &mut sparse);
+    let scale = reference
+        .iter()
+        .flat_map(|r| r.iter().copied())
+        .fold(0.0f64, f64::max);
+    assert!(scale > 0.0);
+    for r in 0..m.n_rows() {
+        for c in 0..3 {
+            let want = reference[r][c];
+            for (what, got) in [
+                ("bicluster", fast[r][c]),
+                ("matrix", plain[r][c]),
+                ("sprs", sparse[r].0[c]),
+            ] {
+                assert!(
+                    (f64::from(got) - want).abs() <= TOL_SUM_ORDER * scale,
+                    "{what} row {r} channel {c}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn shards_concatenate_to_the_whole_bake() {
+    let mesh = floor_and_plate(0.3);
+    let accel = bvh(&mesh);
+    let (p, n) = floor_receivers(13);
+    let recv = Receivers::new(&p, &n);
+    let whole_cfg = AllFreqConfig {
+        face_size: 4,
+        ray_offset: 1e-4,
+        shard: Shard::WHOLE,
+    };
+    let whole = bake_transfer(&recv, &accel, &whole_cfg, &|_, _| {});
+    let mut frames = Vec::new();
+    let mut bits = Vec::new();
+    for i in 0..3 {
+        let s = bake_transfer(
+            &recv,
+            &accel,
+            &AllFreqConfig {
+                shard: Shard::new(i, 3).unwrap(),
+                ..whole_cfg
+            },
+            &|_, _| {},
+        );
+        frames.extend(s.frames);
+        bits.extend(s.visibility);
+    }
+    assert_eq!(frames, whole.frames);
+    assert_eq!(bits, whole.visibility);
+}
+
+/// Truth: `ρ/π ∫ V L cos` by ray casting a 256×256 equal-area grid of the hemisphere
+/// (65,536 rays) against the analytic lighting function.
+fn quadrature_truth(
+    accel: &Bvh,
+    p: Vec3,
+    light: &dyn Fn(Vec3) -> [f32; 3],
+    albedo: f32,
+) -> [f64; 3] {
+    let q = 256;
+    let mut acc = [0.0f64; 3];
+    let frame = prt_geom::Frame::from_normal(Vec3::Y);
+    let origin = p + Vec3::Y * 1e-4;
+    for b in 0..q {
+        for a in 0..q {
+            let u = glam::Vec2::new((a as f32 + 0.5) / q as f32, (b as f32 + 0.5) / q as f32);
+            let w = prt_geom::sampling::sample_uniform_hemisphere(u);
+            let d = frame.to_world(w);
+            if accel.occluded(&prt_geom::Ray::new(origin, d), f32::INFINITY) {
+                continue;
+            }
+            let l = light(d);
+            for c in 0..3 {
+                acc[c] += f64::from(l[c]) * f64::from(w.z);
+            }
+        }
+    }
+    let dw = 2.0 * std::f64::consts::PI / (q * q) as f64;
+    acc.map(|x| x * dw * f64::from(albedo) / std::f64::consts::PI)
+}
+
+/// Measured 8.0 % max relative error (N = 32, 24 floor receivers, an 8° sun whose shadow
+/// edge the plate casts across them, Lambertian albedo 0.7): the worst receivers are in the
+/// penumbra, where 2×2 visibility samples per 2.8° texel are coarse (with each
+/// sub-direction's own cosine the error there is still 5.5 %); 12 % leaves margin.
+const TOL_ACCURACY_REL: f64 = 0.12;
+/// Measured RMS over receivers and channels (see the line above); 1.5× margin.
+const TOL_ACCURACY_RMS: f64 = 0.04;
+
+#[test]
+fn lambert_relighting_matches_ray_cast_quadrature() {
+    let mesh = floor_and_plate(0.5);
+    let accel = bvh(&mesh);
+    let (p, n) = floor_receivers(24);
+    let config = AllFreqConfig {
+        face_size: 32,
+        ray_offset: 1e-4,
+        shard: Shard::WHOLE,
+    };
+    let bake = bake_transfer(&Receivers::new(&p, &n), &accel, &config, &|_, _| {});
+    let m = transfer_matrix(&bake);
+    let b = bicluster(&m, &BiclusterConfig::default());
+    check_lossless(&m, &b);
+    let sun = Vec3::new(0.35, 0.9, 0.1).normalize();
+    let f = move |d: Vec3| {
+        let s = if d.dot(sun) > (8f32).to_radians().cos() {
+            20.0
+        } else {
+            0.0
+        };
+        [0.2 + s + 0.3 * d.x.max(0.0), 0.3 + s, 0.5 + s]
+    };
+    let light = CubeLighting::from_cube(&prt_envmap::cube_from_fn(32, 8, f));
+    let scaled = light.scaled(&CubeBasis::new(32).column_scales());
+    let mut rows = Vec::new();
+    relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut rows);
+    let material = Material::default();
+    let resp = responses(
+        &material,
+        &bake.frames,
+        &p,
+        None,
+        prt_allfreq::local::RESPONSE_Q,
+    );
+    let got = shade(&rows, &resp);
+    let (mut worst, mut sq) = (0.0f64, 0.0f64);
+    for (i, &pi) in p.iter().enumerate() {
+        let want = quadrature_truth(&accel, pi, &f, material.albedo.x);
+        for c in 0..3 {
+            let e = (f64::from(got[i][c]) - want[c]).abs() / want[c];
+            worst = worst.max(e);
+            sq += e * e;
+        }
+    }
+    let rms = (sq / (3 * p.len()) as f64).sqrt();
+    eprintln!("lambert vs quadrature: max relative error {worst:.4}, rms {rms:.4}");
+    assert!(worst < TOL_ACCURACY_REL, "max relative error {worst}");
+    assert!(rms < TOL_ACCURACY_RMS, "rms relative error {rms}");
+}
