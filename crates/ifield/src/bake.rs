@@ -1,0 +1,147 @@
+//! The bake: scan-convert every slice (in parallel, deterministic) and run-length encode it.
+
+use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::exact::P3;
+use crate::scan::scan_slice;
+use crate::space::{LineSpace, SpaceError};
+use crate::store::{IFieldBake, StoreError, encode_slice};
+
+/// Settings of [`bake`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct IFieldConfig {
+    /// Samples along the largest plane side (see [`crate::space`]).
+    pub res: u32,
+    /// The slices to bake (a shard); `None` for all.
+    pub slices: Option<Range<u64>>,
+}
+
+/// Why a bake failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    /// The mesh is empty, malformed or out of range.
+    #[error("invalid mesh: {0}")]
+    Mesh(String),
+    /// The line space could not be made.
+    #[error(transparent)]
+    Space(#[from] SpaceError),
+    /// The result could not be encoded.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+/// The default resolution for a scene of box `[lo, hi]`: 32 samples along the largest plane
+/// side, more (up to 64) for elongated scenes, so that the shorter side keeps ≥ 12 [I]. The
+/// published field used 76×127 samples per plane.
+pub fn default_res(lo: Vec3, hi: Vec3) -> u32 {
+    let e = (hi - lo).max(Vec3::splat(1e-6));
+    let mut s = [e.x, e.y, e.z];
+    s.sort_by(f32::total_cmp);
+    let aspect = s[2] / s[1].max(1e-6);
+    (32.0 * aspect.sqrt()).clamp(32.0, 64.0) as u32
+}
+
+/// The line space a mesh of `positions` is baked in at `res`.
+pub fn space_for(positions: &[Vec3], res: u32) -> Result<LineSpace, BakeError> {
+    let (lo, hi) = bounds(positions)?;
+    Ok(LineSpace::new(lo, hi, res)?)
+}
+
+fn bounds(positions: &[Vec3]) -> Result<(Vec3, Vec3), BakeError> {
+    if positions.is_empty() {
+        return Err(BakeError::Mesh("no vertices".into()));
+    }
+    if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+        return Err(BakeError::Mesh(format!("vertex {i} is not finite")));
+    }
+    let lo = positions.iter().fold(Vec3::INFINITY, |a, &p| a.min(p));
+    let hi = positions.iter().fold(Vec3::NEG_INFINITY, |a, &p| a.max(p));
+    Ok((lo, hi))
+}
+
+/// The triangles in integer quanta of `space`.
+pub fn quantised_triangles(
+    space: &LineSpace,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Result<Vec<[P3; 3]>, BakeError> {
+    let q: Vec<P3> = positions.iter().map(|&p| space.quantise(p)).collect();
+    triangles
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            if t.iter().any(|&v| v as usize >= q.len()) {
+                return Err(BakeError::Mesh(format!(
+                    "triangle {i} has an index out of range: {t:?}"
+                )));
+            }
+            Ok([q[t[0] as usize], q[t[1] as usize], q[t[2] as usize]])
+        })
+        .collect()
+}
+
+/// Bakes the intersection field of the mesh `(positions, triangles)`: two-step scan
+/// conversion of every slice in `cfg.slices` (parallel over slices with rayon, results in
+/// slice order, so the bytes do not depend on the thread count), then run-length encoding.
+/// `progress(done, total)` is called as slices finish (from worker threads).
+pub fn bake(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    cfg: &IFieldConfig,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<IFieldBake, BakeError> {
+    if triangles.len() >= u32::MAX as usize {
+        return Err(BakeError::Mesh("more than 2³² − 1 triangles".into()));
+    }
+    let space = space_for(positions, cfg.res)?;
+    let tris = quantised_triangles(&space, positions, triangles)?;
+    let all = 0..space.n_slices();
+    let range = cfg.slices.clone().unwrap_or(all.clone());
+    if range.start > range.end || range.end > all.end {
+        return Err(BakeError::Mesh(format!(
+            "slice range {range:?} outside 0..{}",
+            all.end
+        )));
+    }
+    let total = range.end - range.start;
+    let done = AtomicU64::new(0);
+    type Chunk = (Vec<u32>, Vec<u32>, Vec<u32>);
+    let chunks: Vec<Result<Chunk, StoreError>> = (range.start..range.end)
+        .into_par_iter()
+        .map(|s| {
+            let (f, i, j) = space.slice_coord(s);
+            let lines = scan_slice(&space, &tris, f, i, j);
+            let mut c: Chunk = (Vec::new(), Vec::new(), Vec::new());
+            encode_slice(
+                &lines,
+                space.slabs[f as usize].n[0] as usize,
+                &mut c.0,
+                &mut c.1,
+                &mut c.2,
+            )?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            Ok(c)
+        })
+        .collect();
+    let mut out = IFieldBake {
+        space,
+        res: cfg.res,
+        n_triangles: triangles.len() as u32,
+        first_slice: range.start,
+        n_slices: total,
+        page_runs: Vec::new(),
+        runs: Vec::new(),
+        ids: Vec::new(),
+    };
+    for c in chunks {
+        let (p, r, i) = c?;
+        out.page_runs.extend(p);
+        out.runs.extend(r);
+        out.ids.extend(i);
+    }
+    Ok(out)
+}

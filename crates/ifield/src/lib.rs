@@ -1,0 +1,44 @@
+//! Intersection fields (Ren, Hua, Chen, Bao, "Intersection fields for interactive global
+//! illumination", The Visual Computer 21(8–10), 2005): a discretised 4D line space in which
+//! every line stores the sorted list of triangles it crosses, so that a ray query becomes a
+//! table lookup instead of a traversal.
+//!
+//! Entry points: [`bake`] (mesh + [`IFieldConfig`] → [`IFieldBake`], plain data, shardable by
+//! slices and merged by [`merge_shards`]); [`IntersectionField::new`] indexes a bake for
+//! queries: [`IntersectionField::first_hit`], [`IntersectionField::visible`],
+//! [`IntersectionField::all_hits`] and the [`prt_accel::Occluder`] trait. [`reference`] holds
+//! the brute-force line lists the bake is tested against; [`cornell`] the Cornell box of
+//! Mitsuba 3. Files are `prt-io`'s and the CLI's business; this crate does no IO.
+//!
+//! # Choices where the method is only known from slides ([I] in the design notes)
+//!
+//! | question | choice | why |
+//! |---|---|---|
+//! | parameterisation | two-plane slabs, 3 families (x, y, z), planes 1 % outside the box, rectangles enlarged by the plane distance ([`space`]) | the slides' `(a,b),(c,d)` with equal grids on both sides; enlargement is what makes three families cover every line through the box |
+//! | grid | one even cell size for every plane; `res` samples along the largest plane side, default [`default_res`] (32) | one resolution knob, like the published 76×127 following the scene's aspect |
+//! | coordinates | integer quanta, 2²⁴ per largest extent | makes the crossing test exact, hence watertight and identical in the bake and the reference |
+//! | fill rule | exact edge functions with simulation-of-simplicity tie-breaking ([`exact`]) | a line through a shared edge or vertex is counted exactly once, with no epsilon |
+//! | A-buffer | all fragments of a slice sorted by (line, T, triangle) | deterministic order, ties by triangle index |
+//! | page | one row `m` of the second plane within one slice (the lines `k = 0..n_u`) | the slides' "page record (i,j,k)"; RLE runs along `k` |
+//! | records | the ordered triangle ids only; `T` recomputed from the triangle | planar triangles give T exactly; the runs then share whole sequences |
+//! | raw size | `u32` per page + `u32` per line + 8 bytes (id, f32 T) per crossing | the uncompressed table the paper's 113 MB most likely counts |
+//! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
+//! | shards | contiguous slice ranges, arrays concatenated in slice order | merging is concatenation, so shards merge byte for byte |
+//!
+//! What this crate does not do (yet): local fields for moving objects (the paper's
+//! local/global fields), and T-quantised storage.
+
+pub mod bake;
+pub mod cornell;
+pub mod exact;
+pub mod query;
+pub mod reference;
+pub mod scan;
+pub mod space;
+pub mod store;
+
+pub use bake::{BakeError, IFieldConfig, bake, default_res, quantised_triangles, space_for};
+pub use query::{FieldHit, IntersectionField, Refine};
+pub use scan::Crossing;
+pub use space::{LineCoord, LineSpace, Located, Slab};
+pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
