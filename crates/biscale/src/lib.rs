@@ -1,0 +1,43 @@
+//! Bi-scale radiance transfer for deformable objects (dissertation §4.2, "SHEXP + LDPRT";
+//! Sloan, Liu, Shum, Snyder 2003; Sloan, Luna, Snyder 2005).
+//!
+//! The pipeline, in module order:
+//!
+//! | step | module | entry points |
+//! |---|---|---|
+//! | BTF synthesis over a tileable height field (masking, self-shadowing) | [`btf`] | [`btf::synthesize`], [`btf::Btf`], [`btf::DirSampling`], [`btf::Pattern`], [`btf::MicroBrdf`] |
+//! | radiance transfer texture (eq. 4.1's B) | [`rtt`] | [`rtt::project_rtt`], [`rtt::Rtt`] |
+//! | ZH lobe fitting (eqs. 4.2, 4.7) | [`lobes`] | [`lobes::fit_lobes`], [`lobes::LobeRtt`], [`lobes::fit_zh_fixed_axes`] |
+//! | per-pixel shading (eqs. 4.3–4.6) | [`shade`] | [`shade::shade_lobes`], [`shade::shade_rtt_rotated`], [`shade::shade_normal_mapped`] |
+//!
+//! # Choices where the reconstruction (design/methods/biscale.md) marks inference
+//!
+//! - **BTF value**: cosine included (`L_o = Σ_j w_j b_j L_in(d_j)`), so the RTT is a plain
+//!   projection and a flat Lambertian patch gives `a cos θ_l / π`. Texels are addressed on
+//!   the reference plane halfway between the lowest and highest height (parallax about the
+//!   mid plane, as rectified measured BTFs are).
+//! - **Direction layout**: equal-solid-angle bins in (cos θ, φ), index `i_theta * n_phi + i_phi`
+//!   (see [`btf::DirSampling`]), because equal weights make the RTT quadrature and the
+//!   all-frequency binning of local directions both trivial; 8 × 8 lights by default, 4 × 4
+//!   views. The Bonn set (81 directions) is available for measured data.
+//! - **Height field**: a grid triangulated per cell, traced by marching (quarter-cell steps)
+//!   and bisection; periodic, so tiles have no seams. The same triangles as a mesh are the
+//!   independent reference (tests cast rays through `prt-accel`).
+//! - **Micro BRDFs**: Lambertian, modified (reciprocal) Phong, Ashikhmin–Shirley 2000 with a
+//!   Schlick Fresnel; the anisotropy tangent is the macro +x projected into each facet.
+//!   No interreflection (single scattering only).
+//! - **Lobes per view bin**: eq. 4.2 drops the view argument; a BTF is view dependent, so
+//!   lobes are fitted per (texel, view bin) and shading takes the nearest view bin.
+//! - **ZH scale**: the lobe's `g_l` absorbs `√(4π/(2l+1))` (eq. 4.2 read literally).
+//! - **Axis search**: a derivative-free pattern search instead of BFGS (no dependency, robust
+//!   on the sphere), closed-form band-wise ZH for fixed axes; colour channels share axes.
+//!
+//! # What this crate does not do
+//!
+//! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
+//! path, no interreflection inside the height field.
+
+pub mod btf;
+pub mod lobes;
+pub mod rtt;
+pub mod shade;
