@@ -15,6 +15,10 @@ as_root() {
 
 need_apt=()
 dpkg -s libembree-dev >/dev/null 2>&1 || need_apt+=(libembree-dev)
+# Mesa's lavapipe (software Vulkan) for the GPU tests, Xvfb for the viewer's window test.
+for p in mesa-vulkan-drivers libvulkan1 xvfb xauth; do
+  dpkg -s "$p" >/dev/null 2>&1 || need_apt+=("$p")
+done
 # The Mitsuba 3 validation makes a Python venv (validation/setup.sh).
 if ! command -v python3 >/dev/null 2>&1; then
   need_apt+=(python3 python3-venv)
@@ -36,6 +40,8 @@ cargo fmt --all --check
 cargo clippy --workspace --all-targets --all-features --quiet -- -D warnings
 
 export PRT_SLOW_TESTS=1
+# In CI the GPU tests must run (on lavapipe): a missing adapter fails them instead of skipping.
+if [ -n "${CI:-}" ]; then export PRT_REQUIRE_GPU=1; fi
 cargo nextest run --workspace --all-features --no-fail-fast
 
 # The sharded bake on a real one-node Slurm cluster (installs slurm-wlm and munge when

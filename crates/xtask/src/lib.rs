@@ -14,7 +14,11 @@
 //!   for `prt_sh::product::GENERATED_BANDS`, from the exact triple-product tensor Γ
 //!   that `prt_sh::TripleProduct` computes at run time.
 //!
-//! The generated files are data of `prt-sh`, checked in; `prt-sh` does not depend on
+//! - `crates/gpu/src/generated/basis.wgsl` and `product.wgsl` ([`basis::wgsl_source`],
+//!   [`kernels::wgsl_source`]): the WGSL twins of the two files above for `prt-gpu`'s
+//!   compute shaders, the same programs, pair order and `f32` constants (not formatted).
+//!
+//! The generated files are data of `prt-sh` and `prt-gpu`, checked in; `prt-sh` does not depend on
 //! this crate. Entry points: [`codegen`] (what `cargo run -p prt-xtask -- codegen
 //! [--check]` runs), [`generated_files`] (the files as they should be, in memory; the
 //! staleness tests compare them with the checked-in ones).
@@ -112,6 +116,14 @@ pub fn generated_files() -> Result<Vec<GeneratedFile>, String> {
         GeneratedFile {
             path: "crates/sh/src/generated/product.rs",
             contents: rustfmt(&kernels::source())?,
+        },
+        GeneratedFile {
+            path: "crates/gpu/src/generated/basis.wgsl",
+            contents: basis::wgsl_source(),
+        },
+        GeneratedFile {
+            path: "crates/gpu/src/generated/product.wgsl",
+            contents: kernels::wgsl_source(),
         },
     ])
 }

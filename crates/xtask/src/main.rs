@@ -1,11 +1,11 @@
 //! `cargo run -p prt-xtask -- codegen [--check]`: regenerates the generated sources of
-//! `prt-sh` (or, with `--check`, fails if a checked-in file differs from what the
+//! `prt-sh` and `prt-gpu` (or, with `--check`, fails if a checked-in file differs from what the
 //! generators emit now). See the library docs of `prt_xtask`.
 
 use std::process::ExitCode;
 
 const USAGE: &str = "usage: cargo run -p prt-xtask -- codegen [--check]
-  codegen          rewrite crates/sh/src/generated/*.rs from the generators
+  codegen          rewrite crates/sh/src/generated/*.rs and crates/gpu/src/generated/*.wgsl
   codegen --check  fail (exit 1) if a generated file is stale; write nothing";
 
 fn main() -> ExitCode {

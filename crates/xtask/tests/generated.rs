@@ -11,7 +11,11 @@ const TOL_PROGRAM_VS_REFERENCE: f64 = 1e-13;
 fn generated_files_are_up_to_date() {
     let root = workspace_root();
     let files = generated_files().expect("rustfmt must be installed to check generated files");
-    assert_eq!(files.len(), 2, "the basis and the product kernels");
+    assert_eq!(
+        files.len(),
+        4,
+        "the basis and the product kernels, in Rust and in WGSL"
+    );
     let stale: Vec<&str> = files
         .iter()
         .filter(|f| std::fs::read_to_string(root.join(f.path)).unwrap_or_default() != f.contents)

@@ -1,0 +1,67 @@
+//! The wgpu (WebGPU) runtime of `prt`: a headless device, `#[repr(C)]` layouts shared
+//! with the WGSL shaders, and SHEXP as compute passes (dissertation chapter 3; Ren et al.,
+//! "Real-time soft shadows in dynamic scenes using spherical harmonic exponentiation",
+//! SIGGRAPH 2006).
+//!
+//! # Entry points
+//!
+//! - [`GpuContext::new_headless`]: a device on the first adapter wgpu finds (Vulkan,
+//!   Metal, DX12 or GL; Mesa's lavapipe on machines without a GPU), or
+//!   [`GpuError::NoAdapter`]. [`GpuContext::from_device`] wraps a device made by a window
+//!   library (the viewer). [`device::context_or_skip`] is the tests' visible skip
+//!   (`PRT_REQUIRE_GPU=1` turns it into a failure).
+//! - [`GpuShexp`]: the tables of a [`prt_shexp::FrameContext`] uploaded as they are (the
+//!   log-cap rows, the OL table, the `LH(N)` cube map, Γ), three passes — accumulation of
+//!   the per-sphere SH logs with the CPU's culling, shrink and fade, exponentiation by OL,
+//!   HYB, PS*-2 or PS*, diffuse shading `LH(N) · g` — for 2 to 8 bands, run per frame by
+//!   [`GpuShexp::shade`] in chunks under the adapter's storage-binding limit.
+//! - [`layout`]: the structs shared with WGSL; `tests/layout.rs` checks their sizes and
+//!   offsets against the shaders parsed by naga.
+//! - [`wgsl`]: shader assembly. The SH basis, product and squaring functions are
+//!   generated (`src/generated/*.wgsl`) by `cargo run -p prt-xtask -- codegen` from the
+//!   same generators and tensor as `prt-sh`'s Rust kernels, and `--check` covers them.
+//!
+//! # What it does not do
+//!
+//! No windowing, no files, no backend-specific features (only `TIMESTAMP_QUERY`, used when
+//! the adapter offers it). Not yet on the GPU: sphere posing and culling (posed spheres
+//! come from the CPU), distance culling, hierarchical culling, self-visibility logs,
+//! glossy lookups, the per-blocker product baseline, classic PRT relighting, per-pixel
+//! G-buffer accumulation.
+
+pub mod device;
+pub mod layout;
+pub mod shexp;
+pub mod wgsl;
+
+pub use device::{GpuContext, REQUIRE_GPU_ENV, context_or_skip};
+pub use layout::{GpuReceiver, GpuSphere, ShexpParams, WgslLayout};
+pub use shexp::{FrameOptions, GpuFrame, GpuShexp, StageTimings, Timing, TimingClock};
+
+/// What can go wrong on the GPU side, by cause.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter: no GPU driver and no software Vulkan (lavapipe).
+    #[error(
+        "no GPU adapter found ({0}); on Debian/Ubuntu `apt-get install mesa-vulkan-drivers libvulkan1` provides lavapipe"
+    )]
+    NoAdapter(String),
+    /// The adapter refused to create a device.
+    #[error("cannot create a GPU device: {0}")]
+    Device(String),
+    /// The adapter rejected a shader or pipeline.
+    #[error("GPU shader or pipeline rejected: {0}")]
+    Shader(String),
+    /// A request this runtime does not implement.
+    #[error("unsupported on the GPU: {0}")]
+    Unsupported(String),
+    /// Bad arguments.
+    #[error("invalid GPU input: {0}")]
+    Invalid(String),
+    /// A size beyond an adapter limit.
+    #[error("GPU limit exceeded: {0}")]
+    Limit(String),
+    /// Waiting for or mapping a result buffer failed.
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+}

@@ -1,0 +1,385 @@
+// SHEXP on the GPU: log accumulation, exponentiation and diffuse shading, one receiver
+// per invocation. The prelude (crate::wgsl::shexp_source) prepends `NB`, `NC`, the
+// generated basis / product / squaring functions for this band count and the wrappers
+// `sh_basis`, `sh_square`, `sh_product`. Every constant comes from the CPU tables
+// through `params` and `tables`; the arithmetic mirrors prt_shexp::frame and prt_sh::exp
+// (same order of operations where it matters).
+
+struct Params {
+    n_receivers: u32,
+    n_spheres: u32,
+    method: u32,
+    terms: u32,
+    threshold: f32,
+    squarings: u32,
+    max_squarings: u32,
+    fade_blend: f32,
+    sqrt_4pi: f32,
+    log_samples: u32,
+    to_index: f32,
+    ol_norm_max: f32,
+    ol_len: u32,
+    lh_face: u32,
+    log_offset: u32,
+    ol_offset: u32,
+    lh_offset: u32,
+    _pad0: u32,
+}
+
+struct Sphere {
+    center: vec3<f32>,
+    radius: f32,
+}
+
+struct Receiver {
+    position: vec3<f32>,
+    _pad0: f32,
+    normal: vec3<f32>,
+    _pad1: f32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> spheres: array<Sphere>;
+@group(0) @binding(2) var<storage, read> receivers: array<Receiver>;
+// Log-cap rows (premultiplied by the ZH rotation factor), OL (a, b) pairs, LH texels.
+@group(0) @binding(3) var<storage, read> tables: array<f32>;
+@group(0) @binding(5) var<storage, read_write> logs: array<f32>;
+@group(0) @binding(6) var<storage, read_write> vis: array<f32>;
+@group(0) @binding(7) var<storage, read_write> radiance: array<vec4<f32>>;
+
+const METHOD_OL: u32 = 0u;
+const METHOD_HYB: u32 = 1u;
+const METHOD_PS2: u32 = 2u;
+const METHOD_PS_STAR: u32 = 3u;
+const METHOD_PS_ADAPTIVE: u32 = 4u;
+
+// ---------------------------------------------------------------- accumulation
+
+// asin for x in [0, 1] to about 2.5e-7 relative (Cephes asinf). The built-in asin may be
+// as coarse as atan's 4096 ulp on Vulkan (lavapipe measured 1e-3 in the logs with it).
+fn asin_accurate(a: f32) -> f32 {
+    var x = a;
+    var z = x * x;
+    let big = a > 0.5;
+    if (big) {
+        z = 0.5 * (1.0 - a);
+        x = sqrt(z);
+    }
+    var p = ((((4.2163199048e-2 * z + 2.4181311049e-2) * z + 4.5470025998e-2) * z
+        + 7.4953002686e-2) * z + 1.6666752422e-1) * z * x + x;
+    if (big) {
+        p = 1.5707963267948966 - 2.0 * p;
+    }
+    return p;
+}
+
+@compute @workgroup_size(64)
+fn accumulate(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= params.n_receivers) {
+        return;
+    }
+    let p = receivers[r].position;
+    let n = receivers[r].normal;
+    var acc: array<f32, NC>;
+    let max_index = f32(params.log_samples - 1u);
+    for (var si = 0u; si < params.n_spheres; si++) {
+        let sph = spheres[si];
+        let rad = sph.radius;
+        let v = sph.center - p;
+        let h = v.x * n.x + v.y * n.y + v.z * n.z;
+        // Below the tangent plane: culled (prt_shexp::cull::effective_sphere).
+        if (!(h + rad > 0.0)) {
+            continue;
+        }
+        var shift = 0.0;
+        var radius = rad;
+        if (h < rad) {
+            // Straddling: shrink to the part above the plane, fade near the plane circle.
+            shift = 0.5 * (rad - h);
+            radius = 0.5 * (rad + h);
+            if (h < params.fade_blend * rad) {
+                let q = v - h * n;
+                let dist = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+                let rho = sqrt(max(rad * rad - h * h, 0.0));
+                var fade_dist = 1.0;
+                if (rho > 0.0) {
+                    fade_dist = min(max((dist - rho) / rho, 0.0), 1.0);
+                }
+                let blend = min(max(h * (1.0 / (params.fade_blend * rad)), 0.0), 1.0);
+                radius = radius * (fade_dist + (1.0 - fade_dist) * blend);
+            }
+        }
+        if (!(radius > 0.0)) {
+            continue;
+        }
+        let w = v + shift * n;
+        let d = sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
+        var dir = n;
+        var sin_a = 1.0;
+        if (d > 0.0) {
+            let inv_d = 1.0 / d;
+            dir = w * inv_d;
+            sin_a = min(radius * inv_d, 1.0);
+        }
+        let alpha = asin_accurate(sin_a);
+        let x = min(max(alpha * params.to_index, 0.0), max_index);
+        let j = min(u32(x), params.log_samples - 2u);
+        let t = x - f32(j);
+        var y = sh_basis(dir);
+        let row0 = params.log_offset + j * NB;
+        for (var l = 0u; l < NB; l++) {
+            let z0 = tables[row0 + l];
+            let z1 = tables[row0 + NB + l];
+            let zl = z0 + (z1 - z0) * t;
+            for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
+                acc[i] = fma(zl, y[i], acc[i]);
+            }
+        }
+    }
+    for (var i = 0u; i < NC; i++) {
+        logs[r * NC + i] = acc[i];
+    }
+}
+
+// ---------------------------------------------------------------- exponentiation
+
+fn norm_without_dc(f: array<f32, NC>) -> f32 {
+    var ff = f;
+    var s = 0.0;
+    for (var i = 1u; i < NC; i++) {
+        s = s + ff[i] * ff[i];
+    }
+    return sqrt(s);
+}
+
+// prt_sh::hyb_squarings: k = max(0, ceil(log2(norm / T))), at most MAX_SQUARINGS.
+fn hyb_squarings(norm: f32, threshold: f32) -> u32 {
+    if (!(threshold > 0.0) || norm <= threshold || !(norm <= 3.4028235e38)) {
+        return 0u;
+    }
+    return min(u32(max(ceil(log2(norm / threshold)), 0.0)), params.max_squarings);
+}
+
+// prt_sh::OlTable::lookup.
+fn ol_lookup(norm: f32) -> vec2<f32> {
+    if (!(params.ol_norm_max > 0.0)) {
+        return vec2<f32>(1.0, 1.0);
+    }
+    let n = params.ol_len;
+    let x = clamp(norm / params.ol_norm_max, 0.0, 1.0) * f32(n - 1u);
+    let j = min(u32(x), n - 2u);
+    let t = x - f32(j);
+    let at = params.ol_offset + 2u * j;
+    let a0 = tables[at];
+    let b0 = tables[at + 1u];
+    let a1 = tables[at + 2u];
+    let b1 = tables[at + 3u];
+    return vec2<f32>(a0 + (a1 - a0) * t, b0 + (b1 - b0) * t);
+}
+
+// prt_sh::exp_ol: a(|f̂|) u + b(|f̂|) f̂, times the exact DC factor.
+fn exp_ol(f: array<f32, NC>) -> array<f32, NC> {
+    var ff = f;
+    let dc = exp(ff[0] / params.sqrt_4pi);
+    let ab = ol_lookup(norm_without_dc(ff));
+    let bd = ab.y * dc;
+    var out: array<f32, NC>;
+    out[0] = ab.x * dc * params.sqrt_4pi;
+    for (var i = 1u; i < NC; i++) {
+        out[i] = bd * ff[i];
+    }
+    return out;
+}
+
+// 2^-k exactly (k ≤ 30), from the exponent bits (exp2 need not be exact).
+fn pow2_neg(k: u32) -> f32 {
+    return bitcast<f32>((127u - k) << 23u);
+}
+
+fn square_times(f: array<f32, NC>, k: u32) -> array<f32, NC> {
+    var g = f;
+    for (var s = 0u; s < k; s++) {
+        g = sh_square(g);
+    }
+    return g;
+}
+
+fn scaled(f: array<f32, NC>, dc: f32) -> array<f32, NC> {
+    var g = f;
+    for (var i = 0u; i < NC; i++) {
+        g[i] = g[i] * dc;
+    }
+    return g;
+}
+
+// prt_sh::exp_hyb.
+fn exp_hyb(f: array<f32, NC>) -> array<f32, NC> {
+    var ff = f;
+    let k = hyb_squarings(norm_without_dc(ff), params.threshold);
+    let dc = exp(ff[0] / params.sqrt_4pi);
+    let scale = pow2_neg(k);
+    var x: array<f32, NC>;
+    for (var i = 1u; i < NC; i++) {
+        x[i] = ff[i] * scale;
+    }
+    return scaled(square_times(exp_ol(x), k), dc);
+}
+
+// prt_sh::exp_ps2: u + f̂/2^k, then k squarings.
+fn exp_ps2(f: array<f32, NC>) -> array<f32, NC> {
+    var ff = f;
+    let k = hyb_squarings(norm_without_dc(ff), params.threshold);
+    let dc = exp(ff[0] / params.sqrt_4pi);
+    let scale = pow2_neg(k);
+    var x: array<f32, NC>;
+    x[0] = params.sqrt_4pi;
+    for (var i = 1u; i < NC; i++) {
+        x[i] = ff[i] * scale;
+    }
+    return scaled(square_times(x, k), dc);
+}
+
+// prt_sh::exp_ps_star: a `terms`-term product series on f̂/2^s (Horner), s squarings.
+fn exp_ps_star(f: array<f32, NC>, s: u32) -> array<f32, NC> {
+    var ff = f;
+    let dc = exp(ff[0] / params.sqrt_4pi);
+    let s_eff = min(s, params.max_squarings);
+    let scale = pow2_neg(s_eff);
+    var x: array<f32, NC>;
+    for (var i = 1u; i < NC; i++) {
+        x[i] = ff[i] * scale;
+    }
+    var p: array<f32, NC>;
+    p[0] = params.sqrt_4pi;
+    for (var k = max(params.terms, 1u) - 1u; k >= 1u; k--) {
+        var t = sh_product(x, p);
+        let inv = 1.0 / f32(k);
+        for (var i = 0u; i < NC; i++) {
+            p[i] = t[i] * inv;
+        }
+        p[0] = p[0] + params.sqrt_4pi;
+    }
+    return scaled(square_times(p, s_eff), dc);
+}
+
+@compute @workgroup_size(64)
+fn exponentiate(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= params.n_receivers) {
+        return;
+    }
+    var f: array<f32, NC>;
+    for (var i = 0u; i < NC; i++) {
+        f[i] = logs[r * NC + i];
+    }
+    var g: array<f32, NC>;
+    switch params.method {
+        case METHOD_OL: {
+            g = exp_ol(f);
+        }
+        case METHOD_HYB: {
+            g = exp_hyb(f);
+        }
+        case METHOD_PS2: {
+            g = exp_ps2(f);
+        }
+        case METHOD_PS_STAR: {
+            g = exp_ps_star(f, params.squarings);
+        }
+        case METHOD_PS_ADAPTIVE, default: {
+            g = exp_ps_star(f, max(hyb_squarings(norm_without_dc(f), params.threshold), 1u));
+        }
+    }
+    for (var i = 0u; i < NC; i++) {
+        vis[r * NC + i] = g[i];
+    }
+}
+
+// ---------------------------------------------------------------- shading
+
+// prt_scene::cube_face_st: face index and (s, t) in [0, 1]² (OpenGL table 8.19).
+fn cube_face_st(d: vec3<f32>) -> vec3<f32> {
+    let ad = abs(d);
+    var face = 0u;
+    var sc = 0.0;
+    var tc = 0.0;
+    var ma = 0.0;
+    if (ad.x >= ad.y && ad.x >= ad.z) {
+        ma = ad.x;
+        if (d.x >= 0.0) {
+            face = 0u;
+            sc = -d.z;
+            tc = -d.y;
+        } else {
+            face = 1u;
+            sc = d.z;
+            tc = -d.y;
+        }
+    } else if (ad.y >= ad.z) {
+        ma = ad.y;
+        if (d.y >= 0.0) {
+            face = 2u;
+            sc = d.x;
+            tc = d.z;
+        } else {
+            face = 3u;
+            sc = d.x;
+            tc = -d.z;
+        }
+    } else {
+        ma = ad.z;
+        if (d.z >= 0.0) {
+            face = 4u;
+            sc = d.x;
+            tc = -d.y;
+        } else {
+            face = 5u;
+            sc = -d.x;
+            tc = -d.y;
+        }
+    }
+    let s = clamp(0.5 * (sc / ma + 1.0), 0.0, 1.0);
+    let t = clamp(0.5 * (tc / ma + 1.0), 0.0, 1.0);
+    return vec3<f32>(f32(face), s, t);
+}
+
+@compute @workgroup_size(64)
+fn shade_diffuse(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= params.n_receivers) {
+        return;
+    }
+    let fst = cube_face_st(receivers[r].normal);
+    let face = u32(fst.x);
+    let fs = params.lh_face;
+    let x = clamp(fst.y * f32(fs) - 0.5, 0.0, f32(fs - 1u));
+    let y = clamp(fst.z * f32(fs) - 0.5, 0.0, f32(fs - 1u));
+    let i0 = u32(x);
+    let j0 = u32(y);
+    let i1 = min(i0 + 1u, fs - 1u);
+    let j1 = min(j0 + 1u, fs - 1u);
+    let fx = x - f32(i0);
+    let fy = y - f32(j0);
+    let wa = (1.0 - fx) * (1.0 - fy);
+    let wb = fx * (1.0 - fy);
+    let wc = (1.0 - fx) * fy;
+    let wd = fx * fy;
+    let stride = 3u * NC;
+    let ta = params.lh_offset + ((face * fs + j0) * fs + i0) * stride;
+    let tb = params.lh_offset + ((face * fs + j0) * fs + i1) * stride;
+    let tc = params.lh_offset + ((face * fs + j1) * fs + i0) * stride;
+    let td = params.lh_offset + ((face * fs + j1) * fs + i1) * stride;
+    var rgb = vec3<f32>(0.0, 0.0, 0.0);
+    for (var c = 0u; c < 3u; c++) {
+        var sum = 0.0;
+        for (var k = 0u; k < NC; k++) {
+            let at = c * NC + k;
+            let lh = wa * tables[ta + at] + wb * tables[tb + at] + wc * tables[tc + at]
+                + wd * tables[td + at];
+            sum = sum + lh * vis[r * NC + k];
+        }
+        rgb[c] = sum;
+    }
+    radiance[r] = vec4<f32>(rgb, 0.0);
+}

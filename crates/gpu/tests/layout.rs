@@ -1,0 +1,79 @@
+//! The `#[repr(C)]` structs of `prt_gpu::layout` against the WGSL structs of the shaders,
+//! parsed by naga (no GPU needed), and every band count's shader validates.
+
+use prt_gpu::{GpuReceiver, GpuSphere, ShexpParams, WgslLayout, wgsl};
+
+fn module(n_bands: usize) -> naga::Module {
+    let src = wgsl::shexp_source(n_bands);
+    naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{n_bands} bands: {}", e.emit_to_string(&src)))
+}
+
+/// `(size, [(member, offset)])` of the WGSL struct `name`.
+fn wgsl_struct(m: &naga::Module, name: &str) -> (usize, Vec<(String, usize)>) {
+    for (_, ty) in m.types.iter() {
+        if ty.name.as_deref() == Some(name)
+            && let naga::TypeInner::Struct { members, span } = &ty.inner
+        {
+            let members = members
+                .iter()
+                .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset as usize))
+                .collect();
+            return (*span as usize, members);
+        }
+    }
+    panic!("no struct {name} in the shader");
+}
+
+fn check<T: WgslLayout>(m: &naga::Module) {
+    let (size, members) = wgsl_struct(m, T::WGSL_NAME);
+    assert_eq!(size, T::size(), "size of {}", T::WGSL_NAME);
+    let rust: Vec<(String, usize)> = T::members()
+        .into_iter()
+        .map(|(n, o)| (n.to_string(), o))
+        .collect();
+    assert_eq!(members, rust, "members and offsets of {}", T::WGSL_NAME);
+}
+
+#[test]
+fn rust_structs_match_the_wgsl_layout() {
+    let m = module(4);
+    check::<GpuSphere>(&m);
+    check::<GpuReceiver>(&m);
+    check::<ShexpParams>(&m);
+}
+
+#[test]
+fn shaders_of_every_band_count_validate() {
+    for n in 2..=prt_sh::MAX_BANDS {
+        let m = module(n);
+        let mut v = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        );
+        if let Err(e) = v.validate(&m) {
+            panic!("{n} bands: {}", e.emit_to_string(&wgsl::shexp_source(n)));
+        }
+        for entry in ["accumulate", "exponentiate", "shade_diffuse"] {
+            assert!(
+                m.entry_points.iter().any(|e| e.name == entry),
+                "{n} bands: entry point {entry}"
+            );
+        }
+    }
+}
+
+#[test]
+fn generated_wgsl_has_every_kernel() {
+    for n in 1..=prt_sh::MAX_BANDS {
+        assert!(wgsl::extract_function(wgsl::BASIS_WGSL, &format!("sh_basis_{n}")).is_some());
+    }
+    for n in prt_sh::product::GENERATED_BANDS {
+        for f in ["sh_square", "sh_product"] {
+            assert!(
+                wgsl::extract_function(wgsl::PRODUCT_WGSL, &format!("{f}_{n}")).is_some(),
+                "{f}_{n}"
+            );
+        }
+    }
+}
