@@ -71,14 +71,27 @@ pub enum ArchiveKind {
     SphereSet,
     /// Per-vertex SH logs of self-visibility (`prt bake selfvis`): tensor `logs`, `[n, n_bands²]`.
     SelfVisibilityLogs,
+    /// Bi-scale data (`prt btf synth` / `prt btf fit`): a BTF or an RTT with its ZH lobes,
+    /// per texel (`param.content` = `btf` or `rtt`; layouts in `prt_io::btf`).
+    Biscale,
+    /// All-frequency transfer (`prt allfreq bake`): tensors `frames` `[n, 9]` (f32 tangent
+    /// frames) and `visibility` `[n, words]` (u32 bits per 2×2 sub-direction of each cube texel);
+    /// `prt allfreq compress` stores its biclusters as one item (`param.content` = `biclustered`).
+    AllFreqTransfer,
+    /// An intersection field (`prt ifield bake`): items are line-space slices; tensors
+    /// `page_runs`, `runs`, `ids` (u32, padded to `[n, w]`, true lengths in `param.len_*`).
+    IntersectionField,
 }
 
 impl ArchiveKind {
     /// Every kind this build knows.
-    pub const ALL: [ArchiveKind; 3] = [
+    pub const ALL: [ArchiveKind; 6] = [
         ArchiveKind::TransferVectors,
         ArchiveKind::SphereSet,
         ArchiveKind::SelfVisibilityLogs,
+        ArchiveKind::Biscale,
+        ArchiveKind::AllFreqTransfer,
+        ArchiveKind::IntersectionField,
     ];
 
     /// The name stored in the header.
@@ -87,6 +100,9 @@ impl ArchiveKind {
             ArchiveKind::TransferVectors => "transfer",
             ArchiveKind::SphereSet => "spheres",
             ArchiveKind::SelfVisibilityLogs => "selfvis",
+            ArchiveKind::Biscale => "biscale",
+            ArchiveKind::AllFreqTransfer => "allfreq",
+            ArchiveKind::IntersectionField => "ifield",
         }
     }
 
@@ -96,6 +112,9 @@ impl ArchiveKind {
             ArchiveKind::TransferVectors => "transfer vectors",
             ArchiveKind::SphereSet => "a sphere set",
             ArchiveKind::SelfVisibilityLogs => "self-visibility logs",
+            ArchiveKind::Biscale => "bi-scale data (btf or rtt)",
+            ArchiveKind::AllFreqTransfer => "all-frequency transfer",
+            ArchiveKind::IntersectionField => "an intersection field",
         }
     }
 

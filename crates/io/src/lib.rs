@@ -62,6 +62,7 @@
 //! no OFF variants beyond plain `OFF`, no LDR environment maps.
 
 pub mod archive;
+pub mod btf;
 mod env;
 mod error;
 mod image;
