@@ -58,6 +58,35 @@ pub struct AllFreqBake {
     pub visibility: Vec<u32>,
 }
 
+impl AllFreqBake {
+    /// Checks sizes and values (for data read from files): face size in
+    /// `1..=MAX_FACE_SIZE`, [`words_per_vertex`] words per frame, finite unit-length frames.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=crate::basis::MAX_FACE_SIZE).contains(&self.face_size) {
+            return Err(format!(
+                "cube face size {} outside 1..={}",
+                self.face_size,
+                crate::basis::MAX_FACE_SIZE
+            ));
+        }
+        let words = words_per_vertex(self.face_size);
+        if self.visibility.len() != self.frames.len() * words {
+            return Err(format!(
+                "{} visibility words for {} vertices, expected {words} each",
+                self.visibility.len(),
+                self.frames.len()
+            ));
+        }
+        for (i, f) in self.frames.iter().enumerate() {
+            let z = Vec3::new(f[6], f[7], f[8]);
+            if f.iter().any(|x| !x.is_finite()) || (z.length() - 1.0).abs() > 1e-3 {
+                return Err(format!("frame {i} is not a finite orthonormal frame"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// `u32` words of visibility per vertex for edge `face_size`: `⌈4·6N² / 32⌉`.
 pub fn words_per_vertex(face_size: u32) -> usize {
     (SUBSAMPLES * 6 * (face_size * face_size) as usize).div_ceil(32)
@@ -146,6 +175,26 @@ impl TransferMatrix {
         self.cols.len()
     }
 
+    /// Checks the structure (for data read from files): `64n + 1` increasing offsets ending at
+    /// the entry count, columns below `6N²` and increasing within a row, levels in 1..=4.
+    pub fn validate(&self) -> Result<(), String> {
+        let n_cols = 6 * (self.face_size as usize).pow(2);
+        check_rows(
+            &self.row_ptr,
+            self.n_vertices * N_LOCAL,
+            &self.cols,
+            n_cols,
+            true,
+        )?;
+        if self.levels.len() != self.cols.len() {
+            return Err("levels and columns differ in length".into());
+        }
+        if let Some(i) = self.levels.iter().position(|l| !(1..=4).contains(l)) {
+            return Err(format!("entry {i} has level {}, not 1..=4", self.levels[i]));
+        }
+        Ok(())
+    }
+
     /// The entries of row `r`: `(columns, levels)`.
     pub fn row(&self, r: usize) -> (&[u16], &[u8]) {
         let (a, b) = (self.row_ptr[r] as usize, self.row_ptr[r + 1] as usize);
@@ -210,4 +259,41 @@ pub fn transfer_matrix(bake: &AllFreqBake) -> TransferMatrix {
         m.row_ptr.push(m.cols.len() as u64);
     }
     m
+}
+
+/// Checks CSR-like offsets `ptr` (`n_rows + 1`, from 0, non-decreasing, ending at
+/// `cols.len()`) and that every column is below `n_cols` (and increasing within a row when
+/// `increasing`).
+pub(crate) fn check_rows<T: Copy + Into<usize>>(
+    ptr: &[u64],
+    n_rows: usize,
+    cols: &[T],
+    n_cols: usize,
+    increasing: bool,
+) -> Result<(), String> {
+    if ptr.len() != n_rows + 1 || ptr[0] != 0 || ptr[n_rows] as usize != cols.len() {
+        return Err(format!(
+            "row offsets: {} offsets ending at {:?} for {n_rows} rows and {} entries",
+            ptr.len(),
+            ptr.last(),
+            cols.len()
+        ));
+    }
+    for r in 0..n_rows {
+        let (a, b) = (ptr[r] as usize, ptr[r + 1] as usize);
+        if a > b {
+            return Err(format!("row {r}: offsets decrease"));
+        }
+        let row = &cols[a..b];
+        if let Some(c) = row.iter().find(|&&c| c.into() >= n_cols) {
+            return Err(format!(
+                "row {r}: index {} out of range 0..{n_cols}",
+                (*c).into()
+            ));
+        }
+        if increasing && row.windows(2).any(|w| w[0].into() >= w[1].into()) {
+            return Err(format!("row {r}: indices not increasing"));
+        }
+    }
+    Ok(())
 }

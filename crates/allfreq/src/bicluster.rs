@@ -134,6 +134,51 @@ impl BiclusteredTransfer {
         self.row_ptr.len() - 1
     }
 
+    /// Checks the structure (for data read from files): offsets, column and cluster ids in
+    /// range, levels in 1..=4. Relighting a validated decomposition cannot index out of bounds.
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::bake::check_rows;
+        let n_cols = 6 * (self.face_size as usize).pow(2);
+        let n_rows = self.n_vertices * N_LOCAL;
+        if self.cluster_ptr.is_empty() {
+            return Err("bicluster offsets are empty".into());
+        }
+        let n_clusters = self.cluster_ptr.len() - 1;
+        check_rows(
+            &self.cluster_ptr,
+            n_clusters,
+            &self.cluster_cols,
+            n_cols,
+            true,
+        )
+        .map_err(|e| format!("biclusters: {e}"))?;
+        let ids: Vec<usize> = self.row_clusters.iter().map(|&c| c as usize).collect();
+        check_rows(&self.row_ptr, n_rows, &ids, n_clusters, true)
+            .map_err(|e| format!("row lists: {e}"))?;
+        check_rows(
+            &self.residual_ptr,
+            n_rows,
+            &self.residual_cols,
+            n_cols,
+            true,
+        )
+        .map_err(|e| format!("residual: {e}"))?;
+        if self.cluster_levels.len() != self.cluster_cols.len()
+            || self.residual_levels.len() != self.residual_cols.len()
+        {
+            return Err("levels and columns differ in length".into());
+        }
+        if self
+            .cluster_levels
+            .iter()
+            .chain(&self.residual_levels)
+            .any(|l| !(1..=4).contains(l))
+        {
+            return Err("a level is not in 1..=4".into());
+        }
+        Ok(())
+    }
+
     /// The cost model and sizes.
     pub fn stats(&self) -> BiclusterStats {
         let sum_cols = self.cluster_cols.len();
