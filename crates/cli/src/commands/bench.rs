@@ -23,6 +23,12 @@ enum What {
     Rays(RaysArgs),
     /// Frames per second of SHEXP shading against per-blocker SH products on a dynamic scene.
     Shexp(super::bench_shexp::Args),
+    /// SHEXP frames on the wgpu runtime, per stage, beside the CPU runtime.
+    Gpu(super::bench_gpu::Args),
+    /// Intersection-field first-hit queries against obvhs and Embree on the same rays.
+    Ifield(super::bench_ifield::Args),
+    /// All-frequency transfer: biclustering tables and relights per second against CSR.
+    Allfreq(super::bench_allfreq::Args),
 }
 
 /// Which backends to measure.
@@ -72,6 +78,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     match &args.what {
         What::Rays(a) => run_rays(a),
         What::Shexp(a) => super::bench_shexp::run(a),
+        What::Gpu(a) => super::bench_gpu::run(a),
+        What::Ifield(a) => super::bench_ifield::run(a),
+        What::Allfreq(a) => super::bench_allfreq::run(a),
     }
 }
 

@@ -44,6 +44,16 @@ pub enum VertexMethod {
     RaytraceMesh,
 }
 
+/// Where `prt shade-vertices` runs the SHEXP methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Backend {
+    /// The CPU runtime (`prt_shexp`: SIMD lanes over receivers, all threads).
+    Cpu,
+    /// The wgpu compute runtime (`prt_gpu`) on the first adapter found (Vulkan, Metal, DX12,
+    /// GL, or Mesa's lavapipe in software).
+    Gpu,
+}
+
 /// Arguments of `prt shade-vertices`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -71,6 +81,10 @@ pub struct Args {
     /// band count is used.
     #[arg(long)]
     pub transfer: Option<PathBuf>,
+    /// Where shexp-ol, shexp-hyb and shexp-ps run: `cpu` or `gpu` (same CSV); every other
+    /// method runs on the CPU only.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
 }
 
 /// Runs `prt shade-vertices`.
@@ -82,6 +96,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     if args.transfer.is_some() && !prt {
         bail!("--transfer relights a stored bake: use it with a prt-* --method");
+    }
+    if args.backend == Backend::Gpu
+        && !matches!(
+            args.method,
+            VertexMethod::ShexpOl | VertexMethod::ShexpHyb | VertexMethod::ShexpPs
+        )
+    {
+        bail!("--backend gpu runs shexp-ol, shexp-hyb and shexp-ps only (use --backend cpu)");
     }
     let scene = load_scene(&args.scene)?;
     let n = scene.n_mesh_vertices;
@@ -248,6 +270,15 @@ fn shexp_vertices(
         _ => VisibilityMethod::Products,
     };
     let ctx = FrameContext::new(lighting);
+    if args.backend == Backend::Gpu {
+        return super::bench_gpu::shade_vertices_gpu(
+            &ctx,
+            method,
+            positions,
+            &normals,
+            &spheres.spheres,
+        );
+    }
     let mut out = vec![[0.0f32; 3]; n];
     prt_shexp::shade(
         &ctx,

@@ -1,0 +1,104 @@
+//! `prt shade-vertices --backend gpu` writes the CPU path's CSV within a stated tolerance
+//! (shipped teapot under a shipped map); skipped with a visible line without an adapter
+//! (a failure when `PRT_REQUIRE_GPU=1`).
+
+mod common;
+
+use common::{prt, scratch, stderr};
+use std::path::{Path, PathBuf};
+
+/// End-to-end GPU against CPU radiance, relative to the mean radiance: f32 rounding of the
+/// log sums and squarings (≲ 1e-5) and HYB's squaring count flipping for a receiver whose
+/// `log2(‖f̂‖/T)` sits on an integer (≲ 1e-3; the parity tests of prt-gpu measure it).
+const TOL_CSV: f64 = 1e-3;
+
+fn asset(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(p)
+}
+
+fn read_csv(p: &Path) -> Vec<f64> {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .flat_map(|l| {
+            l.split(',')
+                .skip(1)
+                .map(|v| v.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn gpu_backend_matches_the_cpu_csv() {
+    if prt_gpu::context_or_skip("gpu_backend_matches_the_cpu_csv").is_none() {
+        return;
+    }
+    let d = scratch("gpu", "csv");
+    let mesh = asset("meshes/teapot_792v.obj");
+    let env = asset("env/city_64x32.hdr");
+    for method in ["shexp-hyb", "shexp-ol", "shexp-ps"] {
+        let mut csv = Vec::new();
+        for backend in ["cpu", "gpu"] {
+            let out = d.join(format!("{method}-{backend}.csv"));
+            let o = prt(
+                &d,
+                &[
+                    "shade-vertices",
+                    "--mesh",
+                    mesh.to_str().unwrap(),
+                    "--env",
+                    env.to_str().unwrap(),
+                    "--method",
+                    method,
+                    "--bands",
+                    "4",
+                    "--sphere-count",
+                    "12",
+                    "--backend",
+                    backend,
+                    "--out",
+                    out.to_str().unwrap(),
+                ],
+            );
+            assert!(o.status.success(), "{method} {backend}: {}", stderr(&o));
+            csv.push(read_csv(&out));
+        }
+        assert_eq!(csv[0].len(), csv[1].len());
+        assert_eq!(csv[0].len(), 792 * 3);
+        let mean = csv[0].iter().sum::<f64>() / csv[0].len() as f64;
+        let worst = csv[0]
+            .iter()
+            .zip(&csv[1])
+            .map(|(a, b)| (a - b).abs() / mean)
+            .fold(0.0, f64::max);
+        eprintln!("{method}: max |gpu - cpu| / mean = {worst:.2e}");
+        assert!(worst < TOL_CSV, "{method}: {worst}");
+    }
+}
+
+#[test]
+fn gpu_backend_refuses_methods_it_lacks() {
+    let d = scratch("gpu", "refuse");
+    let o = prt(
+        &d,
+        &[
+            "shade-vertices",
+            "--mesh",
+            asset("meshes/teapot_792v.obj").to_str().unwrap(),
+            "--env",
+            asset("env/city_64x32.hdr").to_str().unwrap(),
+            "--method",
+            "shexp-exact",
+            "--backend",
+            "gpu",
+            "--out",
+            d.join("x.csv").to_str().unwrap(),
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--backend gpu runs"), "{}", stderr(&o));
+}
