@@ -33,6 +33,9 @@ enum Command {
     Merge(commands::merge::Args),
     /// Print a summary of a bake archive.
     Inspect(commands::inspect::Args),
+    /// Interactive viewer: SHEXP soft shadows on a demo scene, a glTF scene or a mesh (`--screenshot F.png` for a headless capture).
+    #[cfg(feature = "viewer")]
+    View(commands::view::Args),
 }
 
 /// Prints errors as one chain of causes (`error: what: why`, each cause once), without a
@@ -91,5 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bake(args) => commands::bake::run(&args),
         Command::Merge(args) => commands::merge::run(&args),
         Command::Inspect(args) => commands::inspect::run(&args),
+        #[cfg(feature = "viewer")]
+        Command::View(args) => commands::view::run(&args),
     }
 }

@@ -111,14 +111,14 @@ impl ViewerApp {
             actions.push(Action::EnvRotation(rot));
         }
         let mut exposure = c.exposure;
-        ui.add(egui::Slider::new(&mut exposure, -10.0..=10.0).text("exposure (stops)"));
+        ui.add(egui::Slider::new(&mut exposure, -10.0..=10.0).text("exposure"));
         if exposure != c.exposure {
             actions.push(Action::Exposure(exposure));
         }
         ui.separator();
         ui.horizontal(|ui| {
             if ui
-                .button(if c.playing { "⏸ pause" } else { "▶ play" })
+                .button(if c.playing { "pause" } else { "play" })
                 .clicked()
             {
                 actions.push(if c.playing {

@@ -29,6 +29,9 @@ pub const SELF_VISIBILITY_SAMPLES: usize = 256;
 /// Vertical field of view of the viewer's camera in degrees.
 pub const VFOV_DEG: f32 = 40.0;
 
+/// The viewport aspect (width / height) the initial camera frames the scene for.
+pub const FRAMING_ASPECT: f32 = 0.85;
+
 /// Smallest and largest camera distance relative to the initial one (zoom limits).
 pub const ZOOM_RANGE: (f32, f32) = (0.2, 5.0);
 
@@ -274,7 +277,8 @@ impl ViewerState {
         let first = shexp.shade(0.0, &options)?;
         let (lo, hi) = prt_shexp::demo::framing_bounds(&first, &setup.scene);
         let from = Vec3::new(0.0, 0.6, 1.0).normalize();
-        let cam = prt_render::frame_bounds_from((lo, hi), VFOV_DEG, 4.0 / 3.0, from);
+        // Framed for a viewport a little narrower than square (the window minus the panel).
+        let cam = prt_render::frame_bounds_from((lo, hi), VFOV_DEG, FRAMING_ASPECT, from);
         let colors: Vec<[f32; 3]> = first
             .merged_radiance()
             .iter()

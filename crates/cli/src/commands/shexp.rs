@@ -155,7 +155,7 @@ pub struct Args {
 }
 
 /// The bytes of asset `name`: from `PRT_ASSETS` when it is set, else the embedded copy.
-fn asset(name: &str) -> anyhow::Result<(PathBuf, std::borrow::Cow<'static, [u8]>)> {
+pub fn asset(name: &str) -> anyhow::Result<(PathBuf, std::borrow::Cow<'static, [u8]>)> {
     if let Some(dir) = std::env::var_os("PRT_ASSETS") {
         let path = Path::new(&dir).join(name);
         let bytes = std::fs::read(&path)
@@ -178,7 +178,7 @@ fn demo_mesh(name: &str) -> anyhow::Result<(String, TriangleMesh)> {
     Ok((stem, mesh))
 }
 
-fn build_scene(name: SceneName) -> anyhow::Result<AnimatedScene> {
+pub fn build_scene(name: SceneName) -> anyhow::Result<AnimatedScene> {
     let kind = match name {
         SceneName::MovingObjects => DemoScene::MovingObjects,
         SceneName::Bending => DemoScene::Bending,

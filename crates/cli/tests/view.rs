@@ -1,0 +1,150 @@
+//! `prt view` as a user starts it, under Xvfb: `--screenshot` after a few frames of the
+//! default scene (the `moving-objects` demo, the built-in studio map), the window's 3D
+//! viewport compared with `--reference`, the CPU rasterizer's render of the same frame
+//! (same camera, same per-vertex SHEXP colours). Without `xvfb-run` or a graphics adapter
+//! the test prints `skipped: ...`; with `PRT_REQUIRE_GPU=1` (CI) it fails instead.
+#![cfg(feature = "viewer")]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Mean absolute difference over the viewport's RGB bytes, in 8-bit steps (the reasons
+/// and the figures measured on lavapipe are in `crates/viewer/tests/screenshot.rs`: mean
+/// 0.0012, p99 0; room is left for hardware GPUs' 1-step unorm rounding).
+const TOL_MEAN_ABS: f64 = 0.25;
+
+/// 99th percentile of the per-byte absolute difference, in 8-bit steps (silhouette pixels,
+/// where the rasterizers' coverage rules differ, are far fewer than 1 %).
+const TOL_P99: u8 = 2;
+
+fn require_gpu() -> bool {
+    std::env::var("PRT_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+fn skip_or_fail(why: &str) {
+    assert!(
+        !require_gpu(),
+        "PRT_REQUIRE_GPU=1 but prt view cannot run: {why}"
+    );
+    println!("skipped: prt view screenshot test: {why}");
+}
+
+fn has_xvfb_run() -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|paths| std::env::split_paths(&paths).any(|p| p.join("xvfb-run").is_file()))
+}
+
+/// `(width, height, RGB bytes)` of an 8-bit RGB PNG.
+fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).expect("open png"),
+    ));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("png size")];
+    let info = reader.next_frame(&mut buf).expect("png data");
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+#[test]
+fn view_screenshot_matches_the_cpu_reference() {
+    if !has_xvfb_run() {
+        skip_or_fail("xvfb-run not found (apt-get install xvfb xauth)");
+        return;
+    }
+    let dir = common::scratch("view", "screenshot");
+    let runtime: PathBuf = dir.join("xdg");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).expect("chmod");
+    }
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1024x768x24"])
+        .arg(env!("CARGO_BIN_EXE_prt"))
+        .args([
+            "view",
+            "--spheres",
+            "8",
+            "--frames",
+            "6",
+            "--screenshot",
+            "shot.png",
+            "--reference",
+            "ref.png",
+        ])
+        .current_dir(&dir)
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .env_remove("PRT_ASSETS")
+        .output()
+        .expect("cannot run xvfb-run");
+    let (stdout, stderr) = (common::stdout(&out), common::stderr(&out));
+    if !out.status.success() {
+        if stderr.contains("no window or graphics adapter") {
+            skip_or_fail(&stderr);
+            return;
+        }
+        panic!("prt view failed: {}\n{stdout}\n{stderr}", out.status);
+    }
+    let vp: Vec<u32> = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("viewport: "))
+        .expect("viewport line")
+        .split(' ')
+        .map(|x| x.parse().expect("number"))
+        .collect();
+    let (x0, y0, w, h) = (vp[0], vp[1], vp[2], vp[3]);
+    let (ww, wh, window) = read_png(&dir.join("shot.png"));
+    assert_eq!((ww, wh), (800, 600), "the default fixed window size");
+    let (rw, rh, reference) = read_png(&dir.join("ref.png"));
+    assert_eq!((rw, rh), (w, h));
+    let mut diffs = Vec::with_capacity(reference.len());
+    for y in 0..h {
+        for x in 0..w {
+            let a = (((y0 + y) * ww + x0 + x) * 3) as usize;
+            let b = ((y * w + x) * 3) as usize;
+            for c in 0..3 {
+                diffs.push(window[a + c].abs_diff(reference[b + c]));
+            }
+        }
+    }
+    let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
+    diffs.sort_unstable();
+    let p99 = diffs[diffs.len() * 99 / 100];
+    println!("prt view viewport {w}×{h} vs CPU reference: mean |Δ| {mean:.4} steps, p99 {p99}");
+    assert!(mean <= TOL_MEAN_ABS, "{mean}");
+    assert!(p99 <= TOL_P99, "{p99}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn view_rejects_bad_flags_before_opening_a_window() {
+    let dir = common::scratch("view", "flags");
+    let o = common::prt(&dir, &["view", "--method", "nope", "--screenshot", "a.png"]);
+    assert!(!o.status.success());
+    assert!(
+        common::stderr(&o).contains("unknown --method nope"),
+        "{}",
+        common::stderr(&o)
+    );
+    let o = common::prt(&dir, &["view", "--screenshot", "a.jpg"]);
+    assert!(
+        common::stderr(&o).contains("must be a .png"),
+        "{}",
+        common::stderr(&o)
+    );
+    let o = common::prt(
+        &dir,
+        &["view", "--scene", "nowhere.txt", "--screenshot", "a.png"],
+    );
+    assert!(
+        common::stderr(&o).contains("not a built-in scene"),
+        "{}",
+        common::stderr(&o)
+    );
+    assert!(!dir.join("a.png").exists());
+}
