@@ -33,6 +33,12 @@ enum Command {
     Merge(commands::merge::Args),
     /// Print a summary of a bake archive.
     Inspect(commands::inspect::Args),
+    /// Synthetic BTFs: `synth` (height field + micro BRDF, ray traced), `fit` (RTT and ZH lobes, prints E), `inspect`.
+    Btf(commands::btf::Args),
+    /// Intersection fields: `bake`, `merge`, `stats`, `query` (line-space visibility, Ren et al. 2005).
+    Ifield(commands::ifield::Args),
+    /// All-frequency bi-scale transfer: bake, compress (lossless biclustering), shade-vertices, render.
+    Allfreq(commands::allfreq::Args),
     /// Interactive viewer: SHEXP soft shadows on a demo scene, a glTF scene or a mesh (`--screenshot F.png` for a headless capture).
     #[cfg(feature = "viewer")]
     View(commands::view::Args),
@@ -94,6 +100,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bake(args) => commands::bake::run(&args),
         Command::Merge(args) => commands::merge::run(&args),
         Command::Inspect(args) => commands::inspect::run(&args),
+        Command::Btf(args) => commands::btf::run(&args),
+        Command::Ifield(args) => commands::ifield::run(&args),
+        Command::Allfreq(args) => commands::allfreq::run(&args),
         #[cfg(feature = "viewer")]
         Command::View(args) => commands::view::run(&args),
     }
