@@ -30,13 +30,32 @@ pub const RED: Vec3 = Vec3::new(0.570068, 0.0430135, 0.0443706);
 /// Radiance of the ceiling light.
 pub const LIGHT_RADIANCE: Vec3 = Vec3::new(18.387, 13.9873, 6.75357);
 
-fn rectangle(m: Affine3A) -> TriangleMesh {
-    let p = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-        .map(|(x, y)| m.transform_point3(Vec3::new(x, y, 0.0)));
-    TriangleMesh::from_positions_and_triangles(p.to_vec(), vec![[0, 1, 2], [2, 3, 0]])
+/// The square `[-1, 1]²` at z = 0 (facing +z) under `m`, split into `n × n` quads of two
+/// triangles each (`n = 1`: Mitsuba's own two triangles).
+fn rectangle(m: Affine3A, n: u32) -> TriangleMesh {
+    let n = n.max(1);
+    let mut p = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (
+                -1.0 + 2.0 * i as f32 / n as f32,
+                -1.0 + 2.0 * j as f32 / n as f32,
+            );
+            p.push(m.transform_point3(Vec3::new(x, y, 0.0)));
+        }
+    }
+    let mut t = Vec::new();
+    let at = |i: u32, j: u32| j * (n + 1) + i;
+    for j in 0..n {
+        for i in 0..n {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            t.extend([[a, b, c], [c, d, a]]);
+        }
+    }
+    TriangleMesh::from_positions_and_triangles(p, t)
 }
 
-fn cube(m: Affine3A) -> TriangleMesh {
+fn cube(m: Affine3A, n: u32) -> TriangleMesh {
     // Six faces as rectangles of the unit cube, outward (as Mitsuba's cube: 24 vertices).
     let faces = [
         Affine3A::from_translation(Vec3::Z),
@@ -50,7 +69,7 @@ fn cube(m: Affine3A) -> TriangleMesh {
         Affine3A::from_translation(-Vec3::Y)
             * Affine3A::from_rotation_x(std::f32::consts::FRAC_PI_2),
     ];
-    TriangleMesh::concat(&faces.map(|f| rectangle(m * f)))
+    TriangleMesh::concat(&faces.map(|f| rectangle(m * f, n)))
 }
 
 fn rot_x(deg: f32) -> Affine3A {
@@ -65,8 +84,15 @@ fn tr(x: f32, y: f32, z: f32) -> Affine3A {
     Affine3A::from_translation(Vec3::new(x, y, z))
 }
 
-/// The scene: eight objects in the order of the module docs, all static.
+/// The scene: eight objects in the order of the module docs, all static, 68 triangles
+/// (Mitsuba's own tessellation).
 pub fn cornell_box() -> AnimatedScene {
+    cornell_box_subdivided(1)
+}
+
+/// [`cornell_box`] with every rectangle (walls, box faces, light) split into `n × n` quads:
+/// the same surfaces, with vertices for per-vertex global illumination to land on.
+pub fn cornell_box_subdivided(n: u32) -> AnimatedScene {
     let white = Material::diffuse(WHITE);
     let obj = |name: &str, mesh: TriangleMesh, material: Material| SceneObject {
         name: name.to_owned(),
@@ -82,24 +108,32 @@ pub fn cornell_box() -> AnimatedScene {
     AnimatedScene {
         name: "cornell".into(),
         objects: vec![
-            obj("floor", rectangle(tr(0.0, -1.0, 0.0) * rot_x(-90.0)), white),
-            obj("ceiling", rectangle(tr(0.0, 1.0, 0.0) * rot_x(90.0)), white),
-            obj("back", rectangle(tr(0.0, 0.0, -1.0)), white),
+            obj(
+                "floor",
+                rectangle(tr(0.0, -1.0, 0.0) * rot_x(-90.0), n),
+                white,
+            ),
+            obj(
+                "ceiling",
+                rectangle(tr(0.0, 1.0, 0.0) * rot_x(90.0), n),
+                white,
+            ),
+            obj("back", rectangle(tr(0.0, 0.0, -1.0), n), white),
             obj(
                 "green-wall",
-                rectangle(tr(1.0, 0.0, 0.0) * rot_y(-90.0)),
+                rectangle(tr(1.0, 0.0, 0.0) * rot_y(-90.0), n),
                 Material::diffuse(GREEN),
             ),
             obj(
                 "red-wall",
-                rectangle(tr(-1.0, 0.0, 0.0) * rot_y(90.0)),
+                rectangle(tr(-1.0, 0.0, 0.0) * rot_y(90.0), n),
                 Material::diffuse(RED),
             ),
-            obj("small-box", cube(small), white),
-            obj("large-box", cube(large), white),
+            obj("small-box", cube(small, n), white),
+            obj("large-box", cube(large, n), white),
             obj(
                 "light",
-                rectangle(light),
+                rectangle(light, n),
                 Material {
                     emission: LIGHT_RADIANCE,
                     ..white

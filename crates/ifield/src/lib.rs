@@ -42,3 +42,4 @@ pub use query::{FieldHit, IntersectionField, Refine};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
+pub mod gi;

@@ -12,7 +12,9 @@
 //! the ray's direction (the paper's table lookup; `t` is where the ray meets that triangle's
 //! plane, the slides' "refine the hit point", without an inside test). `Nearest` tests the
 //! nearest line's triangles exactly against the ray (Möller–Trumbore) and keeps the closest
-//! hit; `Corners` does the same for the union of the cell's up to 16 corner lines. Whenever
+//! hit; `Corners` does the same for the union of the cell's up to 16 corner lines, and when
+//! none of them is hit although a candidate's plane lies ahead, for the 256 lines around the
+//! ray (a ray near a crease or silhouette that no corner line shares). Whenever
 //! the true first triangle is among the candidates the refined answer is exact, because every
 //! candidate is tested against the true ray.
 
@@ -26,6 +28,9 @@ use crate::store::{IFieldBake, StoreError};
 /// Relative t below which two hits are one crossing (an edge shared by two triangles):
 /// a few f32 ulps, far below any distance between distinct surfaces of a sane scene.
 const TOL_SAME_T: f32 = 1e-6;
+
+/// Neighbourhood radius of the fallback search of [`Refine::Corners`]: `(2·2)⁴ = 256` lines.
+const WIDE_RADIUS: u32 = 2;
 
 /// How a query is refined against the true triangles (see the module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -215,23 +220,50 @@ impl IntersectionField {
             Refine::Corners => {
                 let mut lines = Vec::with_capacity(16);
                 self.space.corners(&loc, &mut lines);
-                let mut seen = CandidateSet::default();
-                let mut best: Option<FieldHit> = None;
-                let mut limit = t_max;
-                for l in &lines {
-                    for &tri in self.line(l) {
-                        if !seen.insert(tri) {
-                            continue;
-                        }
-                        if let Some(t) = self.test(tri, o, d, limit) {
-                            limit = t;
-                            best = Some(FieldHit { triangle: tri, t });
-                        }
-                    }
+                let best = self.closest_on_lines(&lines, o, d, t_max);
+                if best.is_some() {
+                    return best;
                 }
-                best
+                // No candidate is hit, but the table says a surface lies ahead (a plane of a
+                // candidate is crossed): the ray passes where no corner line does (near a
+                // silhouette or a crease), so widen to the 256 lines around it.
+                let ahead = lines.iter().any(|l| {
+                    self.line(l).iter().any(|&tri| {
+                        let t = self.plane_t(tri, o, d);
+                        t > 0.0 && t <= t_max
+                    })
+                });
+                if !ahead {
+                    return None;
+                }
+                self.space.neighbourhood(&loc, WIDE_RADIUS, &mut lines);
+                self.closest_on_lines(&lines, o, d, t_max)
             }
         }
+    }
+
+    fn closest_on_lines(
+        &self,
+        lines: &[LineCoord],
+        o: Vec3A,
+        d: Vec3A,
+        t_max: f32,
+    ) -> Option<FieldHit> {
+        let mut seen = CandidateSet::default();
+        let mut best: Option<FieldHit> = None;
+        let mut limit = t_max;
+        for l in lines {
+            for &tri in self.line(l) {
+                if !seen.insert(tri) {
+                    continue;
+                }
+                if let Some(t) = self.test(tri, o, d, limit) {
+                    limit = t;
+                    best = Some(FieldHit { triangle: tri, t });
+                }
+            }
+        }
+        best
     }
 
     fn closest_of(
@@ -332,10 +364,15 @@ impl Occluder for IntersectionField {
 
 /// Triangles already tested in one query: a small inline set (linear search), which stops
 /// deduplicating (and lets duplicates be retested, still correct) once full.
-#[derive(Default)]
 struct CandidateSet {
     n: usize,
-    ids: [u32; 32],
+    ids: [u32; 64],
+}
+
+impl Default for CandidateSet {
+    fn default() -> Self {
+        CandidateSet { n: 0, ids: [0; 64] }
+    }
 }
 
 impl CandidateSet {

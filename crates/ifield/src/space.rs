@@ -317,26 +317,38 @@ impl LineSpace {
     /// The up to 16 lines at the corners of the grid cell holding a located ray (floor and
     /// floor + 1 of each coordinate, clamped; duplicates removed at the borders), into `out`.
     pub fn corners(&self, loc: &Located, out: &mut Vec<LineCoord>) {
+        self.neighbourhood(loc, 1, out);
+    }
+
+    /// The lines whose every grid coordinate is within `floor − r + 1 ..= floor + r` of the
+    /// ray's (clamped, duplicates removed): `(2r)⁴` lines inside the grid; `r = 1` gives the
+    /// cell's corners.
+    pub fn neighbourhood(&self, loc: &Located, r: u32, out: &mut Vec<LineCoord>) {
         out.clear();
         let s = &self.slabs[loc.family as usize];
-        let fl = |x: f64, n: u32| -> [u32; 2] {
-            let f = x.floor().clamp(0.0, f64::from(n - 1)) as u32;
-            [f, (f + 1).min(n - 1)]
+        let range = |x: f64, n: u32| -> (u32, u32) {
+            let f = x.floor();
+            let lo = (f - f64::from(r) + 1.0).clamp(0.0, f64::from(n - 1)) as u32;
+            let hi = (f + f64::from(r)).clamp(0.0, f64::from(n - 1)) as u32;
+            (lo, hi)
         };
-        let ci = fl(loc.grid[0], s.n[0]);
-        let cj = fl(loc.grid[1], s.n[1]);
-        let ck = fl(loc.grid[2], s.n[0]);
-        let cm = fl(loc.grid[3], s.n[1]);
-        for bits in 0..16u32 {
-            let l = LineCoord {
-                family: loc.family,
-                i: ci[(bits & 1) as usize],
-                j: cj[((bits >> 1) & 1) as usize],
-                k: ck[((bits >> 2) & 1) as usize],
-                m: cm[((bits >> 3) & 1) as usize],
-            };
-            if !out.contains(&l) {
-                out.push(l);
+        let (i0, i1) = range(loc.grid[0], s.n[0]);
+        let (j0, j1) = range(loc.grid[1], s.n[1]);
+        let (k0, k1) = range(loc.grid[2], s.n[0]);
+        let (m0, m1) = range(loc.grid[3], s.n[1]);
+        for m in m0..=m1 {
+            for k in k0..=k1 {
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        out.push(LineCoord {
+                            family: loc.family,
+                            i,
+                            j,
+                            k,
+                            m,
+                        });
+                    }
+                }
             }
         }
     }

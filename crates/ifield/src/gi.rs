@@ -1,0 +1,414 @@
+//! Diffuse global illumination with area lights through an intersection field, after the
+//! paper's split (slides 13–17): irradiance `E(M) = Σ_k H(M, S_k)·V(M, S_k) + G(M)`.
+//!
+//! - `H`, the unoccluded direct irradiance of light triangle `S_k`, is exact: Lambert's
+//!   polygon formula `E = L/2 · Σ_i Θ_i (n · ĝ_i)`, `ĝ_i = (v_i × v_{i+1})/|…|`, `Θ_i` the angle
+//!   between `v_i` and `v_{i+1}` (vertices relative to M), after clipping the triangle to M's
+//!   upper half-space (Sutherland–Hodgman) [K]. Lights emit from their front face only.
+//! - `V`, the visibility ratio `∫ L G vis dA / ∫ L G dA`, is estimated with `light_samples`
+//!   stratified points per light triangle and i-field visibility queries; `H·V` is then the
+//!   occluded direct irradiance up to that quadrature.
+//! - `G`, the indirect irradiance, comes from photon tracing through the field
+//!   ([`IntersectionField::first_hit`]): photons leave the lights (power `π L A` per
+//!   triangle, cosine directions), the first hit is not deposited (it is direct light), every
+//!   later hit deposits its flux onto the hit triangle's vertices by barycentric weight
+//!   (a hat kernel; vertex area = a third of the adjacent triangles' area) [I: the paper
+//!   deposits into texels], and photons continue by Russian roulette with probability
+//!   `max(ρ)` and flux `Φ·ρ / max(ρ)`.
+//! - Synthesis per vertex: outgoing radiance `B = L_e + ρ/π · (E_direct + G)`.
+
+use glam::{DVec3, Vec3, Vec3A};
+use prt_geom::{Frame, Ray, Rng};
+use rayon::prelude::*;
+
+use crate::query::{IntersectionField, Refine};
+
+/// A diffuse scene for GI: one mesh with per-triangle albedo and emission.
+#[derive(Clone, Debug, Default)]
+pub struct GiScene {
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Vertex normals (unit).
+    pub normals: Vec<Vec3>,
+    /// Triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// Diffuse albedo per triangle.
+    pub albedo: Vec<Vec3>,
+    /// Emitted radiance per triangle (front face).
+    pub emission: Vec<Vec3>,
+}
+
+impl GiScene {
+    /// The scene's objects joined in order, each triangle with its object's material.
+    pub fn from_animated(s: &prt_scene::AnimatedScene) -> GiScene {
+        let mut g = GiScene::default();
+        for o in &s.objects {
+            let base = g.positions.len() as u32;
+            g.positions.extend(&o.mesh.positions);
+            g.normals.extend(&o.mesh.normals);
+            for t in &o.mesh.triangles {
+                g.triangles.push(t.map(|i| i + base));
+                g.albedo.push(o.material.albedo);
+                g.emission.push(o.material.emission);
+            }
+        }
+        g
+    }
+
+    fn tri(&self, t: usize) -> [Vec3; 3] {
+        self.triangles[t].map(|i| self.positions[i as usize])
+    }
+
+    fn area_normal(&self, t: usize) -> (f32, Vec3) {
+        let [a, b, c] = self.tri(t);
+        let n = (b - a).cross(c - a);
+        (0.5 * n.length(), n.normalize_or_zero())
+    }
+
+    /// Per-vertex albedo (of the last triangle using the vertex).
+    fn vertex_albedo(&self) -> Vec<Vec3> {
+        let mut v = vec![Vec3::ZERO; self.positions.len()];
+        for (t, tri) in self.triangles.iter().enumerate() {
+            for &i in tri {
+                v[i as usize] = self.albedo[t];
+            }
+        }
+        v
+    }
+
+    fn vertex_emission(&self) -> Vec<Vec3> {
+        let mut v = vec![Vec3::ZERO; self.positions.len()];
+        for (t, tri) in self.triangles.iter().enumerate() {
+            for &i in tri {
+                v[i as usize] = self.emission[t];
+            }
+        }
+        v
+    }
+
+    /// Triangles that emit.
+    pub fn lights(&self) -> Vec<usize> {
+        (0..self.triangles.len())
+            .filter(|&t| self.emission[t].max_element() > 0.0)
+            .collect()
+    }
+}
+
+/// Settings of [`solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GiConfig {
+    /// Stratified samples per light triangle for the visibility ratio (a square is used).
+    pub light_samples: u32,
+    /// Photons emitted.
+    pub photons: u32,
+    /// Longest photon path (bounces).
+    pub max_bounces: u32,
+    /// Seed.
+    pub seed: u64,
+    /// Offset off surfaces for visibility and photon rays (world units).
+    pub eps: f32,
+}
+
+impl Default for GiConfig {
+    fn default() -> Self {
+        GiConfig {
+            light_samples: 16,
+            photons: 200_000,
+            max_bounces: 32,
+            seed: 1,
+            eps: 1e-4,
+        }
+    }
+}
+
+/// The per-vertex solution.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GiSolution {
+    /// Unoccluded direct irradiance Σ_k H_k.
+    pub unoccluded: Vec<Vec3>,
+    /// Occluded direct irradiance Σ_k H_k V_k.
+    pub direct: Vec<Vec3>,
+    /// Indirect irradiance G.
+    pub indirect: Vec<Vec3>,
+    /// Outgoing radiance `L_e + ρ/π (direct + indirect)`.
+    pub radiance: Vec<Vec3>,
+    /// Photon bookkeeping: total emitted flux, deposited (indirect) flux, absorbed flux
+    /// (Russian roulette terminations, weighted), escaped flux.
+    pub flux: FluxBalance,
+}
+
+/// Photon flux bookkeeping (luminance-free, RGB summed in f64).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FluxBalance {
+    /// Emitted.
+    pub emitted: DVec3,
+    /// Arriving at the first hit (direct).
+    pub first_hit: DVec3,
+    /// Deposited at later hits (indirect).
+    pub deposited: DVec3,
+    /// Leaving the scene.
+    pub escaped: DVec3,
+}
+
+/// Lambert's exact irradiance factor of triangle `q` at `p` with normal `n` (irradiance per
+/// unit radiance), after clipping `q` to the half-space `n·(x − p) ≥ 0`.
+pub fn polygon_irradiance(p: Vec3, n: Vec3, q: [Vec3; 3]) -> f64 {
+    let (p, n) = (p.as_dvec3(), n.as_dvec3());
+    let mut poly: Vec<DVec3> = Vec::with_capacity(6);
+    // Sutherland–Hodgman against one plane.
+    for i in 0..3 {
+        let a = q[i].as_dvec3() - p;
+        let b = q[(i + 1) % 3].as_dvec3() - p;
+        let (da, db) = (n.dot(a), n.dot(b));
+        if da >= 0.0 {
+            poly.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            let t = da / (da - db);
+            poly.push(a + (b - a) * t);
+        }
+    }
+    if poly.len() < 3 {
+        return 0.0;
+    }
+    let mut sum = 0.0;
+    for i in 0..poly.len() {
+        let a = poly[i].normalize_or_zero();
+        let b = poly[(i + 1) % poly.len()].normalize_or_zero();
+        let c = a.cross(b);
+        let len = c.length();
+        if len > 0.0 {
+            let theta = a.dot(b).clamp(-1.0, 1.0).acos();
+            sum += theta * n.dot(c / len);
+        }
+    }
+    0.5 * sum.abs()
+}
+
+/// Uniform point on triangle `q` from `u ∈ [0,1)²`.
+fn sample_triangle(q: [Vec3; 3], u: glam::Vec2) -> Vec3 {
+    let b = prt_geom::sampling::sample_uniform_triangle(u);
+    q[0] * (1.0 - b.x - b.y) + q[1] * b.x + q[2] * b.y
+}
+
+/// The direct terms at point `p` with normal `n`: `(Σ H, Σ H·V)`, visibility by `vis(x, y)`.
+pub fn direct_at(
+    scene: &GiScene,
+    lights: &[usize],
+    p: Vec3,
+    n: Vec3,
+    cfg: &GiConfig,
+    rng: &mut Rng,
+    vis: &dyn Fn(Vec3, Vec3) -> bool,
+) -> (Vec3, Vec3) {
+    let mut unocc = DVec3::ZERO;
+    let mut occ = DVec3::ZERO;
+    let side = (cfg.light_samples as f32).sqrt().ceil().max(1.0) as u32;
+    for &l in lights {
+        let q = scene.tri(l);
+        let (_, nl) = scene.area_normal(l);
+        if nl.dot(p - q[0]) <= 0.0 {
+            continue;
+        }
+        let h = polygon_irradiance(p, n, q);
+        if h <= 0.0 {
+            continue;
+        }
+        let (mut w_all, mut w_vis) = (0.0f64, 0.0f64);
+        let jitter = rng.uniform_vec2();
+        for s in 0..side * side {
+            let u = glam::Vec2::new(
+                ((s % side) as f32 + jitter.x) / side as f32,
+                ((s / side) as f32 + jitter.y) / side as f32,
+            );
+            let x = sample_triangle(q, u);
+            let d = x - p;
+            let r2 = d.length_squared();
+            let w = (n.dot(d).max(0.0) * nl.dot(-d).max(0.0) / (r2 * r2)) as f64;
+            if w > 0.0 {
+                w_all += w;
+                if vis(p, x) {
+                    w_vis += w;
+                }
+            }
+        }
+        let v = if w_all > 0.0 { w_vis / w_all } else { 1.0 };
+        let le = scene.emission[l].as_dvec3();
+        unocc += le * h;
+        occ += le * h * v;
+    }
+    (unocc.as_vec3(), occ.as_vec3())
+}
+
+/// Solves the GI of `scene` with the field `field` (baked from the same triangles, in order).
+pub fn solve(scene: &GiScene, field: &IntersectionField, cfg: &GiConfig) -> GiSolution {
+    let lights = scene.lights();
+    let nv = scene.positions.len();
+    let eps = cfg.eps;
+    let vis = |x: Vec3, y: Vec3| field.visible(x, y, eps);
+    let direct: Vec<(Vec3, Vec3)> = (0..nv)
+        .into_par_iter()
+        .map(|v| {
+            let mut rng = Rng::for_item(cfg.seed, v as u64);
+            let n = scene.normals.get(v).copied().unwrap_or(Vec3::Y);
+            let p = scene.positions[v] + n * eps;
+            direct_at(scene, &lights, p, n, cfg, &mut rng, &vis)
+        })
+        .collect();
+    let (indirect, flux) = trace_photons(scene, &lights, cfg, &|r: &Ray| {
+        field
+            .first_hit(r, f32::INFINITY, Refine::Corners)
+            .map(|h| (h.triangle, h.t))
+    });
+    let albedo = scene.vertex_albedo();
+    let emission = scene.vertex_emission();
+    let radiance = (0..nv)
+        .map(|v| emission[v] + albedo[v] / std::f32::consts::PI * (direct[v].1 + indirect[v]))
+        .collect();
+    GiSolution {
+        unoccluded: direct.iter().map(|d| d.0).collect(),
+        direct: direct.iter().map(|d| d.1).collect(),
+        indirect,
+        radiance,
+        flux,
+    }
+}
+
+/// Photon tracing: per-vertex indirect irradiance and the flux balance. `hit(ray)` returns
+/// the first `(triangle, t)`. Photon `i` uses `Rng::for_item(seed ^ PHOTON_STREAM, i)`;
+/// photons run in parallel chunks whose sums are added in chunk order (deterministic).
+pub fn trace_photons(
+    scene: &GiScene,
+    lights: &[usize],
+    cfg: &GiConfig,
+    hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
+) -> (Vec<Vec3>, FluxBalance) {
+    let nv = scene.positions.len();
+    let mut bal = FluxBalance::default();
+    if lights.is_empty() || cfg.photons == 0 {
+        return (vec![Vec3::ZERO; nv], bal);
+    }
+    // Light selection by power luminance.
+    let power: Vec<DVec3> = lights
+        .iter()
+        .map(|&l| {
+            scene.emission[l].as_dvec3() * scene.area_normal(l).0 as f64 * std::f64::consts::PI
+        })
+        .collect();
+    let lum = |c: DVec3| c.x + c.y + c.z;
+    let total: f64 = power.iter().map(|&p| lum(p)).sum();
+    let mut cdf = Vec::with_capacity(lights.len());
+    let mut acc = 0.0;
+    for &p in &power {
+        acc += lum(p) / total;
+        cdf.push(acc);
+    }
+    const CHUNK: u32 = 4096;
+    const PHOTON_STREAM: u64 = 0x9e37_79b9_7f4a_7c15;
+    let n_chunks = cfg.photons.div_ceil(CHUNK);
+    let parts: Vec<(Vec<DVec3>, FluxBalance)> = (0..n_chunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut dep = vec![DVec3::ZERO; nv];
+            let mut b = FluxBalance::default();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(cfg.photons) {
+                let mut rng = Rng::for_item(cfg.seed ^ PHOTON_STREAM, u64::from(i));
+                let u = rng.uniform_f32() as f64;
+                let k = cdf.partition_point(|&x| x < u).min(lights.len() - 1);
+                let pk = if k == 0 { cdf[0] } else { cdf[k] - cdf[k - 1] };
+                let mut flux = power[k] / (pk * f64::from(cfg.photons));
+                b.emitted += flux;
+                let l = lights[k];
+                let q = scene.tri(l);
+                let (_, nl) = scene.area_normal(l);
+                let x = sample_triangle(q, rng.uniform_vec2());
+                let d = Frame::from_normal(nl).to_world(
+                    prt_geom::sampling::sample_cosine_hemisphere(rng.uniform_vec2()),
+                );
+                let mut ray = Ray::new(x + nl * cfg.eps, d);
+                for bounce in 0..=cfg.max_bounces {
+                    let Some((tri, t)) = hit(&ray) else {
+                        b.escaped += flux;
+                        break;
+                    };
+                    let tri = tri as usize;
+                    let p = ray.at(t);
+                    if bounce == 0 {
+                        b.first_hit += flux;
+                    } else {
+                        b.deposited += flux;
+                        let w = barycentrics(scene.tri(tri), p);
+                        for (v, wv) in scene.triangles[tri].iter().zip(w) {
+                            dep[*v as usize] += flux * f64::from(wv);
+                        }
+                    }
+                    let rho = scene.albedo[tri].as_dvec3();
+                    let q_surv = rho.max_element().min(1.0);
+                    if q_surv <= 0.0 || rng.uniform_f64() >= q_surv {
+                        break;
+                    }
+                    flux *= rho / q_surv;
+                    let (_, mut n) = scene.area_normal(tri);
+                    if n.dot(ray.dir) > 0.0 {
+                        n = -n;
+                    }
+                    let d = Frame::from_normal(n).to_world(
+                        prt_geom::sampling::sample_cosine_hemisphere(rng.uniform_vec2()),
+                    );
+                    ray = Ray::new(p + n * cfg.eps, d);
+                }
+            }
+            (dep, b)
+        })
+        .collect();
+    let mut dep = vec![DVec3::ZERO; nv];
+    for (d, b) in parts {
+        for (a, x) in dep.iter_mut().zip(d) {
+            *a += x;
+        }
+        bal.emitted += b.emitted;
+        bal.first_hit += b.first_hit;
+        bal.deposited += b.deposited;
+        bal.escaped += b.escaped;
+    }
+    let mut area = vec![0.0f64; nv];
+    for t in 0..scene.triangles.len() {
+        let a = scene.area_normal(t).0 as f64 / 3.0;
+        for &v in &scene.triangles[t] {
+            area[v as usize] += a;
+        }
+    }
+    let e = dep
+        .iter()
+        .zip(&area)
+        .map(|(d, &a)| {
+            if a > 0.0 {
+                (*d / a).as_vec3()
+            } else {
+                Vec3::ZERO
+            }
+        })
+        .collect();
+    (e, bal)
+}
+
+/// Barycentric weights of `p` (on the triangle's plane) in triangle `q`, clamped to ≥ 0 and
+/// renormalised.
+fn barycentrics(q: [Vec3; 3], p: Vec3) -> [f32; 3] {
+    let (a, b, c) = (Vec3A::from(q[0]), Vec3A::from(q[1]), Vec3A::from(q[2]));
+    let p = Vec3A::from(p);
+    let n = (b - a).cross(c - a);
+    let nn = n.length_squared();
+    if nn == 0.0 {
+        return [1.0 / 3.0; 3];
+    }
+    let w1 = ((p - a).cross(c - a)).dot(n) / nn;
+    let w2 = ((b - a).cross(p - a)).dot(n) / nn;
+    let w = [(1.0 - w1 - w2).max(0.0), w1.max(0.0), w2.max(0.0)];
+    let s = w[0] + w[1] + w[2];
+    if s > 0.0 {
+        w.map(|x| x / s)
+    } else {
+        [1.0 / 3.0; 3]
+    }
+}
