@@ -35,7 +35,9 @@
 //! # What this crate does not do
 //!
 //! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
-//! path, no interreflection inside the height field.
+//! path, no interreflection inside the height field. Not yet: the animated frame driver
+//! (per-vertex SHEXP `g`, `f = g ⋆ L`, rasterised cloth / skinned meshes, the `prt biscale`
+//! command and its error and timing tables); [`shade`] holds the per-pixel kernels it needs.
 
 pub mod btf;
 pub mod lobes;

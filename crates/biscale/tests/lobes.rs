@@ -172,3 +172,41 @@ fn rtt_dc_of_flat_lambertian_is_albedo_times_y0() {
     let y0 = 0.5 / std::f32::consts::PI.sqrt();
     assert!((rtt.cell(0, 0)[0][0] - a * y0).abs() < 1e-5);
 }
+
+/// Eq. 4.6 on a flat Lambertian patch against the full RTT under the same lighting: both
+/// are a·(clamped cosine ⋆ f)/π; they differ only by the 8×8 light quadrature of the RTT
+/// projection (not measured separately; the midpoint rule in cos θ is exact for band ≤ 1
+/// zonal terms, so the gap comes from band 2); 3 % is the bound checked.
+const TOL_NORMAL_MAPPED: f32 = 0.03;
+
+#[test]
+fn normal_mapped_path_matches_rtt_on_flat_lambertian() {
+    use prt_biscale::btf::HeightField;
+    use prt_biscale::shade::{normal_map, shade_normal_mapped};
+    let btf = small_btf(Pattern::Flat, MicroBrdf::Lambertian);
+    let nb = 3;
+    let rtt = project_rtt(&btf, nb);
+    let nm = normal_map(&HeightField::from_pattern(Pattern::Flat, 8, 0.0), 4);
+    let zh: Vec<f32> = prt_sh::clamped_cosine_zh(nb)
+        .iter()
+        .map(|&x| x as f32)
+        .collect();
+    // A sky-like light: constant plus a band-1 gradient towards +z.
+    let mut f = vec![0.0f32; nb * nb];
+    f[0] = 2.0;
+    f[2] = 0.8;
+    let fr = [f.as_slice(), f.as_slice(), f.as_slice()];
+    let mut scratch = vec![0.0f32; 64];
+    let a = shade_normal_mapped(
+        nm.albedo[5],
+        Vec3::from(nm.normals[5]),
+        &zh,
+        fr,
+        &mut scratch,
+    );
+    let b = shade_rtt_rotated(&rtt, 5, 0, &Mat3::IDENTITY, fr);
+    assert!(
+        (a[0] - b[0]).abs() <= TOL_NORMAL_MAPPED * b[0].abs(),
+        "{a:?} vs {b:?}"
+    );
+}
