@@ -40,6 +40,10 @@ pub struct FrameContext {
     /// Distance culling of blockers per receiver block ([`crate::cull::block_spheres`]);
     /// `None` (the default) processes every sphere above the tangent plane.
     pub cull: Option<crate::cull::DistanceCull>,
+    /// The overlap remedy ([`crate::overlap`]): per receiver, caps that mostly coincide
+    /// are merged before the log sum (SHEXP methods only; ours). `None` (the default)
+    /// sums every seen cap, as the dissertation does.
+    pub overlap: Option<crate::overlap::OverlapMerge>,
     /// The instruction set frames run on ([`Isa::detect`] by default; an ISA this CPU
     /// lacks falls back to the widest one below it).
     pub isa: Isa,
@@ -55,6 +59,7 @@ impl FrameContext {
             lighting,
             lh,
             cull: None,
+            overlap: None,
             isa: Isa::detect(),
         }
     }
@@ -259,6 +264,8 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
     out: &mut [[f32; 3]],
 ) {
     let mut kept = Vec::new();
+    let mut merged = crate::overlap::BlockCaps::default();
+    let mut scratch = crate::overlap::Scratch::default();
     for (b, out) in out.chunks_mut(L::N).enumerate() {
         let k = out.len();
         let range = b * L::N..b * L::N + k;
@@ -266,7 +273,19 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
         let spheres = crate::cull::block_spheres(ctx.cull.as_ref(), pb, nb, spheres, &mut kept);
         let g = match method {
             ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
-                let mut acc = block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None);
+                let caps = ctx.overlap.map(|merge| {
+                    crate::overlap::block_caps(
+                        merge,
+                        pb,
+                        nb,
+                        spheres,
+                        L::N,
+                        &mut scratch,
+                        &mut merged,
+                    );
+                    &merged
+                });
+                let mut acc = block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None, caps);
                 if let Some(logs) = base_logs {
                     let logs = &logs[b * L::N * NC..(b * L::N + k) * NC];
                     let mut t = [0.0f32; MAX_LANES];
@@ -436,7 +455,7 @@ pub(crate) fn block_dyn<L: Lane>(
             match shexp.n_bands() {
                 $($n => {
                     let acc = match kernel {
-                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w),
+                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w, None),
                         BlockKernel::Products => product_block::<L, $n, $nc>(shexp, positions, normals, spheres),
                     };
                     let t = transpose::<L, $nc>(&acc);
@@ -723,6 +742,7 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     normals: &[Vec3],
     spheres: &[Sphere],
     band_weights: Option<&[f32]>,
+    merged: Option<&crate::overlap::BlockCaps>,
 ) -> [L; NC] {
     let rec = LaneReceivers::<L>::new(positions, normals);
     let zero = L::splat(0.0);
@@ -733,7 +753,24 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     let max_index = L::splat((n_samples - 1) as f32);
     let mut y = [zero; NC];
     for (si, s) in spheres.iter().enumerate() {
-        let Some(([dx, dy, dz], sin_a, keep)) = lane_cap(&rec, s) else {
+        let cap = match merged {
+            // The overlap remedy's caps, merged per lane (`crate::overlap::block_caps`).
+            Some(m) => {
+                let at = si * L::N..(si + 1) * L::N;
+                let sin_a = L::load(&m.sin_a[at.clone()]);
+                let keep = sin_a.gt(zero);
+                (keep.any()).then(|| {
+                    let d = [
+                        L::load(&m.dx[at.clone()]),
+                        L::load(&m.dy[at.clone()]),
+                        L::load(&m.dz[at]),
+                    ];
+                    (d, sin_a, keep)
+                })
+            }
+            None => lane_cap(&rec, s),
+        };
+        let Some(([dx, dy, dz], sin_a, keep)) = cap else {
             continue;
         };
         let alpha = sin_a.asin();

@@ -23,6 +23,8 @@
 //!   SHEXP with any [`prt_sh::ExpMethod`], per-blocker SH products, unshadowed, sphere
 //!   ambient occlusion. [`FrameContext::new`] builds its tables and the `LH` cube map for a
 //!   windowed [`prt_sh::ShLight`].
+//! - [`overlap`] weighs each sphere's log by the solid angle it shares with the other
+//!   caps, a remedy for overlap darkening (ours; [`FrameContext::overlap`]).
 //! - [`receiver`] is the one-receiver scalar reference the SIMD kernel is tested
 //!   against; [`truth`] is ray-cast ground truth against the spheres and the meshes;
 //!   [`hierarchy`] the sphere-tree cut per receiver cluster with per-band ratio vectors;
@@ -38,6 +40,7 @@ pub mod frame;
 pub mod glossy;
 pub mod hierarchy;
 pub mod lighting;
+pub mod overlap;
 pub mod receiver;
 pub mod scene;
 pub mod selfvis;

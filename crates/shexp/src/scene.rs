@@ -60,6 +60,10 @@ pub struct ShadeOptions {
     /// Use the bound self-visibility bakes: an object with a bake sees its own baked log
     /// and the other objects' spheres, not its own spheres (SHEXP methods only).
     pub self_visibility: bool,
+    /// Distance culling of small and far-off blockers ([`crate::cull::DistanceCull`]).
+    pub cull: Option<crate::cull::DistanceCull>,
+    /// The overlap remedy ([`crate::overlap`]; SHEXP methods only, ours).
+    pub overlap: Option<crate::overlap::OverlapMerge>,
 }
 
 impl ShadeOptions {
@@ -70,6 +74,8 @@ impl ShadeOptions {
             n_bands,
             hierarchy: false,
             self_visibility: false,
+            cull: None,
+            overlap: None,
         }
     }
 
@@ -94,6 +100,12 @@ impl ShadeOptions {
         if self.self_visibility && !is_shexp {
             return Err(ShexpError::Options(format!(
                 "self-visibility needs a SHEXP method, not {}",
+                self.method.label()
+            )));
+        }
+        if self.overlap.is_some() && !is_shexp {
+            return Err(ShexpError::Options(format!(
+                "the overlap remedy needs a SHEXP method, not {}",
                 self.method.label()
             )));
         }
@@ -495,7 +507,20 @@ impl ShexpScene {
     /// Poses the scene at time `t` seconds and shades every vertex: the one entry point.
     pub fn shade(&self, t: f32, options: &ShadeOptions) -> Result<ShadedFrame, ShexpError> {
         options.check()?;
-        let ctx = self.context(options.n_bands)?;
+        let shared = self.context(options.n_bands)?;
+        // Culling and the overlap remedy live in the frame context; a context with them
+        // is a copy of the shared one (tables and `LH` map: about 1 MB at 4 bands).
+        let own;
+        let ctx = if options.cull.is_some() || options.overlap.is_some() {
+            own = FrameContext {
+                cull: options.cull,
+                overlap: options.overlap,
+                ..shared.clone()
+            };
+            &own
+        } else {
+            shared
+        };
         if options.self_visibility
             && let Some((i, b)) = self
                 .selfvis
@@ -599,11 +624,12 @@ impl ShexpScene {
     }
 
     /// Every method of [`accuracy_methods`] (plus the ray-cast sphere truth, the SH
-    /// truncation of the sphere visibility, HYB with hierarchical culling and, where bakes
-    /// are bound, HYB with self-visibility) against ray-cast ground truth at `frame`'s pose,
-    /// on `n_bands`: rays against the moving objects' true triangles (static objects, such
-    /// as a ground, are receivers only) and against each receiver's culled spheres, with
-    /// the same windowed SH light.
+    /// truncation of the sphere visibility, HYB with hierarchical culling, HYB with the
+    /// overlap remedy ([`crate::overlap`]) and, where bakes are bound, HYB with
+    /// self-visibility) against ray-cast ground truth at `frame`'s pose, on `n_bands`: rays
+    /// against the true triangles of the moving objects and of every object with a sphere
+    /// set (other static objects are receivers only) and against each receiver's culled
+    /// spheres, with the same windowed SH light.
     pub fn accuracy(
         &self,
         frame: &ShadedFrame,
@@ -631,10 +657,18 @@ impl ShexpScene {
         let idx: Vec<usize> = (0..n).step_by(stride).collect();
         let positions: Vec<Vec3> = idx.iter().map(|&i| all_p[i]).collect();
         let normals: Vec<Vec3> = idx.iter().map(|&i| all_n[i]).collect();
-        // Blocker triangles: the moving objects only.
+        // Blocker triangles: the moving objects, and every object with a sphere set (a
+        // static ground with its proxy sphere blocks what is below it, so the truth
+        // must see its triangles too).
         let mut blockers = TriangleMesh::default();
-        for (o, p) in self.scene.objects.iter().zip(&frame.meshes) {
-            if !o.motion.is_static() {
+        for ((o, p), bound) in self
+            .scene
+            .objects
+            .iter()
+            .zip(&frame.meshes)
+            .zip(&self.spheres)
+        {
+            if !o.motion.is_static() || bound.is_some() {
                 blockers.append(&p.to_mesh(&o.mesh));
             }
         }
@@ -721,6 +755,20 @@ impl ShexpScene {
                 };
                 shade(ctx, &tree, &positions, &normals, spheres, None, &mut v);
                 row(format!("{}+tree", m.label()), &v, 0.0);
+                let weighted = FrameContext {
+                    overlap: Some(crate::overlap::OverlapMerge::default()),
+                    ..ctx.clone()
+                };
+                shade(
+                    &weighted,
+                    &m.into(),
+                    &positions,
+                    &normals,
+                    spheres,
+                    None,
+                    &mut v,
+                );
+                row(format!("{}+overlap", m.label()), &v, 0.0);
                 if self.selfvis.iter().any(Option::is_some) {
                     self.shade_sampled_with_self_visibility(
                         ctx, m, frame, &idx, &positions, &normals, &mut v,
