@@ -84,7 +84,7 @@ fn tr(x: f32, y: f32, z: f32) -> Affine3A {
     Affine3A::from_translation(Vec3::new(x, y, z))
 }
 
-/// The scene: eight objects in the order of the module docs, all static, 68 triangles
+/// The scene: eight objects in the order of the module docs, all static, 36 triangles
 /// (Mitsuba's own tessellation).
 pub fn cornell_box() -> AnimatedScene {
     cornell_box_subdivided(1)

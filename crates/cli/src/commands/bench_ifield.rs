@@ -1,0 +1,224 @@
+//! `prt bench ifield`: first-hit query throughput of the intersection field against the
+//! obvhs and Embree backends of `prt-accel`, on the same rays, in one process, with the
+//! mismatch rate against obvhs; bake time and memory per resolution.
+//!
+//! Ray sets: `box` (uniform origins inside the scene box, uniform directions) and `surface`
+//! (cosine-distributed rays leaving area-sampled surface points, the GI's gather and photon
+//! rays). Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
+//! shared edge may name either triangle).
+
+use std::time::Instant;
+
+use anyhow::Context;
+use glam::Vec3;
+use prt_accel::{Backend, Bvh, Geometry, workload};
+use prt_geom::{Ray, Rng};
+use prt_ifield::{IFieldConfig, IntersectionField, Refine};
+use rayon::prelude::*;
+
+/// Arguments of `prt bench ifield`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene: a glTF file or `cornell`.
+    #[arg(long, default_value = "cornell")]
+    scene: String,
+    /// Resolutions to bake and measure, comma separated (each 1 to 1024).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![16u32, 32, 48])]
+    res: Vec<u32>,
+    /// Rays per ray set (1 to 2²²).
+    #[arg(long, default_value_t = 1 << 18, value_parser = super::common::in_range(1usize, 1 << 22))]
+    rays: usize,
+    /// Timed repeats; the median is reported (1 to 100).
+    #[arg(long, default_value_t = 5, value_parser = super::common::in_range(1usize, 100))]
+    repeats: usize,
+    /// Worker threads (default: all cores; at most 1024).
+    #[arg(long, value_parser = super::common::in_range(1usize, 1024))]
+    threads: Option<usize>,
+    /// Seed of the rays.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+/// Relative t tolerance of an agreeing hit.
+const TOL_T: f32 = 1e-4;
+
+/// Runs `prt bench ifield`.
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    for &r in &a.res {
+        super::common::check_range("--res", r, 1..=prt_ifield::space::MAX_RES)?;
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build().context("building the thread pool")?;
+    pool.install(|| run_in_pool(a))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+    f(); // warm-up
+    median(
+        (0..repeats)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
+}
+
+fn run_in_pool(a: &Args) -> anyhow::Result<()> {
+    let (_, mesh) = super::ifield::load_scene(&a.scene)?;
+    let (lo, hi) = mesh.bounding_box().context("the scene has no vertices")?;
+    let geo = Geometry {
+        positions: &mesh.positions,
+        triangles: &mesh.triangles,
+        spheres: &[],
+    };
+    println!(
+        "scene {}: {} triangles, {} threads",
+        a.scene,
+        mesh.triangles.len(),
+        rayon::current_num_threads()
+    );
+    let box_rays: Vec<Ray> = (0..a.rays)
+        .map(|i| {
+            let mut r = Rng::for_item(a.seed, i as u64);
+            let u = Vec3::new(r.uniform_f32(), r.uniform_f32(), r.uniform_f32());
+            let c = (lo + hi) * 0.5;
+            let o = c + (u - Vec3::splat(0.5)) * (hi - lo) * 0.98;
+            Ray::new(
+                o,
+                prt_geom::sampling::sample_uniform_sphere(r.uniform_vec2()),
+            )
+        })
+        .collect();
+    let surface_rays = workload::surface_hemisphere_rays(
+        &mesh.positions,
+        &mesh.triangles,
+        &workload::SurfaceRays {
+            n_points: a.rays.div_ceil(16),
+            rays_per_point: 16,
+            offset_rel: prt_scene::RAY_OFFSET_REL,
+            seed: a.seed,
+        },
+    );
+    let t0 = Instant::now();
+    let obvhs = Bvh::build(&geo, Backend::Obvhs)?;
+    let obvhs_build = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let embree = Bvh::build(&geo, Backend::Embree).ok();
+    let embree_build = t0.elapsed().as_secs_f64();
+    println!(
+        "build: obvhs {:.1} ms, embree {}",
+        obvhs_build * 1e3,
+        if embree.is_some() {
+            format!("{:.1} ms", embree_build * 1e3)
+        } else {
+            "not compiled in (build with --features embree)".into()
+        }
+    );
+    let mut fields = Vec::new();
+    println!("\nres | lines | bake s | raw MB | compressed MB | compressed/raw | runtime MB");
+    for &res in &a.res {
+        let t0 = Instant::now();
+        let b = prt_ifield::bake(
+            &mesh.positions,
+            &mesh.triangles,
+            &IFieldConfig { res, slices: None },
+            &|_, _| {},
+        )?;
+        let secs = t0.elapsed().as_secs_f64();
+        let m = b.memory();
+        let f = IntersectionField::new(&b, &mesh.positions, &mesh.triangles)?;
+        println!(
+            "{res} | {} | {secs:.2} | {:.2} | {:.2} | {:.1} % | {:.2}",
+            m.n_lines,
+            m.raw_bytes as f64 / 1e6,
+            m.compressed_bytes as f64 / 1e6,
+            100.0 * m.ratio(),
+            f.runtime_bytes() as f64 / 1e6
+        );
+        fields.push((res, f));
+    }
+    for (name, rays) in [("box", &box_rays), ("surface", &surface_rays)] {
+        println!(
+            "\nray set {name} ({} rays): first hit, Mrays/s (median of {})",
+            rays.len(),
+            a.repeats
+        );
+        let mut truth = vec![None; rays.len()];
+        let t_obvhs = time(a.repeats, || obvhs.intersect_batch(rays, &mut truth));
+        let mrays = |t: f64| rays.len() as f64 / t / 1e6;
+        println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs %");
+        let t_embree = embree.as_ref().map(|e| {
+            let mut out = vec![None; rays.len()];
+            let t = time(a.repeats, || e.intersect_batch(rays, &mut out));
+            let mm = mismatch(
+                &out.iter().map(|h| h.map(|h| h.t)).collect::<Vec<_>>(),
+                &truth,
+            );
+            (t, mm)
+        });
+        println!(
+            "obvhs | {:.2} | 1.00 | {} | 0",
+            mrays(t_obvhs),
+            ratio(t_embree.map(|e| e.0), t_obvhs)
+        );
+        if let Some((t, mm)) = t_embree {
+            println!(
+                "embree | {:.2} | {:.2} | 1.00 | {:.3}",
+                mrays(t),
+                t_obvhs / t,
+                100.0 * mm
+            );
+        }
+        for (res, f) in &fields {
+            for refine in Refine::ALL {
+                let mut out = vec![None; rays.len()];
+                let t = time(a.repeats, || {
+                    out.par_chunks_mut(256)
+                        .zip(rays.par_chunks(256))
+                        .for_each(|(o, r)| {
+                            for (h, ray) in o.iter_mut().zip(r) {
+                                *h = f.first_hit(ray, f32::INFINITY, refine).map(|h| h.t);
+                            }
+                        })
+                });
+                println!(
+                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3}",
+                    refine.name(),
+                    mrays(t),
+                    t_obvhs / t,
+                    ratio(t_embree.map(|e| e.0), t),
+                    100.0 * mismatch(&out, &truth)
+                );
+            }
+        }
+    }
+    println!("\n(timings on a shared machine are noisy: compare the ratios within this run)");
+    Ok(())
+}
+
+fn ratio(baseline: Option<f64>, t: f64) -> String {
+    baseline.map_or("-".into(), |b| format!("{:.2}", b / t))
+}
+
+fn mismatch(got: &[Option<f32>], truth: &[Option<prt_accel::Hit>]) -> f64 {
+    let bad = got
+        .iter()
+        .zip(truth)
+        .filter(|(a, b)| match (a, b) {
+            (None, None) => false,
+            (Some(a), Some(b)) => (a - b.t).abs() > TOL_T * (1.0 + b.t),
+            _ => true,
+        })
+        .count();
+    bad as f64 / got.len().max(1) as f64
+}
