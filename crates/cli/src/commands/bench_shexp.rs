@@ -55,6 +55,10 @@ pub struct Args {
     /// (`prt_shexp::cull`). Empty (`--cull-deg=`) skips the table.
     #[arg(long, value_delimiter = ',', default_value = "2,5")]
     cull_deg: Vec<f32>,
+    /// Frames of the overlap-remedy table (HYB with and without merging overlapping caps,
+    /// `prt_shexp::overlap`); 0 skips it.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(0..=1000))]
+    overlap_frames: u32,
 }
 
 /// Floating-point operations of the SIMD kernel per receiver–sphere pair at `n` bands,
@@ -517,6 +521,14 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         &ctx,
         &args.cull_deg,
         args.frames,
+        &positions,
+        &normals,
+        &pose,
+        &pose_receivers,
+    );
+    super::bench_overlap::report(
+        &ctx,
+        args.overlap_frames as usize,
         &positions,
         &normals,
         &pose,

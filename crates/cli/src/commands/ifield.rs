@@ -235,7 +235,10 @@ fn parse_space(path: &Path, t: &str) -> anyhow::Result<LineSpace> {
         quantum: f(3)?,
         slabs,
     };
-    if !(space.quantum > 0.0) || space.n_lines() > prt_ifield::space::MAX_LINES {
+    if space.quantum.is_nan()
+        || space.quantum <= 0.0
+        || space.n_lines() > prt_ifield::space::MAX_LINES
+    {
         bail!("{}: param.space is out of range", path.display());
     }
     Ok(space)

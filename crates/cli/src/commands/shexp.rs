@@ -143,6 +143,11 @@ pub struct Args {
     /// their own spheres for their own receivers (SHEXP methods only).
     #[arg(long)]
     pub self_visibility: bool,
+    /// The overlap remedy (ours, `prt_shexp::overlap`): per receiver, caps that share more
+    /// than 75 % of the smaller one merge into one before the log sum (SHEXP methods only).
+    /// The accuracy table reports HYB with it either way.
+    #[arg(long)]
+    pub overlap: bool,
     /// Rays per vertex of the self-visibility bake.
     #[arg(long, default_value_t = 1024, value_parser = common::in_range(1usize, 1 << 20))]
     pub self_visibility_samples: usize,
@@ -207,6 +212,7 @@ fn check_args(args: &Args) -> anyhow::Result<ShadeOptions> {
     let options = ShadeOptions {
         hierarchy: args.hierarchy,
         self_visibility: args.self_visibility,
+        overlap: args.overlap.then(prt_shexp::overlap::OverlapMerge::default),
         ..ShadeOptions::new(method, args.bands)
     };
     options
