@@ -53,12 +53,35 @@ pub struct Args {
     /// Distance-culling threshold angles α₀ in degrees (comma-separated): for each, HYB and OL
     /// with and without culling side by side, blockers per receiver and the radiance change
     /// (`prt_shexp::cull`). Empty (`--cull-deg=`) skips the table.
-    #[arg(long, value_delimiter = ',', default_value = "2,5")]
-    cull_deg: Vec<f32>,
+    #[arg(long, default_value = "2,5", value_parser = parse_angles)]
+    cull_deg: Angles,
     /// Frames of the overlap-remedy table (HYB with and without merging overlapping caps,
     /// `prt_shexp::overlap`); 0 skips it.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(0..=1000))]
     overlap_frames: u32,
+}
+
+/// A comma-separated list of angles in degrees, each in (0, 90); empty for none.
+#[derive(Clone, Debug)]
+struct Angles(Vec<f32>);
+
+/// Parses [`Angles`] (one value, so that `--cull-deg=` can mean "none").
+fn parse_angles(s: &str) -> Result<Angles, String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|t| !t.is_empty())
+        .map(|t| {
+            let a: f32 = t.parse().map_err(|e| format!("{t:?}: {e}"))?;
+            if a > 0.0 && a < 90.0 {
+                Ok(a)
+            } else {
+                Err(format!(
+                    "{t}: an angle in degrees between 0 and 90, exclusive"
+                ))
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Angles)
 }
 
 /// Floating-point operations of the SIMD kernel per receiver–sphere pair at `n` bands,
@@ -519,7 +542,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     }
     super::bench_cull::report(
         &ctx,
-        &args.cull_deg,
+        &args.cull_deg.0,
         args.frames,
         &positions,
         &normals,
@@ -563,4 +586,18 @@ fn cpu_ghz() -> f64 {
         })
         .map(|mhz| mhz / 1e3)
         .unwrap_or(3.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_angles;
+
+    #[test]
+    fn cull_angles_parse_empty_lists_and_refuse_bad_ones() {
+        assert!(parse_angles("").unwrap().0.is_empty());
+        assert_eq!(parse_angles("2, 5").unwrap().0, vec![2.0, 5.0]);
+        assert!(parse_angles("90").unwrap_err().contains("between 0 and 90"));
+        assert!(parse_angles("x").is_err());
+        assert!(parse_angles("nan").is_err());
+    }
 }
