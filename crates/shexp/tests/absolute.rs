@@ -5,7 +5,6 @@
 //! Bounds are the figures measured here × 1.25 (measured values in comments): the
 //! slack covers toolchain rounding, not a change of method.
 
-use glam::Vec3;
 use prt_sh::{ExpMethod, PS2_THRESHOLD};
 use prt_shexp::{
     FrameContext, ShadeMethod, VisibilityMethod,
@@ -18,10 +17,7 @@ mod common;
 /// Slack on a figure measured here.
 const TOL_MEASURED: f64 = 1.25;
 
-struct Case {
-    positions: Vec<Vec3>,
-    normals: Vec<Vec3>,
-}
+use common::Receivers as Case;
 
 fn errors(
     ctx: &FrameContext,
@@ -91,44 +87,7 @@ fn errors(
 
 #[test]
 fn products_hyb_and_ps2_against_the_sphere_truth() {
-    let n_bands = 4;
-    let (mesh, lighting, ctx) = common::lit_asset("elephant.off", "sky_512x256.exr", n_bands);
-    let set = prt_sphereset::fit_octree(
-        &mesh,
-        &prt_sphereset::OctreeConfig {
-            n_spheres: 40,
-            ..Default::default()
-        },
-    )
-    .expect("octree fit");
-    let object = Case {
-        positions: mesh.positions.iter().step_by(9).copied().collect(),
-        normals: mesh
-            .normals
-            .iter()
-            .step_by(9)
-            .map(|n| n.normalize())
-            .collect(),
-    };
-    // Ground: a 24 × 24 grid on the plane under the feet, 1.5× the footprint.
-    let (lo, hi) = mesh.positions.iter().fold(
-        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-        |(a, b), &p| (a.min(p), b.max(p)),
-    );
-    let (mid, ext) = (0.5 * (lo + hi), 0.75 * (hi - lo));
-    let ground = Case {
-        positions: (0..24 * 24)
-            .map(|i| {
-                let (u, v) = ((i % 24) as f32 / 23.0, (i / 24) as f32 / 23.0);
-                Vec3::new(
-                    mid.x + ext.x * (2.0 * u - 1.0),
-                    lo.y,
-                    mid.z + ext.z * (2.0 * v - 1.0),
-                )
-            })
-            .collect(),
-        normals: vec![Vec3::Y; 24 * 24],
-    };
+    let (lighting, ctx, spheres, object, ground) = common::elephant_cases();
     // Measured (4 bands, sky_512x256, 40 octree spheres, 23 × 46 rule per cap):
     // object vertices (309, 20.3 caps each, largest 86°): products 0.1445, HYB 0.1357,
     // PS*-2 0.1341 (exact exponentiation 0.1333); ground vertices (576, 38.0 caps each,
@@ -140,7 +99,7 @@ fn products_hyb_and_ps2_against_the_sphere_truth() {
         ("object", &object, measured_object),
         ("ground", &ground, measured_ground),
     ] {
-        let e = errors(&ctx, &lighting, &set.spheres, case);
+        let e = errors(&ctx, &lighting, &spheres, case);
         for (label, got, want) in [
             ("products", e[0], measured[0]),
             ("HYB", e[1], measured[1]),

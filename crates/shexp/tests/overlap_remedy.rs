@@ -4,7 +4,6 @@
 //! elephant's own vertices and on the ground under it (the setup of `absolute.rs`);
 //! and the SIMD frame kernel with the remedy against its scalar reference.
 
-use glam::Vec3;
 use prt_sh::{ExpMethod, MAX_COEFFS, n_coeffs};
 use prt_shexp::{
     FrameContext, ShadeMethod, VisibilityMethod,
@@ -14,10 +13,7 @@ use prt_shexp::{
 
 mod common;
 
-struct Case {
-    positions: Vec<Vec3>,
-    normals: Vec<Vec3>,
-}
+use common::Receivers as Case;
 
 fn rel_rms(a: &[[f32; 3]], truth: &[[f32; 3]]) -> f64 {
     let lum = |c: [f32; 3]| prt_scene::luminance(c) as f64;
@@ -56,46 +52,11 @@ fn elephant_cases() -> (
     Vec<prt_geom::Sphere>,
     [(&'static str, Case); 2],
 ) {
-    let (mesh, lighting, ctx) = common::lit_asset("elephant.off", "sky_512x256.exr", 4);
-    let set = prt_sphereset::fit_octree(
-        &mesh,
-        &prt_sphereset::OctreeConfig {
-            n_spheres: 40,
-            ..Default::default()
-        },
-    )
-    .expect("octree fit");
-    let object = Case {
-        positions: mesh.positions.iter().step_by(9).copied().collect(),
-        normals: mesh
-            .normals
-            .iter()
-            .step_by(9)
-            .map(|n| n.normalize())
-            .collect(),
-    };
-    let (lo, hi) = mesh.positions.iter().fold(
-        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-        |(a, b), &p| (a.min(p), b.max(p)),
-    );
-    let (mid, ext) = (0.5 * (lo + hi), 0.75 * (hi - lo));
-    let ground = Case {
-        positions: (0..24 * 24)
-            .map(|i| {
-                let (u, v) = ((i % 24) as f32 / 23.0, (i / 24) as f32 / 23.0);
-                Vec3::new(
-                    mid.x + ext.x * (2.0 * u - 1.0),
-                    lo.y,
-                    mid.z + ext.z * (2.0 * v - 1.0),
-                )
-            })
-            .collect(),
-        normals: vec![Vec3::Y; 24 * 24],
-    };
+    let (lighting, ctx, spheres, object, ground) = common::elephant_cases();
     (
         lighting,
         ctx,
-        set.spheres,
+        spheres,
         [("object", object), ("ground", ground)],
     )
 }
