@@ -98,11 +98,12 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// The pairs of cap `i` with every other alive cap that share more than `tau` of the
-    /// smaller one, appended to the candidates with the fraction and the shared solid angle.
-    fn add_candidates(&mut self, i: usize, tau: f64) {
+    /// The pairs of cap `i` with every other alive cap `j < below` that share more than
+    /// `tau` of the smaller one, appended to the candidates (lower index first) with the
+    /// fraction and the shared solid angle.
+    fn add_candidates(&mut self, i: usize, below: usize, tau: f64) {
         let (_, di, ai, oi, _) = self.caps[i];
-        for (j, &(_, dj, aj, oj, alive)) in self.caps.iter().enumerate() {
+        for (j, &(_, dj, aj, oj, alive)) in self.caps[..below].iter().enumerate() {
             if j == i || !alive {
                 continue;
             }
@@ -154,19 +155,7 @@ pub fn merged_caps_into(
     }
     for i in 0..scratch.caps.len() {
         // Pairs (j, i), j < i: every pair once.
-        let (_, di, ai, oi, _) = scratch.caps[i];
-        for j in 0..i {
-            let (_, dj, aj, oj, _) = scratch.caps[j];
-            let cos_d = f64::from(di.dot(dj)).clamp(-1.0, 1.0);
-            if cos_d <= ai.max(aj).cos() {
-                continue;
-            }
-            let shared = cap_intersection_solid_angle(ai, aj, cos_d.acos());
-            let q = shared / oi.min(oj).max(1e-30);
-            if q > tau {
-                scratch.candidates.push((j as u32, i as u32, q, shared));
-            }
-        }
+        scratch.add_candidates(i, i, tau);
     }
     while let Some(best) = scratch
         .candidates
@@ -192,7 +181,8 @@ pub fn merged_caps_into(
         scratch
             .candidates
             .retain(|c| c.0 != i32_ && c.1 != i32_ && c.0 != j32 && c.1 != j32);
-        scratch.add_candidates(i, tau);
+        let alive = scratch.caps.len();
+        scratch.add_candidates(i, alive, tau);
     }
     out.clear();
     out.extend(
