@@ -4,7 +4,9 @@
 # folder with non-default ports, submits the shadowed transfer bake of bunny00 as a 4-task
 # array job plus a merge job that depends on it (deploy/slurm/submit.sh), waits (bounded),
 # and checks that the merged archive is byte-identical (cmp) to the single-process bake.
-# Prints both wall times. Stops every daemon it started. Exits non-zero with a message when
+# Prints both wall times. Then the same for the all-frequency bake (`prt allfreq bake`, a
+# 4-task array job + merge through deploy/slurm/submit_allfreq.sh, elephant by default),
+# also cmp-checked against a single-process bake. Stops every daemon it started. Exits non-zero with a message when
 # the cluster cannot start or a check fails.
 #
 # Needs root (munged and slurmd run as root here) and Debian's slurm-wlm and munge, which it
@@ -13,6 +15,8 @@
 #   PRT_BIN           the prt binary [built here with cargo build -p prt-cli]
 #   PRT_SLURM_SAMPLES samples per vertex [256]
 #   PRT_SLURM_TIMEOUT seconds to wait for the jobs [300]
+#   PRT_SLURM_ALLFREQ_MESH  mesh of the allfreq case [meshes/elephant.off]; "none" skips it
+#   PRT_SLURM_ALLFREQ_FACE  cube-map edge of the allfreq case [16] (6·N²·4 rays per vertex)
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -212,3 +216,47 @@ slurm_s=$(awk -v a="$t2" -v b="$t3" 'BEGIN { print b - a }')
 printf 'slurm_test: bunny00 (%s), shadowed transfer, 4 bands, %s samples/vertex\n' "$(basename "$mesh")" "$samples"
 printf 'slurm_test: single-process bake %.2f s; Slurm %d-task array + merge %.2f s (submit to done)\n' "$single_s" "$n_shards" "$slurm_s"
 printf 'slurm_test: merged archive is byte-identical to the single-process bake (%s bytes): ok\n' "$(stat -c %s "$single")"
+
+# --- the all-frequency bake as an array job (same cluster) -------------------------------
+af_mesh=${PRT_SLURM_ALLFREQ_MESH:-$data/meshes/elephant.off}
+af_face=${PRT_SLURM_ALLFREQ_FACE:-16}
+if [ "$af_mesh" = none ]; then
+    echo "slurm_test: allfreq case skipped (PRT_SLURM_ALLFREQ_MESH=none)"
+    exit 0
+fi
+[ -f "$af_mesh" ] || fail "no mesh $af_mesh for the allfreq case (set PRT_SLURM_ALLFREQ_MESH, or none)"
+af_mesh=$(cd "$(dirname "$af_mesh")" && pwd)/$(basename "$af_mesh")
+af_single=$scratch/allfreq_single.prt
+t0=$(date +%s.%N)
+"$prt" allfreq bake --mesh "$af_mesh" --face-size "$af_face" --out "$af_single" \
+    >"$scratch/allfreq_single.out" 2>&1 || { cat "$scratch/allfreq_single.out" >&2; fail "single-process allfreq bake failed"; }
+t1=$(date +%s.%N)
+mkdir -p "$scratch/af_out"
+export PRT_MESH=$af_mesh PRT_OUT_DIR=$scratch/af_out PRT_FACE_SIZE=$af_face PRT_MATERIAL=lambert \
+    PRT_MERGED=$scratch/allfreq_merged.prt
+t2=$(date +%s.%N)
+read -r af_array af_merge < <("$repo/deploy/slurm/submit_allfreq.sh" "$n_shards" --chdir="$scratch") \
+    || fail "sbatch refused the allfreq jobs"
+[ -n "${af_merge:-}" ] || fail "sbatch gave no allfreq job ids"
+log "submitted allfreq array job $af_array ($n_shards tasks) and merge job $af_merge (afterok)"
+deadline=$(($(date +%s) + timeout_s))
+while [ -n "$(squeue -h -j "$af_array,$af_merge" 2>/dev/null)" ]; do
+    if [ "$(date +%s)" -gt "$deadline" ]; then
+        squeue -j "$af_array,$af_merge" >&2 || true
+        fail "allfreq jobs still queued or running after $timeout_s s"
+    fi
+    sleep 0.5
+done
+t3=$(date +%s.%N)
+for i in $(seq 0 $((n_shards - 1))); do
+    [ -f "$scratch/af_out/shard_$i.prt" ] || { cat "$scratch/af_out/bake_$i.out" >&2 || true; fail "allfreq array task $i wrote no shard"; }
+done
+[ -f "$scratch/allfreq_merged.prt" ] || { cat "$scratch/af_out/merge.out" >&2 || true; fail "the allfreq merge job wrote no archive"; }
+cmp "$af_single" "$scratch/allfreq_merged.prt" || fail "the merged allfreq archive differs from the single-process bake"
+"$prt" allfreq compress "$scratch/allfreq_merged.prt" --out "$scratch/allfreq.bic" >"$scratch/allfreq_compress.out" 2>&1 \
+    || { cat "$scratch/allfreq_compress.out" >&2; fail "prt allfreq compress refused the merged bake"; }
+single_s=$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')
+slurm_s=$(awk -v a="$t2" -v b="$t3" 'BEGIN { print b - a }')
+printf 'slurm_test: allfreq bake of %s, 6x%sx%s cube, 2x2 rays per texel\n' "$(basename "$af_mesh")" "$af_face" "$af_face"
+printf 'slurm_test: single-process allfreq bake %.2f s; Slurm %d-task array + merge %.2f s (submit to done)\n' "$single_s" "$n_shards" "$slurm_s"
+printf 'slurm_test: merged allfreq archive is byte-identical to the single-process bake (%s bytes), and compresses losslessly: ok\n' "$(stat -c %s "$af_single")"

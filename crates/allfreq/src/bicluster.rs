@@ -42,13 +42,17 @@ pub struct BiclusterConfig {
     pub probe_columns: usize,
     /// Most candidate rows tried per growth.
     pub max_candidates: usize,
+    /// Try candidates in order of decreasing agreement with the seed (the number of the
+    /// seed's remaining entries they share exactly) instead of the probe count.
+    pub agreement_order: bool,
 }
 
 impl Default for BiclusterConfig {
     fn default() -> Self {
         BiclusterConfig {
             probe_columns: 4,
-            max_candidates: 1024,
+            max_candidates: 4096,
+            agreement_order: true,
         }
     }
 }
@@ -311,6 +315,27 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
                 count[v as usize] = 0;
             }
             touched.truncate(config.max_candidates);
+            if config.agreement_order {
+                // Full agreement of each candidate with the seed's remaining entries.
+                for &c in &touched {
+                    let c = c as usize;
+                    let mut agree = 0u32;
+                    for e in rows.ptr[c] as usize..rows.ptr[c + 1] as usize {
+                        if state[e] != ALIVE {
+                            continue;
+                        }
+                        let t = slot[rows.cols[e] as usize];
+                        if t != NONE && rows.levels[e] == rows.levels[kpos[t as usize] as usize] {
+                            agree += 1;
+                        }
+                    }
+                    count[c] = agree;
+                }
+                touched.sort_by_key(|&v| (std::cmp::Reverse(count[v as usize]), v));
+                for &v in &touched {
+                    count[v as usize] = 0;
+                }
+            }
             // Growth.
             let mut mask = vec![true; kpos.len()];
             let mut l = kpos.len();

@@ -50,7 +50,11 @@
 pub mod bake;
 pub mod basis;
 pub mod bicluster;
+pub mod compare;
+pub mod cpca;
+pub mod haar;
 pub mod local;
+pub mod material;
 pub mod relight;
 
 pub use bake::{
@@ -59,8 +63,12 @@ pub use bake::{
 };
 pub use basis::{CubeBasis, CubeLighting, DEFAULT_FACE_SIZE, MAX_FACE_SIZE};
 pub use bicluster::{BiclusterConfig, BiclusterStats, BiclusteredTransfer, bicluster, reconstruct};
+pub use compare::{CompareConfig, CompareReport, MethodError, compare_lambert};
+pub use cpca::{Cpca, CpcaConfig};
+pub use haar::HaarTransfer;
 pub use local::{N_LOCAL, local_bin};
+pub use material::{BTF_LIGHTS, btf_responses, check_btf, vertex_texels};
 pub use relight::{
-    CsrBaseline, RelightScratch, Responses, Rgb, relight_biclustered, relight_matrix,
-    relight_reference, responses, shade,
+    CsrBaseline, RelightPlan, RelightScratch, Responses, Rgb, relight_biclustered, relight_matrix,
+    relight_reference, responses, shade, shade_bin_major,
 };

@@ -1,13 +1,15 @@
 //! The 64 local light directions (8×8) of the material and its response `b_j(ω_o)`.
 //!
 //! **Layout (inferred; the dissertation only says "8×8 BTF").** The upper hemisphere of a
-//! vertex's tangent frame (`z` = normal, `prt_geom::Frame::from_normal`) is cut into 64 bins
-//! of equal solid angle `2π/64`: a direction `w` (`w.z > 0`) maps to the unit disk by the
-//! equal-area (Lambert azimuthal) projection `p = (w.x, w.y)/√(1 + w.z)` (so `|p|² = 1 − w.z`),
-//! the disk to the unit square by the inverse of Shirley–Chiu's concentric map
-//! (`prt_geom::sampling::invert_concentric_disk`), and the square into 8×8 cells:
-//! bin `j = 8·by + bx` with `bx = ⌊8u⌋`, `by = ⌊8v⌋`. Both maps preserve area, so the bins are
-//! equal in solid angle, compact, and have no singular pole cell (a θ×φ grid would).
+//! vertex's tangent frame (`z` = normal, `prt_geom::Frame::from_normal`) is cut into 8 rings
+//! of equal width in `cos θ` and 8 sectors in `φ` (from `+x` towards `+y`): bin
+//! `j = 8·i_θ + i_φ` covers `cos θ ∈ [1 − (i_θ+1)/8, 1 − i_θ/8]`, `φ ∈ 2π[i_φ, i_φ+1]/8`.
+//! This is `prt_biscale::btf::DirSampling::EqualArea { n_theta: 8, n_phi: 8 }`, the light
+//! sampling of the project's BTFs, so a BTF's 64 values per view are the 64 responses
+//! directly. Every bin has solid angle `2π/64`, and the cosine varies by at most `1/8`
+//! inside a bin. (Round 3 used an equal-area concentric map, whose outer bins span
+//! `cos θ ∈ [0, 0.44]`: its bin-mean cosine made the Lambertian error under a sun 2–3×
+//! larger.)
 //!
 //! **Response.** With `L_{p,j} = ∫_{bin j} V(ω) L(ω) dω` (what a transfer-matrix row gives),
 //! eq. 4.8's `R = Σ_j b_j L_{p,j}` holds for `b_j(ω_o) = (1/Δω_j) ∫_{bin j} f(ω_o, ω) cos θ dω`,
@@ -15,8 +17,7 @@
 //! bin's square cell (equal-area map, so equal weights are exact weights). The remaining
 //! error is that light inside one bin is weighted by the bin-mean cosine instead of its own.
 
-use glam::{Vec2, Vec3};
-use prt_geom::sampling::{invert_concentric_disk, sample_concentric_disk};
+use glam::Vec3;
 use prt_scene::{Material, MaterialKind};
 
 /// Bins per axis of the local layout.
@@ -32,26 +33,25 @@ pub fn local_bin(w: Vec3) -> Option<usize> {
     if w.z <= 0.0 {
         return None;
     }
-    let p = Vec2::new(w.x, w.y) / (1.0 + w.z).sqrt();
-    let u = invert_concentric_disk(p);
     let r = LOCAL_RES as f32;
-    let bx = ((u.x * r) as usize).min(LOCAL_RES - 1);
-    let by = ((u.y * r) as usize).min(LOCAL_RES - 1);
-    Some(by * LOCAL_RES + bx)
+    let it = (((1.0 - w.z) * r) as usize).min(LOCAL_RES - 1);
+    let mut phi = w.y.atan2(w.x);
+    if phi < 0.0 {
+        phi += std::f32::consts::TAU;
+    }
+    let ip = ((phi * (r / std::f32::consts::TAU)) as usize).min(LOCAL_RES - 1);
+    Some(it * LOCAL_RES + ip)
 }
 
-/// The local direction at position `(su, sv) ∈ [0,1]²` inside bin `j` (`(½, ½)` is its centre).
+/// The local direction at position `(su, sv) ∈ [0,1]²` inside bin `j` (`su` along `φ`,
+/// `sv` along `1 − cos θ`; `(½, ½)` is its centre).
 #[inline]
 pub fn bin_direction(j: usize, su: f32, sv: f32) -> Vec3 {
     let r = LOCAL_RES as f32;
-    let u = Vec2::new(
-        ((j % LOCAL_RES) as f32 + su) / r,
-        ((j / LOCAL_RES) as f32 + sv) / r,
-    );
-    let p = sample_concentric_disk(u);
-    let r2 = p.length_squared().min(1.0);
-    let s = (2.0 - r2).sqrt();
-    Vec3::new(p.x * s, p.y * s, 1.0 - r2)
+    let z = 1.0 - ((j / LOCAL_RES) as f32 + sv) / r;
+    let phi = std::f32::consts::TAU * ((j % LOCAL_RES) as f32 + su) / r;
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    Vec3::new(s * phi.cos(), s * phi.sin(), z)
 }
 
 /// Solid angle of every bin, `2π/64`.

@@ -64,6 +64,7 @@ pub fn relight_matrix(m: &TransferMatrix, scaled: &[Vec4], out: &mut Vec<Vec4>) 
 #[derive(Clone, Debug, Default)]
 pub struct RelightScratch {
     partials: Vec<Vec4>,
+    table: Vec<Vec4>,
 }
 
 /// Algorithm 4: `P_i = a_i · L_{K_i}` per bicluster (eq. 4.12), then per row the sum of its
@@ -110,6 +111,279 @@ pub fn relight_biclustered(
                 *o = acc;
             }
         });
+}
+
+/// Algorithm 4 laid out for the cache and for small indices (ours; the sums are those of
+/// [`relight_biclustered`], in the same order, so the results are bit-identical to it):
+///
+/// - **Bin-major.** Rows are visited bin by bin (all vertices of local bin 0, then bin 1,
+///   …), one rayon task per bin. Our [`crate::bicluster`] emits biclusters bin by bin, so a
+///   task computes the partial products of its own biclusters (eq. 4.12) and gathers only
+///   from them (≈ 0.1–0.5 MB, resident in L2). Output is bin-major (`out[j·n + p]`), read
+///   by [`shade_bin_major`].
+/// - **Keys.** A column and its level are one `u16` key `4k + level − 1` (`6N² · 4 ≤ 24,576`
+///   for N ≤ 32... ≤ 65,536 for N ≤ 64), indexing a table `level · c_k L_k` built once per
+///   relight (6N²·4 values): one load and one add per entry, no conversion or multiply.
+/// - **Small row lists.** Bicluster ids are local to their bin (`u16` when every bin has
+///   fewer than 65,536 biclusters, else `u32`), and per row only two `u16` counts are
+///   stored (offsets are running sums inside a bin).
+///
+/// Built by [`RelightPlan::new`] from a decomposition whose biclusters are bin-contiguous
+/// (what [`crate::bicluster`] produces; others are refused with `None`).
+#[derive(Clone, Debug)]
+pub struct RelightPlan {
+    /// Vertices `n`.
+    pub n_vertices: usize,
+    /// Cube-map edge N.
+    pub face_size: u32,
+    /// Per bin, the first bicluster (global id), `65` values.
+    bin_clusters: Vec<u32>,
+    /// Bicluster `i` owns `cluster_keys[cluster_ptr[i]..cluster_ptr[i+1]]`.
+    cluster_ptr: Vec<u32>,
+    cluster_keys: Vec<u16>,
+    /// Bin-major per row: number of bicluster ids and of residual keys.
+    row_counts: Vec<[u16; 2]>,
+    /// Per bin, the first entry of `row_ids` / `residual_keys` (`65` values each).
+    bin_ids: Vec<u64>,
+    bin_residual: Vec<u64>,
+    /// Bin-local bicluster ids, bin-major rows.
+    row_ids: LocalIds,
+    /// Residual keys, bin-major rows.
+    residual_keys: Vec<u16>,
+}
+
+/// Bin-local bicluster ids of [`RelightPlan`].
+#[derive(Clone, Debug)]
+enum LocalIds {
+    U16(Vec<u16>),
+    U32(Vec<u32>),
+}
+
+/// The key of entry `(k, level)`: `4k + level − 1`.
+#[inline]
+fn key(k: u16, level: u8) -> u16 {
+    k * 4 + u16::from(level) - 1
+}
+
+impl RelightPlan {
+    /// Reorders `b` (validated); `None` when its biclusters are not bin-contiguous (every
+    /// bicluster's rows in one bin, bins in increasing order), a row has more than 65,535
+    /// entries of a kind, or an index exceeds `u32`.
+    pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
+        let n = b.n_vertices;
+        let n_clusters = b.n_clusters();
+        if b.cluster_ptr
+            .last()
+            .is_some_and(|&x| x > u64::from(u32::MAX))
+            || n_clusters >= u32::MAX as usize
+        {
+            return None;
+        }
+        // The bin of every bicluster, from its rows.
+        let mut bin_of = vec![u8::MAX; n_clusters];
+        for r in 0..b.n_rows() {
+            let j = (r % N_LOCAL) as u8;
+            for &c in &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize] {
+                let slot = &mut bin_of[c as usize];
+                if *slot != u8::MAX && *slot != j {
+                    return None;
+                }
+                *slot = j;
+            }
+        }
+        if bin_of.windows(2).any(|w| w[0] > w[1] && w[1] != u8::MAX) || bin_of.contains(&u8::MAX) {
+            return None;
+        }
+        let mut bin_clusters = vec![0u32; N_LOCAL + 1];
+        for &j in &bin_of {
+            bin_clusters[j as usize + 1] += 1;
+        }
+        for j in 0..N_LOCAL {
+            bin_clusters[j + 1] += bin_clusters[j];
+        }
+        let max_bin = (0..N_LOCAL)
+            .map(|j| bin_clusters[j + 1] - bin_clusters[j])
+            .max()
+            .unwrap_or(0);
+        let small = max_bin <= u32::from(u16::MAX) + 1;
+        let mut ids16 = Vec::new();
+        let mut ids32 = Vec::new();
+        let mut row_counts = Vec::with_capacity(n * N_LOCAL);
+        let mut residual_keys = Vec::with_capacity(b.residual_cols.len());
+        let (mut bin_ids, mut bin_residual) = (vec![0u64], vec![0u64]);
+        for j in 0..N_LOCAL {
+            let base = bin_clusters[j];
+            for p in 0..n {
+                let r = p * N_LOCAL + j;
+                let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
+                let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
+                if ids.len() > usize::from(u16::MAX) || e - a > usize::from(u16::MAX) {
+                    return None;
+                }
+                row_counts.push([ids.len() as u16, (e - a) as u16]);
+                for &c in ids {
+                    if small {
+                        ids16.push((c - base) as u16);
+                    } else {
+                        ids32.push(c - base);
+                    }
+                }
+                residual_keys.extend(
+                    b.residual_cols[a..e]
+                        .iter()
+                        .zip(&b.residual_levels[a..e])
+                        .map(|(&k, &l)| key(k, l)),
+                );
+            }
+            bin_ids.push((ids16.len() + ids32.len()) as u64);
+            bin_residual.push(residual_keys.len() as u64);
+        }
+        Some(RelightPlan {
+            n_vertices: n,
+            face_size: b.face_size,
+            bin_clusters,
+            cluster_ptr: b.cluster_ptr.iter().map(|&x| x as u32).collect(),
+            cluster_keys: b
+                .cluster_cols
+                .iter()
+                .zip(&b.cluster_levels)
+                .map(|(&k, &l)| key(k, l))
+                .collect(),
+            row_counts,
+            bin_ids,
+            bin_residual,
+            row_ids: if small {
+                LocalIds::U16(ids16)
+            } else {
+                LocalIds::U32(ids32)
+            },
+            residual_keys,
+        })
+    }
+
+    /// Bytes of the plan at run time (what a relight reads): 2 per bicluster key, 2 or 4 per
+    /// row membership, 2 per residual key, 4 per row (two counts), 4 per bicluster offset.
+    pub fn bytes(&self) -> usize {
+        let ids = match &self.row_ids {
+            LocalIds::U16(v) => 2 * v.len(),
+            LocalIds::U32(v) => 4 * v.len(),
+        };
+        2 * self.cluster_keys.len()
+            + ids
+            + 2 * self.residual_keys.len()
+            + 4 * self.row_counts.len()
+            + 4 * self.cluster_ptr.len()
+    }
+
+    /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`).
+    fn key_table(scaled: &[Vec4], table: &mut Vec<Vec4>) {
+        table.clear();
+        table.extend(scaled.iter().flat_map(|&v| [v, 2.0 * v, 3.0 * v, 4.0 * v]));
+    }
+
+    /// `L_p` of every vertex, bin-major: `out[j·n + p]` is row `64p + j` of
+    /// [`relight_biclustered`] (bit-identical: `f32::from(l) · x` is the same product).
+    pub fn relight(&self, scaled: &[Vec4], scratch: &mut RelightScratch, out: &mut Vec<Vec4>) {
+        let n = self.n_vertices;
+        Self::key_table(scaled, &mut scratch.table);
+        let table = &scratch.table;
+        scratch
+            .partials
+            .resize(self.cluster_ptr.len() - 1, Vec4::ZERO);
+        out.resize(n * N_LOCAL, Vec4::ZERO);
+        if n == 0 {
+            return;
+        }
+        // Per-bin slices of the partials, zipped with per-bin output chunks.
+        let mut bins: Vec<&mut [Vec4]> = Vec::with_capacity(N_LOCAL);
+        let mut rest = scratch.partials.as_mut_slice();
+        for j in 0..N_LOCAL {
+            let len = (self.bin_clusters[j + 1] - self.bin_clusters[j]) as usize;
+            let (head, tail) = rest.split_at_mut(len);
+            bins.push(head);
+            rest = tail;
+        }
+        bins.into_par_iter()
+            .zip(out.par_chunks_mut(n))
+            .enumerate()
+            .for_each(|(j, (partials, bin))| {
+                let c0 = self.bin_clusters[j] as usize;
+                for (i, p) in partials.iter_mut().enumerate() {
+                    let (a, e) = (
+                        self.cluster_ptr[c0 + i] as usize,
+                        self.cluster_ptr[c0 + i + 1] as usize,
+                    );
+                    let mut acc = Vec4::ZERO;
+                    for &k in &self.cluster_keys[a..e] {
+                        acc += table[k as usize];
+                    }
+                    *p = acc;
+                }
+                match &self.row_ids {
+                    LocalIds::U16(ids) => self.gather_bin(j, ids, partials, table, bin),
+                    LocalIds::U32(ids) => self.gather_bin(j, ids, partials, table, bin),
+                }
+            });
+    }
+
+    #[inline]
+    fn gather_bin<T: Copy + Into<u64>>(
+        &self,
+        j: usize,
+        ids: &[T],
+        partials: &[Vec4],
+        table: &[Vec4],
+        out: &mut [Vec4],
+    ) {
+        let n = self.n_vertices;
+        let mut ia = self.bin_ids[j] as usize;
+        let mut ra = self.bin_residual[j] as usize;
+        let counts = &self.row_counts[j * n..(j + 1) * n];
+        for (o, &[nc, nr]) in out.iter_mut().zip(counts) {
+            let (ie, re) = (ia + nc as usize, ra + nr as usize);
+            let mut acc = Vec4::ZERO;
+            for &id in &ids[ia..ie] {
+                acc += partials[id.into() as usize];
+            }
+            for &k in &self.residual_keys[ra..re] {
+                acc += table[k as usize];
+            }
+            *o = acc;
+            (ia, ra) = (ie, re);
+        }
+    }
+}
+
+/// [`shade`] of bin-major rows (`rows[j·n + p]`, as [`RelightPlan::relight`] writes them).
+pub fn shade_bin_major(rows: &[Vec4], n_vertices: usize, responses: &Responses) -> Vec<[f32; 3]> {
+    const CHUNK: usize = 1024;
+    let mut out = vec![[0.0f32; 3]; n_vertices];
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, block)| {
+            let p0 = c * CHUNK;
+            let mut acc = vec![Vec3::ZERO; block.len()];
+            for j in 0..N_LOCAL {
+                let lp = &rows[j * n_vertices + p0..j * n_vertices + p0 + block.len()];
+                match responses {
+                    Responses::Shared(b) => {
+                        let bj = b[j];
+                        for (a, l) in acc.iter_mut().zip(lp) {
+                            *a += l.truncate() * bj;
+                        }
+                    }
+                    Responses::PerVertex(v) => {
+                        for (i, (a, l)) in acc.iter_mut().zip(lp).enumerate() {
+                            *a += l.truncate() * v[p0 + i][j];
+                        }
+                    }
+                }
+            }
+            for (o, a) in block.iter_mut().zip(acc) {
+                *o = a.to_array();
+            }
+        });
+    out
 }
 
 /// The per-vertex material response for [`shade`]: one shared table (view-independent

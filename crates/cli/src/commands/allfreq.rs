@@ -1,7 +1,7 @@
 //! `prt allfreq bake | compress | shade-vertices | render`: all-frequency bi-scale transfer
 //! (`prt-allfreq`, dissertation §4.3).
 //!
-//! - `bake --mesh M [--material lambert|phong:N] --out T [--shard i/N]`: per-vertex frames
+//! - `bake --mesh M [--material lambert|phong:N|FILE.btf] --out T [--shard i/N]`: per-vertex frames
 //!   and visibility bits of every 2×2 sub-direction of a 6×32×32 cube map, as a bake archive
 //!   of kind `allfreq` (`param.content=matrix`); shards join with `prt merge`.
 //! - `compress T --out T.bic`: lossless biclustering; checks Σ B_i + D = M entry for entry and
@@ -43,6 +43,35 @@ enum What {
     ShadeVertices(ShadeArgs),
     /// Render the relit mesh to an image.
     Render(RenderArgs),
+    /// Error of all-frequency relighting and of shadowed SH-PRT against the path tracer
+    /// (white Lambertian receiver), as a table.
+    Compare(CompareArgs),
+}
+
+/// Arguments of `prt allfreq compare`.
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Triangle mesh.
+    #[arg(long)]
+    mesh: PathBuf,
+    /// Environment map (lat-long EXR/HDR).
+    #[arg(long)]
+    env: PathBuf,
+    /// Samples per vertex of the path-traced reference (16 to 65536).
+    #[arg(long, default_value_t = 8192, value_parser = in_range(16u32, 1 << 16))]
+    samples: u32,
+    /// Ray samples per vertex of the SH-PRT bakes (16 to 65536).
+    #[arg(long, default_value_t = 2048, value_parser = in_range(16u32, 1 << 16))]
+    sh_samples: u32,
+    /// SH band counts of the SH-PRT baselines, comma separated (each 1 to 8).
+    #[arg(long, default_value = "4,6")]
+    sh_bands: String,
+    /// Compare the first 1/K of the vertices only (1 to 1024; the whole mesh still occludes).
+    #[arg(long, default_value_t = 1, value_parser = in_range(1u32, 1024))]
+    fraction: u32,
+    /// Skip the second reference that estimates the reference's own noise.
+    #[arg(long)]
+    no_noise: bool,
 }
 
 /// Arguments of `prt allfreq bake`.
@@ -51,8 +80,9 @@ struct BakeArgs {
     /// Triangle mesh (OBJ, PLY, OFF, glTF) with a normal per vertex.
     #[arg(long)]
     mesh: PathBuf,
-    /// Material stored with the bake and used when shading: `lambert` or `phong:N`
-    /// (exponent N, 1 to 10000).
+    /// Material stored with the bake and used when shading: `lambert`, `phong:N`
+    /// (exponent N, 1 to 10000), or a BTF archive `FILE.btf` (`prt btf synth`, 8x8 light
+    /// bins; its path is stored, made absolute, and read when shading).
     #[arg(long, default_value = "lambert", value_parser = parse_material_spec)]
     material: MaterialSpec,
     /// Diffuse albedo, 0 to 1.
@@ -88,7 +118,7 @@ struct CompressArgs {
     #[arg(long, default_value_t = 4, value_parser = in_range(1usize, 64))]
     probe_columns: usize,
     /// Most candidate rows tried per bicluster growth (1 to 65536).
-    #[arg(long, default_value_t = 1024, value_parser = in_range(1usize, 1 << 16))]
+    #[arg(long, default_value_t = 4096, value_parser = in_range(1usize, 1 << 16))]
     max_candidates: usize,
 }
 
@@ -110,6 +140,13 @@ struct LightArgs {
     /// Bilinear samples per cube texel axis when resampling the map (1 to 16).
     #[arg(long, default_value_t = 8, value_parser = in_range(1u32, 16))]
     env_supersample: u32,
+    /// BTF archive to shade with instead of the bake's material (8x8 light bins).
+    #[arg(long)]
+    btf: Option<PathBuf>,
+    /// BTF tiles across the mesh's UV square, or across its bounding box when it has no
+    /// UVs (0.01 to 10000).
+    #[arg(long, default_value_t = 8.0, value_parser = in_range(0.01f32, 10000.0))]
+    btf_tiles: f32,
     /// Eye position `x,y,z` for a view-dependent (Phong) material (default: the default
     /// camera framing the mesh from +Z).
     #[arg(long, allow_hyphen_values = true)]
@@ -154,13 +191,15 @@ struct RenderArgs {
     out: PathBuf,
 }
 
-/// `lambert` or `phong:N`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// `lambert`, `phong:N` or a BTF file.
+#[derive(Clone, Debug, PartialEq)]
 pub enum MaterialSpec {
     /// Lambertian.
     Lambert,
     /// Modified Phong with exponent N.
     Phong(f32),
+    /// A BTF archive (`prt btf synth`).
+    Btf(PathBuf),
 }
 
 impl std::fmt::Display for MaterialSpec {
@@ -168,21 +207,26 @@ impl std::fmt::Display for MaterialSpec {
         match self {
             MaterialSpec::Lambert => write!(f, "lambert"),
             MaterialSpec::Phong(n) => write!(f, "phong:{n}"),
+            MaterialSpec::Btf(p) => write!(f, "btf:{}", p.display()),
         }
     }
 }
 
-/// Parses `lambert` or `phong:N` (N in 1..=10000).
+/// Parses `lambert`, `phong:N` (N in 1..=10000), `btf:PATH` or a path ending in `.btf`.
 pub fn parse_material_spec(s: &str) -> Result<MaterialSpec, String> {
     match s.trim() {
         "lambert" => Ok(MaterialSpec::Lambert),
+        t if t.starts_with("btf:") => Ok(MaterialSpec::Btf(PathBuf::from(&t[4..]))),
+        t if t.ends_with(".btf") => Ok(MaterialSpec::Btf(PathBuf::from(t))),
         t => {
             let n = t
                 .strip_prefix("phong:")
                 .and_then(|n| n.parse::<f32>().ok())
                 .filter(|n| (1.0..=10000.0).contains(n))
                 .ok_or_else(|| {
-                    format!("material {s:?}: expected lambert or phong:N with N in 1..=10000 (a BTF file is not supported yet)")
+                    format!(
+                        "material {s:?}: expected lambert, phong:N with N in 1..=10000, or FILE.btf"
+                    )
                 })?;
             Ok(MaterialSpec::Phong(n))
         }
@@ -196,7 +240,92 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         What::Compress(a) => compress(a),
         What::ShadeVertices(a) => shade_vertices(a),
         What::Render(a) => render(a),
+        What::Compare(a) => compare(a),
     }
+}
+
+fn compare(args: &CompareArgs) -> anyhow::Result<()> {
+    let sh_bands: Vec<usize> = args
+        .sh_bands
+        .split(',')
+        .filter(|t| !t.trim().is_empty())
+        .map(|t| {
+            t.trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|b| (1..=8).contains(b))
+                .with_context(|| format!("--sh-bands: {t:?} is not a band count in 1..=8"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let (mesh, accel) = load_mesh_bvh(&args.mesh)?;
+    let map = super::common::load_environment(&args.env, prt_io::Layout::Auto)
+        .context("loading the environment map")?;
+    let config = prt_allfreq::CompareConfig {
+        reference_samples: args.samples,
+        estimate_noise: !args.no_noise,
+        sh_bands,
+        sh_samples: args.sh_samples,
+        vertex_fraction: args.fraction,
+        ..prt_allfreq::CompareConfig::default()
+    };
+    let r = prt_allfreq::compare_lambert(&mesh, &accel, &map, &config, &|s| eprintln!("{s}"));
+    println!(
+        "White Lambertian receiver (irradiance / pi), {} vertices of {}, under {}; reference: path tracer, {} samples (noise {:.2} % of its norm), mean {:.4}",
+        r.n_vertices,
+        args.mesh.display(),
+        args.env.display(),
+        args.samples,
+        100.0 * r.reference_noise,
+        r.reference_mean
+    );
+    println!();
+    println!(
+        "| method | relative RMS (norm) | per-vertex relative RMS | mean abs error | precompute s | relight ms |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for m in &r.methods {
+        println!(
+            "| {} | {:.2} % | {:.2} % | {:.4} | {:.1} | {:.2} |",
+            m.name,
+            100.0 * m.rel_rms,
+            100.0 * m.rel_rms_vertex,
+            m.mean_abs,
+            m.precompute_s,
+            1e3 * m.relight_s
+        );
+    }
+    if let Some(sh6) = r.methods.iter().find(|m| m.name == "SH-PRT 6 bands") {
+        let af = &r.methods[0];
+        println!();
+        println!(
+            "allfreq / SH-PRT 6 bands: {:.2} (norm), {:.2} (per vertex); target <= 0.33",
+            af.rel_rms / sh6.rel_rms,
+            af.rel_rms_vertex / sh6.rel_rms_vertex
+        );
+    }
+    Ok(())
+}
+
+/// The 64 responses per vertex of the material seen from `eye`: a BTF's values at each
+/// vertex's texel and view bin, or the bin means of Lambert / Phong BRDF × cosine.
+pub fn material_responses(
+    material: &Material,
+    btf: Option<&(prt_biscale::btf::Btf, Vec<u32>)>,
+    frames: &[[f32; 9]],
+    positions: &[Vec3],
+    eye: Vec3,
+) -> anyhow::Result<prt_allfreq::Responses> {
+    Ok(match btf {
+        Some((btf, texels)) => prt_allfreq::btf_responses(btf, frames, positions, texels, eye)
+            .map_err(|e| anyhow::anyhow!("BTF material: {e}"))?,
+        None => prt_allfreq::responses(
+            material,
+            frames,
+            positions,
+            Some(eye),
+            prt_allfreq::local::RESPONSE_Q,
+        ),
+    })
 }
 
 /// The mesh and its BVH.
@@ -248,6 +377,16 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         }
         Some(r) => bail!("--ray-offset must be in 0..=1 (relative to the box diagonal), got {r}"),
     };
+    let material = match &args.material {
+        MaterialSpec::Btf(p) => {
+            load_btf(p)?;
+            MaterialSpec::Btf(
+                std::fs::canonicalize(p)
+                    .with_context(|| format!("resolving the BTF path {}", p.display()))?,
+            )
+        }
+        m => m.clone(),
+    };
     let t0 = Instant::now();
     let bake = bake_with_progress(&mesh, &accel, args.face_size, offset, args.shard);
     let secs = t0.elapsed().as_secs_f64();
@@ -266,7 +405,7 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         params: vec![
             ("content".into(), "matrix".into()),
             ("face_size".into(), args.face_size.to_string()),
-            ("material".into(), args.material.to_string()),
+            ("material".into(), material.to_string()),
             ("albedo".into(), args.albedo.to_string()),
             ("ks".into(), args.ks.to_string()),
             ("ray_offset".into(), offset.to_string()),
@@ -309,8 +448,17 @@ pub enum LoadedTransfer {
 pub struct Transfer {
     /// The data.
     pub data: LoadedTransfer,
-    /// The material of the bake.
+    /// The material of the bake (a placeholder when `btf` is set).
     pub material: Material,
+    /// The BTF file of a BTF material.
+    pub btf: Option<PathBuf>,
+}
+
+/// Reads a BTF archive and checks that its light sampling is the allfreq layout.
+pub fn load_btf(path: &Path) -> anyhow::Result<prt_biscale::btf::Btf> {
+    let (btf, _) = prt_io::btf::read_btf(path).context("reading the BTF")?;
+    prt_allfreq::check_btf(&btf).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(btf)
 }
 
 fn param<'a>(h: &'a ArchiveHeader, path: &Path, key: &str) -> anyhow::Result<&'a str> {
@@ -318,9 +466,12 @@ fn param<'a>(h: &'a ArchiveHeader, path: &Path, key: &str) -> anyhow::Result<&'a
         .with_context(|| format!("{}: archive has no parameter {key:?}", path.display()))
 }
 
-fn material_of(h: &ArchiveHeader, path: &Path) -> anyhow::Result<Material> {
+fn material_of(h: &ArchiveHeader, path: &Path) -> anyhow::Result<(Material, Option<PathBuf>)> {
     let spec = parse_material_spec(param(h, path, "material")?)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if let MaterialSpec::Btf(p) = spec {
+        return Ok((Material::default(), Some(p)));
+    }
     let num = |k: &str| -> anyhow::Result<f32> {
         param(h, path, k)?
             .parse::<f32>()
@@ -334,11 +485,7 @@ fn material_of(h: &ArchiveHeader, path: &Path) -> anyhow::Result<Material> {
             })
     };
     let albedo = Vec3::splat(num("albedo")?);
-    Ok(match spec {
-        MaterialSpec::Lambert => Material {
-            albedo,
-            ..Material::default()
-        },
+    let m = match spec {
         MaterialSpec::Phong(n) => Material {
             albedo,
             kind: MaterialKind::Phong {
@@ -347,7 +494,12 @@ fn material_of(h: &ArchiveHeader, path: &Path) -> anyhow::Result<Material> {
             },
             ..Material::default()
         },
-    })
+        _ => Material {
+            albedo,
+            ..Material::default()
+        },
+    };
+    Ok((m, None))
 }
 
 fn u32_tensor<'a>(a: &'a Archive, path: &Path, name: &str) -> anyhow::Result<&'a [u32]> {
@@ -379,7 +531,7 @@ fn read_transfer_archive(
     n_vertices: Option<usize>,
 ) -> anyhow::Result<Transfer> {
     let h = &a.header;
-    let material = material_of(h, path)?;
+    let (material, btf) = material_of(h, path)?;
     let face_size: u32 = param(h, path, "face_size")?
         .parse()
         .ok()
@@ -471,7 +623,11 @@ fn read_transfer_archive(
         }
         other => bail!("{}: unknown content {other:?}", path.display()),
     };
-    Ok(Transfer { data, material })
+    Ok(Transfer {
+        data,
+        material,
+        btf,
+    })
 }
 
 fn one_row_u32(name: &str, v: Vec<u32>) -> Tensor {
@@ -505,6 +661,7 @@ fn compress(args: &CompressArgs) -> anyhow::Result<()> {
     let config = BiclusterConfig {
         probe_columns: args.probe_columns,
         max_candidates: args.max_candidates,
+        ..BiclusterConfig::default()
     };
     let (m, b, report) = compress_bake(&bake, &config)?;
     println!("{report}");
@@ -662,13 +819,21 @@ fn shade_common(args: &LightArgs) -> anyhow::Result<Shaded> {
             frames
         }
     };
-    let resp = prt_allfreq::responses(
-        &t.material,
-        frames,
-        &mesh.positions,
-        Some(eye),
-        prt_allfreq::local::RESPONSE_Q,
-    );
+    let btf = match args.btf.as_ref().or(t.btf.as_ref()) {
+        Some(p) => {
+            let btf = load_btf(p)?;
+            let texels = prt_allfreq::vertex_texels(
+                &btf,
+                &mesh.positions,
+                &mesh.normals,
+                mesh.uvs.as_deref(),
+                args.btf_tiles,
+            );
+            Some((btf, texels))
+        }
+        None => None,
+    };
+    let resp = material_responses(&t.material, btf.as_ref(), frames, &mesh.positions, eye)?;
     let colors = prt_allfreq::shade(&rows, &resp);
     debug_assert_eq!(rows.len(), N_LOCAL * colors.len());
     let relight_ms = t0.elapsed().as_secs_f64() * 1e3;
