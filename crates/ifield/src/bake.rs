@@ -34,15 +34,31 @@ pub enum BakeError {
     Store(#[from] StoreError),
 }
 
-/// The default resolution for a scene of box `[lo, hi]`: 32 samples along the largest plane
-/// side, more (up to 64) for elongated scenes, so that the shorter side keeps ≥ 12 [I]. The
-/// published field used 76×127 samples per plane.
+/// Lines of the default field: 2²² ≈ 4.2M, 1/22 of the published 93M (76×127 samples per
+/// plane), so that a default bake takes about a second and ~10 MB on this project's 2-core
+/// machine; the Cornell box gets res 34 (34×34 samples per plane), whose corner-refined
+/// mismatch is below the 1 % target.
+pub const DEFAULT_LINES: u64 = 1 << 22;
+
+/// The default resolution for a scene of box `[lo, hi]`: the largest `res` whose field has
+/// at most [`DEFAULT_LINES`] lines. The planes' grids then follow the scene's aspect ratio,
+/// as the published 76×127 did (a flat or long scene gets more samples along its long
+/// side, fewer across), and every scene gets about the same memory.
 pub fn default_res(lo: Vec3, hi: Vec3) -> u32 {
-    let e = (hi - lo).max(Vec3::splat(1e-6));
-    let mut s = [e.x, e.y, e.z];
-    s.sort_by(f32::total_cmp);
-    let aspect = s[2] / s[1].max(1e-6);
-    (32.0 * aspect.sqrt()).clamp(32.0, 64.0) as u32
+    let lines = |res: u32| LineSpace::new(lo, hi, res).map_or(u64::MAX, |s| s.n_lines());
+    let (mut a, mut b) = (1u32, crate::space::MAX_RES);
+    if lines(a) > DEFAULT_LINES {
+        return a;
+    }
+    while a < b {
+        let mid = (a + b).div_ceil(2);
+        if lines(mid) <= DEFAULT_LINES {
+            a = mid;
+        } else {
+            b = mid - 1;
+        }
+    }
+    a
 }
 
 /// The line space a mesh of `positions` is baked in at `res`.
@@ -144,4 +160,25 @@ pub fn bake(
         out.ids.extend(i);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_resolution_follows_the_extent_within_the_line_budget() {
+        let cube = default_res(Vec3::splat(-1.0), Vec3::splat(1.0));
+        let lines = |lo, hi, r| LineSpace::new(lo, hi, r).unwrap().n_lines();
+        assert!(lines(Vec3::splat(-1.0), Vec3::splat(1.0), cube) <= DEFAULT_LINES);
+        assert!(lines(Vec3::splat(-1.0), Vec3::splat(1.0), cube + 1) > DEFAULT_LINES);
+        assert!((30..=40).contains(&cube), "cube res {cube}");
+        // A long, flat room: more samples along its length than across.
+        let (lo, hi) = (Vec3::new(-4.0, 0.0, -1.0), Vec3::new(4.0, 1.0, 1.0));
+        let r = default_res(lo, hi);
+        let s = LineSpace::new(lo, hi, r).unwrap();
+        assert!(s.n_lines() <= DEFAULT_LINES);
+        let y = s.slabs[1]; // planes y = const: axes (z, x)
+        assert!(y.n[1] > 2 * y.n[0], "{:?}", y.n);
+    }
 }

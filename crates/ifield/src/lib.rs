@@ -30,7 +30,9 @@
 
 pub mod bake;
 pub mod cornell;
+pub mod dynamic;
 pub mod exact;
+pub mod local;
 pub mod query;
 pub mod reference;
 pub mod scan;
@@ -38,6 +40,8 @@ pub mod space;
 pub mod store;
 
 pub use bake::{BakeError, IFieldConfig, bake, default_res, quantised_triangles, space_for};
+pub use dynamic::{DynamicField, DynamicStats};
+pub use local::LocalField;
 pub use query::{FieldHit, IntersectionField, Refine};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};

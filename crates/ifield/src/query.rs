@@ -1,26 +1,38 @@
 //! Queries: a ray is mapped to its nearest line(s) of the line space in constant time, the
-//! line's stored triangle sequence is read from its page, and (optionally) refined against
-//! the true triangles.
+//! lines' stored triangle sequences are read from their pages in constant time, and
+//! (optionally) refined against the true triangles.
 //!
-//! Mapping ([`LineSpace::locate`]): the family is the ray's dominant axis; the ray's
-//! infinite line meets the family's two planes at continuous grid coordinates `(i, j)` and
-//! `(k, m)`; the nearest line rounds each, the cell's corners are the floor and floor + 1 of
-//! each (up to 16 lines). The ray's own origin has parameter `T₀`; it runs towards ascending
-//! T when its α component is positive.
+//! Mapping (the f32 twin of [`LineSpace::locate`], constants per family precomputed): the
+//! family is the ray's dominant axis; the ray's infinite line meets the family's two planes
+//! at continuous grid coordinates `(i, j)` and `(k, m)`; the nearest line rounds each, the
+//! cell's corners are the floor and floor + 1 of each (16 lines; at a border the cell is
+//! moved inside the grid). The 16 corner lines lie in 8 pages (4 slices × 2 rows `m`), two
+//! lines `k`, `k + 1` per page.
 //!
-//! Refinement ([`Refine`]): `None` returns the nearest line's first triangle beyond `T₀` in
-//! the ray's direction (the paper's table lookup; `t` is where the ray meets that triangle's
-//! plane, the slides' "refine the hit point", without an inside test). `Nearest` tests the
-//! nearest line's triangles exactly against the ray (Möller–Trumbore) and keeps the closest
-//! hit; `Corners` does the same for the union of the cell's up to 16 corner lines, and when
-//! none of them is hit although a candidate's plane lies ahead, for the 256 lines around the
-//! ray (a ray near a crease or silhouette that no corner line shares). Whenever
-//! the true first triangle is among the candidates the refined answer is exact, because every
-//! candidate is tested against the true ray.
+//! Decoding in O(1) (no scan of a page's runs): each page keeps a bitmap of the lines `k`
+//! that start a run, in 64-bit words, each with the global index of the runs before it
+//! (`rank`); the run holding line `k` is `rank + popcount(bits[0..=k]) − 1`, its triangles
+//! `ids[run_start[r]..run_start[r + 1]]`.
+//!
+//! Refinement ([`Refine`]): `None` returns the nearest line's first triangle beyond the
+//! origin in the ray's direction (the paper's table lookup; `t` is where the ray meets that
+//! triangle's plane, the slides' "refine the hit point", without an inside test). `Nearest`
+//! tests the nearest line's triangles exactly against the ray (Möller–Trumbore) and keeps
+//! the closest hit. `Corners` tests the union of the 16 corner lines' triangles: distinct
+//! runs only (neighbouring lines mostly share one), each triangle once, in the ray's
+//! direction along each list, nearest corner first, and a candidate is skipped without a
+//! test when its extent along the family axis (the exact bound `t ∈ [t_lo, t_hi]` of any
+//! hit of the ray with it) lies behind the origin or beyond the best hit so far. When no
+//! candidate is hit although one of them could be (its bound overlaps `(0, t_max]`), the ray
+//! passes where no corner line does (a silhouette or a crease) and the 256 lines around it
+//! are tried the same way. Whenever the true first triangle is a candidate, the refined
+//! answer is exact, because every candidate that could be closer is tested against the
+//! true ray.
 
 use glam::{Vec3, Vec3A};
 use prt_accel::Occluder;
 use prt_geom::{Ray, TriangleEdges};
+use rayon::prelude::*;
 
 use crate::space::{LineCoord, LineSpace};
 use crate::store::{IFieldBake, StoreError};
@@ -29,8 +41,8 @@ use crate::store::{IFieldBake, StoreError};
 /// a few f32 ulps, far below any distance between distinct surfaces of a sane scene.
 const TOL_SAME_T: f32 = 1e-6;
 
-/// Neighbourhood radius of the fallback search of [`Refine::Corners`]: `(2·2)⁴ = 256` lines.
-const WIDE_RADIUS: u32 = 2;
+/// Rays per rayon task in the batched calls (as `prt-accel`'s batches).
+const BATCH_CHUNK: usize = 256;
 
 /// How a query is refined against the true triangles (see the module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -67,17 +79,92 @@ pub struct FieldHit {
     pub t: f32,
 }
 
+/// Per-family constants of the f32 locate, in world units.
+#[derive(Clone, Copy, Debug)]
+struct Family {
+    axes: [usize; 3],
+    /// World α of the two planes.
+    plane: [f32; 2],
+    /// World `(u, v)` of sample 0.
+    c0: [f32; 2],
+    /// 1 / cell size (world).
+    inv_h: f32,
+    n: [u32; 2],
+    /// First page of the family.
+    page_base: usize,
+}
+
+/// One 64-line word of a page's run-start bitmap.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+struct PageWord {
+    /// Bit `b`: line `64·w + b` of the page starts a run.
+    bits: u64,
+    /// Global index of the runs started before this word.
+    rank: u32,
+}
+
+/// A ray located by the f32 locate.
+#[derive(Clone, Copy, Debug)]
+struct Loc {
+    fam: usize,
+    g: [f32; 4],
+    ascending: bool,
+    /// Origin's α and 1/d_α.
+    o_a: f32,
+    inv_da: f32,
+}
+
+/// The runs of the lines around a ray, distinct (by first id), at most `N`.
+struct Runs<const N: usize> {
+    n: usize,
+    r: [(u32, u32); N],
+}
+
+impl<const N: usize> Runs<N> {
+    fn new() -> Self {
+        Runs {
+            n: 0,
+            r: [(0, 0); N],
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, run: (u32, u32)) {
+        if run.0 == run.1 || self.r[..self.n].iter().any(|x| x.0 == run.0) {
+            return;
+        }
+        if self.n < N {
+            self.r[self.n] = run;
+            self.n += 1;
+        }
+    }
+}
+
+/// The search state of one refined query.
+struct Search {
+    o: Vec3A,
+    d: Vec3A,
+    best_t: f32,
+    best: Option<u32>,
+    /// Some candidate's bound overlapped `(0, t_max]`.
+    plausible: bool,
+    tested: CandidateSet,
+}
+
 /// A whole intersection field, indexed for queries, with the triangles it refines against.
 pub struct IntersectionField {
     space: LineSpace,
-    /// First run of each page, `n_pages + 1` entries.
-    page_first_run: Vec<u32>,
-    /// Last line (exclusive `k`) of each run within its page.
-    run_k_end: Vec<u16>,
+    fams: [Family; 3],
+    /// 64-line words per page.
+    words_per_page: usize,
+    words: Vec<PageWord>,
     /// First id of each run, `n_runs + 1` entries.
-    run_ids: Vec<u32>,
+    run_start: Vec<u32>,
     ids: Vec<u32>,
     tris: Vec<TriangleEdges>,
+    /// Per family α, per triangle: `[min α, max α]` of its vertices.
+    extent: [Vec<[f32; 2]>; 3],
     /// Refinement of [`Occluder`] queries.
     pub occluder_refine: Refine,
 }
@@ -107,10 +194,17 @@ impl IntersectionField {
             )));
         }
         let mut tris = Vec::with_capacity(triangles.len());
+        let mut extent: [Vec<[f32; 2]>; 3] = Default::default();
         for (i, t) in triangles.iter().enumerate() {
             let p = |k: usize| positions.get(t[k] as usize).copied();
             match (p(0), p(1), p(2)) {
-                (Some(a), Some(b), Some(c)) => tris.push(TriangleEdges::new(a, b, c)),
+                (Some(a), Some(b), Some(c)) => {
+                    tris.push(TriangleEdges::new(a, b, c));
+                    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+                    for (ax, e) in extent.iter_mut().enumerate() {
+                        e.push([lo[ax], hi[ax]]);
+                    }
+                }
                 _ => {
                     return Err(StoreError::Inconsistent(format!(
                         "triangle {i} has an index out of range"
@@ -118,33 +212,66 @@ impl IntersectionField {
                 }
             }
         }
-        let mut page_first_run = Vec::with_capacity(bake.page_runs.len() + 1);
-        let mut acc = 0u32;
-        for &n in &bake.page_runs {
-            page_first_run.push(acc);
-            acc += n;
-        }
-        page_first_run.push(acc);
-        let mut run_k_end = Vec::with_capacity(bake.runs.len());
-        let mut run_ids = Vec::with_capacity(bake.runs.len() + 1);
-        let mut id = 0u32;
-        for p in 0..bake.page_runs.len() {
-            let mut k = 0u32;
-            for w in &bake.runs[page_first_run[p] as usize..page_first_run[p + 1] as usize] {
-                k += w >> 16;
-                run_k_end.push(k as u16);
-                run_ids.push(id);
-                id += w & 0xffff;
+        let space = bake.space;
+        let words_per_page = space
+            .slabs
+            .iter()
+            .map(|s| s.n[0].div_ceil(64) as usize)
+            .max()
+            .unwrap_or(1);
+        let n_pages = bake.page_runs.len();
+        let mut words = vec![PageWord::default(); n_pages * words_per_page];
+        let mut run_start = Vec::with_capacity(bake.runs.len() + 1);
+        let (mut r, mut id) = (0usize, 0u32);
+        for (p, &n_runs) in bake.page_runs.iter().enumerate() {
+            let w0 = p * words_per_page;
+            let mut k = 0usize;
+            // Ranks: runs started before each word of the page.
+            for wd in &mut words[w0..w0 + words_per_page] {
+                wd.rank = r as u32;
+            }
+            for _ in 0..n_runs {
+                let word = bake.runs[r];
+                words[w0 + k / 64].bits |= 1 << (k % 64);
+                for wd in &mut words[w0 + k / 64 + 1..w0 + words_per_page] {
+                    wd.rank += 1;
+                }
+                run_start.push(id);
+                id += word & 0xffff;
+                k += (word >> 16) as usize;
+                r += 1;
             }
         }
-        run_ids.push(id);
+        run_start.push(id);
+        let fams = std::array::from_fn(|a| {
+            let s = &space.slabs[a];
+            let [_, u, v] = s.axes();
+            let q = space.quantum;
+            let h = s.step as f64 * q;
+            Family {
+                axes: s.axes(),
+                plane: [
+                    (space.origin[a] + s.planes[0] as f64 * q) as f32,
+                    (space.origin[a] + s.planes[1] as f64 * q) as f32,
+                ],
+                c0: [
+                    (space.origin[u] + (s.lo[0] as f64 + s.step as f64 / 2.0) * q) as f32,
+                    (space.origin[v] + (s.lo[1] as f64 + s.step as f64 / 2.0) * q) as f32,
+                ],
+                inv_h: (1.0 / h) as f32,
+                n: s.n,
+                page_base: space.page_base(a as u8) as usize,
+            }
+        });
         Ok(IntersectionField {
-            space: bake.space,
-            page_first_run,
-            run_k_end,
-            run_ids,
+            space,
+            fams,
+            words_per_page,
+            words,
+            run_start,
             ids: bake.ids.clone(),
             tris,
+            extent,
             occluder_refine: Refine::Corners,
         })
     }
@@ -154,35 +281,193 @@ impl IntersectionField {
         &self.space
     }
 
-    /// Bytes of the query index (page and run tables, ids, triangles).
-    pub fn runtime_bytes(&self) -> usize {
-        4 * self.page_first_run.len()
-            + 2 * self.run_k_end.len()
-            + 4 * self.run_ids.len()
-            + 4 * self.ids.len()
-            + std::mem::size_of::<TriangleEdges>() * self.tris.len()
+    /// Triangles the field refines against.
+    pub fn n_triangles(&self) -> usize {
+        self.tris.len()
     }
 
-    /// The ordered triangle sequence of line `l` (ascending T): index table, then the run of
-    /// the page that holds `k`.
+    /// Bytes of the query index (page bitmaps, run table, ids, triangles and their extents).
+    pub fn runtime_bytes(&self) -> usize {
+        std::mem::size_of::<PageWord>() * self.words.len()
+            + 4 * self.run_start.len()
+            + 4 * self.ids.len()
+            + (std::mem::size_of::<TriangleEdges>() + 3 * 8) * self.tris.len()
+    }
+
+    /// The `[start, end)` ids of the run holding line `k` of global page `p`: O(1).
+    #[inline(always)]
+    fn run_of(&self, page: usize, k: u32) -> (u32, u32) {
+        let w = self.words[page * self.words_per_page + (k >> 6) as usize];
+        let below = (w.bits << (63 - (k & 63))).count_ones();
+        let r = (w.rank + below) as usize - 1;
+        (self.run_start[r], self.run_start[r + 1])
+    }
+
+    /// The ordered triangle sequence of line `l` (ascending T), decoded in O(1).
     #[inline]
     pub fn line(&self, l: &LineCoord) -> &[u32] {
-        let p = self.space.page_of(l) as usize;
-        let (r0, r1) = (
-            self.page_first_run[p] as usize,
-            self.page_first_run[p + 1] as usize,
-        );
-        let k = l.k as u16;
-        let mut r = r0;
-        while r + 1 < r1 && self.run_k_end[r] <= k {
-            r += 1;
-        }
-        &self.ids[self.run_ids[r] as usize..self.run_ids[r + 1] as usize]
+        let (s, e) = self.run_of(self.space.page_of(l) as usize, l.k);
+        &self.ids[s as usize..e as usize]
     }
 
+    /// The f32 locate (see the module docs); `None` for a zero or non-finite ray.
     #[inline(always)]
-    fn test(&self, tri: u32, o: Vec3A, d: Vec3A, t_max: f32) -> Option<f32> {
-        self.tris[tri as usize].intersect(o, d, t_max).map(|h| h.t)
+    fn locate(&self, o: Vec3, d: Vec3) -> Option<Loc> {
+        let ad = d.abs();
+        let a = if ad.x >= ad.y && ad.x >= ad.z {
+            0
+        } else if ad.y >= ad.z {
+            1
+        } else {
+            2
+        };
+        let f = &self.fams[a];
+        let [_, u, v] = f.axes;
+        let inv = 1.0 / d[a];
+        if !(inv.is_finite() && o.is_finite() && d.is_finite()) {
+            return None;
+        }
+        let t0 = (f.plane[0] - o[a]) * inv;
+        let t1 = (f.plane[1] - o[a]) * inv;
+        let g = [
+            (o[u] + t0 * d[u] - f.c0[0]) * f.inv_h,
+            (o[v] + t0 * d[v] - f.c0[1]) * f.inv_h,
+            (o[u] + t1 * d[u] - f.c0[0]) * f.inv_h,
+            (o[v] + t1 * d[v] - f.c0[1]) * f.inv_h,
+        ];
+        Some(Loc {
+            fam: a,
+            g,
+            ascending: d[a] > 0.0,
+            o_a: o[a],
+            inv_da: inv,
+        })
+    }
+
+    /// Global page of `(i, j, m)` in family `f`.
+    #[inline(always)]
+    fn page(f: &Family, i: u32, j: u32, m: u32) -> usize {
+        f.page_base + ((j as usize * f.n[0] as usize + i as usize) * f.n[1] as usize) + m as usize
+    }
+
+    /// The nearest line's run.
+    #[inline(always)]
+    fn nearest_run(&self, loc: &Loc) -> (u32, u32) {
+        let f = &self.fams[loc.fam];
+        let r = |x: f32, n: u32| ((x + 0.5).floor().max(0.0) as u32).min(n - 1);
+        let (i, j) = (r(loc.g[0], f.n[0]), r(loc.g[1], f.n[1]));
+        let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
+        self.run_of(Self::page(f, i, j, m), k)
+    }
+
+    /// Calls `visit(page, k)` for each of the `(2R)⁴` lines around the ray (`R = 1`: the
+    /// cell's 16 corners; the window moved inside the grid at its borders), the nearest
+    /// corner first.
+    #[inline(always)]
+    fn window<const R: u32>(&self, loc: &Loc, mut visit: impl FnMut(usize, u32)) {
+        let f = &self.fams[loc.fam];
+        let w = 2 * R;
+        // Lowest sample of the window along each coordinate, and the nearest as an offset.
+        let base = |x: f32, n: u32| -> (u32, u32) {
+            let lo = x.floor() - (R as f32 - 1.0);
+            let b = lo.clamp(0.0, n.saturating_sub(w) as f32) as u32;
+            let near = ((x + 0.5).floor() - b as f32).clamp(0.0, (w - 1) as f32) as u32;
+            (b, near)
+        };
+        let (bi, ni) = base(loc.g[0], f.n[0]);
+        let (bj, nj) = base(loc.g[1], f.n[1]);
+        let (bk, nk) = base(loc.g[2], f.n[0]);
+        let (bm, nm) = base(loc.g[3], f.n[1]);
+        let at = |b: u32, near: u32, o: u32, n: u32| (b + (near + o) % w).min(n - 1);
+        for om in 0..w {
+            let m = at(bm, nm, om, f.n[1]);
+            for oj in 0..w {
+                let j = at(bj, nj, oj, f.n[1]);
+                for oi in 0..w {
+                    let i = at(bi, ni, oi, f.n[0]);
+                    let page = Self::page(f, i, j, m);
+                    for ok in 0..w {
+                        visit(page, at(bk, nk, ok, f.n[0]));
+                    }
+                }
+            }
+        }
+    }
+
+    /// The distinct runs of the `(2R)⁴` lines around the ray.
+    #[inline(always)]
+    fn gather<const R: u32, const N: usize>(&self, loc: &Loc, out: &mut Runs<N>) {
+        self.window::<R>(loc, |page, k| out.push(self.run_of(page, k)));
+    }
+
+    /// Bits of a line mask over every line of the field (see [`IntersectionField::mask_bit`]).
+    pub(crate) fn mask_words(&self) -> usize {
+        self.words.len()
+    }
+
+    /// Word and bit of line `(page, k)` in a line mask: the page-word layout of the run
+    /// bitmaps, so a mask costs one bit per line.
+    #[inline(always)]
+    pub(crate) fn mask_bit(&self, page: usize, k: u32) -> (usize, u64) {
+        (
+            page * self.words_per_page + (k >> 6) as usize,
+            1 << (k & 63),
+        )
+    }
+
+    /// Whether any line of the ray's corner window (`wide`: the 256-line window of the
+    /// fallback search, which holds the corners) is set in `mask`. `false` for a ray the
+    /// field cannot locate.
+    pub(crate) fn window_touches(&self, ray: &Ray, wide: bool, mask: &[u64]) -> bool {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
+            return false;
+        };
+        let mut hit = false;
+        let mut visit = |page: usize, k: u32| {
+            let (w, b) = self.mask_bit(page, k);
+            hit |= mask[w] & b != 0;
+        };
+        if wide {
+            self.window::<2>(&loc, &mut visit);
+        } else {
+            self.window::<1>(&loc, &mut visit);
+        }
+        hit
+    }
+
+    /// Tests the candidates of `runs` (see the module docs); `any` stops at the first hit.
+    #[inline(always)]
+    fn search<const N: usize>(&self, loc: &Loc, runs: &Runs<N>, s: &mut Search, any: bool) {
+        let ext = &self.extent[loc.fam];
+        for &(a, b) in &runs.r[..runs.n] {
+            let ids = &self.ids[a as usize..b as usize];
+            let mut visit = |tri: u32| -> bool {
+                let [lo, hi] = ext[tri as usize];
+                let (ta, tb) = ((lo - loc.o_a) * loc.inv_da, (hi - loc.o_a) * loc.inv_da);
+                let (tn, tf) = if loc.ascending { (ta, tb) } else { (tb, ta) };
+                if tf < 0.0 || tn > s.best_t {
+                    return false;
+                }
+                s.plausible = true;
+                if !s.tested.insert(tri) {
+                    return false;
+                }
+                if let Some(h) = self.tris[tri as usize].intersect(s.o, s.d, s.best_t) {
+                    s.best_t = h.t;
+                    s.best = Some(tri);
+                    return any;
+                }
+                false
+            };
+            let stop = if loc.ascending {
+                ids.iter().any(|&t| visit(t))
+            } else {
+                ids.iter().rev().any(|&t| visit(t))
+            };
+            if stop {
+                return;
+            }
+        }
     }
 
     /// The ray parameter where the ray meets triangle `tri`'s plane (no inside test).
@@ -195,120 +480,95 @@ impl IntersectionField {
 
     /// The closest hit at `0 < t ≤ t_max` along `ray`, by the field with refinement `refine`.
     pub fn first_hit(&self, ray: &Ray, t_max: f32, refine: Refine) -> Option<FieldHit> {
-        let loc = self.space.locate(ray.origin, ray.dir)?;
+        let loc = self.locate(ray.origin, ray.dir)?;
         let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
         match refine {
-            Refine::None => {
-                let ids = self.line(&self.space.nearest(&loc));
-                let first = |tri: &u32| {
-                    let t = self.plane_t(*tri, o, d);
-                    (t > 0.0 && t <= t_max).then_some(FieldHit { triangle: *tri, t })
-                };
-                if loc.ascending {
-                    ids.iter().find_map(first)
-                } else {
-                    ids.iter().rev().find_map(first)
-                }
-            }
+            Refine::None => self.table_hit(&loc, o, d, t_max),
             Refine::Nearest => {
                 // Exact tests; when no candidate is hit exactly (the ray passes beside the
                 // line's triangle, e.g. onto its coplanar neighbour), the table's answer.
-                let ids = self.line(&self.space.nearest(&loc));
-                self.closest_of(ids.iter().copied(), o, d, t_max)
-                    .or_else(|| self.first_hit(ray, t_max, Refine::None))
+                let mut runs = Runs::<1>::new();
+                runs.push(self.nearest_run(&loc));
+                let mut s = Search::new(o, d, t_max);
+                self.search(&loc, &runs, &mut s, false);
+                s.hit().or_else(|| self.table_hit(&loc, o, d, t_max))
             }
             Refine::Corners => {
-                let mut lines = Vec::with_capacity(16);
-                self.space.corners(&loc, &mut lines);
-                let best = self.closest_on_lines(&lines, o, d, t_max);
-                if best.is_some() {
-                    return best;
+                let mut runs = Runs::<16>::new();
+                self.gather::<1, 16>(&loc, &mut runs);
+                let mut s = Search::new(o, d, t_max);
+                self.search(&loc, &runs, &mut s, false);
+                if s.best.is_none() && s.plausible {
+                    let mut wide = Runs::<256>::new();
+                    self.gather::<2, 256>(&loc, &mut wide);
+                    self.search(&loc, &wide, &mut s, false);
                 }
-                // No candidate is hit, but the table says a surface lies ahead (a plane of a
-                // candidate is crossed): the ray passes where no corner line does (near a
-                // silhouette or a crease), so widen to the 256 lines around it.
-                let ahead = lines.iter().any(|l| {
-                    self.line(l).iter().any(|&tri| {
-                        let t = self.plane_t(tri, o, d);
-                        t > 0.0 && t <= t_max
-                    })
-                });
-                if !ahead {
-                    return None;
-                }
-                self.space.neighbourhood(&loc, WIDE_RADIUS, &mut lines);
-                self.closest_on_lines(&lines, o, d, t_max)
+                s.hit()
             }
         }
     }
 
-    fn closest_on_lines(
-        &self,
-        lines: &[LineCoord],
-        o: Vec3A,
-        d: Vec3A,
-        t_max: f32,
-    ) -> Option<FieldHit> {
-        let mut seen = CandidateSet::default();
-        let mut best: Option<FieldHit> = None;
-        let mut limit = t_max;
-        for l in lines {
-            for &tri in self.line(l) {
-                if !seen.insert(tri) {
-                    continue;
-                }
-                if let Some(t) = self.test(tri, o, d, limit) {
-                    limit = t;
-                    best = Some(FieldHit { triangle: tri, t });
-                }
-            }
+    fn table_hit(&self, loc: &Loc, o: Vec3A, d: Vec3A, t_max: f32) -> Option<FieldHit> {
+        let (a, b) = self.nearest_run(loc);
+        let ids = &self.ids[a as usize..b as usize];
+        let first = |tri: &u32| {
+            let t = self.plane_t(*tri, o, d);
+            (t > 0.0 && t <= t_max).then_some(FieldHit { triangle: *tri, t })
+        };
+        if loc.ascending {
+            ids.iter().find_map(first)
+        } else {
+            ids.iter().rev().find_map(first)
         }
-        best
     }
 
-    fn closest_of(
+    /// [`IntersectionField::first_hit`] for each ray, in parallel over chunks of rays (the
+    /// current rayon pool); `out[i]` answers `rays[i]`. Panics if the lengths differ.
+    pub fn first_hit_batch(
         &self,
-        ids: impl Iterator<Item = u32>,
-        o: Vec3A,
-        d: Vec3A,
+        rays: &[Ray],
         t_max: f32,
-    ) -> Option<FieldHit> {
-        let mut best = None;
-        let mut limit = t_max;
-        for tri in ids {
-            if let Some(t) = self.test(tri, o, d, limit) {
-                limit = t;
-                best = Some(FieldHit { triangle: tri, t });
-            }
-        }
-        best
+        refine: Refine,
+        out: &mut [Option<FieldHit>],
+    ) {
+        assert_eq!(rays.len(), out.len(), "first_hit_batch: lengths differ");
+        out.par_chunks_mut(BATCH_CHUNK)
+            .zip(rays.par_chunks(BATCH_CHUNK))
+            .for_each(|(o, r)| {
+                for (h, ray) in o.iter_mut().zip(r) {
+                    *h = self.first_hit(ray, t_max, refine);
+                }
+            });
     }
 
     /// Whether anything is hit at `0 < t ≤ t_max`, refined with `refine` (for
     /// [`Refine::None`]: whether the nearest line has a triangle between).
     pub fn occluded_with(&self, ray: &Ray, t_max: f32, refine: Refine) -> bool {
-        let Some(loc) = self.space.locate(ray.origin, ray.dir) else {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
             return false;
         };
         let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
         match refine {
-            Refine::None => self.line(&self.space.nearest(&loc)).iter().any(|&tri| {
-                let t = self.plane_t(tri, o, d);
-                t > 0.0 && t <= t_max
-            }),
-            Refine::Nearest => self
-                .line(&self.space.nearest(&loc))
-                .iter()
-                .any(|&tri| self.test(tri, o, d, t_max).is_some()),
-            Refine::Corners => {
-                let mut lines = Vec::with_capacity(16);
-                self.space.corners(&loc, &mut lines);
-                let mut seen = CandidateSet::default();
-                lines.iter().any(|l| {
-                    self.line(l)
-                        .iter()
-                        .any(|&tri| seen.insert(tri) && self.test(tri, o, d, t_max).is_some())
+            Refine::None => {
+                let (a, b) = self.nearest_run(&loc);
+                self.ids[a as usize..b as usize].iter().any(|&tri| {
+                    let t = self.plane_t(tri, o, d);
+                    t > 0.0 && t <= t_max
                 })
+            }
+            Refine::Nearest => {
+                let mut runs = Runs::<1>::new();
+                runs.push(self.nearest_run(&loc));
+                let mut s = Search::new(o, d, t_max);
+                self.search(&loc, &runs, &mut s, true);
+                s.best.is_some()
+            }
+            Refine::Corners => {
+                let mut runs = Runs::<16>::new();
+                self.gather::<1, 16>(&loc, &mut runs);
+                let mut s = Search::new(o, d, t_max);
+                self.search(&loc, &runs, &mut s, true);
+                s.best.is_some()
             }
         }
     }
@@ -332,20 +592,27 @@ impl IntersectionField {
     /// Every hit at `t > 0` along `ray`, sorted by `t`: the cell's corner lines' triangles
     /// tested exactly (each once).
     pub fn all_hits(&self, ray: &Ray) -> Vec<FieldHit> {
-        let Some(loc) = self.space.locate(ray.origin, ray.dir) else {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
             return Vec::new();
         };
         let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
-        let mut lines = Vec::with_capacity(16);
-        self.space.corners(&loc, &mut lines);
-        let mut tris: Vec<u32> = lines.iter().flat_map(|l| self.line(l)).copied().collect();
+        let mut runs = Runs::<16>::new();
+        self.gather::<1, 16>(&loc, &mut runs);
+        let mut tris: Vec<u32> = runs.r[..runs.n]
+            .iter()
+            .flat_map(|&(a, b)| self.ids[a as usize..b as usize].iter().copied())
+            .collect();
         tris.sort_unstable();
         tris.dedup();
         let mut hits: Vec<FieldHit> = tris
             .into_iter()
             .filter_map(|tri| {
-                self.test(tri, o, d, f32::INFINITY)
-                    .map(|t| FieldHit { triangle: tri, t })
+                self.tris[tri as usize]
+                    .intersect(o, d, f32::INFINITY)
+                    .map(|h| FieldHit {
+                        triangle: tri,
+                        t: h.t,
+                    })
             })
             .collect();
         hits.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.triangle.cmp(&b.triangle)));
@@ -356,9 +623,42 @@ impl IntersectionField {
     }
 }
 
+impl Search {
+    #[inline(always)]
+    fn new(o: Vec3A, d: Vec3A, t_max: f32) -> Self {
+        Search {
+            o,
+            d,
+            best_t: t_max,
+            best: None,
+            plausible: false,
+            tested: CandidateSet::default(),
+        }
+    }
+
+    #[inline(always)]
+    fn hit(&self) -> Option<FieldHit> {
+        self.best.map(|triangle| FieldHit {
+            triangle,
+            t: self.best_t,
+        })
+    }
+}
+
 impl Occluder for IntersectionField {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.occluded_with(ray, t_max, self.occluder_refine)
+    }
+
+    fn occluded_batch(&self, rays: &[Ray], t_max: f32, out: &mut [bool]) {
+        assert_eq!(rays.len(), out.len(), "occluded_batch: lengths differ");
+        out.par_chunks_mut(BATCH_CHUNK)
+            .zip(rays.par_chunks(BATCH_CHUNK))
+            .for_each(|(o, r)| {
+                for (h, ray) in o.iter_mut().zip(r) {
+                    *h = self.occluded(ray, t_max);
+                }
+            });
     }
 }
 
@@ -366,12 +666,13 @@ impl Occluder for IntersectionField {
 /// deduplicating (and lets duplicates be retested, still correct) once full.
 struct CandidateSet {
     n: usize,
-    ids: [u32; 64],
+    ids: [u32; 32],
 }
 
 impl Default for CandidateSet {
+    #[inline(always)]
     fn default() -> Self {
-        CandidateSet { n: 0, ids: [0; 64] }
+        CandidateSet { n: 0, ids: [0; 32] }
     }
 }
 
@@ -387,5 +688,100 @@ impl CandidateSet {
             self.n += 1;
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scan::Crossing;
+    use crate::space::Slab;
+    use crate::store::encode_slice;
+
+    /// Pages wider than 64 lines use several bitmap words: on a hand-made line space with
+    /// 150-line pages and random runs, the O(1) decode equals the bake's linear decoder on
+    /// every line.
+    #[test]
+    fn multi_word_pages_decode_like_the_linear_walk() {
+        let slab = |axis: u8, n: [u32; 2]| Slab {
+            axis,
+            planes: [0, 100],
+            lo: [0, 0],
+            step: 2,
+            n,
+        };
+        let space = LineSpace {
+            origin: glam::DVec3::ZERO,
+            quantum: 1.0,
+            slabs: [slab(0, [150, 1]), slab(1, [1, 2]), slab(2, [3, 1])],
+        };
+        let mut b = IFieldBake {
+            space,
+            res: 150,
+            n_triangles: 4,
+            first_slice: 0,
+            n_slices: space.n_slices(),
+            page_runs: Vec::new(),
+            runs: Vec::new(),
+            ids: Vec::new(),
+        };
+        let mut rng = 12345u64;
+        let mut next = move || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 33) as u32
+        };
+        for s in 0..space.n_slices() {
+            let (f, _, _) = space.slice_coord(s);
+            let n = space.slabs[f as usize].n;
+            let mut lines = Vec::new();
+            let mut cur: Vec<Crossing> = Vec::new();
+            for _ in 0..n[0] * n[1] {
+                if next() % 5 == 0 {
+                    cur = (0..next() % 4)
+                        .map(|q| Crossing {
+                            triangle: next() % 4,
+                            t: f64::from(q),
+                            front: true,
+                        })
+                        .collect();
+                }
+                lines.push(cur.clone());
+            }
+            encode_slice(
+                &lines,
+                n[0] as usize,
+                &mut b.page_runs,
+                &mut b.runs,
+                &mut b.ids,
+            )
+            .unwrap();
+        }
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
+        let t = vec![[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]];
+        let f = IntersectionField::new(&b, &p, &t).unwrap();
+        assert_eq!(f.words_per_page, 3);
+        let mut checked = 0;
+        for s in &space.slabs {
+            for j in 0..s.n[1] {
+                for i in 0..s.n[0] {
+                    for m in 0..s.n[1] {
+                        for k in 0..s.n[0] {
+                            let l = LineCoord {
+                                family: s.axis,
+                                i,
+                                j,
+                                k,
+                                m,
+                            };
+                            assert_eq!(f.line(&l), &b.line(&l).unwrap()[..], "{l:?}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(checked as u64, space.n_lines());
     }
 }
