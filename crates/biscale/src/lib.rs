@@ -9,6 +9,8 @@
 //! | radiance transfer texture (eq. 4.1's B) | [`rtt`] | [`rtt::project_rtt`], [`rtt::Rtt`] |
 //! | ZH lobe fitting (eqs. 4.2, 4.7) | [`lobes`] | [`lobes::fit_lobes`], [`lobes::LobeRtt`], [`lobes::fit_zh_fixed_axes`] |
 //! | per-pixel shading (eqs. 4.3–4.6) | [`shade`] | [`shade::shade_lobes`], [`shade::shade_rtt_rotated`], [`shade::shade_normal_mapped`] |
+//! | the frame: per-vertex SHEXP `g`, `f = g ⋆ L` (eq. 4.4), per-pixel deformed frames, BTF-direct reference | [`frame`] | [`frame::shexp_visibility`], [`frame::shadowed_lighting`], [`frame::shade_pixel`], [`frame::reference_pixel`], [`frame::raytraced_visibility`] |
+//! | deforming receivers: 51×51 waving cloth, skinned meshes with cylindrical tiled UVs | [`scenes`] | [`scenes::BiscaleScene`], [`scenes::cloth_mesh`], [`scenes::cylindrical_uvs`] |
 //!
 //! # Choices where the reconstruction (design/methods/biscale.md) marks inference
 //!
@@ -35,11 +37,13 @@
 //! # What this crate does not do
 //!
 //! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
-//! path, no interreflection inside the height field. Not yet: the animated frame driver
-//! (per-vertex SHEXP `g`, `f = g ⋆ L`, rasterised cloth / skinned meshes, the `prt biscale`
-//! command and its error and timing tables); [`shade`] holds the per-pixel kernels it needs.
+//! path, no interreflection inside the height field, no rasteriser (callers rasterise and call
+//! [`frame::shade_pixel`] per covered pixel). Not yet: the `prt biscale` command and its
+//! error and timing tables, and tests of [`frame`] and [`scenes`] (written, not yet run).
 
 pub mod btf;
+pub mod frame;
 pub mod lobes;
 pub mod rtt;
+pub mod scenes;
 pub mod shade;

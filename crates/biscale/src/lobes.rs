@@ -413,3 +413,51 @@ pub fn fit_lobes(rtt: &Rtt, cfg: &FitConfig) -> (LobeRtt, FitReport) {
         },
     )
 }
+
+/// The first `n_lobes` lobes of every cell of `lobes` (fitted to `rtt`), their ZH
+/// coefficients re-solved in closed form for the kept axes ([`fit_zh_fixed_axes`]): a cheap
+/// way to shade with fewer lobes than were fitted (E is at least that of an `n_lobes` fit).
+/// Returns `lobes` unchanged when `n_lobes` is not below its count.
+///
+/// Panics if `rtt` is not the RTT `lobes` was fitted to (cell count or bands differ).
+pub fn truncate_lobes(lobes: &LobeRtt, rtt: &Rtt, n_lobes: usize) -> LobeRtt {
+    let have = lobes.n_lobes as usize;
+    let n = n_lobes.clamp(1, have.max(1));
+    if n >= have {
+        return lobes.clone();
+    }
+    assert_eq!(
+        lobes.n_cells(),
+        rtt.n_cells(),
+        "truncate_lobes: cell counts differ"
+    );
+    assert_eq!(
+        lobes.n_bands, rtt.n_bands,
+        "truncate_lobes: band counts differ"
+    );
+    let nb = lobes.n_bands as usize;
+    let n_view = rtt.view.len();
+    let cells: Vec<(Vec<[f32; 3]>, Vec<[f32; 3]>, f32)> = (0..lobes.n_cells())
+        .into_par_iter()
+        .map(|cell| {
+            let axes: Vec<Vec3> = (0..n)
+                .map(|i| Vec3::from(lobes.axes[cell * have + i]))
+                .collect();
+            let (zh, e) = fit_zh_fixed_axes(rtt.cell(cell / n_view, cell % n_view), nb, &axes);
+            (axes.iter().map(|a| a.to_array()).collect(), zh, e as f32)
+        })
+        .collect();
+    let mut out = LobeRtt {
+        n_lobes: n as u32,
+        axes: Vec::with_capacity(cells.len() * n),
+        zh: Vec::with_capacity(cells.len() * n * nb),
+        error: Vec::with_capacity(cells.len()),
+        ..lobes.clone()
+    };
+    for (a, z, e) in cells {
+        out.axes.extend(a);
+        out.zh.extend(z);
+        out.error.push(e);
+    }
+    out
+}
