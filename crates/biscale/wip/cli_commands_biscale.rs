@@ -1,0 +1,961 @@
+//! `prt biscale`: bi-scale radiance transfer (SHEXP + LDPRT, dissertation §4.2) on a
+//! deforming object, as glue around `prt_biscale::{frame, scenes}`: flags → scene, material
+//! and lighting → per frame: pose, per-vertex SHEXP visibility `g` and `f = g ⋆ L`,
+//! rasterisation, per-pixel shading (eq. 4.5 lobes, eq. 4.6 normal map, or the full RTT
+//! rotation) → PNG frames, APNG, strip, CSVs and `summary.md` (the style of `prt shexp`).
+//!
+//! At `--truth-frames` frames the same view is also shaded, at `1/--truth-scale` size, by
+//! every path and by the BTF-direct reference (quadrature over the BTF's light bins against
+//! the environment map, ray-cast visibility through `prt-accel` against the true geometry),
+//! and with the macro visibility ray-traced instead of SHEXP; the error table separates
+//! lobe-fitting error, SHEXP error and SH truncation.
+//!
+//! The pipeline ([`Pipeline`]) is shared with `prt bench biscale`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use glam::Vec3;
+use prt_biscale::btf::Btf;
+use prt_biscale::frame::{
+    Material, ShadePath, VertexLighting, raytraced_visibility, reference_pixel, shade_pixel,
+    shadowed_lighting, shexp_visibility,
+};
+use prt_biscale::scenes::{BiscaleScene, ClothConfig, PosedFrame, cylindrical_uvs, sphere_mesh};
+use prt_render::{Background, GBuffer, RasterConfig, frame_bounds_from, rasterize, tone_map};
+use prt_scene::{Camera, EnvironmentMap, RgbImage, TriangleMesh};
+use prt_sh::{ExpMethod, ShLight, Shexp};
+use rayon::prelude::*;
+
+use super::common;
+
+/// The SHEXP exponentiation of the frames (HYB, the demo's default).
+pub const EXP_METHOD: ExpMethod = ExpMethod::Hyb { threshold: 0.25 };
+
+/// Tiles of the BTF around a mesh given cylindrical UVs.
+const TILES_AROUND: u32 = 8;
+
+/// The `--path` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PathArg {
+    /// Eq. 4.5: ZH lobes of the RTT rotated by the deformed frame (SHEXP + LDPRT).
+    Rtt,
+    /// The full RTT with an exact SH rotation per pixel (no lobes; slow reference).
+    RttRotation,
+    /// Eq. 4.6: normal-mapped Lambertian BRDF (cheaper).
+    NormalMap,
+}
+
+impl PathArg {
+    fn path(self) -> ShadePath {
+        match self {
+            PathArg::Rtt => ShadePath::Lobes,
+            PathArg::RttRotation => ShadePath::RttRotation,
+            PathArg::NormalMap => ShadePath::NormalMap,
+        }
+    }
+}
+
+/// Arguments of `prt biscale`.
+#[derive(clap::Args, Debug)]
+#[command(
+    long_about = "Renders bi-scale radiance transfer (SHEXP macro shadows + LDPRT lobes of a \
+radiance transfer texture, dissertation §4.2) on a deforming object: per vertex the SHEXP visibility \
+of the blocker spheres times the environment's SH lighting, per pixel the RTT's ZH lobes rotated by \
+the deformed tangent frame (or a normal-mapped BRDF, or the full RTT rotated exactly). Writes PNG \
+frames, an APNG, a comparison strip, timings and an error table against a BTF-direct ray-traced \
+reference into --out (missing, empty, or an earlier prt biscale output; otherwise --force)."
+)]
+pub struct Args {
+    /// Scene: `cloth` (51×51 waving grid under a circling sphere), `bending` (the skinned
+    /// elephant of the SHEXP demo), or a mesh file (OBJ/PLY/OFF/glTF) bent by a skinned
+    /// bone chain and shadowing itself through fitted spheres.
+    #[arg(long, default_value = "cloth")]
+    pub scene: String,
+    /// Environment map (lat-long EXR or HDR); default: the built-in `studio_512x256.exr`.
+    #[arg(long)]
+    pub env: Option<PathBuf>,
+    /// RTT archive with lobes (`prt btf fit`).
+    #[arg(long)]
+    pub rtt: PathBuf,
+    /// BTF archive for the reference (default: the `btf` the RTT was fitted from, if it
+    /// exists; no reference otherwise).
+    #[arg(long)]
+    pub btf: Option<PathBuf>,
+    /// Frames, evenly spaced over one period of the motion (1..=10000).
+    #[arg(long, default_value_t = 24, value_parser = common::in_range(1usize, 10_000))]
+    pub frames: usize,
+    /// Lobes used per texel (1..=the file's count; fewer lobes keep the first ones and
+    /// re-solve their ZH coefficients). Default: all.
+    #[arg(long, value_parser = common::in_range(1usize, prt_biscale::lobes::MAX_LOBES))]
+    pub lobes: Option<usize>,
+    /// Shading path of the frames.
+    #[arg(long, value_enum, default_value = "rtt")]
+    pub path: PathArg,
+    /// Image width in pixels (16..=4096).
+    #[arg(long, default_value_t = 640, value_parser = common::in_range(16u32, 4096))]
+    pub width: u32,
+    /// Image height in pixels (16..=4096).
+    #[arg(long, default_value_t = 480, value_parser = common::in_range(16u32, 4096))]
+    pub height: u32,
+    /// Blocker spheres fitted to a deforming mesh (bending or FILE; 1..=256).
+    #[arg(long, default_value_t = 32, value_parser = common::in_range(1usize, 256))]
+    pub spheres: usize,
+    /// Frames measured against the reference (0..=--frames, at most 16).
+    #[arg(long, default_value_t = 1, value_parser = common::in_range(0usize, 16))]
+    pub truth_frames: usize,
+    /// The reference images are 1/N of the frame size per axis (1..=16).
+    #[arg(long, default_value_t = 4, value_parser = common::in_range(1u32, 16))]
+    pub truth_scale: u32,
+    /// Stratified directions per BTF light bin and axis in the reference (1..=8).
+    #[arg(long, default_value_t = 2, value_parser = common::in_range(1u32, 8))]
+    pub truth_sub: u32,
+    /// Rays per vertex of the ray-traced SH visibility (16..=65536).
+    #[arg(long, default_value_t = 512, value_parser = common::in_range(16usize, 65_536))]
+    pub vis_samples: usize,
+    /// Exposure in stops (finite); default: the 95th percentile of frame 0 maps to 0.9.
+    #[arg(long, value_parser = common::finite, allow_hyphen_values = true)]
+    pub exposure: Option<f32>,
+    /// Frames per second of `animation.png` (1..=1000).
+    #[arg(long, default_value_t = 12, value_parser = common::in_range(1u16, 1000))]
+    pub fps: u16,
+    /// Write into a non-empty folder that is not an earlier `prt biscale` output.
+    #[arg(long)]
+    pub force: bool,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Builds the scene named by `--scene` (`cloth`, `bending` or a mesh file).
+pub fn build_scene(name: &str, n_spheres: usize) -> anyhow::Result<(String, BiscaleScene)> {
+    if name == "cloth" {
+        return Ok((
+            "cloth 51x51".into(),
+            BiscaleScene::Cloth(ClothConfig::default()),
+        ));
+    }
+    let (label, mesh) = if name == "bending" {
+        let (path, bytes) = super::shexp::asset("meshes/elephant.off")?;
+        let mesh = prt_io::load_mesh_from_bytes(
+            &bytes,
+            prt_io::MeshFormat::Off,
+            &path,
+            &Default::default(),
+        )
+        .with_context(|| format!("loading {}", path.display()))?;
+        ("bending elephant".to_string(), mesh)
+    } else {
+        let path = Path::new(name);
+        if !path.exists() {
+            bail!("--scene {name:?}: not cloth, bending, or an existing mesh file");
+        }
+        (
+            path.file_stem()
+                .map_or("mesh".into(), |s| s.to_string_lossy().into_owned()),
+            common::load_mesh(path)?,
+        )
+    };
+    if mesh.triangles.is_empty() {
+        bail!("--scene {name}: the mesh has no triangles");
+    }
+    let mesh = cylindrical_uvs(&mesh, TILES_AROUND);
+    let scene = prt_deform::bending(&label, &mesh, &prt_deform::BendConfig::default());
+    let rest = &scene.objects[0].mesh;
+    let (spheres, _) = prt_shexp::demo::fit_blocker_spheres(rest, n_spheres)
+        .with_context(|| format!("fitting {n_spheres} blocker spheres to {label}"))?;
+    let s = BiscaleScene::object(&scene, &spheres).context("the scene has no object")?;
+    Ok((
+        format!(
+            "{label} ({} vertices, {} spheres)",
+            rest.n_vertices(),
+            spheres.len()
+        ),
+        s,
+    ))
+}
+
+/// Loads an RTT with lobes (`prt btf fit`), optionally keeping fewer lobes; returns the
+/// material and the archive's source parameters.
+pub fn load_material(
+    path: &Path,
+    lobes: Option<usize>,
+) -> anyhow::Result<(Material, Vec<(String, String)>)> {
+    let (rtt, fitted, src) = prt_io::btf::read_rtt(path)?;
+    let Some(fitted) = fitted else {
+        bail!(
+            "{}: the rtt archive has no lobes; fit them with prt btf fit",
+            path.display()
+        );
+    };
+    if let Some(n) = lobes
+        && n > fitted.n_lobes as usize
+    {
+        bail!(
+            "--lobes {n}: {} has only {} lobes per texel",
+            path.display(),
+            fitted.n_lobes
+        );
+    }
+    let fitted = match lobes {
+        Some(n) => prt_biscale::lobes::truncate_lobes(&fitted, &rtt, n),
+        None => fitted,
+    };
+    let material =
+        Material::new(rtt, fitted).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok((material, src))
+}
+
+/// The environment of `--env`, or the built-in studio map.
+pub fn load_env(env: Option<&Path>) -> anyhow::Result<(PathBuf, EnvironmentMap)> {
+    match env {
+        Some(p) => Ok((
+            p.to_path_buf(),
+            common::load_environment(p, prt_io::Layout::Auto)?,
+        )),
+        None => {
+            let (path, bytes) = super::shexp::asset("env/studio_512x256.exr")?;
+            let (map, _) = prt_io::load_environment_from_bytes(&bytes, &path, &Default::default())
+                .with_context(|| format!("loading {}", path.display()))?;
+            common::check_environment(&map, &path)?;
+            Ok((path, map))
+        }
+    }
+}
+
+/// Milliseconds of one frame's stages.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageMs {
+    /// Posing the mesh, tangents, spheres.
+    pub pose: f64,
+    /// SHEXP visibility and `f = g ⋆ L` per vertex.
+    pub vertex: f64,
+    /// Rasterisation.
+    pub raster: f64,
+    /// Per-pixel shading.
+    pub shade: f64,
+}
+
+impl StageMs {
+    /// The whole frame.
+    pub fn total(&self) -> f64 {
+        self.pose + self.vertex + self.raster + self.shade
+    }
+}
+
+/// Everything a frame needs: scene, material, lighting and SHEXP tables.
+pub struct Pipeline {
+    /// The deforming receiver and its blockers.
+    pub scene: BiscaleScene,
+    /// The bi-scale material.
+    pub material: Material,
+    /// The environment map.
+    pub env: EnvironmentMap,
+    /// Its SH projection at the material's bands.
+    pub light: ShLight,
+    /// SHEXP tables.
+    pub shexp: Shexp,
+    /// The environment seen behind the object, per camera and size (computed once).
+    background: std::sync::Mutex<Option<(Camera, u32, u32, Vec<[f32; 3]>)>>,
+}
+
+/// One posed, lit frame.
+pub struct LitFrame {
+    /// The geometry.
+    pub posed: PosedFrame,
+    /// The receiver and the drawn spheres, merged (receiver triangles first).
+    pub mesh: TriangleMesh,
+    /// `f = g ⋆ L` at the receiver's vertices.
+    pub lighting: VertexLighting,
+    /// Colours of the drawn spheres' vertices (unshadowed Lambert, albedo 0.6).
+    pub sphere_colors: Vec<[f32; 3]>,
+    /// Stage timings so far.
+    pub ms: StageMs,
+}
+
+impl Pipeline {
+    /// Builds the lighting and tables for `material`'s bands.
+    pub fn new(
+        scene: BiscaleScene,
+        material: Material,
+        env: EnvironmentMap,
+        env_path: &Path,
+    ) -> anyhow::Result<Pipeline> {
+        let nb = material.n_bands();
+        let light = common::project_sh(&env, nb, env_path)?;
+        Ok(Pipeline {
+            scene,
+            material,
+            env,
+            light,
+            shexp: Shexp::new(nb),
+            background: std::sync::Mutex::new(None),
+        })
+    }
+
+    /// Poses the scene at `t` and computes the per-vertex lighting (SHEXP).
+    pub fn light_frame(&self, t: f32) -> LitFrame {
+        let t0 = Instant::now();
+        let posed = self.scene.pose(t);
+        let mut mesh = posed.receiver.clone();
+        let mut sphere_colors = Vec::new();
+        for s in &posed.drawn_spheres {
+            let sm = sphere_mesh(s, 32, 16);
+            sphere_colors.extend(sm.normals.iter().map(|n| self.unshadowed(*n, 0.6)));
+            let (uvs, tangents) = (mesh.uvs.take(), mesh.tangents.take());
+            let nv = mesh.positions.len();
+            mesh.append(&sm);
+            // Keep the receiver's UVs and tangents (the spheres' are unused).
+            mesh.uvs = uvs.map(|mut u| {
+                u.resize(mesh.positions.len(), glam::Vec2::ZERO);
+                u
+            });
+            mesh.tangents = tangents.map(|mut t| {
+                t.resize(mesh.positions.len(), glam::Vec4::X);
+                t
+            });
+            debug_assert!(mesh.positions.len() > nv);
+        }
+        let pose = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let g = shexp_visibility(
+            &self.shexp,
+            EXP_METHOD,
+            &posed.receiver.positions,
+            &posed.receiver.normals,
+            &posed.spheres,
+        );
+        let lighting = shadowed_lighting(&self.shexp.tensor, &self.light, &g);
+        let vertex = t1.elapsed().as_secs_f64() * 1e3;
+        LitFrame {
+            posed,
+            mesh,
+            lighting,
+            sphere_colors,
+            ms: StageMs {
+                pose,
+                vertex,
+                ..StageMs::default()
+            },
+        }
+    }
+
+    /// Unshadowed Lambertian radiance of albedo `a` about normal `n`.
+    fn unshadowed(&self, n: Vec3, a: f32) -> [f32; 3] {
+        let mut scratch = [0.0f32; 64];
+        let f = self.light.channels();
+        prt_biscale::shade::shade_normal_mapped(
+            [a; 3],
+            n.normalize_or(Vec3::Y),
+            &self.material.cosine_zh,
+            [&f[0], &f[1], &f[2]],
+            &mut scratch,
+        )
+        .map(|x| x.max(0.0))
+    }
+
+    /// Shades `gbuffer` of `frame` by `shader` for receiver pixels (spheres: their colour;
+    /// empty pixels: the environment, or black with `env_behind` false).
+    fn shade_gbuffer(
+        &self,
+        frame: &LitFrame,
+        gbuffer: &GBuffer,
+        config: &RasterConfig,
+        env_behind: bool,
+        shader: &(dyn Fn(usize, [f32; 3]) -> [f32; 3] + Sync),
+    ) -> RgbImage {
+        let n_rec = frame.posed.receiver.triangles.len();
+        let bg = if env_behind {
+            Background::Environment(&self.env)
+        } else {
+            Background::Constant([0.0; 3])
+        };
+        let colors = &frame.sphere_colors;
+        let nv = frame.posed.receiver.positions.len();
+        prt_render::shade(gbuffer, &frame.mesh, None, config, &bg, &|fr| {
+            let tri = fr.triangle_idx as usize;
+            if tri < n_rec {
+                shader(tri, fr.bary)
+            } else {
+                let mut c = [0.0f32; 3];
+                for (v, w) in fr.vertices.iter().zip(fr.bary) {
+                    let col = colors[*v as usize - nv];
+                    for k in 0..3 {
+                        c[k] += w * col[k];
+                    }
+                }
+                c
+            }
+        })
+    }
+
+    /// Rasterises and shades `frame` by `path` at `width × height` (linear radiance).
+    pub fn render(
+        &self,
+        frame: &mut LitFrame,
+        path: ShadePath,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+    ) -> RgbImage {
+        let config = RasterConfig {
+            width,
+            height,
+            camera: *camera,
+            ..RasterConfig::default()
+        };
+        let t0 = Instant::now();
+        let gbuffer = rasterize(&frame.mesh, &config);
+        frame.ms.raster = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let (m, l, eye) = (&self.material, &frame.lighting, camera.eye);
+        let rec = &frame.posed.receiver;
+        let mut image = self.shade_gbuffer(frame, &gbuffer, &config, false, &|tri, bary| {
+            shade_pixel(m, path, rec, l, tri, bary, eye)
+        });
+        // The environment behind: looked up once per camera (it does not move).
+        let mut cache = self.background.lock().unwrap_or_else(|e| e.into_inner());
+        if !matches!(&*cache, Some((c, w, h, _)) if *c == *camera && *w == width && *h == height) {
+            let rig = prt_render::CameraRig::new(camera, width, height);
+            let bg = (0..width * height)
+                .into_par_iter()
+                .map(|k| {
+                    let p = glam::Vec2::new((k % width) as f32 + 0.5, (k / width) as f32 + 0.5);
+                    prt_envmap::sample_bilinear(&self.env, rig.ray_dir(p))
+                })
+                .collect();
+            *cache = Some((*camera, width, height, bg));
+        }
+        if let Some((_, _, _, bg)) = &*cache {
+            for ((px, s), b) in image.texels.iter_mut().zip(&gbuffer.samples).zip(bg) {
+                if s.is_none() {
+                    *px = *b;
+                }
+            }
+        }
+        frame.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
+        image
+    }
+
+    /// The camera framing the first frame's receiver and drawn spheres.
+    pub fn camera(&self, frame: &LitFrame, width: u32, height: u32) -> Camera {
+        let (lo, hi) = frame.mesh.bounding_box().unwrap_or((-Vec3::ONE, Vec3::ONE));
+        let from = match self.scene {
+            BiscaleScene::Cloth(_) => Vec3::new(0.0, 1.0, 1.1),
+            BiscaleScene::Object { .. } => Vec3::new(0.35, 0.35, 1.0),
+        };
+        frame_bounds_from((lo, hi), 40.0, width as f32 / height as f32, from)
+    }
+}
+
+/// Error of `a` against `b` over the covered pixels: relative RMS, mean and max absolute.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ErrorStats {
+    /// `√(Σ‖a−b‖² / Σ‖b‖²)`.
+    pub rel_rms: f64,
+    /// Mean of `|a−b|` over pixels and channels (radiance units).
+    pub mean_abs: f64,
+    /// Largest `|a−b|`.
+    pub max_abs: f64,
+    /// Mean of `b` (for scale).
+    pub mean_ref: f64,
+}
+
+/// [`ErrorStats`] of `a` against `b` over the pixels where `mask` holds.
+pub fn error_stats(a: &[[f32; 3]], b: &[[f32; 3]], mask: &[bool]) -> ErrorStats {
+    let (mut se, mut sr, mut sa, mut mx, mut mr, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0.0, 0usize);
+    for ((x, y), m) in a.iter().zip(b).zip(mask) {
+        if !*m {
+            continue;
+        }
+        for c in 0..3 {
+            let d = (x[c] - y[c]) as f64;
+            se += d * d;
+            sr += (y[c] as f64).powi(2);
+            sa += d.abs();
+            mx = mx.max(d.abs());
+            mr += y[c] as f64;
+            n += 3;
+        }
+    }
+    let n = n.max(1) as f64;
+    ErrorStats {
+        rel_rms: (se / sr.max(1e-30)).sqrt(),
+        mean_abs: sa / n,
+        max_abs: mx,
+        mean_ref: mr / n,
+    }
+}
+
+/// The truth images of one frame (receiver pixels only; others zero), at reduced size.
+pub struct TruthImages {
+    /// Width, height.
+    pub size: (u32, u32),
+    /// Whether each pixel shows the receiver.
+    pub mask: Vec<bool>,
+    /// (name, image) pairs: `rtt-lobes`, `rtt-rotation`, `normal-map` (SHEXP `f`),
+    /// `rtt-rotation-raytraced-g` and `reference`.
+    pub images: Vec<(String, Vec<[f32; 3]>)>,
+    /// Seconds spent.
+    pub seconds: f64,
+}
+
+/// The error-table rows: (what, compared, against).
+pub const ERROR_ROWS: [(&str, &str, &str); 6] = [
+    (
+        "lobe fitting (eq. 4.5 vs full RTT rotation, both SHEXP g)",
+        "rtt-lobes",
+        "rtt-rotation",
+    ),
+    (
+        "macro visibility: SHEXP g vs ray-traced g (full RTT)",
+        "rtt-rotation",
+        "rtt-rotation-raytraced-g",
+    ),
+    (
+        "SH truncation: full RTT, ray-traced g vs BTF reference",
+        "rtt-rotation-raytraced-g",
+        "reference",
+    ),
+    (
+        "total, RTT lobes path vs BTF reference",
+        "rtt-lobes",
+        "reference",
+    ),
+    (
+        "total, full RTT rotation vs BTF reference",
+        "rtt-rotation",
+        "reference",
+    ),
+    (
+        "total, normal-map path (eq. 4.6) vs BTF reference",
+        "normal-map",
+        "reference",
+    ),
+];
+
+impl Pipeline {
+    /// Shades `frame` by every path, with ray-traced `g`, and by the BTF reference, at
+    /// `width × height`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn truth(
+        &self,
+        frame: &LitFrame,
+        btf: &Btf,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+        vis_samples: usize,
+        sub: u32,
+    ) -> anyhow::Result<TruthImages> {
+        let t0 = Instant::now();
+        let config = RasterConfig {
+            width,
+            height,
+            camera: *camera,
+            ..RasterConfig::default()
+        };
+        let gbuffer = rasterize(&frame.mesh, &config);
+        let n_rec = frame.posed.receiver.triangles.len() as u32;
+        let mask: Vec<bool> = gbuffer
+            .samples
+            .iter()
+            .map(|s| s.is_some_and(|c| c.triangle_idx < n_rec))
+            .collect();
+        let tt = &frame.posed.truth_triangles;
+        let accel = prt_accel::Bvh::build(
+            &prt_accel::Geometry {
+                positions: &tt.positions,
+                triangles: &tt.triangles,
+                spheres: &frame.posed.truth_spheres,
+            },
+            prt_accel::Backend::Obvhs,
+        )
+        .context("building the reference's ray-casting structure")?;
+        let offset = tt.ray_offset();
+        let rec = &frame.posed.receiver;
+        let g = raytraced_visibility(
+            self.material.n_bands(),
+            &rec.positions,
+            &rec.normals,
+            &accel,
+            offset,
+            vis_samples,
+        );
+        let traced = shadowed_lighting(&self.shexp.tensor, &self.light, &g);
+        let eye = camera.eye;
+        let m = &self.material;
+        let per_pixel = |f: &(dyn Fn(usize, [f32; 3]) -> [f32; 3] + Sync)| -> Vec<[f32; 3]> {
+            gbuffer
+                .samples
+                .par_iter()
+                .map(|s| match s {
+                    Some(c) if c.triangle_idx < n_rec => f(c.triangle_idx as usize, c.bary),
+                    _ => [0.0; 3],
+                })
+                .collect()
+        };
+        let mut images = Vec::new();
+        for path in ShadePath::ALL {
+            let l = &frame.lighting;
+            images.push((
+                path.name().to_string(),
+                per_pixel(&|tri, bary| shade_pixel(m, path, rec, l, tri, bary, eye)),
+            ));
+        }
+        images.push((
+            "rtt-rotation-raytraced-g".into(),
+            per_pixel(&|tri, bary| {
+                shade_pixel(m, ShadePath::RttRotation, rec, &traced, tri, bary, eye)
+            }),
+        ));
+        images.push((
+            "reference".into(),
+            per_pixel(&|tri, bary| {
+                reference_pixel(btf, rec, tri, bary, eye, &self.env, &accel, offset, sub)
+            }),
+        ));
+        Ok(TruthImages {
+            size: (width, height),
+            mask,
+            images,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+impl TruthImages {
+    /// The image named `name`.
+    pub fn get(&self, name: &str) -> &[[f32; 3]] {
+        self.images
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(&[][..], |(_, i)| i.as_slice())
+    }
+
+    /// The rows of [`ERROR_ROWS`].
+    pub fn errors(&self) -> Vec<(&'static str, ErrorStats)> {
+        ERROR_ROWS
+            .iter()
+            .map(|(what, a, b)| (*what, error_stats(self.get(a), self.get(b), &self.mask)))
+            .collect()
+    }
+}
+
+/// The output folder may be written: missing, empty, an earlier `prt biscale` output, or
+/// anything with `--force`.
+fn check_out(path: &Path, force: bool) -> anyhow::Result<()> {
+    if force || !path.exists() {
+        return Ok(());
+    }
+    if !path.is_dir() {
+        bail!("--out {} exists and is not a folder", path.display());
+    }
+    let empty = std::fs::read_dir(path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(Result::ok)
+        .all(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".prt-shexp-staging-")
+        });
+    let earlier = std::fs::read_to_string(path.join("summary.md"))
+        .is_ok_and(|s| s.starts_with("# prt biscale"));
+    if !empty && !earlier {
+        bail!(
+            "--out {} is not empty and is not an earlier prt biscale output; pass --force to \
+             write into it (only prt biscale's own file names are replaced)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// The BTF of the reference: `--btf`, else the RTT's source `btf` if it exists.
+fn reference_btf(
+    args: &Args,
+    src: &[(String, String)],
+    material: &Material,
+) -> anyhow::Result<Option<(PathBuf, Btf)>> {
+    let path = match &args.btf {
+        Some(p) => p.clone(),
+        None => match src.iter().find(|(k, _)| k == "btf") {
+            Some((_, p)) if Path::new(p).exists() => PathBuf::from(p),
+            Some((_, p)) => {
+                eprintln!("reference: the rtt's btf {p} is not there (pass --btf); no error table");
+                return Ok(None);
+            }
+            None => return Ok(None),
+        },
+    };
+    let (btf, _) = prt_io::btf::read_btf(&path)?;
+    let r = &material.rtt;
+    if (btf.res_u, btf.res_v, btf.view) != (r.res_u, r.res_v, r.view) {
+        bail!(
+            "--btf {}: {}x{} texels, views {}, but the rtt has {}x{}, views {}",
+            path.display(),
+            btf.res_u,
+            btf.res_v,
+            btf.view.label(),
+            r.res_u,
+            r.res_v,
+            r.view.label()
+        );
+    }
+    Ok(Some((path, btf)))
+}
+
+fn image_of(size: (u32, u32), texels: &[[f32; 3]]) -> RgbImage {
+    RgbImage {
+        width: size.0,
+        height: size.1,
+        texels: texels.to_vec(),
+    }
+}
+
+/// Exposure in stops that maps the 95th percentile of the luminance of `px` to 0.9.
+fn auto_exposure(px: &[[f32; 3]]) -> f32 {
+    let mut lum: Vec<f32> = px
+        .iter()
+        .map(|c| prt_scene::luminance(*c))
+        .filter(|l| *l > 0.0)
+        .collect();
+    lum.sort_by(f32::total_cmp);
+    let p95 = lum.get(lum.len() * 95 / 100).copied().unwrap_or(1.0);
+    (0.9 / p95.max(1e-6)).log2()
+}
+
+/// Runs `prt biscale`.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if args.truth_frames > args.frames {
+        bail!(
+            "--truth-frames ({}) must not exceed --frames ({})",
+            args.truth_frames,
+            args.frames
+        );
+    }
+    check_out(&args.out, args.force)?;
+    let t_setup = Instant::now();
+    let (material, src) = load_material(&args.rtt, args.lobes)?;
+    let btf = reference_btf(args, &src, &material)?;
+    let (env_path, env) = load_env(args.env.as_deref())?;
+    let (scene_label, scene) = build_scene(&args.scene, args.spheres)?;
+    let pipe = Pipeline::new(scene, material, env, &env_path)?;
+    let setup_s = t_setup.elapsed().as_secs_f64();
+    eprintln!(
+        "scene {scene_label}; rtt {}x{} texels, {} views, {} bands, {} lobes; setup {setup_s:.2} s",
+        pipe.material.rtt.res_u,
+        pipe.material.rtt.res_v,
+        pipe.material.rtt.view.len(),
+        pipe.material.n_bands(),
+        pipe.material.lobes.n_lobes
+    );
+    let out = super::shexp_out::OutputDir::check(&args.out, true)?.begin()?;
+    let result = frames(
+        args,
+        &pipe,
+        btf.as_ref(),
+        &out,
+        &scene_label,
+        &env_path,
+        setup_s,
+    );
+    out.finish(result)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn frames(
+    args: &Args,
+    pipe: &Pipeline,
+    btf: Option<&(PathBuf, Btf)>,
+    out: &super::shexp_out::Staging,
+    scene_label: &str,
+    env_path: &Path,
+    setup_s: f64,
+) -> anyhow::Result<()> {
+    let path = args.path.path();
+    let period = pipe.scene.period();
+    let truth_at: Vec<usize> = (0..args.truth_frames)
+        .map(|k| k * args.frames / args.truth_frames.max(1))
+        .collect();
+    let mut camera = None;
+    let mut exposure = args.exposure;
+    let mut images = Vec::new();
+    let mut stages = Vec::new();
+    let mut timings = String::from("frame,t_s,pose_ms,vertex_ms,raster_ms,shade_ms,total_ms\n");
+    let mut truths: Vec<(usize, TruthImages)> = Vec::new();
+    let bar = common::progress_bar("frames", args.frames as u64);
+    for k in 0..args.frames {
+        let t = period * k as f32 / args.frames as f32;
+        let mut frame = pipe.light_frame(t);
+        let cam = *camera.get_or_insert_with(|| pipe.camera(&frame, args.width, args.height));
+        let img = pipe.render(&mut frame, path, &cam, args.width, args.height);
+        let ev = *exposure.get_or_insert_with(|| auto_exposure(&img.texels));
+        out.write_png(&format!("frame_{k:04}.png"), &tone_map(&img, ev, 4.0))?;
+        images.push(tone_map(&img, ev, 4.0));
+        let ms = frame.ms;
+        timings.push_str(&format!(
+            "{k},{t:.4},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
+            ms.pose,
+            ms.vertex,
+            ms.raster,
+            ms.shade,
+            ms.total()
+        ));
+        stages.push(ms);
+        if let (true, Some((_, btf))) = (truth_at.contains(&k), btf) {
+            bar.suspend(|| eprintln!("  frame {k}: reference"));
+            let s = args.truth_scale;
+            let tr = pipe.truth(
+                &frame,
+                btf,
+                &cam,
+                (args.width / s).max(8),
+                (args.height / s).max(8),
+                args.vis_samples,
+                args.truth_sub,
+            )?;
+            truths.push((k, tr));
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let views: Vec<prt_io::ImageView> = images.iter().map(Into::into).collect();
+    out.write_apng("animation.png", &views, args.fps)?;
+    drop(views);
+    let ev = exposure.unwrap_or(0.0);
+    if let Some((_, tr)) = truths.first() {
+        let mut panels: Vec<RgbImage> = ["rtt-lobes", "rtt-rotation", "normal-map", "reference"]
+            .iter()
+            .map(|n| tone_map(&image_of(tr.size, tr.get(n)), ev, 4.0))
+            .collect();
+        let diff: Vec<[f32; 3]> = tr
+            .get("rtt-lobes")
+            .iter()
+            .zip(tr.get("reference"))
+            .map(|(a, b)| {
+                let d = (0..3).map(|c| (a[c] - b[c]).abs()).fold(0.0f32, f32::max);
+                [d * 4.0; 3]
+            })
+            .collect();
+        panels.push(tone_map(&image_of(tr.size, &diff), ev, 4.0));
+        out.write_png("strip.png", &prt_shexp::demo::side_by_side(&panels))?;
+    }
+    let mut acc = String::from("frame,error,compared,against,rel_rms,mean_abs,max_abs,mean_ref\n");
+    for (k, tr) in &truths {
+        for ((what, e), (_, a, b)) in tr.errors().iter().zip(ERROR_ROWS) {
+            acc.push_str(&format!(
+                "{k},\"{what}\",{a},{b},{:.6},{:.6},{:.6},{:.6}\n",
+                e.rel_rms, e.mean_abs, e.max_abs, e.mean_ref
+            ));
+        }
+    }
+    out.write_text("timings.csv", &timings)?;
+    out.write_text("accuracy.csv", &acc)?;
+    let md = summary(
+        args,
+        pipe,
+        btf,
+        scene_label,
+        env_path,
+        setup_s,
+        &stages,
+        &truths,
+    );
+    out.write_text("summary.md", &md)?;
+    println!("{md}");
+    Ok(())
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summary(
+    args: &Args,
+    pipe: &Pipeline,
+    btf: Option<&(PathBuf, Btf)>,
+    scene_label: &str,
+    env_path: &Path,
+    setup_s: f64,
+    stages: &[StageMs],
+    truths: &[(usize, TruthImages)],
+) -> String {
+    let m = &pipe.material;
+    let mut s = String::from("# prt biscale\n\n");
+    s.push_str(&format!(
+        "- scene: {scene_label}; {} frames at {}x{}, path `{}`\n",
+        args.frames,
+        args.width,
+        args.height,
+        args.path.path().name()
+    ));
+    s.push_str(&format!(
+        "- material: {} ({}x{} texels, {} view bins, {} bands, {} lobes, mean lobe E/cell {:.3e})\n",
+        args.rtt.display(),
+        m.rtt.res_u,
+        m.rtt.res_v,
+        m.rtt.view.len(),
+        m.n_bands(),
+        m.lobes.n_lobes,
+        m.lobes.error.iter().map(|&e| e as f64).sum::<f64>() / m.lobes.error.len().max(1) as f64
+    ));
+    s.push_str(&format!(
+        "- environment: {}; SHEXP HYB, {} threads; setup {setup_s:.2} s\n\n",
+        env_path.display(),
+        rayon::current_num_threads()
+    ));
+    s.push_str("## Timing (median per frame, ms)\n\n| pose | per-vertex g, f = g ⋆ L | raster | per-pixel shade | total | frames/s |\n|---|---|---|---|---|---|\n");
+    let med = |f: fn(&StageMs) -> f64| median(stages.iter().map(f).collect());
+    let total = med(StageMs::total);
+    s.push_str(&format!(
+        "| {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} |\n\n",
+        med(|m| m.pose),
+        med(|m| m.vertex),
+        med(|m| m.raster),
+        med(|m| m.shade),
+        total,
+        1e3 / total.max(1e-9)
+    ));
+    s.push_str("Frame rates beside the dissertation: `prt bench biscale`.\n\n## Error against the BTF reference\n\n");
+    match btf {
+        None => s.push_str("No reference: pass `--btf` (the BTF the RTT was fitted from).\n"),
+        Some((p, _)) => {
+            s.push_str(&format!(
+                "Reference: {} directly, {}×{} stratified directions per light bin, environment map \
+                 looked up per direction, visibility ray-cast against the true geometry (the receiver's \
+                 triangles{}); ray-traced g from {} rays per vertex. Images at 1/{} size; relative RMS \
+                 over receiver pixels.\n\n",
+                p.display(),
+                args.truth_sub,
+                args.truth_sub,
+                if matches!(pipe.scene, BiscaleScene::Cloth(_)) { " and the sphere" } else { "" },
+                args.vis_samples,
+                args.truth_scale
+            ));
+            s.push_str("| frame | error | rel. RMS | mean abs | max abs | mean reference |\n|---|---|---|---|---|---|\n");
+            for (k, tr) in truths {
+                for (what, e) in tr.errors() {
+                    s.push_str(&format!(
+                        "| {k} | {what} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+                        e.rel_rms, e.mean_abs, e.max_abs, e.mean_ref
+                    ));
+                }
+            }
+            if let Some((_, tr)) = truths.first() {
+                s.push_str(&format!(
+                    "\nReference time {:.1} s. `strip.png`: RTT lobes | full RTT rotation | normal map | \
+                     BTF reference | 4 × |lobes − reference|.\n",
+                    tr.seconds
+                ));
+            }
+        }
+    }
+    s
+}
