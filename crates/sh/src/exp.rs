@@ -319,7 +319,7 @@ impl ExpMethod {
 }
 
 /// Everything SHEXP needs for one band count: the triple-product tensor, the log-cap
-/// table and the OL table.
+/// table (and its polynomial form) and the OL table.
 #[derive(Clone, Debug)]
 pub struct Shexp {
     /// Γ for products and squarings.
@@ -328,6 +328,10 @@ pub struct Shexp {
     pub log_table: LogCapTable,
     /// OL's `a`, `b` by `‖f̂‖`.
     pub ol_table: OlTable,
+    /// The same log as `log_table`, as piecewise polynomials in `1 − cos α` for SIMD
+    /// kernels with register permutes ([`crate::LogCapPoly`]); `None` if it could not be
+    /// built for this band count.
+    pub log_poly: Option<crate::LogCapPoly>,
 }
 
 impl Shexp {
@@ -342,10 +346,12 @@ impl Shexp {
         let tensor = TripleProduct::new(n_bands);
         let log_table = LogCapTable::build(&tensor, n_samples, LOG_EPSILON);
         let ol_table = OlTable::build(&tensor, &log_table, n_samples);
+        let log_poly = crate::LogCapPoly::build(&tensor, LOG_EPSILON);
         Shexp {
             tensor,
             log_table,
             ol_table,
+            log_poly,
         }
     }
 

@@ -40,7 +40,7 @@
 //! | zonal harmonics, windows | [`zonal`] | [`cap_visibility_zh`], [`clamped_cosine_zh`], [`phong_lobe_zh`], [`Window`] |
 //! | triple products | [`product`] | [`TripleProduct`]: `product`, `square`, `product_matrix` |
 //! | log and exp | [`exp`] | [`exp_exact`], [`log_exact`], [`exp_ps`], [`exp_ps2`], [`exp_ps_star`], [`exp_ol`], [`exp_hyb`], [`ExpMethod`], [`Shexp`] |
-//! | SHEXP tables | [`tables`] | [`LogCapTable`], [`OlTable`] |
+//! | SHEXP tables | [`tables`], [`logcap_poly`] | [`LogCapTable`], [`OlTable`], [`LogCapPoly`] (the log-cap table as piecewise polynomials for register-permute lookups) |
 //! | linear algebra | [`linalg`] | [`linalg::symmetric_eigen`] (Jacobi, f64) |
 //!
 //! # What this crate does not do
@@ -64,6 +64,7 @@ mod generated;
 pub mod lanes;
 pub mod light;
 pub mod linalg;
+pub mod logcap_poly;
 pub mod product;
 pub mod project;
 pub mod rotate;
@@ -76,6 +77,7 @@ pub use exp::{
     hyb_squarings, log_exact, split_dc,
 };
 pub use light::ShLight;
+pub use logcap_poly::LogCapPoly;
 pub use product::TripleProduct;
 pub use project::Projector;
 pub use rotate::{ShRotation, rotate_zonal};

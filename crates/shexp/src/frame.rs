@@ -746,6 +746,7 @@ fn block<L: Lane, const N: usize, const NC: usize>(
 ) -> [L; NC] {
     let rec = LaneReceivers::<L>::new(positions, normals);
     let zero = L::splat(0.0);
+    let one = L::splat(1.0);
     let mut acc = [zero; NC];
     let table = shexp.log_table.rotated_rows();
     let n_samples = shexp.log_table.n_samples();
@@ -773,10 +774,24 @@ fn block<L: Lane, const N: usize, const NC: usize>(
         let Some(([dx, dy, dz], sin_a, keep)) = cap else {
             continue;
         };
-        let alpha = sin_a.asin();
-        // Table lookup per lane (a gather), linear in α; culled lanes get zero weight.
-        let x = (alpha * to_index).max(zero).min(max_index);
-        let zl = L::table_lerp::<N>(table, x, n_samples - 2, keep.bits());
+        // The zonal log per lane, culled lanes zero: on AVX-512 from the piecewise
+        // polynomials in x = 1 − cos α by register permutes; elsewhere by a gather from the
+        // α table, linear in α (see prt_sh::LogCapPoly for why, and the error of each).
+        // (No closure here: closures do not inherit the caller's target features.)
+        let poly = match shexp.log_poly.as_ref() {
+            Some(poly) => {
+                let x = one - (one - sin_a * sin_a).max(zero).sqrt();
+                L::log_cap_poly::<N>(poly, x, keep)
+            }
+            None => None,
+        };
+        let zl = match poly {
+            Some(zl) => zl,
+            None => {
+                let x = (sin_a.asin() * to_index).max(zero).min(max_index);
+                L::table_lerp::<N>(table, x, n_samples - 2, keep.bits())
+            }
+        };
         eval_basis_lanes(N, dx, dy, dz, &mut y);
         for l in 0..N {
             let mut w = zl[l];

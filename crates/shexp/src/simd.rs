@@ -18,6 +18,15 @@
 //! `#[target_feature]` functions below). Every `unsafe` block relies on it, or on a
 //! stated slice length for loads and stores.
 //!
+//! The ISAs differ in one approximation: the zonal log of a sphere's visibility comes from
+//! the 1,024-row α table ([`prt_sh::LogCapTable`], a gather per band on AVX2, per-lane
+//! loads on SSE) or, on AVX-512, from its piecewise-polynomial form
+//! ([`prt_sh::LogCapPoly`]: 32 segments whose coefficients fit in two registers, looked up
+//! with `vpermt2ps`), because the gathers cost about half of a frame there. Both are
+//! within 5e-4 of the exact f64 log (the polynomials within 1e-4), so AVX-512 frames
+//! differ from SSE and AVX2 frames by that much, not by rounding only; the tests below
+//! state both tolerances.
+//!
 //! `PRT_ISA=sse|avx2|avx512` caps the ISA [`Isa::detect`] picks (for testing the
 //! fallback on a machine that has more).
 #![allow(unsafe_code)]
@@ -160,6 +169,20 @@ pub(crate) trait Lane: prt_sh::lanes::ShLane + Div<Output = Self> {
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// `asin` for arguments in [−1, 1] (Agner Fog's polynomial, as `wide` uses).
     fn asin(self) -> Self;
+
+    /// The rotated log-cap ZH of `B` bands at `x = 1 − cos α` per lane from the piecewise
+    /// polynomials `poly` ([`prt_sh::LogCapPoly`]; lanes outside `keep` get 0): `Some` on
+    /// lane types whose register permutes look up 32 floats in one instruction (AVX-512),
+    /// `None` elsewhere, where callers interpolate the α table instead (gathers cost
+    /// more than the permutes, but AVX2 has only 8-float permutes).
+    #[inline(always)]
+    fn log_cap_poly<const B: usize>(
+        _poly: &prt_sh::LogCapPoly,
+        _x: Self,
+        _keep: Self::Mask,
+    ) -> Option<[Self; B]> {
+        None
+    }
 
     /// Linear interpolation in a table of rows of `B` floats (`table.len() ≥ (j_max + 2)·B`)
     /// at fractional row `x ≥ 0` per lane: `j = min(⌊x⌋, j_max)`, `t = x − j`,
@@ -518,6 +541,60 @@ mod x86 {
         const N: usize = 16;
         type Mask = Avx512Mask;
         #[inline(always)]
+        fn log_cap_poly<const B: usize>(
+            poly: &prt_sh::LogCapPoly,
+            x: Self,
+            keep: Avx512Mask,
+        ) -> Option<[Self; B]> {
+            use prt_sh::logcap_poly::{DEGREE, SEGMENTS};
+            const _: () = assert!(SEGMENTS == 32, "two 16-float registers per table");
+            let starts = poly.starts();
+            assert!(starts.len() == SEGMENTS && B <= poly.n_bands());
+            // SAFETY: AVX-512F detected (module invariant). Every load reads 16 floats at
+            // offsets 0 and 16 of a slice of SEGMENTS = 32 floats (`starts` asserted above,
+            // `coefficients` returns SEGMENTS floats); permute indices are in 0..32 by
+            // construction (a sum of distinct steps 16 + 8 + 4 + 2 + 1 at most).
+            unsafe {
+                let xv =
+                    _mm512_min_ps(_mm512_max_ps(x.0, _mm512_setzero_ps()), _mm512_set1_ps(1.0));
+                let s_lo = _mm512_loadu_ps(starts.as_ptr());
+                let s_hi = _mm512_loadu_ps(starts.as_ptr().add(16));
+                // Branch-free binary search: the segment whose start is the last ≤ x
+                // (prt_sh::LogCapPoly::locate).
+                let mut idx = _mm512_setzero_si512();
+                for step in [16, 8, 4, 2, 1] {
+                    let cand = _mm512_add_epi32(idx, _mm512_set1_epi32(step));
+                    let b = _mm512_permutex2var_ps(s_lo, cand, s_hi);
+                    let ge = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(xv, b);
+                    idx = _mm512_mask_mov_epi32(idx, ge, cand);
+                }
+                let d = _mm512_sub_ps(xv, _mm512_permutex2var_ps(s_lo, idx, s_hi));
+                let mut out = [Avx512(_mm512_setzero_ps()); B];
+                for (l, o) in out.iter_mut().enumerate() {
+                    // Horner with fused multiply-adds, as LogCapPoly::eval (no closure: a
+                    // closure would not inherit the target features, and the intrinsics
+                    // would not inline).
+                    let c = poly.coefficients(l, DEGREE);
+                    let mut v = _mm512_permutex2var_ps(
+                        _mm512_loadu_ps(c.as_ptr()),
+                        idx,
+                        _mm512_loadu_ps(c.as_ptr().add(16)),
+                    );
+                    for k in (0..DEGREE).rev() {
+                        let c = poly.coefficients(l, k);
+                        let ck = _mm512_permutex2var_ps(
+                            _mm512_loadu_ps(c.as_ptr()),
+                            idx,
+                            _mm512_loadu_ps(c.as_ptr().add(16)),
+                        );
+                        v = _mm512_fmadd_ps(v, d, ck);
+                    }
+                    *o = Avx512(_mm512_maskz_mov_ps(keep.0, v));
+                }
+                Some(out)
+            }
+        }
+        #[inline(always)]
         fn load(v: &[f32]) -> Self {
             let v = &v[..16];
             // SAFETY: `v` holds 16 floats (sliced above); AVX-512F detected.
@@ -862,6 +939,19 @@ mod tests {
     /// difference above, through OL's ~linear map and HYB's ≤ 2^k amplification of squarings;
     /// measured ≤ 5e-7 (3 to 6 bands).
     const TOL_RADIANCE: f64 = 1e-5;
+    /// Logs, AVX-512 (piecewise polynomials, `prt_sh::LogCapPoly`) vs SSE (α table): the two
+    /// approximations of the same log differ by ≤ 5e-4 per sphere and coefficient, mostly
+    /// where the table interpolates across a kink; measured ≤ 3.8e-5 (2 to 8 bands).
+    const TOL_LOGS_POLY: f64 = 1e-4;
+    /// Shaded radiance, AVX-512 vs SSE, relative to the unshadowed radiance: the log
+    /// difference above through the exponentiation; measured ≤ 2.2e-4 for OL (its `a`, `b` table is steep in
+    /// `‖f̂‖`) and ≤ 1.2e-5 for HYB and PS* (3 to 6 bands).
+    const TOL_RADIANCE_POLY: f64 = 5e-4;
+
+    /// Whether `isa` looks the log up in the polynomials (16-lane blocks on AVX-512).
+    fn uses_poly(isa: Isa, shexp: &Shexp) -> bool {
+        isa == Isa::Avx512 && shexp.log_poly.is_some()
+    }
 
     fn scene(
         seed: u64,
@@ -1013,8 +1103,13 @@ mod tests {
                 if isa == Isa::Sse {
                     assert_eq!(worst, 0.0);
                 }
+                let tol = if uses_poly(isa, &shexp) {
+                    TOL_LOGS_POLY
+                } else {
+                    TOL_LOGS
+                };
                 assert!(
-                    worst <= TOL_LOGS,
+                    worst <= tol,
                     "{} logs differ from SSE by {worst:.2e} at {n_bands} bands",
                     isa.name()
                 );
@@ -1107,8 +1202,11 @@ mod tests {
                 let mut fma: Option<Vec<[f32; 3]>> = None;
                 for isa in available() {
                     let got = run(isa);
-                    // AVX2 and AVX-512 do the same fused arithmetic: bitwise equal.
-                    if isa != Isa::Sse {
+                    // AVX2 and AVX-512 do the same fused arithmetic: bitwise equal, where
+                    // both read the α table (products read no log at all).
+                    let poly = uses_poly(isa, &ctx.shexp)
+                        && method != ShadeMethod::Visibility(VisibilityMethod::Products);
+                    if isa != Isa::Sse && !poly {
                         if let Some(first) = &fma {
                             let same = first
                                 .iter()
@@ -1149,8 +1247,13 @@ mod tests {
                             method.label()
                         );
                     }
+                    let tol = if poly {
+                        TOL_RADIANCE_POLY
+                    } else {
+                        TOL_RADIANCE
+                    };
                     assert!(
-                        worst <= TOL_RADIANCE,
+                        worst <= tol,
                         "{} {} differs from SSE by {worst:.2e}",
                         isa.name(),
                         method.label()
