@@ -17,7 +17,11 @@
 //! 2. Seeds are the rows in order of decreasing non-zero count (ties by vertex index). For a
 //!    seed with remaining entries `K`, candidate rows are those sharing at least one of
 //!    `probe_columns` evenly spaced entries of `K` (counted through the index), ranked by
-//!    that count (ties by index), at most `max_candidates`.
+//!    that count (ties by index), at most `max_candidates` (4,096), then (with
+//!    `agreement_order`, the default) re-ranked by their exact agreement with the seed's
+//!    remaining entries: rows that share most of the seed come first, which keeps the column
+//!    set wide while rows are added (fandisk: nnz(D) 8.4 % → 1.5 %, W 27.6 % → 19.5 % of
+//!    2 nnz(M), against probe-count order with 1,024 candidates).
 //! 3. Growth: each candidate in rank order is added to `R` (shrinking `K` to the columns
 //!    where it agrees) when that raises the saving `(|R|−1)(2|K|−1)` (= 2 nnz(B) − W(B),
 //!    eq. 4.14); otherwise skipped ("if W(f(M_b)) > W_c" with `f` = add one row).

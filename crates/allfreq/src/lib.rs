@@ -12,13 +12,19 @@
 //! | transfer matrix `M` (`64n × 6N²`, entries `level · c_k`) | [`transfer_matrix`] → [`TransferMatrix`] | 4.9 |
 //! | lossless biclustering `M = Σ B_i + D` | [`bicluster`] → [`BiclusteredTransfer`], [`reconstruct`] | 4.11–4.16, Alg. 3 |
 //! | relighting `L_p = M_p L` | [`relight_biclustered`] (Alg. 4), [`relight_matrix`], [`CsrBaseline`], [`relight_reference`] | 4.12, 4.13, 4.15 |
-//! | shading `R = b · L_p` with the 64 local light directions | [`responses`], [`shade`] | 4.8, 4.10 |
+//! | relighting for speed: bin-major, `u16` keys | [`RelightPlan`], [`shade_bin_major`] | 4.12, 4.13 |
+//! | shading `R = b · L_p` with the 64 local light directions | [`responses`], [`btf_responses`], [`shade`] | 4.8, 4.10 |
+//! | baselines: Haar wavelets (Ng et al. 2003), clustered PCA (Sloan et al. 2003) | [`HaarTransfer`], [`Cpca`] | — |
+//! | accuracy against the path tracer and SH-PRT | [`compare_lambert`] | — |
 //!
 //! # Choices (inferred where the dissertation is silent; each says why)
 //!
-//! - **Local layout** (inferred): 64 equal-solid-angle bins from an equal-area
-//!   concentric map of the hemisphere, bin `j = 8·by + bx` ([`local`] module docs). Equal
-//!   areas keep every bin equally fine and avoid a degenerate pole cell.
+//! - **Local layout** (inferred): 8 rings of equal width in `cos θ` × 8 sectors in `φ`,
+//!   bin `j = 8·i_θ + i_φ` ([`local`] module docs), the light sampling of
+//!   `prt_biscale`'s BTFs (`DirSampling::EqualArea { 8, 8 }`), so a BTF is used as it is.
+//!   Equal areas keep every bin equally fine; narrow `cos θ` rings keep the bin-mean
+//!   cosine close to each direction's own (the round-3 concentric layout gave 2.25 %
+//!   instead of 0.62 % Lambertian error under the "sunset" map).
 //! - **Frames**: `prt_geom::Frame::from_normal` of the vertex normal (Duff et al. 2017),
 //!   continuous except across `n.z = 0`; neighbouring vertices then bin alike, which is what
 //!   makes rows identical.
@@ -33,22 +39,24 @@
 //! - **Response** (ours, for Lambert/Phong without a BTF): the bin mean of BRDF × cosine
 //!   ([`local::response`]); for a BTF it would be the BTF's 64 values at the texel.
 //! - **Biclustering** (inferred move set and seeds, [`bicluster`] module docs): greedy row
-//!   additions within one local bin, candidates from an inverted `(column, level)` index.
+//!   additions within one local bin, candidates from an inverted `(column, level)` index,
+//!   tried in order of agreement with the seed (4,096 at most).
 //!   Equality is tested on the integer levels, which is bit equality of the values.
 //! - **Eq. 4.17** (summation by parts over sorted values) is not used: with levels as small
 //!   integers a bicluster's dot product is already one multiply-add per column.
 //!
 //! # What this crate does not do
 //!
-//! No file IO (archives are written by the CLI through `prt-io`), no interreflection (direct
-//! light only, as the dissertation's all-frequency path), no BTF yet (a Lambertian or Phong
-//! material stands in; its 64 responses are the BRDF × cosine), no GPU path.
+//! No file IO (archives and BTF files are read and written by the CLI through `prt-io`), no
+//! interreflection (direct light only, as the dissertation's all-frequency path), no
+//! per-pixel BTF lookup in a rasteriser (the 64-D BTF dot product is per vertex), no GPU path.
 //!
 //! Papers: Ren, dissertation §4.3; Ng, Ramamoorthi, Hanrahan 2003 (all-frequency shadows
 //! with a cube-map pixel basis); Sloan, Kautz, Snyder 2002 (PRT).
 
 pub mod bake;
 pub mod basis;
+pub mod bench;
 pub mod bicluster;
 pub mod compare;
 pub mod cpca;

@@ -223,6 +223,37 @@ fn fast_paths_match_the_reference_on_a_bake() {
         .collect();
     let mut sparse = Vec::new();
     csr.relight(&rgb, &mut sparse);
+    // The bin-major plan is Algorithm 4 with the same sums in the same order: bit-identical.
+    let plan = RelightPlan::new(&b).expect("bin-contiguous biclusters");
+    let mut bin_major = Vec::new();
+    plan.relight(&scaled, &mut RelightScratch::default(), &mut bin_major);
+    let nv = m.n_vertices;
+    for p in 0..nv {
+        for j in 0..N_LOCAL {
+            assert_eq!(
+                bin_major[j * nv + p],
+                fast[p * N_LOCAL + j],
+                "plan row ({p}, {j})"
+            );
+        }
+    }
+    let resp = responses(&Material::default(), &bake.frames, &p, None, 4);
+    assert_eq!(shade(&fast, &resp), shade_bin_major(&bin_major, nv, &resp));
+    // Haar with every wavelet term is M·L up to rounding (an orthonormal change of basis).
+    let haar = HaarTransfer::new(&m).expect("power-of-two face");
+    let mut wavelet = Vec::new();
+    haar.relight(&scaled, 6 * 64, &mut wavelet);
+    // CPCA with one row per cluster: the mean is the row itself.
+    let cpca = Cpca::new(
+        &m,
+        &CpcaConfig {
+            clusters_per_bin: nv,
+            n_pc: 2,
+            iterations: 2,
+        },
+    );
+    let mut pca = Vec::new();
+    cpca.relight(&scaled, &mut pca);
     let scale = reference
         .iter()
         .flat_map(|r| r.iter().copied())
@@ -235,6 +266,8 @@ fn fast_paths_match_the_reference_on_a_bake() {
                 ("bicluster", fast[r][c]),
                 ("matrix", plain[r][c]),
                 ("sprs", sparse[r].0[c]),
+                ("haar, all terms", wavelet[r][c]),
+                ("cpca, one row per cluster", pca[r][c]),
             ] {
                 assert!(
                     (f64::from(got) - want).abs() <= TOL_SUM_ORDER * scale,

@@ -48,27 +48,18 @@ pub struct Args {
     cpca_pcs: usize,
 }
 
-/// Relative RMS `‖x − r‖ / ‖r‖` of row-major rows against the exact f64 rows.
-fn rows_error(x: &[Vec4], exact: &[[f64; 3]]) -> f64 {
-    let (mut e2, mut r2) = (0.0f64, 0.0f64);
-    for (a, b) in x.iter().zip(exact) {
-        for c in 0..3 {
-            e2 += (f64::from(a[c]) - b[c]).powi(2);
-            r2 += b[c] * b[c];
-        }
-    }
-    (e2 / r2.max(f64::MIN_POSITIVE)).sqrt()
-}
-
-/// Bin-major rows (`x[j·n + p]`) to row-major.
-fn to_row_major(x: &[Vec4], n: usize) -> Vec<Vec4> {
-    let mut out = vec![Vec4::ZERO; x.len()];
-    for j in 0..prt_allfreq::N_LOCAL {
-        for p in 0..n {
-            out[p * prt_allfreq::N_LOCAL + j] = x[j * n + p];
-        }
-    }
-    out
+/// Parses `--haar-terms` (each in 1..=n_cols).
+fn parse_terms(s: &str, n_cols: usize) -> anyhow::Result<Vec<usize>> {
+    s.split(',')
+        .filter(|t| !t.trim().is_empty())
+        .map(|t| {
+            t.trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|&k| (1..=n_cols).contains(&k))
+                .with_context(|| format!("--haar-terms: {t:?} is not a count in 1..={n_cols}"))
+        })
+        .collect()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -184,166 +175,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &mesh.positions,
         eye,
     )?;
-    let csr = prt_allfreq::CsrBaseline::new(&m, &scales);
-    let t_plan0 = Instant::now();
-    let plan = prt_allfreq::RelightPlan::new(&b)
-        .context("the decomposition is not bin-contiguous (not from prt allfreq compress)")?;
-    let plan_s = t_plan0.elapsed().as_secs_f64();
-    let n = args.lightings;
-    let nv = m.n_vertices;
-    let exact = prt_allfreq::relight_reference(&m, &scaled[0]);
-    let mut rows = Vec::new();
-    let mut scratch = RelightScratch::default();
-    let mut sink = 0.0f32;
-    // (name, storage bytes, lighting-change seconds, error vs exact M·L)
-    let mut table: Vec<(String, usize, f64, f64)> = Vec::new();
-    let bytes_csr = s.bytes_csr(m.n_rows());
-    let t_plan = time_it(args.repeats, |i| {
-        plan.relight(&scaled[i % n], &mut scratch, &mut rows);
-        sink += prt_allfreq::shade_bin_major(&rows, nv, &resp)[0][0];
-    });
-    plan.relight(&scaled[0], &mut scratch, &mut rows);
-    let plan_rows = to_row_major(&rows, nv);
-    table.push((
-        "biclustered, Algorithm 4 (bin-major plan)".into(),
-        plan.bytes(),
-        t_plan,
-        rows_error(&plan_rows, &exact),
-    ));
-    let t_bic = time_it(args.repeats, |i| {
-        prt_allfreq::relight_biclustered(&b, &scaled[i % n], &mut scratch, &mut rows);
-        sink += prt_allfreq::shade(&rows, &resp)[0][0];
-    });
-    prt_allfreq::relight_biclustered(&b, &scaled[0], &mut scratch, &mut rows);
-    if rows != plan_rows {
-        bail!("internal error: the bin-major plan differs from Algorithm 4 row by row");
-    }
-    table.push((
-        "biclustered, Algorithm 4 (row-major)".into(),
-        s.bytes(m.n_rows(), n_cols),
-        t_bic,
-        rows_error(&rows, &exact),
-    ));
-    let t_own = time_it(args.repeats, |i| {
-        prt_allfreq::relight_matrix(&m, &scaled[i % n], &mut rows);
-        sink += prt_allfreq::shade(&rows, &resp)[0][0];
-    });
-    prt_allfreq::relight_matrix(&m, &scaled[0], &mut rows);
-    table.push((
-        "CSR, our kernel (u16 col + u8 level)".into(),
-        3 * m.nnz() + 8 * (m.n_rows() + 1),
-        t_own,
-        rows_error(&rows, &exact),
-    ));
-    let mut sp = Vec::new();
-    let t_sprs = time_it(args.repeats, |i| {
-        csr.relight(&rgb[i % n], &mut sp);
-        let rows: Vec<Vec4> = sp.iter().map(|r| r.0).collect();
-        sink += prt_allfreq::shade(&rows, &resp)[0][0];
-    });
-    csr.relight(&rgb[0], &mut sp);
-    let sp_rows: Vec<Vec4> = sp.iter().map(|r| r.0).collect();
-    table.push((
-        "CSR, sprs SpMV (u32 col + f32 value)".into(),
-        8 * m.nnz() + 4 * (m.n_rows() + 1),
-        t_sprs,
-        rows_error(&sp_rows, &exact),
-    ));
-    // Haar wavelets (Ng et al. 2003).
-    let haar_terms: Vec<usize> = args
-        .haar_terms
-        .split(',')
-        .filter(|t| !t.trim().is_empty())
-        .map(|t| {
-            t.trim()
-                .parse::<usize>()
-                .ok()
-                .filter(|&k| (1..=n_cols).contains(&k))
-                .with_context(|| format!("--haar-terms: {t:?} is not a count in 1..={n_cols}"))
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let mut haar_s = f64::NAN;
-    if !haar_terms.is_empty() {
-        let t0 = Instant::now();
-        let haar = prt_allfreq::HaarTransfer::new(&m)
-            .context("the Haar baseline needs a power-of-two cube face")?;
-        haar_s = t0.elapsed().as_secs_f64();
-        for &k in &haar_terms {
-            let t = time_it(args.repeats, |i| {
-                haar.relight(&scaled[i % n], k, &mut rows);
-                sink += prt_allfreq::shade(&rows, &resp)[0][0];
-            });
-            haar.relight(&scaled[0], k, &mut rows);
-            table.push((
-                format!(
-                    "Haar wavelets, {k} terms ({:.1} %)",
-                    100.0 * k as f64 / n_cols as f64
-                ),
-                haar.bytes(),
-                t,
-                rows_error(&rows, &exact),
-            ));
-        }
-    }
-    // Clustered PCA at the plan's memory.
-    let mut cpca_s = f64::NAN;
-    if args.cpca_pcs > 0 {
-        let t0 = Instant::now();
-        let target = plan.bytes();
-        let first = prt_allfreq::CpcaConfig {
-            clusters_per_bin: 16,
-            n_pc: args.cpca_pcs,
-            ..prt_allfreq::CpcaConfig::default()
-        };
-        let c1 = prt_allfreq::Cpca::new(&m, &first);
-        // Per-row weights are fixed; the bases scale with the cluster count.
-        let row_bytes = 4 * (1 + args.cpca_pcs) * m.n_rows();
-        let basis1 = c1.bytes().saturating_sub(row_bytes).max(1);
-        let want = target.saturating_sub(row_bytes).max(1);
-        let per_bin = ((16.0 * want as f64 / basis1 as f64).round() as usize).clamp(1, nv.max(1));
-        let cpca = prt_allfreq::Cpca::new(
-            &m,
-            &prt_allfreq::CpcaConfig {
-                clusters_per_bin: per_bin,
-                ..first
-            },
-        );
-        cpca_s = t0.elapsed().as_secs_f64();
-        let t = time_it(args.repeats, |i| {
-            cpca.relight(&scaled[i % n], &mut rows);
-            sink += prt_allfreq::shade(&rows, &resp)[0][0];
-        });
-        cpca.relight(&scaled[0], &mut rows);
-        table.push((
-            format!(
-                "CPCA, {} clusters ({per_bin} per bin) x {} PCs",
-                cpca.n_clusters(),
-                args.cpca_pcs
-            ),
-            cpca.bytes(),
-            t,
-            rows_error(&rows, &exact),
-        ));
-    }
-    // View change: new responses for a moved eye, then the 64-D dot products only.
-    plan.relight(&scaled[0], &mut scratch, &mut rows);
-    let t_view = time_it(args.repeats, |i| {
-        let a = 0.2 * i as f32;
-        let e = Mat3::from_rotation_y(a) * eye;
-        let r = super::allfreq::material_responses(
+    let bcfg = prt_allfreq::bench::BenchConfig {
+        repeats: args.repeats,
+        haar_terms: parse_terms(&args.haar_terms, n_cols)?,
+        cpca_pcs: args.cpca_pcs,
+    };
+    let lights: Vec<Vec<[f32; 3]>> = lightings.iter().map(|l| l.texels.clone()).collect();
+    let view = |i: usize| {
+        let e = Mat3::from_rotation_y(0.2 * i as f32) * eye;
+        super::allfreq::material_responses(
             &material,
             btf.as_ref(),
             &bake.frames,
             &mesh.positions,
             e,
         )
-        .unwrap_or_else(|_| prt_allfreq::Responses::Shared(Box::new([Vec3::ZERO; 64])));
-        sink += prt_allfreq::shade_bin_major(&rows, nv, &r)[0][0];
-    });
-    let t_view_dot = time_it(args.repeats, |_| {
-        sink += prt_allfreq::shade_bin_major(&rows, nv, &resp)[0][0];
-    });
-    std::hint::black_box(sink);
+        .unwrap_or_else(|_| prt_allfreq::Responses::Shared(Box::new([Vec3::ZERO; 64])))
+    };
+    let r = prt_allfreq::bench::bench_relight(&m, &b, &lights, &scales, &resp, &view, &bcfg)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let plan_bytes = r.rows[0].bytes;
+    let bytes_csr = r.bytes_csr;
+    let (plan_s, haar_s, cpca_s) = (r.plan_s, r.haar_s, r.cpca_s);
     println!();
     println!(
         "Table 4.1 row ({} threads{}):",
@@ -367,9 +220,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         100.0 * s.flops_ratio(),
         bytes_csr as f64 / 1e6,
         s.bytes(m.n_rows(), n_cols) as f64 / 1e6,
-        plan.bytes() as f64 / 1e6,
+        plan_bytes as f64 / 1e6,
         100.0 * s.bytes(m.n_rows(), n_cols) as f64 / bytes_csr as f64,
-        100.0 * plan.bytes() as f64 / bytes_csr as f64,
+        100.0 * plan_bytes as f64 / bytes_csr as f64,
         bake_s,
         compress_s,
     );
@@ -394,23 +247,24 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "| method | storage MB | vs CSR | lighting change ms | per s | speed vs sprs CSR | error vs exact M·L |"
     );
     println!("|---|---|---|---|---|---|---|");
-    for (name, bytes, t, err) in &table {
+    for row in &r.rows {
         println!(
-            "| {name} | {:.1} | {:.1} % | {:.2} | {:.1} | {:.2}x | {:.2e} |",
-            *bytes as f64 / 1e6,
-            100.0 * *bytes as f64 / bytes_csr as f64,
-            t * 1e3,
-            1.0 / t,
-            t_sprs / t,
-            err
+            "| {} | {:.1} | {:.1} % | {:.2} | {:.1} | {:.2}x | {:.2e} |",
+            row.name,
+            row.bytes as f64 / 1e6,
+            100.0 * row.bytes as f64 / bytes_csr as f64,
+            row.lighting_s * 1e3,
+            1.0 / row.lighting_s,
+            r.sprs_s / row.lighting_s,
+            row.error
         );
     }
     println!(
         "view change: {:.2} ms ({:.1}/s) with new responses (BTF lookup, or Phong 2x2 per bin), {:.2} ms ({:.1}/s) for the 64-D dot products alone",
-        t_view * 1e3,
-        1.0 / t_view,
-        t_view_dot * 1e3,
-        1.0 / t_view_dot
+        r.view_s * 1e3,
+        1.0 / r.view_s,
+        r.view_dot_s * 1e3,
+        1.0 / r.view_dot_s
     );
     println!(
         "lighting rotation (cube resampling, 4x4 per texel): {rotate_ms:.1} ms per lighting, not included above"
