@@ -14,6 +14,10 @@
 //! - `light`: translate(0, 0.99, 0.01) · rotate(x, 90°) · scale(0.23, 0.19, 0.19), white,
 //!   area emitter of radiance (18.387, 13.9873, 6.75357)
 //!
+//! Checked against the package (mitsuba 3.9.1, `validation/cornell.py geometry`): every
+//! object's bounding box, area, vertex and face counts, the face orientations and the values
+//! below are the package's (`crates/ifield/tests/gi_cornell.rs`).
+//!
 //! Reflectances: white (0.885809, 0.698859, 0.666422), green (0.105421, 0.37798, 0.076425),
 //! red (0.570068, 0.0430135, 0.0443706). Camera: eye (0, 0, 3.9) looking at the origin, +y
 //! up, 39.3077° field of view along the smaller image side.
@@ -90,8 +94,10 @@ pub fn cornell_box() -> AnimatedScene {
     cornell_box_subdivided(1)
 }
 
-/// [`cornell_box`] with every rectangle (walls, box faces, light) split into `n × n` quads:
-/// the same surfaces, with vertices for per-vertex global illumination to land on.
+/// [`cornell_box`] with every rectangle of the walls and boxes split into `n × n` quads: the
+/// same surfaces, with vertices for per-vertex global illumination to land on. The light
+/// keeps Mitsuba's two triangles (its radiance is its emission; more triangles would only
+/// add polygon-formula terms).
 pub fn cornell_box_subdivided(n: u32) -> AnimatedScene {
     let white = Material::diffuse(WHITE);
     let obj = |name: &str, mesh: TriangleMesh, material: Material| SceneObject {
@@ -133,7 +139,7 @@ pub fn cornell_box_subdivided(n: u32) -> AnimatedScene {
             obj("large-box", cube(large, n), white),
             obj(
                 "light",
-                rectangle(light, n),
+                rectangle(light, 1),
                 Material {
                     emission: LIGHT_RADIANCE,
                     ..white

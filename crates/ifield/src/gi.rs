@@ -16,12 +16,62 @@
 //!   deposits into texels], and photons continue by Russian roulette with probability
 //!   `max(ρ)` and flux `Φ·ρ / max(ρ)`.
 //! - Synthesis per vertex: outgoing radiance `B = L_e + ρ/π · (E_direct + G)`.
+//!
+//! Lights are grouped by scene object ([`GiScene::light_groups`]): `H` is summed over the
+//! group's triangles (each exact), and one visibility ratio per group is estimated from
+//! `light_samples` area-stratified points over the whole group, so that a subdivided light
+//! costs no more visibility queries than the same light in two triangles.
+//!
+//! Queries go through [`GiRays`], implemented by the field ([`FieldRays`]) and by any
+//! [`prt_accel::Bvh`] (the ray-cast reference of the same estimator), so the i-field error
+//! can be told apart from the estimator's own. [`update_light`] and [`update_object`] are the
+//! interactive updates (a light or an object moved: the solution is recomputed against a
+//! field that holds the moved geometry's stale records; see their docs for what that costs).
 
 use glam::{DVec3, Vec3, Vec3A};
 use prt_geom::{Frame, Ray, Rng};
 use rayon::prelude::*;
 
 use crate::query::{IntersectionField, Refine};
+
+/// Ray queries the GI needs: the first hit along a ray (triangle, t) up to `t_max`, and
+/// occlusion of a segment.
+pub trait GiRays: Sync {
+    /// First hit `(triangle, t)` with `t < t_max`.
+    fn first_hit(&self, ray: &Ray, t_max: f32) -> Option<(u32, f32)>;
+    /// Whether anything is hit with `t < t_max`.
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.first_hit(ray, t_max).is_some()
+    }
+}
+
+/// An intersection field as [`GiRays`], with the refinement used for both queries.
+pub struct FieldRays<'a> {
+    /// The field.
+    pub field: &'a IntersectionField,
+    /// Refinement of every query.
+    pub refine: Refine,
+}
+
+impl GiRays for FieldRays<'_> {
+    fn first_hit(&self, ray: &Ray, t_max: f32) -> Option<(u32, f32)> {
+        self.field
+            .first_hit(ray, t_max, self.refine)
+            .map(|h| (h.triangle, h.t))
+    }
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.field.occluded_with(ray, t_max, self.refine)
+    }
+}
+
+impl GiRays for prt_accel::Bvh {
+    fn first_hit(&self, ray: &Ray, t_max: f32) -> Option<(u32, f32)> {
+        self.intersect(ray, t_max).map(|h| (h.prim_idx, h.t))
+    }
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        prt_accel::Bvh::occluded(self, ray, t_max)
+    }
+}
 
 /// A diffuse scene for GI: one mesh with per-triangle albedo and emission.
 #[derive(Clone, Debug, Default)]
@@ -36,13 +86,16 @@ pub struct GiScene {
     pub albedo: Vec<Vec3>,
     /// Emitted radiance per triangle (front face).
     pub emission: Vec<Vec3>,
+    /// Object index per triangle (lights are grouped by object); empty: every light
+    /// triangle is its own group.
+    pub object: Vec<u32>,
 }
 
 impl GiScene {
     /// The scene's objects joined in order, each triangle with its object's material.
     pub fn from_animated(s: &prt_scene::AnimatedScene) -> GiScene {
         let mut g = GiScene::default();
-        for o in &s.objects {
+        for (k, o) in s.objects.iter().enumerate() {
             let base = g.positions.len() as u32;
             g.positions.extend(&o.mesh.positions);
             g.normals.extend(&o.mesh.normals);
@@ -50,9 +103,48 @@ impl GiScene {
                 g.triangles.push(t.map(|i| i + base));
                 g.albedo.push(o.material.albedo);
                 g.emission.push(o.material.emission);
+                g.object.push(k as u32);
             }
         }
         g
+    }
+
+    /// Vertex range of each object, when [`GiScene::object`] is filled (objects' vertices
+    /// are contiguous, as [`GiScene::from_animated`] lays them out).
+    pub fn object_vertices(&self, object: u32) -> std::ops::Range<usize> {
+        let mut lo = usize::MAX;
+        let mut hi = 0;
+        for (t, &o) in self.object.iter().enumerate() {
+            if o == object {
+                for &v in &self.triangles[t] {
+                    lo = lo.min(v as usize);
+                    hi = hi.max(v as usize + 1);
+                }
+            }
+        }
+        if lo == usize::MAX { 0..0 } else { lo..hi }
+    }
+
+    /// Emissive triangles grouped by object (one group per triangle when
+    /// [`GiScene::object`] is empty), in triangle order.
+    pub fn light_groups(&self) -> Vec<Vec<usize>> {
+        let mut groups: Vec<(u32, Vec<usize>)> = Vec::new();
+        for t in self.lights() {
+            let key = self.object.get(t).copied().unwrap_or(u32::MAX - t as u32);
+            match groups.iter_mut().find(|g| g.0 == key) {
+                Some(g) => g.1.push(t),
+                None => groups.push((key, vec![t])),
+            }
+        }
+        groups.into_iter().map(|g| g.1).collect()
+    }
+
+    /// Total emitted power `Σ π L A` (RGB).
+    pub fn light_power(&self) -> Vec3 {
+        self.lights()
+            .iter()
+            .map(|&t| self.emission[t] * self.area_normal(t).0 * std::f32::consts::PI)
+            .sum()
     }
 
     fn tri(&self, t: usize) -> [Vec3; 3] {
@@ -191,7 +283,8 @@ fn sample_triangle(q: [Vec3; 3], u: glam::Vec2) -> Vec3 {
     q[0] * (1.0 - b.x - b.y) + q[1] * b.x + q[2] * b.y
 }
 
-/// The direct terms at point `p` with normal `n`: `(Σ H, Σ H·V)`, visibility by `vis(x, y)`.
+/// The direct terms at point `p` with normal `n`: `(Σ H, Σ H·V)` over the lights of
+/// `lights` (triangle indices, each its own group), visibility by `vis(x, y)`.
 pub fn direct_at(
     scene: &GiScene,
     lights: &[usize],
@@ -201,30 +294,68 @@ pub fn direct_at(
     rng: &mut Rng,
     vis: &dyn Fn(Vec3, Vec3) -> bool,
 ) -> (Vec3, Vec3) {
+    let groups: Vec<Vec<usize>> = lights.iter().map(|&l| vec![l]).collect();
+    direct_at_groups(scene, &groups, p, n, cfg, rng, vis)
+}
+
+/// [`direct_at`] over light groups: `H` exact per triangle, one visibility ratio per group
+/// from `light_samples` points stratified over the group's area (`u.x` picks the triangle
+/// by its area share and is rescaled inside it, so the strata stay disjoint).
+pub fn direct_at_groups(
+    scene: &GiScene,
+    groups: &[Vec<usize>],
+    p: Vec3,
+    n: Vec3,
+    cfg: &GiConfig,
+    rng: &mut Rng,
+    vis: &dyn Fn(Vec3, Vec3) -> bool,
+) -> (Vec3, Vec3) {
     let mut unocc = DVec3::ZERO;
     let mut occ = DVec3::ZERO;
     let side = (cfg.light_samples as f32).sqrt().ceil().max(1.0) as u32;
-    for &l in lights {
-        let q = scene.tri(l);
-        let (_, nl) = scene.area_normal(l);
-        if nl.dot(p - q[0]) <= 0.0 {
+    let mut cdf: Vec<f32> = Vec::new();
+    for g in groups {
+        let mut h_sum = DVec3::ZERO;
+        for &l in g {
+            let q = scene.tri(l);
+            let (_, nl) = scene.area_normal(l);
+            if nl.dot(p - q[0]) <= 0.0 {
+                continue;
+            }
+            let h = polygon_irradiance(p, n, q);
+            if h > 0.0 {
+                h_sum += scene.emission[l].as_dvec3() * h;
+            }
+        }
+        if h_sum.max_element() <= 0.0 {
             continue;
         }
-        let h = polygon_irradiance(p, n, q);
-        if h <= 0.0 {
-            continue;
+        // Area CDF over the group.
+        cdf.clear();
+        let mut acc = 0.0f32;
+        for &l in g {
+            acc += scene.area_normal(l).0;
+            cdf.push(acc);
         }
         let (mut w_all, mut w_vis) = (0.0f64, 0.0f64);
         let jitter = rng.uniform_vec2();
         for s in 0..side * side {
-            let u = glam::Vec2::new(
-                ((s % side) as f32 + jitter.x) / side as f32,
-                ((s / side) as f32 + jitter.y) / side as f32,
-            );
-            let x = sample_triangle(q, u);
+            let ux = ((s % side) as f32 + jitter.x) / side as f32;
+            let uy = ((s / side) as f32 + jitter.y) / side as f32;
+            let a = ux * acc;
+            let k = cdf.partition_point(|&c| c <= a).min(g.len() - 1);
+            let lo = if k == 0 { 0.0 } else { cdf[k - 1] };
+            let ux = ((a - lo) / (cdf[k] - lo).max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+            let l = g[k];
+            let q = scene.tri(l);
+            let (_, nl) = scene.area_normal(l);
+            let x = sample_triangle(q, glam::Vec2::new(ux, uy));
             let d = x - p;
             let r2 = d.length_squared();
-            let w = (n.dot(d).max(0.0) * nl.dot(-d).max(0.0) / (r2 * r2)) as f64;
+            let w = f64::from(
+                n.dot(d).max(0.0) * nl.dot(-d).max(0.0) / (r2 * r2)
+                    * prt_scene::luminance(scene.emission[l].to_array()),
+            );
             if w > 0.0 {
                 w_all += w;
                 if vis(p, x) {
@@ -233,44 +364,94 @@ pub fn direct_at(
             }
         }
         let v = if w_all > 0.0 { w_vis / w_all } else { 1.0 };
-        let le = scene.emission[l].as_dvec3();
-        unocc += le * h;
-        occ += le * h * v;
+        unocc += h_sum;
+        occ += h_sum * v;
     }
     (unocc.as_vec3(), occ.as_vec3())
 }
 
-/// Solves the GI of `scene` with the field `field` (baked from the same triangles, in order).
+/// Solves the GI of `scene` with the field `field` (baked from the same triangles, in order)
+/// and corner refinement.
 pub fn solve(scene: &GiScene, field: &IntersectionField, cfg: &GiConfig) -> GiSolution {
+    solve_with(
+        scene,
+        &FieldRays {
+            field,
+            refine: Refine::Corners,
+        },
+        cfg,
+    )
+}
+
+/// Timings of one [`solve_with`] (seconds).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GiTimings {
+    /// Unoccluded irradiance and visibility ratios of every vertex.
+    pub direct_s: f64,
+    /// Photon tracing and deposits.
+    pub photons_s: f64,
+}
+
+/// [`solve`] with any [`GiRays`] (the field, or a BVH for the ray-cast reference of the same
+/// estimator).
+pub fn solve_with(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> GiSolution {
+    solve_timed(scene, rays, cfg).0
+}
+
+/// [`solve_with`], also returning how long each part took.
+pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSolution, GiTimings) {
+    let t0 = std::time::Instant::now();
+    let groups = scene.light_groups();
     let lights = scene.lights();
     let nv = scene.positions.len();
     let eps = cfg.eps;
-    let vis = |x: Vec3, y: Vec3| field.visible(x, y, eps);
+    let vis = |x: Vec3, y: Vec3| {
+        let d = y - x;
+        let len = d.length();
+        len <= 2.0 * eps || !rays.occluded(&Ray::new(x, d / len), len - eps)
+    };
     let direct: Vec<(Vec3, Vec3)> = (0..nv)
         .into_par_iter()
+        .with_min_len(16)
         .map(|v| {
             let mut rng = Rng::for_item(cfg.seed, v as u64);
             let n = scene.normals.get(v).copied().unwrap_or(Vec3::Y);
             let p = scene.positions[v] + n * eps;
-            direct_at(scene, &lights, p, n, cfg, &mut rng, &vis)
+            direct_at_groups(scene, &groups, p, n, cfg, &mut rng, &vis)
         })
         .collect();
+    let t1 = std::time::Instant::now();
     let (indirect, flux) = trace_photons(scene, &lights, cfg, &|r: &Ray| {
-        field
-            .first_hit(r, f32::INFINITY, Refine::Corners)
-            .map(|h| (h.triangle, h.t))
+        rays.first_hit(r, f32::INFINITY)
     });
+    let t2 = std::time::Instant::now();
     let albedo = scene.vertex_albedo();
     let emission = scene.vertex_emission();
     let radiance = (0..nv)
         .map(|v| emission[v] + albedo[v] / std::f32::consts::PI * (direct[v].1 + indirect[v]))
         .collect();
-    GiSolution {
-        unoccluded: direct.iter().map(|d| d.0).collect(),
-        direct: direct.iter().map(|d| d.1).collect(),
-        indirect,
-        radiance,
-        flux,
+    (
+        GiSolution {
+            unoccluded: direct.iter().map(|d| d.0).collect(),
+            direct: direct.iter().map(|d| d.1).collect(),
+            indirect,
+            radiance,
+            flux,
+        },
+        GiTimings {
+            direct_s: (t1 - t0).as_secs_f64(),
+            photons_s: (t2 - t1).as_secs_f64(),
+        },
+    )
+}
+
+/// Moves the vertices of `object` by `world_from_old` in place (positions and normals).
+pub fn move_object(scene: &mut GiScene, object: u32, world_from_old: glam::Affine3A) {
+    for v in scene.object_vertices(object) {
+        scene.positions[v] = world_from_old.transform_point3(scene.positions[v]);
+        scene.normals[v] = world_from_old
+            .transform_vector3(scene.normals[v])
+            .normalize_or_zero();
     }
 }
 

@@ -47,3 +47,4 @@ pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
 pub mod gi;
+pub mod room;

@@ -94,6 +94,7 @@ fn furnace(rho: f32) -> GiScene {
         triangles,
         albedo: vec![Vec3::splat(rho); n],
         emission: vec![Vec3::ONE; n],
+        object: Vec::new(),
     }
 }
 

@@ -21,9 +21,16 @@
 //! - [`CameraRig`] (the one camera model of both renderers) and [`frame_bounds`] (a default
 //!   camera for a bounding box).
 //!
+//! - [`AreaLights`]: emissive triangles (glTF emissive materials, the Cornell box's light) as
+//!   one-sided area lights, sampled by power; [`render_reference_area`] adds them to the path
+//!   tracer (emitters hit by camera and BSDF rays, next-event estimation on the emitters, MIS
+//!   of both with the power heuristic), and [`point_irradiance_area`] gives direct and
+//!   indirect irradiance at points (the ground truth of `prt-ifield`'s GI).
+//!
 //! What this crate does not do: no file IO (the CLI writes images with `prt-io`), no
-//! textures, no area lights or emissive surfaces, no spectral rendering, no GPU.
+//! textures, no spectral rendering, no GPU; `vertex_radiance` gathers the environment only.
 
+mod arealight;
 mod bsdf;
 mod camera;
 mod envlight;
@@ -31,15 +38,18 @@ mod pathtrace;
 mod raster;
 mod tonemap;
 mod vertex;
+mod vertex_area;
 
+pub use arealight::{AreaLights, AreaSample};
 pub use camera::{CameraRig, frame_bounds, frame_bounds_from};
 pub use envlight::{EnvLight, EnvSample, luminance};
-pub use pathtrace::{PathConfig, PathTracerInputs, render_reference};
+pub use pathtrace::{PathConfig, PathTracerInputs, render_reference, render_reference_area};
 pub use raster::{
     Background, Coverage, Fragment, GBuffer, RasterConfig, rasterize, render_raster, shade,
 };
 pub use tonemap::{expose, linear_to_srgb, to_srgb8, tone_map};
 pub use vertex::{VertexConfig, VertexLighting, vertex_radiance};
+pub use vertex_area::{AreaIrradianceConfig, IrradianceSplit, point_irradiance_area};
 
 /// BSDF evaluation and sampling (exposed for tests and other renderers).
 pub mod brdf {

@@ -8,6 +8,7 @@ use prt_geom::{Ray, Rng};
 use prt_scene::{Camera, Material, RgbImage, TriangleMesh};
 use rayon::prelude::*;
 
+use crate::arealight::AreaLights;
 use crate::bsdf;
 use crate::camera::CameraRig;
 use crate::envlight::EnvLight;
@@ -122,12 +123,16 @@ impl PathTracerInputs<'_> {
 }
 
 /// Radiance arriving along `ray`, whose first hit `first` is known (`None`: it escapes).
-/// `max_depth` surface interactions, next-event estimation of the environment with MIS
-/// against BSDF sampling (power heuristic), Russian roulette after `rr_depth`.
-/// `prev_pdf` is the BSDF density that generated `ray` (`None` for camera rays: an escape is
-/// counted with weight 1).
+/// `max_depth` surface interactions, next-event estimation of the environment and of the
+/// area lights `area`, each with MIS against BSDF sampling (power heuristic), Russian
+/// roulette after `rr_depth`. `prev_pdf` is the BSDF density that generated `ray` (`None`
+/// for camera rays: an escape or an emitter hit is counted with weight 1; `Some(0.0)`: the
+/// first hit's emission and an escape are not counted, they belong to the caller's own
+/// estimate).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn li(
     scene: &PathTracerInputs<'_>,
+    area: &AreaLights,
     mut ray: Ray,
     first: Option<Hit>,
     mut prev_pdf: Option<f32>,
@@ -150,6 +155,19 @@ pub(crate) fn li(
             radiance += beta * le * w;
             break;
         };
+        // An emitter hit by BSDF sampling, weighted against the area NEE of the previous
+        // vertex (Veach 1997 eq. 9.13 with the power heuristic).
+        let le = area.emitted(h.prim_idx, ray.dir);
+        if le != Vec3::ZERO {
+            let w = match prev_pdf {
+                None => 1.0,
+                Some(p) => {
+                    let point = ray.at(h.t);
+                    power_heuristic(p, area.pdf(h.prim_idx, ray.origin, point))
+                }
+            };
+            radiance += beta * le * w;
+        }
         if depth >= max_depth {
             break;
         }
@@ -159,7 +177,7 @@ pub(crate) fn li(
         let origin = sp.position + sp.ng * offset;
         // Next-event estimation (pbrt-v4 PathIntegrator::SampleLd).
         let ls = scene.env.sample(rng.uniform_vec2());
-        if ls.pdf > 0.0 && ls.dir.dot(sp.ng) > 0.0 {
+        if ls.pdf > 0.0 && ls.dir.dot(sp.ng) > 0.0 && ls.radiance != Vec3::ZERO {
             let f = bsdf::eval(&sp.material, sp.ns, wo, ls.dir) * ls.dir.dot(sp.ns).max(0.0);
             if f != Vec3::ZERO
                 && !scene
@@ -168,6 +186,25 @@ pub(crate) fn li(
             {
                 let pb = bsdf::pdf(&sp.material, sp.ns, wo, ls.dir);
                 radiance += beta * f * ls.radiance * (power_heuristic(ls.pdf, pb) / ls.pdf);
+            }
+        }
+        // Next-event estimation of the area lights (a shadow ray up to the light point).
+        if !area.is_empty() {
+            let u_light = rng.uniform_f32();
+            let u_point = rng.uniform_vec2();
+            if let Some(ls) = area.sample(origin, u_light, u_point)
+                && ls.pdf > 0.0
+                && ls.dir.dot(sp.ng) > 0.0
+            {
+                let f = bsdf::eval(&sp.material, sp.ns, wo, ls.dir) * ls.dir.dot(sp.ns).max(0.0);
+                if f != Vec3::ZERO
+                    && !scene
+                        .accel
+                        .occluded(&Ray::new(origin, ls.dir), ls.dist * (1.0 - 1e-4))
+                {
+                    let pb = bsdf::pdf(&sp.material, sp.ns, wo, ls.dir);
+                    radiance += beta * f * ls.radiance * (power_heuristic(ls.pdf, pb) / ls.pdf);
+                }
             }
         }
         // BSDF sampling.
@@ -199,9 +236,23 @@ pub(crate) fn li(
 }
 
 /// Renders the scene with the reference path tracer (see [`PathConfig`]), reporting
-/// `(rows done, rows)`; deterministic at any thread count.
+/// `(rows done, rows)`; deterministic at any thread count. The environment is the only
+/// light: emissive materials are ignored (see [`render_reference_area`]).
 pub fn render_reference(
     scene: &PathTracerInputs<'_>,
+    config: &PathConfig,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> RgbImage {
+    render_reference_area(scene, &AreaLights::none(), config, progress)
+}
+
+/// [`render_reference`] with the area lights `area` as well (usually
+/// [`AreaLights::from_mesh`] of the same mesh and materials): emitters seen by camera rays
+/// and by BSDF-sampled rays, next-event estimation on the emitters, MIS between the two.
+/// With no area lights it is bit-identical to [`render_reference`].
+pub fn render_reference_area(
+    scene: &PathTracerInputs<'_>,
+    area: &AreaLights,
     config: &PathConfig,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> RgbImage {
@@ -225,6 +276,7 @@ pub fn render_reference(
                     let first = scene.accel.intersect(&ray, f32::INFINITY);
                     let l = li(
                         scene,
+                        area,
                         ray,
                         first,
                         None,

@@ -5,6 +5,7 @@ use glam::Vec3;
 use prt_bake::{BakeSettings, Receivers, bake_items};
 use prt_geom::{Frame, Ray, lowdisc, sampling};
 
+use crate::arealight::AreaLights;
 use crate::pathtrace::{PathTracerInputs, li};
 
 /// Which light reaches the vertices.
@@ -119,7 +120,17 @@ pub fn vertex_radiance(
                         Some(h) => {
                             // The escape of the path from q is weighted against q's NEE, so
                             // the previous density is q's own BSDF density; `li` starts at q.
-                            let lo = li(scene, ray, Some(h), Some(0.0), n_bounces, 3, offset, rng);
+                            let lo = li(
+                                scene,
+                                &AreaLights::none(),
+                                ray,
+                                Some(h),
+                                Some(0.0),
+                                n_bounces,
+                                3,
+                                offset,
+                                rng,
+                            );
                             if lo.is_finite() {
                                 add(lo / fc);
                             }

@@ -36,6 +36,10 @@ enum What {
     Stats(StatsArgs),
     /// First hits of rays from a CSV file (`ox,oy,oz,dx,dy,dz` rows).
     Query(QueryArgs),
+    /// Diffuse GI through the field: per-vertex radiance CSV, optional image beside the path-traced reference.
+    Gi(super::ifield_gi::GiArgs),
+    /// The reference path tracer with the scene's area lights (EXR or PNG).
+    Pathtrace(super::ifield_gi::PathtraceArgs),
 }
 
 /// Arguments of `prt ifield bake`.
@@ -115,13 +119,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         What::Merge(a) => run_merge(a),
         What::Stats(a) => run_stats(a),
         What::Query(a) => run_query(a),
+        What::Gi(a) => super::ifield_gi::run_gi(a),
+        What::Pathtrace(a) => super::ifield_gi::run_pathtrace(a),
     }
 }
 
 /// A scene by name: `cornell` or a glTF file; its meshes joined in object (file) order.
 pub fn load_scene(scene: &str) -> anyhow::Result<(AnimatedScene, TriangleMesh)> {
-    let s = if scene == "cornell" {
-        prt_ifield::cornell::cornell_box()
+    let s = if let Some(s) = super::ifield_gi::builtin_scene(scene)? {
+        s
     } else {
         prt_io::load_gltf_animated(scene).with_context(|| format!("loading scene {scene}"))?
     };

@@ -12,6 +12,7 @@ pub mod bench_shexp;
 pub mod btf;
 pub mod common;
 pub mod ifield;
+pub mod ifield_gi;
 pub mod inspect;
 pub mod merge;
 pub mod render;

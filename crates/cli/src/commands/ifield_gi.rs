@@ -1,0 +1,718 @@
+//! `prt ifield gi` (diffuse GI through an intersection field, per vertex) and
+//! `prt ifield pathtrace` (the reference path tracer with area lights, for the Mitsuba
+//! comparison in `validation/`), plus the built-in GI scenes and the GI rows of
+//! `prt bench ifield` ([`bench_gi_updates`]).
+//!
+//! Built-in scenes ([`builtin_scene`], recognised by every `prt ifield` command):
+//! `cornell` (Mitsuba 3's box, 36 triangles), `cornell:N` (walls and boxes split into N×N
+//! quads, for per-vertex GI), `room` / `room:N` / `room:N:MESH` (a real mesh in a room; default
+//! the bunny of `assets/meshes/bunny_1839v.obj`, built into the binary).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use glam::Vec3;
+use prt_accel::{Backend, Bvh, Geometry};
+use prt_ifield::gi::{FieldRays, GiConfig, GiRays, GiScene, GiSolution, solve_timed};
+use prt_ifield::{IntersectionField, Refine};
+use prt_render::{
+    AreaIrradianceConfig, AreaLights, Background, EnvLight, PathConfig, PathTracerInputs,
+    RasterConfig, frame_bounds, point_irradiance_area, render_raster, render_reference_area,
+};
+use prt_scene::{AnimatedScene, Camera, EnvironmentMap, Material, RgbImage, TriangleMesh};
+
+/// The bunny of the `room` scene (public domain, see assets/LICENSES.md).
+const ROOM_BUNNY: &[u8] = include_bytes!("../../../../assets/meshes/bunny_1839v.obj");
+
+/// Largest subdivision of a built-in scene.
+const MAX_SUBDIVIDE: u32 = 64;
+
+/// A built-in scene by name (`None`: not a built-in name, e.g. a glTF path).
+pub fn builtin_scene(name: &str) -> anyhow::Result<Option<AnimatedScene>> {
+    let mut parts = name.splitn(3, ':');
+    let head = parts.next().unwrap_or("");
+    let n = match parts.next() {
+        None => None,
+        Some(t) => {
+            let n: u32 = t
+                .parse()
+                .with_context(|| format!("scene {name}: `{t}` is not a subdivision count"))?;
+            super::common::check_range("scene subdivision", n, 1..=MAX_SUBDIVIDE)?;
+            Some(n)
+        }
+    };
+    let rest = parts.next();
+    Ok(match head {
+        "cornell" if rest.is_none() => {
+            Some(prt_ifield::cornell::cornell_box_subdivided(n.unwrap_or(1)))
+        }
+        "room" => {
+            let mesh = match rest {
+                None => prt_io::load_mesh_from_bytes(
+                    ROOM_BUNNY,
+                    prt_io::MeshFormat::Obj,
+                    Path::new("assets/meshes/bunny_1839v.obj"),
+                    &prt_io::MeshLoadOptions::default(),
+                )
+                .context("the built-in bunny")?,
+                Some(p) => super::common::load_mesh(Path::new(p))?,
+            };
+            Some(prt_ifield::room::room_with(&mesh, n.unwrap_or(8)))
+        }
+        _ => None,
+    })
+}
+
+/// The camera of a scene: Mitsuba's for the Cornell box, the room's own, else framing the
+/// bounding box.
+pub fn scene_camera(name: &str, mesh: &TriangleMesh) -> Camera {
+    if name.starts_with("cornell") {
+        prt_ifield::cornell::cornell_camera()
+    } else if name.starts_with("room") {
+        prt_ifield::room::room_camera()
+    } else {
+        let b = mesh
+            .bounding_box()
+            .unwrap_or((Vec3::splat(-1.0), Vec3::ONE));
+        frame_bounds(b, 40.0, 1.0)
+    }
+}
+
+/// Arguments of `prt ifield gi`.
+#[derive(clap::Args)]
+pub struct GiArgs {
+    /// Scene: a glTF 2.0 file (emissive materials are the lights), `cornell`, `cornell:N`,
+    /// `room`, `room:N` or `room:N:MESH` (see `prt ifield --help`).
+    #[arg(long)]
+    scene: String,
+    /// Field baked from the same scene (`prt ifield bake --scene S`).
+    #[arg(long)]
+    field: PathBuf,
+    /// Output CSV: `index,r,g,b`, the outgoing radiance of every vertex in the scene file's
+    /// order (glTF: nodes depth first, primitives in order, their vertices in order).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the GI rasterised beside the path-traced reference and the error image
+    /// (|GI − reference| × 4), one PNG, 8-bit sRGB, no tone mapping.
+    #[arg(long)]
+    image: Option<PathBuf>,
+    /// Image width and height in pixels (16 to 2048).
+    #[arg(long, default_value_t = 256, value_parser = super::common::in_range(16u32, 2048))]
+    size: u32,
+    /// Samples per pixel of the path-traced reference image (1 to 65536).
+    #[arg(long, default_value_t = 64, value_parser = super::common::in_range(1u32, 65536))]
+    reference_spp: u32,
+    /// Photons traced (0 to 10⁸; the paper used about 35,000).
+    #[arg(long, default_value_t = 200_000, value_parser = super::common::in_range(0u32, 100_000_000))]
+    photons: u32,
+    /// Visibility samples per light (stratified over its area; 1 to 4096).
+    #[arg(long, default_value_t = 16, value_parser = super::common::in_range(1u32, 4096))]
+    light_samples: u32,
+    /// Query refinement: none, nearest or corners (see `prt ifield query --help`).
+    #[arg(long, default_value = "corners", value_parser = parse_refine)]
+    refine: Refine,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also compute the per-vertex path-traced reference with this many direct and indirect
+    /// samples per vertex (0: none; at most 65536) and print the error table (direct,
+    /// indirect, total), the same estimator on ray-cast visibility, and the reference's noise.
+    #[arg(long, default_value_t = 0, value_parser = super::common::in_range(0u32, 65536))]
+    reference_samples: u32,
+    /// With --reference-samples: photon counts for the convergence table, comma separated.
+    #[arg(long, value_delimiter = ',')]
+    convergence: Vec<u32>,
+}
+
+/// Arguments of `prt ifield pathtrace`.
+#[derive(clap::Args)]
+pub struct PathtraceArgs {
+    /// Scene (as `prt ifield gi --scene`).
+    #[arg(long)]
+    scene: String,
+    /// Output image: `.exr` (linear float) or `.png` (8-bit sRGB).
+    #[arg(long)]
+    out: PathBuf,
+    /// Width in pixels (1 to 4096).
+    #[arg(long, default_value_t = 128, value_parser = super::common::in_range(1u32, 4096))]
+    width: u32,
+    /// Height in pixels (1 to 4096).
+    #[arg(long, default_value_t = 128, value_parser = super::common::in_range(1u32, 4096))]
+    height: u32,
+    /// Samples per pixel (1 to 65536).
+    #[arg(long, default_value_t = 256, value_parser = super::common::in_range(1u32, 65536))]
+    spp: u32,
+    /// Surface interactions per path (1: direct light only = Mitsuba's max_depth 2; the
+    /// default 7 is Mitsuba's `cornell_box()` max_depth 8; at most 1024).
+    #[arg(long, default_value_t = 7, value_parser = super::common::in_range(1u32, 1024))]
+    max_depth: u32,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn parse_refine(s: &str) -> Result<Refine, String> {
+    Refine::ALL
+        .into_iter()
+        .find(|r| r.name() == s)
+        .ok_or_else(|| format!("unknown refinement `{s}` (none, nearest or corners)"))
+}
+
+/// Everything the path tracer needs for a scene, owned.
+struct Traced {
+    mesh: TriangleMesh,
+    bvh: Bvh,
+    materials: Vec<Material>,
+    triangle_materials: Vec<u32>,
+    env: EnvLight,
+    area: AreaLights,
+}
+
+impl Traced {
+    fn new(scene: &AnimatedScene, mesh: TriangleMesh) -> anyhow::Result<Traced> {
+        let bvh = Bvh::build(
+            &Geometry {
+                positions: &mesh.positions,
+                triangles: &mesh.triangles,
+                spheres: &[],
+            },
+            Backend::Obvhs,
+        )
+        .context("building the BVH")?;
+        let materials: Vec<Material> = scene.objects.iter().map(|o| o.material).collect();
+        let triangle_materials: Vec<u32> = scene
+            .objects
+            .iter()
+            .enumerate()
+            .flat_map(|(k, o)| std::iter::repeat_n(k as u32, o.mesh.triangles.len()))
+            .collect();
+        let area = AreaLights::from_mesh(&mesh, &materials, &triangle_materials);
+        if area.is_empty() {
+            bail!("the scene has no emissive surface (no light)");
+        }
+        Ok(Traced {
+            env: EnvLight::new(&EnvironmentMap::constant(4, 2, [0.0; 3])),
+            mesh,
+            bvh,
+            materials,
+            triangle_materials,
+            area,
+        })
+    }
+
+    fn inputs(&self) -> PathTracerInputs<'_> {
+        PathTracerInputs {
+            mesh: &self.mesh,
+            accel: &self.bvh,
+            materials: &self.materials,
+            triangle_materials: &self.triangle_materials,
+            env: &self.env,
+        }
+    }
+}
+
+/// Runs `prt ifield pathtrace`.
+pub fn run_pathtrace(a: &PathtraceArgs) -> anyhow::Result<()> {
+    super::render::check_out_path(&a.out)?;
+    let (scene, mesh) = super::ifield::load_scene(&a.scene)?;
+    let camera = scene_camera(&a.scene, &mesh);
+    let t = Traced::new(&scene, mesh)?;
+    let cfg = PathConfig {
+        width: a.width,
+        height: a.height,
+        camera,
+        spp: a.spp,
+        max_depth: a.max_depth,
+        seed: a.seed,
+        ..PathConfig::default()
+    };
+    let bar = super::common::progress_bar("rows", u64::from(a.height));
+    let t0 = Instant::now();
+    let img = render_reference_area(&t.inputs(), &t.area, &cfg, &|d, _| {
+        bar.set_position(d as u64)
+    });
+    bar.finish_and_clear();
+    write_image(&a.out, &img)?;
+    let mean = mean_rgb(&img);
+    println!(
+        "path traced {}x{} at {} spp, max depth {} in {:.2} s, mean ({:.5}, {:.5}, {:.5}); wrote {}",
+        a.width,
+        a.height,
+        a.spp,
+        a.max_depth,
+        t0.elapsed().as_secs_f64(),
+        mean[0],
+        mean[1],
+        mean[2],
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn write_image(path: &Path, img: &RgbImage) -> anyhow::Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("exr") => prt_io::write_exr(path, img)?,
+        Some("png") => prt_io::write_png_srgb(path, img)?,
+        _ => bail!("{}: the image must be .exr or .png", path.display()),
+    }
+    Ok(())
+}
+
+fn mean_rgb(img: &RgbImage) -> [f64; 3] {
+    let mut m = [0.0f64; 3];
+    for t in &img.texels {
+        for c in 0..3 {
+            m[c] += f64::from(t[c]);
+        }
+    }
+    m.map(|x| x / img.texels.len().max(1) as f64)
+}
+
+/// Runs `prt ifield gi`.
+pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
+    super::render::check_out_path(&a.out)?;
+    if let Some(p) = &a.image {
+        super::render::check_out_path(p)?;
+    }
+    for &p in &a.convergence {
+        super::common::check_range("--convergence", p, 1..=100_000_000)?;
+    }
+    let (scene, mesh, field) = super::ifield::load_field(&a.field, &a.scene)?;
+    let gs = GiScene::from_animated(&scene);
+    if gs.lights().is_empty() {
+        bail!("{}: the scene has no emissive surface (no light)", a.scene);
+    }
+    let cfg = GiConfig {
+        light_samples: a.light_samples,
+        photons: a.photons,
+        seed: a.seed,
+        ..GiConfig::default()
+    };
+    let rays = FieldRays {
+        field: &field,
+        refine: a.refine,
+    };
+    let (sol, tm) = solve_timed(&gs, &rays, &cfg);
+    write_vertex_csv(&a.out, &sol.radiance)?;
+    println!(
+        "{} vertices, {} photons, {} light samples (refine {}): direct {:.3} s, photons {:.3} s; flux escaped {:.3} %; wrote {}",
+        gs.positions.len(),
+        a.photons,
+        a.light_samples,
+        a.refine.name(),
+        tm.direct_s,
+        tm.photons_s,
+        100.0 * sol.flux.escaped.element_sum() / sol.flux.emitted.element_sum().max(1e-300),
+        a.out.display()
+    );
+    if a.reference_samples > 0 || a.image.is_some() {
+        let t = Traced::new(&scene, mesh.clone())?;
+        if a.reference_samples > 0 {
+            error_table(a, &gs, &t, &field, &cfg, &sol)?;
+        }
+        if let Some(p) = &a.image {
+            let camera = scene_camera(&a.scene, &mesh);
+            write_comparison(p, a, &t, &mesh, camera, &sol)?;
+        }
+    }
+    Ok(())
+}
+
+fn write_vertex_csv(path: &Path, v: &[Vec3]) -> anyhow::Result<()> {
+    let mut body = String::with_capacity(v.len() * 40 + 16);
+    body.push_str("index,r,g,b\n");
+    for (i, c) in v.iter().enumerate() {
+        body.push_str(&format!("{i},{},{},{}\n", c.x, c.y, c.z));
+    }
+    prt_io::write_atomically(path, |w| {
+        w.write_all(body.as_bytes())
+            .map_err(|e| prt_io::IoError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            })
+    })?;
+    Ok(())
+}
+
+/// Errors of one term over the receivers (non-emitting vertices), luminance.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TermError {
+    /// Mean of the estimate over the mean of the reference.
+    pub mean_ratio: f64,
+    /// RMS difference over the mean of the reference.
+    pub rel_rmse: f64,
+}
+
+fn lum(v: Vec3) -> f64 {
+    f64::from(prt_scene::luminance(v.to_array()))
+}
+
+/// Relative RMSE and mean ratio of `est` against `reference` over `keep`.
+pub fn term_error(est: &[Vec3], reference: &[Vec3], keep: &[bool]) -> TermError {
+    let (mut se, mut sr, mut sd2, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    for i in 0..est.len() {
+        if !keep[i] {
+            continue;
+        }
+        let (e, r) = (lum(est[i]), lum(reference[i]));
+        se += e;
+        sr += r;
+        sd2 += (e - r) * (e - r);
+        n += 1;
+    }
+    if n == 0 || sr <= 0.0 {
+        return TermError::default();
+    }
+    let mean_r = sr / n as f64;
+    TermError {
+        mean_ratio: se / sr,
+        rel_rmse: (sd2 / n as f64).sqrt() / mean_r,
+    }
+}
+
+/// The per-vertex reference: direct and indirect irradiance (two half runs with different
+/// seeds, averaged; their difference is the reference's own noise).
+pub struct VertexReference {
+    /// Direct irradiance.
+    pub direct: Vec<Vec3>,
+    /// Indirect irradiance.
+    pub indirect: Vec<Vec3>,
+    /// Outgoing radiance `L_e + ρ/π (direct + indirect)`.
+    pub radiance: Vec<Vec3>,
+    /// The two half runs' (direct, indirect) difference / 2, as a relative RMSE of the average.
+    pub noise: [f64; 2],
+}
+
+fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> VertexReference {
+    let half = (samples / 2).max(1);
+    let run = |s: u64| {
+        point_irradiance_area(
+            &t.inputs(),
+            &t.area,
+            &gs.positions,
+            &gs.normals,
+            &AreaIrradianceConfig {
+                direct_samples: half,
+                indirect_samples: half,
+                seed: s,
+                ray_offset: Some(GiConfig::default().eps),
+                ..AreaIrradianceConfig::default()
+            },
+        )
+    };
+    let (a, b) = (run(seed ^ 0x5eed_0001), run(seed ^ 0x5eed_0002));
+    let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
+        a.iter().zip(&b).map(|(x, y)| (f(x) + f(y)) * 0.5).collect()
+    };
+    let direct = avg(&|s| s.direct);
+    let indirect = avg(&|s| s.indirect);
+    let keep = receivers(gs);
+    let half_a: Vec<Vec3> = a.iter().map(|s| s.direct).collect();
+    let half_b: Vec<Vec3> = b.iter().map(|s| s.direct).collect();
+    let nd = term_error(&half_a, &half_b, &keep).rel_rmse / 2.0;
+    let half_a: Vec<Vec3> = a.iter().map(|s| s.indirect).collect();
+    let half_b: Vec<Vec3> = b.iter().map(|s| s.indirect).collect();
+    let ni = term_error(&half_a, &half_b, &keep).rel_rmse / 2.0;
+    let radiance = synthesise(gs, &direct, &indirect);
+    VertexReference {
+        direct,
+        indirect,
+        radiance,
+        noise: [nd, ni],
+    }
+}
+
+/// `L_e + ρ/π (direct + indirect)` per vertex (a vertex takes the material of the last
+/// triangle using it, as `prt_ifield::gi` does).
+fn synthesise(gs: &GiScene, direct: &[Vec3], indirect: &[Vec3]) -> Vec<Vec3> {
+    let nv = gs.positions.len();
+    let (mut rho, mut le) = (vec![Vec3::ZERO; nv], vec![Vec3::ZERO; nv]);
+    for (t, tri) in gs.triangles.iter().enumerate() {
+        for &v in tri {
+            rho[v as usize] = gs.albedo[t];
+            le[v as usize] = gs.emission[t];
+        }
+    }
+    (0..nv)
+        .map(|v| le[v] + rho[v] / std::f32::consts::PI * (direct[v] + indirect[v]))
+        .collect()
+}
+
+/// Vertices that do not emit.
+fn receivers(gs: &GiScene) -> Vec<bool> {
+    let mut keep = vec![true; gs.positions.len()];
+    for (t, tri) in gs.triangles.iter().enumerate() {
+        if gs.emission[t].max_element() > 0.0 {
+            for &v in tri {
+                keep[v as usize] = false;
+            }
+        }
+    }
+    keep
+}
+
+fn error_table(
+    a: &GiArgs,
+    gs: &GiScene,
+    t: &Traced,
+    field: &IntersectionField,
+    cfg: &GiConfig,
+    sol: &GiSolution,
+) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let r = vertex_reference(gs, t, a.reference_samples, a.seed);
+    let t_ref = t0.elapsed().as_secs_f64();
+    let (bvh_sol, _) = solve_timed(gs, &t.bvh, cfg);
+    let keep = receivers(gs);
+    println!(
+        "\nGI error vs the path-traced reference ({} vertices, {} receivers; reference {} samples/vertex in {:.1} s)",
+        gs.positions.len(),
+        keep.iter().filter(|&&k| k).count(),
+        a.reference_samples,
+        t_ref
+    );
+    println!(
+        "| term | i-field mean ratio | i-field rel. RMSE | same estimator, ray-cast: ratio | rel. RMSE | reference noise |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let rows: [(&str, &[Vec3], &[Vec3], &[Vec3], f64); 3] = [
+        (
+            "direct",
+            &sol.direct,
+            &bvh_sol.direct,
+            &r.direct,
+            r.noise[0],
+        ),
+        (
+            "indirect",
+            &sol.indirect,
+            &bvh_sol.indirect,
+            &r.indirect,
+            r.noise[1],
+        ),
+        (
+            "total radiance",
+            &sol.radiance,
+            &bvh_sol.radiance,
+            &r.radiance,
+            f64::NAN,
+        ),
+    ];
+    for (name, f, b, rf, noise) in rows {
+        let (ef, eb) = (term_error(f, rf, &keep), term_error(b, rf, &keep));
+        let noise = if noise.is_nan() {
+            "–".to_owned()
+        } else {
+            format!("{:.2} %", 100.0 * noise)
+        };
+        println!(
+            "| {name} | {:.4} | {:.2} % | {:.4} | {:.2} % | {noise} |",
+            ef.mean_ratio,
+            100.0 * ef.rel_rmse,
+            eb.mean_ratio,
+            100.0 * eb.rel_rmse
+        );
+    }
+    if !a.convergence.is_empty() {
+        println!("\nconvergence of the indirect term with photon count (i-field queries)");
+        println!("| photons | indirect mean ratio | indirect rel. RMSE | photon time (s) |");
+        println!("|---|---|---|---|");
+        let rays = FieldRays {
+            field,
+            refine: a.refine,
+        };
+        for &p in &a.convergence {
+            let c = GiConfig { photons: p, ..*cfg };
+            let (s, tm) = solve_timed(gs, &rays, &c);
+            let e = term_error(&s.indirect, &r.indirect, &keep);
+            println!(
+                "| {p} | {:.4} | {:.2} % | {:.3} |",
+                e.mean_ratio,
+                100.0 * e.rel_rmse,
+                tm.photons_s
+            );
+        }
+    }
+    Ok(())
+}
+
+fn write_comparison(
+    path: &Path,
+    a: &GiArgs,
+    t: &Traced,
+    mesh: &TriangleMesh,
+    camera: Camera,
+    sol: &GiSolution,
+) -> anyhow::Result<()> {
+    let n = a.size;
+    let colors: Vec<[f32; 3]> = sol.radiance.iter().map(|c| c.to_array()).collect();
+    let rc = RasterConfig {
+        width: n,
+        height: n,
+        camera,
+        supersample: 2,
+        ..RasterConfig::default()
+    };
+    let gi = render_raster(
+        mesh,
+        Some(colors.as_slice()),
+        &rc,
+        &Background::Constant([0.0; 3]),
+        &|f| f.color.to_array(),
+    );
+    let pc = PathConfig {
+        width: n,
+        height: n,
+        camera,
+        spp: a.reference_spp,
+        max_depth: 64,
+        seed: a.seed,
+        ..PathConfig::default()
+    };
+    let bar = super::common::progress_bar("reference rows", u64::from(n));
+    let reference = render_reference_area(&t.inputs(), &t.area, &pc, &|d, _| {
+        bar.set_position(d as u64)
+    });
+    bar.finish_and_clear();
+    let w = n as usize;
+    let mut strip = RgbImage {
+        width: 3 * n,
+        height: n,
+        texels: vec![[0.0; 3]; 3 * w * w],
+    };
+    let (mut sd, mut sr) = (0.0f64, 0.0f64);
+    for j in 0..w {
+        for i in 0..w {
+            let (g, r) = (gi.texels[j * w + i], reference.texels[j * w + i]);
+            let row = j * 3 * w;
+            strip.texels[row + i] = g;
+            strip.texels[row + w + i] = r;
+            strip.texels[row + 2 * w + i] = std::array::from_fn(|c| 4.0 * (g[c] - r[c]).abs());
+            sd += (lum(Vec3::from(g)) - lum(Vec3::from(r))).abs();
+            sr += lum(Vec3::from(r));
+        }
+    }
+    prt_io::write_png_srgb(path, &strip)?;
+    println!(
+        "image: GI | path-traced reference ({} spp) | |difference| x 4; mean |difference| / mean reference = {:.2} %; wrote {}",
+        a.reference_spp,
+        100.0 * sd / sr.max(1e-300),
+        path.display()
+    );
+    Ok(())
+}
+
+/// The GI rows of `prt bench ifield`: update time of the GI solution on `scene_name` when
+/// the light moves and when an object moves (medians of `repeats`), with the ratio to the
+/// target of 10 updates per second. Light moves: the field is kept (it holds the light's
+/// stale records, which only ever lie in the ceiling's plane for a sideways move); object
+/// moves: the field is re-baked, then solved.
+#[allow(dead_code)] // to be called from bench_ifield.rs (one line, by its owner or the lead)
+pub fn bench_gi_updates(
+    scene_name: &str,
+    res: u32,
+    photons: u32,
+    repeats: usize,
+) -> anyhow::Result<()> {
+    let (scene, mesh) = super::ifield::load_scene(scene_name)?;
+    let mut gs = GiScene::from_animated(&scene);
+    let cfg = GiConfig {
+        photons,
+        ..GiConfig::default()
+    };
+    let bake = |gs: &GiScene| -> anyhow::Result<IntersectionField> {
+        let b = prt_ifield::bake(
+            &gs.positions,
+            &gs.triangles,
+            &prt_ifield::IFieldConfig { res, slices: None },
+            &|_, _| {},
+        )?;
+        Ok(IntersectionField::new(&b, &gs.positions, &gs.triangles)?)
+    };
+    let field = bake(&gs)?;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let light = scene
+        .objects
+        .iter()
+        .position(|o| o.material.emission.max_element() > 0.0)
+        .context("no light")? as u32;
+    let movable = scene
+        .objects
+        .iter()
+        .position(|o| o.name.ends_with("box") || o.name == "mesh")
+        .unwrap_or(0) as u32;
+    let rays = FieldRays {
+        field: &field,
+        refine: Refine::Corners,
+    };
+    let mut light_times = Vec::new();
+    let (mut direct_s, mut photon_s) = (Vec::new(), Vec::new());
+    for k in 0..repeats.max(1) + 1 {
+        let d = if k % 2 == 0 { 0.05 } else { -0.05 };
+        prt_ifield::gi::move_object(
+            &mut gs,
+            light,
+            glam::Affine3A::from_translation(Vec3::new(d, 0.0, 0.0)),
+        );
+        let t0 = Instant::now();
+        let (_, tm) = solve_timed(&gs, &rays as &dyn GiRays, &cfg);
+        if k > 0 {
+            light_times.push(t0.elapsed().as_secs_f64());
+            direct_s.push(tm.direct_s);
+            photon_s.push(tm.photons_s);
+        }
+    }
+    let mut object_times = Vec::new();
+    let mut bake_s = Vec::new();
+    for k in 0..repeats.max(1) {
+        let d = if k % 2 == 0 { 0.05 } else { -0.05 };
+        prt_ifield::gi::move_object(
+            &mut gs,
+            movable,
+            glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, d)),
+        );
+        let t0 = Instant::now();
+        let f = bake(&gs)?;
+        bake_s.push(t0.elapsed().as_secs_f64());
+        let r = FieldRays {
+            field: &f,
+            refine: Refine::Corners,
+        };
+        let _ = solve_timed(&gs, &r, &cfg);
+        object_times.push(t0.elapsed().as_secs_f64());
+    }
+    let (tl, to) = (median(light_times), median(object_times));
+    println!(
+        "\nGI updates on {scene_name} ({} vertices, {photons} photons, {} light samples, field res {res}; medians of {repeats}; target >= 10 updates/s)",
+        gs.positions.len(),
+        cfg.light_samples
+    );
+    println!("| update | time (ms) | updates/s | ratio to target | parts |");
+    println!("|---|---|---|---|---|");
+    println!(
+        "| light moves | {:.1} | {:.2} | {:.2}x | direct {:.1} ms, photons {:.1} ms |",
+        1e3 * tl,
+        1.0 / tl,
+        0.1 / tl,
+        1e3 * median(direct_s),
+        1e3 * median(photon_s)
+    );
+    println!(
+        "| object moves (re-bake + solve) | {:.1} | {:.2} | {:.2}x | bake {:.1} ms |",
+        1e3 * to,
+        1.0 / to,
+        0.1 / to,
+        1e3 * median(bake_s)
+    );
+    let _ = mesh;
+    Ok(())
+}
