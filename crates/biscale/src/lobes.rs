@@ -437,7 +437,9 @@ pub fn truncate_lobes(lobes: &LobeRtt, rtt: &Rtt, n_lobes: usize) -> LobeRtt {
     );
     let nb = lobes.n_bands as usize;
     let n_view = rtt.view.len();
-    let cells: Vec<(Vec<[f32; 3]>, Vec<[f32; 3]>, f32)> = (0..lobes.n_cells())
+    // Per cell: the kept axes, their re-solved ZH coefficients, the fitting error.
+    type CellFit = (Vec<[f32; 3]>, Vec<[f32; 3]>, f32);
+    let cells: Vec<CellFit> = (0..lobes.n_cells())
         .into_par_iter()
         .map(|cell| {
             let axes: Vec<Vec3> = (0..n)

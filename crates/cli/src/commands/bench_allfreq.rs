@@ -11,8 +11,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use glam::{Mat3, Vec3, Vec4};
-use prt_allfreq::{BiclusterConfig, CubeBasis, CubeLighting, RelightScratch, Rgb};
+use glam::{Mat3, Vec3};
+use prt_allfreq::{BiclusterConfig, CubeBasis, CubeLighting};
 use prt_bake::Shard;
 use prt_scene::{Material, MaterialKind};
 
@@ -60,24 +60,6 @@ fn parse_terms(s: &str, n_cols: usize) -> anyhow::Result<Vec<usize>> {
                 .with_context(|| format!("--haar-terms: {t:?} is not a count in 1..={n_cols}"))
         })
         .collect()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-fn time_it(repeats: usize, mut f: impl FnMut(usize)) -> f64 {
-    f(0); // warm-up
-    median(
-        (0..repeats)
-            .map(|i| {
-                let t = Instant::now();
-                f(i);
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
 }
 
 /// Runs `prt bench allfreq`.
@@ -137,16 +119,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         })
         .collect();
     let rotate_ms = t_rot.elapsed().as_secs_f64() * 1e3 / args.lightings as f64;
-    let scaled: Vec<Vec<Vec4>> = lightings.iter().map(|l| l.scaled(&scales)).collect();
-    let rgb: Vec<Vec<Rgb>> = lightings
-        .iter()
-        .map(|l| {
-            l.texels
-                .iter()
-                .map(|t| Rgb(Vec4::new(t[0], t[1], t[2], 0.0)))
-                .collect()
-        })
-        .collect();
     let bounds = mesh.bounding_box().unwrap_or((Vec3::ZERO, Vec3::ONE));
     let eye = prt_render::frame_bounds(bounds, 40.0, 1.0).eye;
     let btf = match &btf_path {

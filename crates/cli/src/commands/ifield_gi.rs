@@ -481,7 +481,9 @@ fn error_table(
         "| term | i-field mean ratio | i-field rel. RMSE | same estimator, ray-cast: ratio | rel. RMSE | reference noise |"
     );
     println!("|---|---|---|---|---|---|");
-    let rows: [(&str, &[Vec3], &[Vec3], &[Vec3], f64); 3] = [
+    // (term, i-field, same estimator on ray casting, reference, reference noise)
+    type Row<'a> = (&'a str, &'a [Vec3], &'a [Vec3], &'a [Vec3], f64);
+    let rows: [Row; 3] = [
         (
             "direct",
             &sol.direct,
