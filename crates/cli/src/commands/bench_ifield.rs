@@ -14,7 +14,6 @@ use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
 use prt_geom::{Ray, Rng};
 use prt_ifield::{IFieldConfig, IntersectionField, Refine};
-use rayon::prelude::*;
 
 /// Arguments of `prt bench ifield`.
 #[derive(clap::Args)]
@@ -183,26 +182,90 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             for refine in Refine::ALL {
                 let mut out = vec![None; rays.len()];
                 let t = time(a.repeats, || {
-                    out.par_chunks_mut(256)
-                        .zip(rays.par_chunks(256))
-                        .for_each(|(o, r)| {
-                            for (h, ray) in o.iter_mut().zip(r) {
-                                *h = f.first_hit(ray, f32::INFINITY, refine).map(|h| h.t);
-                            }
-                        })
+                    f.first_hit_batch(rays, f32::INFINITY, refine, &mut out)
                 });
+                let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
                 println!(
                     "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3}",
                     refine.name(),
                     mrays(t),
                     t_obvhs / t,
                     ratio(t_embree.map(|e| e.0), t),
-                    100.0 * mismatch(&out, &truth)
+                    100.0 * mismatch(&got, &truth)
                 );
             }
         }
     }
+    if a.scene == "cornell" {
+        bench_dynamic(a, &box_rays)?;
+    }
     println!("\n(timings on a shared machine are noisy: compare the ratios within this run)");
+    Ok(())
+}
+
+/// The Cornell box with its small box moving: global field of the scene at rest, local
+/// field of the box, invalidation time, and first-hit speed and mismatch against obvhs on
+/// the moved scene.
+fn bench_dynamic(a: &Args, rays: &[Ray]) -> anyhow::Result<()> {
+    use glam::{Affine3A, Quat};
+    let s = prt_ifield::cornell::cornell_box();
+    let mesh = prt_scene::TriangleMesh::concat(s.objects.iter().map(|o| &o.mesh));
+    let first: usize = s.objects[..5].iter().map(|o| o.mesh.triangles.len()).sum();
+    let obj = &mesh.triangles[first..first + s.objects[5].mesh.triangles.len()];
+    let res = a.res.iter().copied().max().unwrap_or(32);
+    let cfg = |res| IFieldConfig { res, slices: None };
+    let g = prt_ifield::bake(&mesh.positions, &mesh.triangles, &cfg(res), &|_, _| {})?;
+    let global = IntersectionField::new(&g, &mesh.positions, &mesh.triangles)?;
+    let lb = prt_ifield::bake(&mesh.positions, obj, &cfg(res), &|_, _| {})?;
+    let local = prt_ifield::LocalField::new(&lb, &mesh.positions, obj, first as u32)?;
+    let mut d =
+        prt_ifield::DynamicField::new(global, &mesh.positions, &mesh.triangles, vec![local])?;
+    let c = Vec3::new(0.335, -0.7, 0.38);
+    let tr = Affine3A::from_translation(c + Vec3::new(-0.3, 0.25, -0.35))
+        * Affine3A::from_quat(Quat::from_euler(glam::EulerRot::YXZ, 0.7, 0.3, -0.2))
+        * Affine3A::from_translation(-c);
+    let t0 = Instant::now();
+    d.set_transform(0, tr)?;
+    let first_move = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    d.set_transform(0, tr * Affine3A::from_rotation_y(0.1))?;
+    let next_move = t0.elapsed().as_secs_f64();
+    let moved = d.moved_positions();
+    let bvh = Bvh::build(
+        &Geometry {
+            positions: &moved,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
+        Backend::Obvhs,
+    )?;
+    let mut truth = vec![None; rays.len()];
+    let t_obvhs = time(a.repeats, || bvh.intersect_batch(rays, &mut truth));
+    let mut out = vec![None; rays.len()];
+    let mut stats = prt_ifield::DynamicStats::default();
+    let t = time(a.repeats, || {
+        stats = d.first_hit_batch(rays, f32::INFINITY, &mut out)
+    });
+    let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
+    println!(
+        "\ndynamic (small box moved; global + local fields at res {res}, box rays): first move {:.1} ms ({} invalid lines of {}), later moves {:.3} ms",
+        first_move * 1e3,
+        d.n_invalid(),
+        d.global().space().n_lines(),
+        next_move * 1e3
+    );
+    println!("method | Mrays/s | × obvhs | fallback % | mismatch vs obvhs %");
+    println!(
+        "obvhs (moved scene, rebuilt) | {:.2} | 1.00 | - | 0",
+        rays.len() as f64 / t_obvhs / 1e6
+    );
+    println!(
+        "ifield global ⊕ local | {:.2} | {:.2} | {:.2} | {:.3}",
+        rays.len() as f64 / t / 1e6,
+        t_obvhs / t,
+        100.0 * stats.fallback as f64 / rays.len() as f64,
+        100.0 * mismatch(&got, &truth)
+    );
     Ok(())
 }
 

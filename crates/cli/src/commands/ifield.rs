@@ -50,7 +50,8 @@ struct BakeArgs {
     #[arg(long)]
     scene: String,
     /// Samples along the largest plane side (1 to 1024); default from the scene's extent
-    /// (32 for a cube-like scene, up to 64 for elongated ones).
+    /// (the largest resolution with at most 2²² lines, so the planes' grids follow the
+    /// scene's aspect like the published 76×127; 34 for the Cornell box).
     #[arg(long, value_parser = super::common::in_range(1u32, prt_ifield::space::MAX_RES))]
     res: Option<u32>,
     /// Output field.

@@ -1,0 +1,148 @@
+//! `prt ifield bake|stats|query` as a new user runs them on the Cornell box: answers in the
+//! scene's triangle order, and corrupted or mismatched fields refused with a clear error.
+
+mod common;
+
+use common::{prt, scratch, stderr, stdout};
+
+fn ok(o: &std::process::Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what} failed:\n{}\n{}",
+        stdout(o),
+        stderr(o)
+    );
+}
+
+fn refused(o: &std::process::Output, what: &str, needle: &str) {
+    assert!(!o.status.success(), "{what} must be refused");
+    let e = stderr(o);
+    assert!(e.contains(needle), "{what}: `{needle}` not in:\n{e}");
+    assert!(!e.contains("panicked"), "{what} panicked:\n{e}");
+}
+
+#[test]
+fn query_answers_in_the_scene_triangle_order() {
+    let dir = scratch("ifield", "query");
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield", "bake", "--scene", "cornell", "--res", "12", "--out", "c.ifield",
+            ],
+        ),
+        "bake",
+    );
+    let s = prt(&dir, &["ifield", "stats", "c.ifield"]);
+    ok(&s, "stats");
+    assert!(stdout(&s).contains("compressed"), "{}", stdout(&s));
+    // Axis rays from inside the box to each wall of Mitsuba's Cornell box (objects in
+    // order floor, ceiling, back, green, red: two triangles each), and one out of the open
+    // front.
+    std::fs::write(
+        dir.join("rays.csv"),
+        "ox,oy,oz,dx,dy,dz\n\
+         0,0,0,0,-1,0\n\
+         0.5,0,0.5,0,1,0\n\
+         0,0.5,0,0,0,-1\n\
+         0,0.5,0,1,0,0\n\
+         0,0.5,0,-1,0,0\n\
+         0,0.5,0,0,0,1\n",
+    )
+    .unwrap();
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield", "query", "--field", "c.ifield", "--scene", "cornell", "--rays",
+                "rays.csv", "--out", "h.csv",
+            ],
+        ),
+        "query",
+    );
+    let out = std::fs::read_to_string(dir.join("h.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = out.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0], ["index", "hit", "t", "triangle"]);
+    let expect_tri = [[0, 1], [2, 3], [4, 5], [6, 7], [8, 9]];
+    for (i, tris) in expect_tri.iter().enumerate() {
+        let r = &rows[i + 1];
+        assert_eq!(r[0], i.to_string());
+        assert_eq!(r[1], "1", "ray {i} must hit: {r:?}");
+        let t: f32 = r[2].parse().unwrap();
+        // The walls are 1 away (floor: y = −1 from y = 0, ceiling at +1, ...).
+        assert!((t - 1.0).abs() < 1e-5, "ray {i}: t {t}");
+        let tri: u32 = r[3].parse().unwrap();
+        assert!(
+            tris.contains(&tri),
+            "ray {i}: triangle {tri}, expected {tris:?}"
+        );
+    }
+    assert_eq!(rows[6], ["5", "0", "", ""], "out of the open front");
+}
+
+#[test]
+fn corrupted_or_mismatched_fields_are_refused() {
+    let dir = scratch("ifield", "refuse");
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield", "bake", "--scene", "cornell", "--res", "8", "--out", "c.ifield",
+            ],
+        ),
+        "bake",
+    );
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield", "bake", "--scene", "cornell", "--res", "8", "--out", "s.ifield",
+                "--shard", "0/2",
+            ],
+        ),
+        "shard bake",
+    );
+    std::fs::write(dir.join("rays.csv"), "0,0,0,0,-1,0\n").unwrap();
+    let query = |field: &str, scene: &str| {
+        prt(
+            &dir,
+            &[
+                "ifield", "query", "--field", field, "--scene", scene, "--rays", "rays.csv",
+                "--out", "h.csv",
+            ],
+        )
+    };
+    ok(&query("c.ifield", "cornell"), "query");
+    let bytes = std::fs::read(dir.join("c.ifield")).unwrap();
+    // One flipped byte in the tensor data: the archive's checksum.
+    let mut flipped = bytes.clone();
+    let at = flipped.len() - 17;
+    flipped[at] ^= 0x40;
+    std::fs::write(dir.join("flipped.ifield"), &flipped).unwrap();
+    refused(
+        &query("flipped.ifield", "cornell"),
+        "flipped byte",
+        "flipped.ifield",
+    );
+    std::fs::write(dir.join("short.ifield"), &bytes[..bytes.len() / 2]).unwrap();
+    refused(
+        &query("short.ifield", "cornell"),
+        "truncated",
+        "short.ifield",
+    );
+    // The field of another scene (the subdivided box has other triangles).
+    refused(&query("c.ifield", "cornell:2"), "other scene", "c.ifield");
+    refused(&query("s.ifield", "cornell"), "shard", "merge the shards");
+    // Not a field at all.
+    std::fs::write(dir.join("junk.ifield"), b"not an archive\n").unwrap();
+    refused(&query("junk.ifield", "cornell"), "junk", "junk.ifield");
+    std::fs::write(dir.join("bad.csv"), "0,0,0,0,-1\n").unwrap();
+    let o = prt(
+        &dir,
+        &[
+            "ifield", "query", "--field", "c.ifield", "--scene", "cornell", "--rays", "bad.csv",
+            "--out", "h.csv",
+        ],
+    );
+    refused(&o, "short ray row", "bad.csv: line 1");
+}
