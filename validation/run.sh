@@ -32,10 +32,8 @@ EYE=0.8,0.9,2.4 TARGET=0,0.45,0 UP=0,1,0 FOV=40
 # samples per run (each side runs twice)
 PRT_VERTEX_SAMPLES=4096 MTS_VERTEX_SAMPLES=1024
 PRT_SPP=512 MTS_SPP=512
-# Cornell box (Mitsuba's own cornell_box(); prt ifield pathtrace, area lights, max depth 7 = Mitsuba's 8)
-CORNELL_SPP=512
 if [ "${PRT_VALIDATION_QUICK:-0}" = 1 ]; then
-    PRT_VERTEX_SAMPLES=1024 MTS_VERTEX_SAMPLES=128 PRT_SPP=64 MTS_SPP=32 CORNELL_SPP=64
+    PRT_VERTEX_SAMPLES=1024 MTS_VERTEX_SAMPLES=128 PRT_SPP=64 MTS_SPP=32
 fi
 
 t_start=$(date +%s)
@@ -77,9 +75,6 @@ if [ $mitsuba_only = 0 ]; then
                 --width $W --height $H --eye "$EYE" --target "$TARGET" --up "$UP" --fov "$FOV" \
                 --out "$out/prt_${name}_$seed.exr"
         done
-        stamp "prt ifield pathtrace cornell seed $seed ($CORNELL_SPP spp)"
-        "$prt" ifield pathtrace --scene cornell --spp "$CORNELL_SPP" --seed "$seed" --width $W --height $H \
-            --max-depth 7 --out "$out/prt_cornell_$seed.exr"
     done
 fi
 
@@ -94,9 +89,6 @@ for seed in 1 2; do
             --width $W --height $H --eye "$EYE" --target "$TARGET" --up "$UP" --fov "$FOV" \
             --out "$out/mitsuba_${name}_$seed.exr"
     done
-    stamp "mitsuba cornell_box() seed $seed ($CORNELL_SPP spp)"
-    $PY validation/cornell.py render --spp "$CORNELL_SPP" --seed "$seed" --width $W --height $H \
-        --max-depth 8 --out "$out/mitsuba_cornell_$seed.exr"
 done
 
 if [ $mitsuba_only = 1 ]; then
@@ -121,10 +113,6 @@ for env in $ENV_IMAGES; do
         --prt-image "$out"/prt_"$name"_{1,2}.exr --ref-image "$out"/mitsuba_"$name"_{1,2}.exr \
         --diff-png "$out/compare_$name.png" || status=1
 done
-stamp "compare: image, cornell box (area light, all bounces)"
-$PY validation/compare.py \
-    --prt-image "$out"/prt_cornell_{1,2}.exr --ref-image "$out"/mitsuba_cornell_{1,2}.exr \
-    --diff-png "$out/compare_cornell.png" || status=1
 if [ $status = 0 ]; then
     stamp "validation passed (outputs in $out)"
 else

@@ -207,7 +207,8 @@ fn emissive_furnace_has_radiance_le_over_one_minus_albedo() {
     let normals = [Vec3::Y, -Vec3::X];
     let cfg = AreaIrradianceConfig {
         direct_samples: 2048,
-        indirect_samples: 2048,
+        // 16,384: at 2,048 one of the two points was 2.4 % off, within its noise.
+        indirect_samples: 16384,
         ray_offset: Some(1e-4),
         ..AreaIrradianceConfig::default()
     };
