@@ -22,8 +22,9 @@
 //! dissertation's (which tabulates in α, as `LogCapTable` does).
 
 use crate::{
-    TripleProduct, cap_visibility_zh, linalg::symmetric_eigen, n_coeffs,
-    rotate::zonal_rotation_scale, sh_index, tables::log_zonal,
+    TripleProduct, cap_visibility_zh,
+    rotate::zonal_rotation_scale,
+    tables::{log_zonal, zonal_blocks},
 };
 
 /// Polynomial segments over `x ∈ [0, 1]` (two 16-float registers per coefficient).
@@ -54,37 +55,17 @@ pub struct LogCapPoly {
 /// Which eigenvalues the log clamps at `α`, and which block holds `λ_max`: the log is
 /// analytic in `x` wherever this does not change.
 fn clamp_signature(tp: &TripleProduct, alpha: f64, epsilon: f64) -> (usize, Vec<bool>) {
-    let n = tp.n_bands();
-    let nc = n_coeffs(n);
-    let z = cap_visibility_zh(n, alpha);
-    let mut full = vec![0.0; nc];
-    for (l, &zl) in z.iter().enumerate() {
-        full[sh_index(l, 0)] = zl;
-    }
-    let m_full = tp.product_matrix(&full);
-    let mut best = (0usize, f64::NEG_INFINITY);
-    let mut block0 = Vec::new();
-    for m in 0..n {
-        let idx: Vec<usize> = (m..n).map(|l| sh_index(l, m as isize)).collect();
-        let s = idx.len();
-        let mut block = vec![0.0; s * s];
-        for (a, &ia) in idx.iter().enumerate() {
-            for (b, &ib) in idx.iter().enumerate() {
-                block[a * s + b] = m_full[ia * nc + ib];
-            }
-        }
-        let e = symmetric_eigen(&block, s);
-        let mx = e.max_value();
-        if mx > best.1 {
-            best = (m, mx);
-        }
-        if m == 0 {
-            block0 = e.values;
-        }
-    }
-    let floor = epsilon * best.1;
+    let blocks = zonal_blocks(tp, &cap_visibility_zh(tp.n_bands(), alpha));
+    let (argmax, lambda_max) = blocks.iter().map(|b| b.max_value()).enumerate().fold(
+        (0, f64::NEG_INFINITY),
+        |best, (m, v)| {
+            if v > best.1 { (m, v) } else { best }
+        },
+    );
+    let floor = epsilon * lambda_max;
+    let mut block0 = blocks[0].values.clone();
     block0.sort_by(f64::total_cmp);
-    (best.0, block0.iter().map(|&l| l < floor).collect())
+    (argmax, block0.iter().map(|&l| l < floor).collect())
 }
 
 /// `f(x)`, unscaled, exactly (f64).

@@ -22,7 +22,7 @@ use std::f64::consts::FRAC_PI_2;
 
 /// The product-matrix blocks of a zonal function `z` (one coefficient per band):
 /// block `m` couples the indices `(l, m)` for `l = m..n`.
-fn zonal_blocks(tp: &TripleProduct, z: &[f64]) -> Vec<SymmetricEigen> {
+pub(crate) fn zonal_blocks(tp: &TripleProduct, z: &[f64]) -> Vec<SymmetricEigen> {
     let n = tp.n_bands();
     let nc = n_coeffs(n);
     let mut full = vec![0.0; nc];
