@@ -36,7 +36,7 @@ pub const LIGHT_RADIANCE: Vec3 = Vec3::new(18.387, 13.9873, 6.75357);
 
 /// The square `[-1, 1]²` at z = 0 (facing +z) under `m`, split into `n × n` quads of two
 /// triangles each (`n = 1`: Mitsuba's own two triangles).
-fn rectangle(m: Affine3A, n: u32) -> TriangleMesh {
+pub(crate) fn rectangle(m: Affine3A, n: u32) -> TriangleMesh {
     let n = n.max(1);
     let mut p = Vec::new();
     for j in 0..=n {

@@ -23,29 +23,7 @@ pub const ROOM_ORANGE: Vec3 = Vec3::new(0.7, 0.4, 0.15);
 /// Albedo of the mesh.
 pub const ROOM_MESH_ALBEDO: Vec3 = Vec3::new(0.75, 0.72, 0.65);
 
-/// The square `[-1, 1]²` at z = 0 (front face +z) under `m`, `n × n` quads.
-fn rectangle(m: Affine3A, n: u32) -> TriangleMesh {
-    let n = n.max(1);
-    let mut p = Vec::new();
-    for j in 0..=n {
-        for i in 0..=n {
-            let (x, y) = (
-                -1.0 + 2.0 * i as f32 / n as f32,
-                -1.0 + 2.0 * j as f32 / n as f32,
-            );
-            p.push(m.transform_point3(Vec3::new(x, y, 0.0)));
-        }
-    }
-    let at = |i: u32, j: u32| j * (n + 1) + i;
-    let mut t = Vec::new();
-    for j in 0..n {
-        for i in 0..n {
-            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            t.extend([[a, b, c], [c, d, a]]);
-        }
-    }
-    TriangleMesh::from_positions_and_triangles(p, t)
-}
+use crate::cornell::rectangle;
 
 /// The room around `mesh` (its walls split into `n × n` quads for per-vertex GI).
 /// Objects: floor, ceiling, back, front, blue (−x), orange (+x), the mesh, the light.
