@@ -10,12 +10,12 @@
 //!   the box's 12 triangles), and every line crossing it gets its bit in a line mask (one
 //!   bit per line). A line crossing a triangle inside the box crosses the box's surface, so
 //!   the mask is conservative (tested against brute force).
-//! - A query whose corner window (the lines it reads, including the 256-line widening)
-//!   touches an invalid line falls back to exact ray casting of the static triangles (a
+//! - A query whose window (the lines it may read, including the 256-line widening; the
+//!   refinement's mesh walk reads none) touches an invalid line falls back to exact ray casting of the static triangles (a
 //!   `prt-accel` BVH built once over the triangles of no object). Otherwise the global field
 //!   answers; its lists hold no record of a moved object, since no line it read crosses the
-//!   object's rest box. As a last guard a winner that is a moved object's triangle (stale)
-//!   also falls back.
+//!   object's rest box. A walk may still step onto a moved object's rest triangle: a winner
+//!   that is a moved object's triangle (stale) also falls back.
 //! - Each moved object answers through its [`LocalField`] (culled by its world box), and the
 //!   closest `t` wins. An object at rest is answered by the global field.
 //!
@@ -247,8 +247,7 @@ impl DynamicField {
             let o = self.owner[h.triangle as usize];
             o != u32::MAX && self.objects[o as usize].moved
         };
-        let mut fell_back =
-            self.n_invalid > 0 && self.global.window_touches(ray, true, &self.invalid);
+        let mut fell_back = self.n_invalid > 0 && self.global.window_touches(ray, &self.invalid);
         let mut best = None;
         if !fell_back {
             best = self

@@ -405,10 +405,18 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     let lights = scene.lights();
     let nv = scene.positions.len();
     let eps = cfg.eps;
+    // The segment is shortened by `eps` at both ends (as `IntersectionField::visible`): a
+    // vertex offset along its normal can still lie in the plane of a neighbouring surface
+    // (a floor vertex at the foot of a wall), whose triangle a ray from exactly there hits
+    // at t ≈ 1e-7 or not, by rounding.
     let vis = |x: Vec3, y: Vec3| {
         let d = y - x;
         let len = d.length();
-        len <= 2.0 * eps || !rays.occluded(&Ray::new(x, d / len), len - eps)
+        if len <= 2.0 * eps {
+            return true;
+        }
+        let dir = d / len;
+        !rays.occluded(&Ray::new(x + dir * eps, dir), len - 2.0 * eps)
     };
     let direct: Vec<(Vec3, Vec3)> = (0..nv)
         .into_par_iter()

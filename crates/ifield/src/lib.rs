@@ -22,7 +22,7 @@
 //! | page | one row `m` of the second plane within one slice (the lines `k = 0..n_u`) | the slides' "page record (i,j,k)"; RLE runs along `k` |
 //! | records | the ordered triangle ids only; `T` recomputed from the triangle | planar triangles give T exactly; the runs then share whole sequences |
 //! | raw size | `u32` per page + `u32` per line + 8 bytes (id, f32 T) per crossing | the uncompressed table the paper's 113 MB most likely counts |
-//! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
+//! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates and a walk across mesh edges from a missed candidate ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
 //! | shards | contiguous slice ranges, arrays concatenated in slice order | merging is concatenation, so shards merge byte for byte |
 //!
 //! What this crate does not do (yet): local fields for moving objects (the paper's

@@ -22,12 +22,21 @@
 //! runs only (neighbouring lines mostly share one), each triangle once, in the ray's
 //! direction along each list, nearest corner first, and a candidate is skipped without a
 //! test when its extent along the family axis (the exact bound `t ∈ [t_lo, t_hi]` of any
-//! hit of the ray with it) lies behind the origin or beyond the best hit so far. When no
-//! candidate is hit although one of them could be (its bound overlaps `(0, t_max]`), the ray
-//! passes where no corner line does (a silhouette or a crease) and the 256 lines around it
-//! are tried the same way. Whenever the true first triangle is a candidate, the refined
-//! answer is exact, because every candidate that could be closer is tested against the
-//! true ray.
+//! hit of the ray with it) lies behind the origin or beyond the best hit so far. A candidate
+//! the ray misses although it crosses the candidate's plane in `(0, best t)` starts a walk
+//! over the mesh: across the edge opposite the most negative barycentric of the crossing
+//! (the edge the crossing lies beyond) to the neighbour there, tested exactly, for at most
+//! [`WALK_STEPS`] steps (edge adjacency by quantised vertex position, built once). The ray
+//! passes at most a cell beside the corner lines, so where they cross the neighbours of the
+//! triangle it meets (a grazing ray over a finely split face, a silhouette, a crease), the
+//! walk reaches it. Whenever the true first triangle is a candidate or reached by a walk,
+//! the refined answer is exact, because every candidate that could be closer is tested
+//! against the true ray. A first-hit query that hits nothing although a candidate's bound
+//! overlapped `(0, t_max]` re-searches the 256 lines around the ray the same way: near a
+//! closed box's edges the corner lines can lie outside it, with no candidate to walk from
+//! (the furnace test's photons). Occlusion queries do not: there the widening fired on
+//! nearly every unoccluded shadow ray, and the walk alone makes the GI's direct light
+//! equal to ray casting (see `tests/gi_solve.rs`).
 
 use glam::{Vec3, Vec3A};
 use prt_accel::Occluder;
@@ -43,6 +52,83 @@ const TOL_SAME_T: f32 = 1e-6;
 
 /// Rays per rayon task in the batched calls (as `prt-accel`'s batches).
 const BATCH_CHUNK: usize = 256;
+
+/// Longest walk from a missed candidate across its neighbours (see the module docs): a ray
+/// passes at most a cell beside the corner lines, so the triangle it meets lies a few
+/// triangles away from a candidate unless the mesh is much finer than the grid.
+const WALK_STEPS: u32 = 32;
+
+/// [`IntersectionField`]'s adjacency marker for a boundary edge.
+const NO_NEIGHBOUR: u32 = u32::MAX;
+
+/// Möller–Trumbore without the inside and range tests: where the ray meets the triangle's
+/// plane (`t`) and its barycentrics there (`u` of vertex 1, `v` of vertex 2). A ray in the
+/// plane gives a non-finite `t`, which every range test rejects.
+#[derive(Clone, Copy, Debug)]
+struct PlaneCrossing {
+    t: f32,
+    u: f32,
+    v: f32,
+}
+
+#[inline(always)]
+fn crossing(tri: &TriangleEdges, o: Vec3A, d: Vec3A) -> PlaneCrossing {
+    let pvec = d.cross(tri.e2);
+    let det = tri.e1.dot(pvec);
+    let inv_det = 1.0 / det;
+    let s = o - tri.p0;
+    let qvec = s.cross(tri.e1);
+    PlaneCrossing {
+        t: tri.e2.dot(qvec) * inv_det,
+        u: s.dot(pvec) * inv_det,
+        v: d.dot(qvec) * inv_det,
+    }
+}
+
+/// Edge adjacency of `triangles`: per triangle, the neighbour across the edge opposite each
+/// vertex, vertices identified by their position quantised to `space`'s integer grid (so
+/// separately indexed copies of a vertex, as at the edges of a box's faces, are joined). An
+/// edge shared by more than two triangles keeps the first other one.
+pub(crate) fn adjacency(
+    space: &LineSpace,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Vec<[u32; 3]> {
+    use std::collections::HashMap;
+    let mut ids: HashMap<[i64; 3], u32> = HashMap::with_capacity(positions.len());
+    let canon: Vec<u32> = positions
+        .iter()
+        .map(|&p| {
+            let n = ids.len() as u32;
+            *ids.entry(space.quantise(p)).or_insert(n)
+        })
+        .collect();
+    let vert = |v: u32| canon.get(v as usize).copied().unwrap_or(u32::MAX);
+    let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(3 * triangles.len());
+    for (t, tri) in triangles.iter().enumerate() {
+        for e in 0..3 {
+            let (a, b) = (vert(tri[(e + 1) % 3]), vert(tri[(e + 2) % 3]));
+            let key = (a.min(b), a.max(b));
+            let slot = edges.entry(key).or_insert((NO_NEIGHBOUR, NO_NEIGHBOUR));
+            if slot.0 == NO_NEIGHBOUR {
+                slot.0 = t as u32;
+            } else if slot.1 == NO_NEIGHBOUR {
+                slot.1 = t as u32;
+            }
+        }
+    }
+    triangles
+        .iter()
+        .enumerate()
+        .map(|(t, tri)| {
+            std::array::from_fn(|e| {
+                let (a, b) = (vert(tri[(e + 1) % 3]), vert(tri[(e + 2) % 3]));
+                let (x, y) = edges[&(a.min(b), a.max(b))];
+                if x == t as u32 { y } else { x }
+            })
+        })
+        .collect()
+}
 
 /// How a query is refined against the true triangles (see the module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -165,6 +251,9 @@ pub struct IntersectionField {
     tris: Vec<TriangleEdges>,
     /// Per family α, per triangle: `[min α, max α]` of its vertices.
     extent: [Vec<[f32; 2]>; 3],
+    /// Per triangle, the neighbour across the edge opposite each vertex (`NO_NEIGHBOUR` on a
+    /// boundary), vertices matched by their quantised position (see [`adjacency`]).
+    adj: Vec<[u32; 3]>,
     /// Refinement of [`Occluder`] queries.
     pub occluder_refine: Refine,
 }
@@ -213,6 +302,7 @@ impl IntersectionField {
             }
         }
         let space = bake.space;
+        let adj = adjacency(&space, positions, triangles);
         let words_per_page = space
             .slabs
             .iter()
@@ -272,6 +362,7 @@ impl IntersectionField {
             ids: bake.ids.clone(),
             tris,
             extent,
+            adj,
             occluder_refine: Refine::Corners,
         })
     }
@@ -291,7 +382,7 @@ impl IntersectionField {
         std::mem::size_of::<PageWord>() * self.words.len()
             + 4 * self.run_start.len()
             + 4 * self.ids.len()
-            + (std::mem::size_of::<TriangleEdges>() + 3 * 8) * self.tris.len()
+            + (std::mem::size_of::<TriangleEdges>() + 3 * 8 + 3 * 4) * self.tris.len()
     }
 
     /// The `[start, end)` ids of the run holding line `k` of global page `p`: O(1).
@@ -415,10 +506,10 @@ impl IntersectionField {
         )
     }
 
-    /// Whether any line of the ray's corner window (`wide`: the 256-line window of the
-    /// fallback search, which holds the corners) is set in `mask`. `false` for a ray the
-    /// field cannot locate.
-    pub(crate) fn window_touches(&self, ray: &Ray, wide: bool, mask: &[u64]) -> bool {
+    /// Whether any line of the 256-line window around the ray (every line a refined
+    /// first-hit query may read, the corners included; the mesh walk reads none) is set in
+    /// `mask`. `false` for a ray the field cannot locate.
+    pub(crate) fn window_touches(&self, ray: &Ray, mask: &[u64]) -> bool {
         let Some(loc) = self.locate(ray.origin, ray.dir) else {
             return false;
         };
@@ -427,11 +518,7 @@ impl IntersectionField {
             let (w, b) = self.mask_bit(page, k);
             hit |= mask[w] & b != 0;
         };
-        if wide {
-            self.window::<2>(&loc, &mut visit);
-        } else {
-            self.window::<1>(&loc, &mut visit);
-        }
+        self.window::<2>(&loc, &mut visit);
         hit
     }
 
@@ -452,12 +539,7 @@ impl IntersectionField {
                 if !s.tested.insert(tri) {
                     return false;
                 }
-                if let Some(h) = self.tris[tri as usize].intersect(s.o, s.d, s.best_t) {
-                    s.best_t = h.t;
-                    s.best = Some(tri);
-                    return any;
-                }
-                false
+                self.test_and_walk(tri, s) && any
             };
             let stop = if loc.ascending {
                 ids.iter().any(|&t| visit(t))
@@ -468,6 +550,44 @@ impl IntersectionField {
                 return;
             }
         }
+    }
+
+    /// Tests candidate `tri` exactly; on a miss whose plane crossing lies in `(0, best_t)`,
+    /// walks across the edge the crossing lies beyond, to the neighbour there, and tests
+    /// that, for at most [`WALK_STEPS`] steps (see the module docs). Returns whether a hit
+    /// was found (then `s.best` holds it).
+    #[inline(always)]
+    fn test_and_walk(&self, tri: u32, s: &mut Search) -> bool {
+        let mut cur = tri;
+        for step in 0..=WALK_STEPS {
+            let c = crossing(&self.tris[cur as usize], s.o, s.d);
+            if !(c.t > 0.0 && c.t <= s.best_t && c.t.is_finite()) {
+                return false;
+            }
+            let w = [1.0 - c.u - c.v, c.u, c.v];
+            if w[0] >= 0.0 && w[1] >= 0.0 && w[2] >= 0.0 {
+                s.best_t = c.t;
+                s.best = Some(cur);
+                return true;
+            }
+            if step == WALK_STEPS {
+                return false;
+            }
+            // The edge opposite the most negative barycentric faces the crossing point.
+            let e = if w[0] <= w[1] && w[0] <= w[2] {
+                0
+            } else if w[1] <= w[2] {
+                1
+            } else {
+                2
+            };
+            let nb = self.adj[cur as usize][e];
+            if nb == NO_NEIGHBOUR || !s.tested.insert(nb) {
+                return false;
+            }
+            cur = nb;
+        }
+        false
     }
 
     /// The ray parameter where the ray meets triangle `tri`'s plane (no inside test).

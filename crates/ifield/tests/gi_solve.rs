@@ -40,10 +40,60 @@ fn solve_field(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) -> GiSolution
     )
 }
 
-// Not here yet: GI through the field against the same estimator on ray casting. Written
-// this stop, it measured a direct-light relative RMSE of 8.7 % at res 24 (the bound was
-// 1 %), which is a defect not yet found (suspected: vertices on the edge of a neighbouring
-// wall, whose shadow rays graze it); the test returns with the fix.
+/// Direct light through the field against the same estimator (same light samples, same
+/// seeds) on exact ray casting: the shadow rays' answers agree, so the direct terms do.
+/// Measured 0.0000 % relative RMSE (every vertex equal) on the box split 2, 4 and 8 times
+/// at res 16, 24 and 32. It was 8.7 % at res 24 before the refinement's mesh walk, which
+/// finds the triangle a grazing shadow ray meets when the corner lines cross only its
+/// neighbours (a floor vertex 1.5 cm inside the small box, whose rays leave through a side
+/// face at 4° incidence), and before shadow rays stepped `eps` off their origin (a floor
+/// vertex at the foot of a wall lies in the wall's plane). 0.1 % leaves room for a shadow
+/// ray through a shared edge answered differently by f32 rounding.
+const TOL_DIRECT_FIELD_VS_BVH: f64 = 1e-3;
+
+/// Photon paths diverge after the first differing hit (0.02 % of the photon rays at res 24,
+/// e.g. rays grazing the open front's edge where no corner line crosses the floor), and a
+/// diverged photon deposits elsewhere. Measured at 20 000 photons on the box split 4 times:
+/// indirect relative RMSE 5.6 % at res 16 and 1.9 % at res 24, against 25 % between two
+/// seeds of the ray-cast run, i.e. 0.22× and 0.07× the estimator's own noise. Bound: 0.35×
+/// (the field must change far fewer photon paths than another seed does).
+const TOL_INDIRECT_VS_SEED_NOISE: f64 = 0.35;
+
+#[test]
+fn gi_through_the_field_matches_the_same_estimator_on_ray_casting() {
+    let s = GiScene::from_animated(&cornell::cornell_box_subdivided(4));
+    let bvh = prt_accel::Bvh::build(
+        &prt_accel::Geometry {
+            positions: &s.positions,
+            triangles: &s.triangles,
+            spheres: &[],
+        },
+        prt_accel::Backend::Obvhs,
+    )
+    .unwrap();
+    let cfg = GiConfig {
+        photons: 20_000,
+        ..GiConfig::default()
+    };
+    let reference = solve_with(&s, &bvh, &cfg);
+    let other_seed = solve_with(&s, &bvh, &GiConfig { seed: 2, ..cfg });
+    let noise = rel_rmse(&other_seed.indirect, &reference.indirect);
+    println!("ray-cast indirect, seed 1 vs 2: rel. RMSE {noise:.5}");
+    for res in [16, 24] {
+        let sol = solve_field(&s, &field_of(&s, res), &cfg);
+        let e_dir = rel_rmse(&sol.direct, &reference.direct);
+        let e_ind = rel_rmse(&sol.indirect, &reference.indirect);
+        println!("res {res}: direct rel. RMSE {e_dir:.5}, indirect {e_ind:.5}");
+        assert!(
+            e_dir <= TOL_DIRECT_FIELD_VS_BVH,
+            "res {res}: direct {e_dir}"
+        );
+        assert!(
+            e_ind <= TOL_INDIRECT_VS_SEED_NOISE * noise,
+            "res {res}: indirect {e_ind}, seed noise {noise}"
+        );
+    }
+}
 
 /// The stale light records in the kept field lie in the light's plane, which no shadow ray
 /// to the moved light crosses: the direct terms agree with a re-baked field to the field's
