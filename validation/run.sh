@@ -8,7 +8,9 @@
 #   2. per-vertex shadowed irradiance / pi: prt shade-vertices --method reference-shadowed
 #      vs Mitsuba ray_test visibility + envmap emitter (MIS of cosine and emitter sampling).
 #   3. 128 x 128 images under two maps: prt render --method reference vs Mitsuba path, max_depth = 2.
-#   4. compare.py: mean ratio within 1 %, relative RMSE (per vertex, 8x8 blocks) <= 2 %.
+#   4. the Cornell box (area light, all bounces): Mitsuba's own cornell_box() (validation/cornell.py)
+#      vs prt ifield pathtrace --scene cornell, 128 x 128, 512 spp.
+#   5. compare.py: mean ratio within 1 %, relative RMSE (per vertex, 8x8 blocks) <= 2 %.
 # Each side runs twice with different seeds so that compare.py knows the Monte Carlo noise.
 #
 # Environment: PRT_VALIDATION_OUT (default target/validation), PRT_BIN (skip the cargo build),
@@ -32,8 +34,10 @@ EYE=0.8,0.9,2.4 TARGET=0,0.45,0 UP=0,1,0 FOV=40
 # samples per run (each side runs twice)
 PRT_VERTEX_SAMPLES=4096 MTS_VERTEX_SAMPLES=1024
 PRT_SPP=512 MTS_SPP=512
+# Cornell box (Mitsuba's own cornell_box(); prt ifield pathtrace, area lights, max depth 7 = Mitsuba's 8)
+CORNELL_SPP=512
 if [ "${PRT_VALIDATION_QUICK:-0}" = 1 ]; then
-    PRT_VERTEX_SAMPLES=1024 MTS_VERTEX_SAMPLES=128 PRT_SPP=64 MTS_SPP=32
+    PRT_VERTEX_SAMPLES=1024 MTS_VERTEX_SAMPLES=128 PRT_SPP=64 MTS_SPP=32 CORNELL_SPP=64
 fi
 
 t_start=$(date +%s)
@@ -75,6 +79,9 @@ if [ $mitsuba_only = 0 ]; then
                 --width $W --height $H --eye "$EYE" --target "$TARGET" --up "$UP" --fov "$FOV" \
                 --out "$out/prt_${name}_$seed.exr"
         done
+        stamp "prt ifield pathtrace cornell seed $seed ($CORNELL_SPP spp)"
+        "$prt" ifield pathtrace --scene cornell --spp "$CORNELL_SPP" --seed "$seed" --width $W --height $H \
+            --max-depth 7 --out "$out/prt_cornell_$seed.exr"
     done
 fi
 
@@ -89,6 +96,9 @@ for seed in 1 2; do
             --width $W --height $H --eye "$EYE" --target "$TARGET" --up "$UP" --fov "$FOV" \
             --out "$out/mitsuba_${name}_$seed.exr"
     done
+    stamp "mitsuba cornell_box() seed $seed ($CORNELL_SPP spp)"
+    $PY validation/cornell.py render --spp "$CORNELL_SPP" --seed "$seed" --width $W --height $H \
+        --max-depth 8 --out "$out/mitsuba_cornell_$seed.exr"
 done
 
 if [ $mitsuba_only = 1 ]; then
@@ -113,6 +123,10 @@ for env in $ENV_IMAGES; do
         --prt-image "$out"/prt_"$name"_{1,2}.exr --ref-image "$out"/mitsuba_"$name"_{1,2}.exr \
         --diff-png "$out/compare_$name.png" || status=1
 done
+stamp "compare: image, cornell box (area light, all bounces)"
+$PY validation/compare.py \
+    --prt-image "$out"/prt_cornell_{1,2}.exr --ref-image "$out"/mitsuba_cornell_{1,2}.exr \
+    --diff-png "$out/compare_cornell.png" || status=1
 if [ $status = 0 ]; then
     stamp "validation passed (outputs in $out)"
 else
