@@ -201,9 +201,12 @@ struct Loc {
     inv_da: f32,
 }
 
-/// The runs of the lines around a ray, distinct (by first id), at most `N`.
+/// The runs of the lines around a ray, distinct (by first id), at most `N`. Runs belong to
+/// one page, so only the runs pushed since the current page began ([`Runs::page`]) can
+/// repeat one: the check is over at most `2R − 1` entries, not all of them.
 struct Runs<const N: usize> {
     n: usize,
+    page_start: usize,
     r: [(u32, u32); N],
 }
 
@@ -211,13 +214,20 @@ impl<const N: usize> Runs<N> {
     fn new() -> Self {
         Runs {
             n: 0,
+            page_start: 0,
             r: [(0, 0); N],
         }
     }
 
+    /// The next pushes come from a new page.
+    #[inline(always)]
+    fn page(&mut self) {
+        self.page_start = self.n;
+    }
+
     #[inline(always)]
     fn push(&mut self, run: (u32, u32)) {
-        if run.0 == run.1 || self.r[..self.n].iter().any(|x| x.0 == run.0) {
+        if run.0 == run.1 || self.r[self.page_start..self.n].iter().any(|x| x.0 == run.0) {
             return;
         }
         if self.n < N {
@@ -488,7 +498,14 @@ impl IntersectionField {
     /// The distinct runs of the `(2R)⁴` lines around the ray.
     #[inline(always)]
     fn gather<const R: u32, const N: usize>(&self, loc: &Loc, out: &mut Runs<N>) {
-        self.window::<R>(loc, |page, k| out.push(self.run_of(page, k)));
+        let mut last = usize::MAX;
+        self.window::<R>(loc, |page, k| {
+            if page != last {
+                out.page();
+                last = page;
+            }
+            out.push(self.run_of(page, k));
+        });
     }
 
     /// Bits of a line mask over every line of the field (see [`IntersectionField::mask_bit`]).

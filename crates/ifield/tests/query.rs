@@ -83,8 +83,14 @@ fn mismatch_falls_with_resolution_and_refinement() {
         rows[2][0] < rows[0][0],
         "unrefined mismatch must fall with resolution: {rows:?}"
     );
-    // Measured 0.39 % at res 32 (see the printed table); 1 % is the target.
-    assert!(rows[2][2] <= 1.0, "corners mismatch at res 32: {rows:?}");
+    // Measured 1.00 / 0.06 / 0.03 % at res 8 / 16 / 32 with the mesh walk (0.39 % at res 32
+    // before it; see the printed table). The target is 1 %; 0.1 % at res 32 keeps
+    // what the walk bought (the rays are seeded, so the table does not move between runs).
+    const TOL_CORNERS_RES32_PERCENT: f64 = 0.1;
+    assert!(
+        rows[2][2] <= TOL_CORNERS_RES32_PERCENT,
+        "corners mismatch at res 32: {rows:?}"
+    );
 }
 
 #[test]
