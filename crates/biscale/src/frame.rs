@@ -473,3 +473,93 @@ pub fn reference_pixel(
     }
     out.map(|x| x as f32)
 }
+
+/// The environment as a deterministic quadrature for [`reference_pixel_quadrature`]: the
+/// map box-filtered onto `width × width/2` lat-long cells (each source pixel's radiance
+/// times its exact solid angle added to the cell holding its centre, so the power of every
+/// light is kept however small it is), one `(direction, power)` per cell with non-zero power,
+/// the direction the cell's centre.
+pub fn env_quadrature(env: &EnvironmentMap, width: u32) -> Vec<(Vec3, [f32; 3])> {
+    use std::f64::consts::PI;
+    let w = width.clamp(2, env.width.max(2));
+    let h = (w / 2).max(1);
+    let mut power = vec![[0.0f64; 3]; (w * h) as usize];
+    for j in 0..env.height {
+        let (t0, t1) = (
+            PI * j as f64 / env.height as f64,
+            PI * (j + 1) as f64 / env.height as f64,
+        );
+        let omega = 2.0 * PI / env.width as f64 * (t0.cos() - t1.cos());
+        let tj = ((j as u64 * h as u64) / env.height as u64) as u32;
+        for i in 0..env.width {
+            let ti = ((i as u64 * w as u64) / env.width as u64) as u32;
+            let l = env.texels[(j * env.width + i) as usize];
+            let p = &mut power[(tj * w + ti) as usize];
+            for c in 0..3 {
+                p[c] += l[c].max(0.0) as f64 * omega;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for tj in 0..h {
+        let theta = PI * (tj as f64 + 0.5) / h as f64;
+        for ti in 0..w {
+            let p = power[(tj * w + ti) as usize];
+            if p.iter().all(|&x| x <= 0.0) {
+                continue;
+            }
+            let u = (ti as f64 + 0.5) / w as f64;
+            let phi = (0.5 - u) * 2.0 * PI;
+            let d = Vec3::new(
+                (theta.sin() * phi.sin()) as f32,
+                theta.cos() as f32,
+                (theta.sin() * phi.cos()) as f32,
+            );
+            out.push((d, p.map(|x| x as f32)));
+        }
+    }
+    out
+}
+
+/// The BTF-direct reference of one pixel against a quadrature of the environment
+/// ([`env_quadrature`]): `L_o = Σ_q b_{j(q)} P_q V(ω_q)` over the quadrature directions above
+/// the local horizon, `j(q)` the BTF light bin of `ω_q` in the pixel's frame, `P_q` the
+/// cell's power (radiance × solid angle), `V` ray cast against `occluder` from
+/// `p + offset·n`. Unlike [`reference_pixel`] no small bright light falls between samples.
+#[allow(clippy::too_many_arguments)]
+pub fn reference_pixel_quadrature(
+    btf: &Btf,
+    mesh: &TriangleMesh,
+    tri: usize,
+    bary: [f32; 3],
+    eye: Vec3,
+    quadrature: &[(Vec3, [f32; 3])],
+    occluder: &dyn Occluder,
+    offset: f32,
+) -> [f32; 3] {
+    let sp = surface_point(mesh, tri, bary);
+    let m = sp.world_from_local;
+    let texel = texel_of(sp.uv, btf.res_u, btf.res_v);
+    let wo = (eye - sp.p).normalize_or(m.z_axis);
+    let vi = view_bin(&btf.view, &m, wo);
+    let b = btf.lights(texel, vi);
+    let o = sp.p + m.z_axis * offset;
+    let local_from_world = m.transpose();
+    let mut out = [0.0f64; 3];
+    for (d, p) in quadrature {
+        let l = local_from_world * *d;
+        if l.z <= 0.0 {
+            continue;
+        }
+        let Some(j) = btf.light.bin_of(l.to_array()) else {
+            continue;
+        };
+        if occluder.occluded(&Ray::new(o, *d), f32::INFINITY) {
+            continue;
+        }
+        for c in 0..3 {
+            out[c] += (b[j][c] * p[c]) as f64;
+        }
+    }
+    out.map(|x| x as f32)
+}

@@ -37,9 +37,13 @@
 //! # What this crate does not do
 //!
 //! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
-//! path, no interreflection inside the height field, no rasteriser (callers rasterise and call
-//! [`frame::shade_pixel`] per covered pixel). Not yet: the `prt biscale` command and its
-//! error and timing tables, and tests of [`frame`] and [`scenes`] (written, not yet run).
+//! path (drafts in `wip/`, never built), no interreflection inside the height field, no
+//! rasteriser (callers rasterise and call [`frame::shade_pixel`] per covered pixel; the
+//! `prt biscale` command of `prt-cli` drives whole frames, error and timing tables).
+//!
+//! Tangent frames may be mirrored (det −1, tangent `w < 0`, as on the cloth): the lobe and
+//! normal-map paths rotate local vectors by the frame as it is; the full-RTT path rotates by
+//! the frame with its bitangent flipped and then mirrors the SH vector (`m < 0` negated).
 
 pub mod btf;
 pub mod frame;

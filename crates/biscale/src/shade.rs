@@ -62,7 +62,20 @@ pub fn shade_rtt_rotated(
     f: RgbSh<'_>,
 ) -> [f32; 3] {
     let nb = rtt.n_bands as usize;
-    let local_from_world = world_from_local.transpose();
+    // A mirrored tangent frame (det −1, tangent w < 0) is a rotation after flipping the
+    // bitangent: M = M'·S with S = diag(1, −1, 1). Then local f = S(M'ᵀ f), and S (y → −y,
+    // so φ → −φ) negates the real SH coefficients with m < 0.
+    let mirrored = world_from_local.determinant() < 0.0;
+    let proper = if mirrored {
+        Mat3::from_cols(
+            world_from_local.x_axis,
+            -world_from_local.y_axis,
+            world_from_local.z_axis,
+        )
+    } else {
+        *world_from_local
+    };
+    let local_from_world = proper.transpose();
     let cols = local_from_world.to_cols_array_2d();
     // ShRotation takes a row-major matrix r with r[i][j] = row i, column j.
     let r = [
@@ -76,6 +89,13 @@ pub fn shade_rtt_rotated(
     let mut out = [0.0f32; 3];
     for c in 0..3 {
         rot.apply(&f[c][..nb * nb], &mut local);
+        if mirrored {
+            for l in 1..nb {
+                for x in &mut local[l * l..l * l + l] {
+                    *x = -*x;
+                }
+            }
+        }
         out[c] = b.iter().zip(&local).map(|(bk, fk)| bk[c] * fk).sum();
     }
     out

@@ -35,6 +35,8 @@ enum Command {
     Inspect(commands::inspect::Args),
     /// Synthetic BTFs: `synth` (height field + micro BRDF, ray traced), `fit` (RTT and ZH lobes, prints E), `inspect`.
     Btf(commands::btf::Args),
+    /// Bi-scale radiance transfer on a deforming object: SHEXP macro shadows + RTT lobes, PNG frames, APNG, error and timing tables.
+    Biscale(commands::biscale::Args),
     /// Intersection fields: `bake`, `merge`, `stats`, `query` (line-space visibility, Ren et al. 2005).
     Ifield(commands::ifield::Args),
     /// All-frequency bi-scale transfer: bake, compress (lossless biclustering), shade-vertices, render.
@@ -101,6 +103,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Merge(args) => commands::merge::run(&args),
         Command::Inspect(args) => commands::inspect::run(&args),
         Command::Btf(args) => commands::btf::run(&args),
+        Command::Biscale(args) => commands::biscale::run(&args),
         Command::Ifield(args) => commands::ifield::run(&args),
         Command::Allfreq(args) => commands::allfreq::run(&args),
         #[cfg(feature = "viewer")]

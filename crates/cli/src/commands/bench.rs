@@ -29,6 +29,8 @@ enum What {
     Ifield(super::bench_ifield::Args),
     /// All-frequency transfer: biclustering tables and relights per second against CSR.
     Allfreq(super::bench_allfreq::Args),
+    /// Bi-scale frames per second per shading path on the cloth and the armadillo.
+    Biscale(super::bench_biscale::Args),
 }
 
 /// Which backends to measure.
@@ -81,6 +83,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         What::Gpu(a) => super::bench_gpu::run(a),
         What::Ifield(a) => super::bench_ifield::run(a),
         What::Allfreq(a) => super::bench_allfreq::run(a),
+        What::Biscale(a) => super::bench_biscale::run(a),
     }
 }
 

@@ -5,16 +5,13 @@
 //! project's targets. Medians of whole frames: pose + tangents, per-vertex SHEXP `g` and
 //! `f = g ⋆ L`, rasterisation and per-pixel shading (the PNG encoding is not timed).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
 use prt_biscale::frame::{Material, ShadePath};
-use prt_biscale::lobes::{FitConfig, fit_lobes};
-use prt_biscale::rtt::project_rtt;
 
-use super::biscale::{Pipeline, StageMs, build_scene, load_env, load_material};
+use super::biscale::{Pipeline, StageMs, build_scene, load_env, load_material, shared_data};
 use super::common::in_range;
 
 /// Arguments of `prt bench biscale`.
@@ -53,63 +50,63 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// The default material: synthesised and fitted in memory.
+/// The default material: the first built-in one (weave / Ashikhmin–Shirley), synthesised
+/// and fitted in memory at 4 bands.
 fn default_material(n_lobes: usize) -> Material {
-    let cfg = SynthConfig {
-        pattern: Pattern::Weave,
-        brdf: MicroBrdf::HELM,
-        res: 16,
-        view: DirSampling::EqualArea {
-            n_theta: 4,
-            n_phi: 4,
-        },
-        light: DirSampling::EqualArea {
-            n_theta: 8,
-            n_phi: 8,
-        },
-        spp: 1,
-        ..SynthConfig::default()
-    };
-    let btf = synthesize(&cfg);
-    let rtt = project_rtt(&btf, 4);
-    let (lobes, _) = fit_lobes(
-        &rtt,
-        &FitConfig {
-            n_lobes,
-            coherence: true,
-        },
-    );
-    Material::new(rtt, lobes).expect("the synthesised rtt and its lobes agree")
+    super::biscale::builtin_materials(n_lobes, 4)
+        .swap_remove(0)
+        .material
 }
 
-/// Median stage times of `frames` frames of `path`.
-fn measure(pipe: &Pipeline, path: ShadePath, frames: usize, w: u32, h: u32) -> (StageMs, f64) {
+/// Median stage times and whole-frame milliseconds of each path in `paths`, frames
+/// interleaved across the paths (frame k of every path before frame k + 1), so that load from
+/// other processes falls on all paths alike; path `i` runs `frames[i]` frames.
+fn measure(
+    pipe: &Pipeline,
+    paths: &[ShadePath],
+    frames: &[usize],
+    w: u32,
+    h: u32,
+) -> Vec<(StageMs, f64)> {
     let period = pipe.scene.period();
     let first = pipe.light_frame(0.0);
     let camera = pipe.camera(&first, w, h);
     let mut warm = first;
-    pipe.render(&mut warm, path, &camera, w, h);
-    let mut all = Vec::with_capacity(frames);
-    let mut wall = Vec::with_capacity(frames);
-    for k in 0..frames {
-        let t0 = Instant::now();
-        let t = period * k as f32 / frames as f32;
-        let mut f = pipe.light_frame(t);
-        let img = pipe.render(&mut f, path, &camera, w, h);
-        std::hint::black_box(&img);
-        wall.push(t0.elapsed().as_secs_f64() * 1e3);
-        all.push(f.ms);
+    for &path in paths {
+        pipe.render(&mut warm, path, &camera, w, h);
     }
-    let med = |g: fn(&StageMs) -> f64| median(all.iter().map(g).collect());
-    (
-        StageMs {
-            pose: med(|m| m.pose),
-            vertex: med(|m| m.vertex),
-            raster: med(|m| m.raster),
-            shade: med(|m| m.shade),
-        },
-        median(wall),
-    )
+    let n = frames.iter().copied().max().unwrap_or(0);
+    let mut all = vec![Vec::new(); paths.len()];
+    let mut wall = vec![Vec::new(); paths.len()];
+    for k in 0..n {
+        for (i, &path) in paths.iter().enumerate() {
+            if k >= frames[i] {
+                continue;
+            }
+            let t0 = Instant::now();
+            let t = period * k as f32 / frames[i] as f32;
+            let mut f = pipe.light_frame(t);
+            let img = pipe.render(&mut f, path, &camera, w, h);
+            std::hint::black_box(&img);
+            wall[i].push(t0.elapsed().as_secs_f64() * 1e3);
+            all[i].push(f.ms);
+        }
+    }
+    all.iter()
+        .zip(wall)
+        .map(|(all, wall)| {
+            let med = |g: fn(&StageMs) -> f64| median(all.iter().map(g).collect());
+            (
+                StageMs {
+                    pose: med(|m| m.pose),
+                    vertex: med(|m| m.vertex),
+                    raster: med(|m| m.raster),
+                    shade: med(|m| m.shade),
+                },
+                median(wall),
+            )
+        })
+        .collect()
 }
 
 /// The dissertation's frame rates (640×480, 3.2 GHz CPU + GeForce 7800 GTX, 2006) and our
@@ -140,20 +137,23 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     let (env_path, env) = load_env(args.env.as_deref())?;
-    let mesh = args.mesh.clone().unwrap_or_else(|| {
-        let shared = std::env::var_os("PRT_SHARED_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-        shared.join("meshes/armadillo.off")
-    });
+    let mesh = args
+        .mesh
+        .clone()
+        .unwrap_or_else(|| shared_data().join("meshes/armadillo.off"));
     let mut scenes = vec![("cloth", "cloth".to_string())];
     if mesh.exists() {
         scenes.push(("mesh", mesh.display().to_string()));
     } else {
         println!("skipped: the mesh scene ({} not found)", mesh.display());
     }
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_owned))
+        .unwrap_or_else(|| "?".into());
     println!(
-        "prt bench biscale: {}x{}, {} threads; median of {} frames (full RTT rotation: {})",
+        "prt bench biscale: {}x{}, {} threads, load average {load} at the start (other processes \
+         share the cores); median of {} frames (full RTT rotation: {})",
         args.width,
         args.height,
         rayon::current_num_threads(),
@@ -168,14 +168,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let (label, scene) = build_scene(&name, args.spheres)
             .with_context(|| format!("building the {kind} scene"))?;
         let n_vertices = scene.n_vertices();
-        let pipe = Pipeline::new(scene, material.clone(), env.clone(), &env_path)?;
-        for path in ShadePath::ALL {
-            let frames = if path == ShadePath::RttRotation {
-                (args.frames / 3).max(2)
-            } else {
-                args.frames
-            };
-            let (ms, wall) = measure(&pipe, path, frames, args.width, args.height);
+        let pipe = Pipeline::new(scene, vec![material.clone()], env.clone(), &env_path)?;
+        let counts: Vec<usize> = ShadePath::ALL
+            .iter()
+            .map(|&p| {
+                if p == ShadePath::RttRotation {
+                    (args.frames / 3).max(2)
+                } else {
+                    args.frames
+                }
+            })
+            .collect();
+        let results = measure(&pipe, &ShadePath::ALL, &counts, args.width, args.height);
+        for (path, (ms, wall)) in ShadePath::ALL.into_iter().zip(results) {
             let fps = 1e3 / wall.max(1e-9);
             let (paper, target) = published(kind, path);
             println!(

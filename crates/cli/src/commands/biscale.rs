@@ -19,8 +19,8 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_biscale::btf::Btf;
 use prt_biscale::frame::{
-    Material, ShadePath, VertexLighting, raytraced_visibility, reference_pixel, shade_pixel,
-    shadowed_lighting, shexp_visibility,
+    Material, ShadePath, VertexLighting, env_quadrature, raytraced_visibility,
+    reference_pixel_quadrature, shade_pixel, shadowed_lighting, shexp_visibility,
 };
 use prt_biscale::scenes::{BiscaleScene, ClothConfig, PosedFrame, cylindrical_uvs, sphere_mesh};
 use prt_render::{Background, GBuffer, RasterConfig, frame_bounds_from, rasterize, tone_map};
@@ -69,20 +69,24 @@ reference into --out (missing, empty, or an earlier prt biscale output; otherwis
 )]
 pub struct Args {
     /// Scene: `cloth` (51×51 waving grid under a circling sphere), `bending` (the skinned
-    /// elephant of the SHEXP demo), or a mesh file (OBJ/PLY/OFF/glTF) bent by a skinned
-    /// bone chain and shadowing itself through fitted spheres.
+    /// elephant of the SHEXP demo), `armadillo` (`$PRT_SHARED_DATA/meshes/armadillo.off`,
+    /// `PRT_SHARED_DATA` defaulting to `../shared/data`), or a mesh file (OBJ/PLY/OFF/glTF)
+    /// bent by a skinned bone chain and shadowing itself through fitted spheres.
     #[arg(long, default_value = "cloth")]
     pub scene: String,
     /// Environment map (lat-long EXR or HDR); default: the built-in `studio_512x256.exr`.
     #[arg(long)]
     pub env: Option<PathBuf>,
-    /// RTT archive with lobes (`prt btf fit`).
+    /// RTT archive with lobes (`prt btf fit`); repeat for several materials, laid out in
+    /// bands across the object (same band count each). Default: three built-in materials
+    /// synthesised and fitted in memory (weave / Ashikhmin–Shirley, bricks / Lambert,
+    /// scales / Phong; 16×16 texels, 4×4 views, 8×8 lights, 4 bands, 4 lobes).
     #[arg(long)]
-    pub rtt: PathBuf,
-    /// BTF archive for the reference (default: the `btf` the RTT was fitted from, if it
-    /// exists; no reference otherwise).
+    pub rtt: Vec<PathBuf>,
+    /// BTF archive of each `--rtt` for the reference (default: the `btf` each RTT was fitted
+    /// from, looked up as written and beside the RTT; no error table if one is missing).
     #[arg(long)]
-    pub btf: Option<PathBuf>,
+    pub btf: Vec<PathBuf>,
     /// Frames, evenly spaced over one period of the motion (1..=10000).
     #[arg(long, default_value_t = 24, value_parser = common::in_range(1usize, 10_000))]
     pub frames: usize,
@@ -108,9 +112,11 @@ pub struct Args {
     /// The reference images are 1/N of the frame size per axis (1..=16).
     #[arg(long, default_value_t = 4, value_parser = common::in_range(1u32, 16))]
     pub truth_scale: u32,
-    /// Stratified directions per BTF light bin and axis in the reference (1..=8).
-    #[arg(long, default_value_t = 2, value_parser = common::in_range(1u32, 8))]
-    pub truth_sub: u32,
+    /// Width of the lat-long quadrature of the environment in the reference (16..=1024, the
+    /// height is half): the map box-filtered onto that many cells, one ray per cell above the
+    /// horizon per pixel.
+    #[arg(long, default_value_t = 64, value_parser = common::in_range(16u32, 1024))]
+    pub truth_env: u32,
     /// Rays per vertex of the ray-traced SH visibility (16..=65536).
     #[arg(long, default_value_t = 512, value_parser = common::in_range(16usize, 65_536))]
     pub vis_samples: usize,
@@ -147,9 +153,21 @@ pub fn build_scene(name: &str, n_spheres: usize) -> anyhow::Result<(String, Bisc
         .with_context(|| format!("loading {}", path.display()))?;
         ("bending elephant".to_string(), mesh)
     } else {
-        let path = Path::new(name);
+        let shared;
+        let path = if name == "armadillo" {
+            shared = shared_data().join("meshes/armadillo.off");
+            if !shared.exists() {
+                bail!(
+                    "--scene armadillo: {} not found (set PRT_SHARED_DATA)",
+                    shared.display()
+                );
+            }
+            shared.as_path()
+        } else {
+            Path::new(name)
+        };
         if !path.exists() {
-            bail!("--scene {name:?}: not cloth, bending, or an existing mesh file");
+            bail!("--scene {name:?}: not cloth, bending, armadillo, or an existing mesh file");
         }
         (
             path.file_stem()
@@ -174,6 +192,112 @@ pub fn build_scene(name: &str, n_spheres: usize) -> anyhow::Result<(String, Bisc
         ),
         s,
     ))
+}
+
+/// `PRT_SHARED_DATA`, defaulting to `../shared/data` beside the repository.
+pub fn shared_data() -> PathBuf {
+    std::env::var_os("PRT_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
+}
+
+/// One material of a frame: its label, the BTF of the reference (if known) and the fit's
+/// eq. 4.7 error for 1..=N lobes (`exact`: from the fit itself; else the kept axes of the
+/// file's lobes with re-solved ZH coefficients, an upper bound).
+pub struct MaterialEntry {
+    /// Label (file name or built-in pattern / BRDF).
+    pub label: String,
+    /// The material.
+    pub material: Material,
+    /// The BTF for the reference.
+    pub btf: Option<(PathBuf, Btf)>,
+    /// Σ over cells of E for N = 1, 2, …, and Σ ‖B‖².
+    pub error_per_n: Vec<f64>,
+    /// Σ over cells of ‖B‖² (E of zero lobes).
+    pub energy: f64,
+    /// Whether `error_per_n` comes from the fit (true) or from truncation.
+    pub exact: bool,
+}
+
+/// The built-in materials: (pattern, brdf) synthesised at 16×16 texels, 4×4 views, 8×8
+/// lights, projected on `n_bands` bands and fitted with `n_lobes` lobes.
+pub fn builtin_materials(n_lobes: usize, n_bands: usize) -> Vec<MaterialEntry> {
+    use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
+    let set = [
+        (Pattern::Weave, MicroBrdf::HELM, [0.55, 0.35, 0.25]),
+        (Pattern::Bricks, MicroBrdf::Lambertian, [0.8, 0.8, 0.8]),
+        (
+            Pattern::Scales,
+            MicroBrdf::Phong {
+                kd: 0.6,
+                ks: 0.3,
+                exponent: 15.0,
+            },
+            [0.3, 0.5, 0.8],
+        ),
+    ];
+    set.iter()
+        .map(|&(pattern, brdf, tint)| {
+            let cfg = SynthConfig {
+                pattern,
+                brdf,
+                grid: 32,
+                res: 16,
+                view: DirSampling::EqualArea {
+                    n_theta: 4,
+                    n_phi: 4,
+                },
+                light: DirSampling::EqualArea {
+                    n_theta: 8,
+                    n_phi: 8,
+                },
+                spp: 1,
+                ..SynthConfig::default()
+            };
+            let mut btf = synthesize(&cfg);
+            // A per-material tint so the materials differ in colour as well as in structure.
+            for e in &mut btf.data {
+                for c in 0..3 {
+                    e[c] *= tint[c] / 0.8;
+                }
+            }
+            let rtt = prt_biscale::rtt::project_rtt(&btf, n_bands);
+            let (lobes, report) = prt_biscale::lobes::fit_lobes(
+                &rtt,
+                &prt_biscale::lobes::FitConfig {
+                    n_lobes,
+                    coherence: true,
+                },
+            );
+            let label = format!("built-in {} / {}", pattern.name(), brdf.label());
+            MaterialEntry {
+                material: Material::new(rtt, lobes).expect("the built-in rtt and lobes agree"),
+                btf: Some((PathBuf::from(format!("<{label}>")), btf)),
+                error_per_n: report.error_per_n,
+                energy: report.energy,
+                exact: true,
+                label,
+            }
+        })
+        .collect()
+}
+
+/// E for 1..=N lobes of `m` by truncation (kept axes, re-solved ZH), and Σ ‖B‖².
+fn truncation_errors(m: &Material) -> (Vec<f64>, f64) {
+    let n = m.lobes.n_lobes as usize;
+    let errs = (1..=n)
+        .map(|k| {
+            let l = prt_biscale::lobes::truncate_lobes(&m.lobes, &m.rtt, k);
+            l.error.iter().map(|&e| e as f64).sum()
+        })
+        .collect();
+    let energy = m
+        .rtt
+        .coeffs
+        .iter()
+        .map(|c| c.iter().map(|&x| (x as f64).powi(2)).sum::<f64>())
+        .sum();
+    (errs, energy)
 }
 
 /// Loads an RTT with lobes (`prt btf fit`), optionally keeping fewer lobes; returns the
@@ -205,6 +329,49 @@ pub fn load_material(
     let material =
         Material::new(rtt, fitted).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok((material, src))
+}
+
+/// The materials of `--rtt` (with their reference BTFs) or the built-in set.
+pub fn load_materials(args: &Args) -> anyhow::Result<Vec<MaterialEntry>> {
+    if args.rtt.is_empty() {
+        if !args.btf.is_empty() {
+            bail!("--btf needs the --rtt it belongs to");
+        }
+        return Ok(builtin_materials(args.lobes.unwrap_or(4), 4));
+    }
+    if !args.btf.is_empty() && args.btf.len() != args.rtt.len() {
+        bail!(
+            "--btf is given {} times but --rtt {} times (one BTF per RTT, or none)",
+            args.btf.len(),
+            args.rtt.len()
+        );
+    }
+    let mut out: Vec<MaterialEntry> = Vec::new();
+    for (i, path) in args.rtt.iter().enumerate() {
+        let (material, src) = load_material(path, args.lobes)?;
+        if let Some(first) = out.first()
+            && first.material.n_bands() != material.n_bands()
+        {
+            bail!(
+                "{}: {} bands, but {} has {} (the materials of one frame share the lighting's bands)",
+                path.display(),
+                material.n_bands(),
+                args.rtt[0].display(),
+                first.material.n_bands()
+            );
+        }
+        let btf = reference_btf(args.btf.get(i).map(PathBuf::as_path), path, &src, &material)?;
+        let (error_per_n, energy) = truncation_errors(&material);
+        out.push(MaterialEntry {
+            label: path.display().to_string(),
+            material,
+            btf,
+            error_per_n,
+            energy,
+            exact: false,
+        });
+    }
+    Ok(out)
 }
 
 /// The environment of `--env`, or the built-in studio map.
@@ -244,12 +411,17 @@ impl StageMs {
     }
 }
 
-/// Everything a frame needs: scene, material, lighting and SHEXP tables.
+/// The environment seen behind the object for one camera and size.
+type CachedBackground = (Camera, u32, u32, Vec<[f32; 3]>);
+
+/// Everything a frame needs: scene, materials, lighting and SHEXP tables.
 pub struct Pipeline {
     /// The deforming receiver and its blockers.
     pub scene: BiscaleScene,
-    /// The bi-scale material.
-    pub material: Material,
+    /// The bi-scale materials (same bands), laid out in bands across the receiver.
+    pub materials: Vec<Material>,
+    /// The material of each receiver triangle.
+    pub tri_material: Vec<u8>,
     /// The environment map.
     pub env: EnvironmentMap,
     /// Its SH projection at the material's bands.
@@ -257,7 +429,7 @@ pub struct Pipeline {
     /// SHEXP tables.
     pub shexp: Shexp,
     /// The environment seen behind the object, per camera and size (computed once).
-    background: std::sync::Mutex<Option<(Camera, u32, u32, Vec<[f32; 3]>)>>,
+    background: std::sync::Mutex<Option<CachedBackground>>,
 }
 
 /// One posed, lit frame.
@@ -275,18 +447,47 @@ pub struct LitFrame {
 }
 
 impl Pipeline {
-    /// Builds the lighting and tables for `material`'s bands.
+    /// Builds the lighting and tables for the materials' bands (all must share them) and
+    /// assigns materials to equal bands of the rest receiver: along x on the cloth, up y on
+    /// an object.
     pub fn new(
         scene: BiscaleScene,
-        material: Material,
+        materials: Vec<Material>,
         env: EnvironmentMap,
         env_path: &Path,
     ) -> anyhow::Result<Pipeline> {
-        let nb = material.n_bands();
+        let Some(first) = materials.first() else {
+            bail!("no material");
+        };
+        let nb = first.n_bands();
+        if materials.iter().any(|m| m.n_bands() != nb) || materials.len() > 255 {
+            bail!("the materials of one frame must share their SH bands (at most 255 materials)");
+        }
         let light = common::project_sh(&env, nb, env_path)?;
+        let rest = scene.pose(0.0).receiver;
+        let axis = match scene {
+            BiscaleScene::Cloth(_) => 0,
+            BiscaleScene::Object { .. } => 1,
+        };
+        let (lo, hi) = rest.bounding_box().unwrap_or((Vec3::ZERO, Vec3::ONE));
+        let k = materials.len();
+        let tri_material = rest
+            .triangles
+            .iter()
+            .map(|t| {
+                let c = t
+                    .iter()
+                    .map(|&v| rest.positions[v as usize][axis])
+                    .sum::<f32>()
+                    / 3.0;
+                let x = (c - lo[axis]) / (hi[axis] - lo[axis]).max(1e-9);
+                ((x * k as f32) as usize).min(k - 1) as u8
+            })
+            .collect();
         Ok(Pipeline {
             scene,
-            material,
+            materials,
+            tri_material,
             env,
             light,
             shexp: Shexp::new(nb),
@@ -348,7 +549,7 @@ impl Pipeline {
         prt_biscale::shade::shade_normal_mapped(
             [a; 3],
             n.normalize_or(Vec3::Y),
-            &self.material.cosine_zh,
+            &self.materials[0].cosine_zh,
             [&f[0], &f[1], &f[2]],
             &mut scratch,
         )
@@ -409,10 +610,10 @@ impl Pipeline {
         let gbuffer = rasterize(&frame.mesh, &config);
         frame.ms.raster = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
-        let (m, l, eye) = (&self.material, &frame.lighting, camera.eye);
+        let (l, eye) = (&frame.lighting, camera.eye);
         let rec = &frame.posed.receiver;
         let mut image = self.shade_gbuffer(frame, &gbuffer, &config, false, &|tri, bary| {
-            shade_pixel(m, path, rec, l, tri, bary, eye)
+            shade_pixel(self.material_of(tri), path, rec, l, tri, bary, eye)
         });
         // The environment behind: looked up once per camera (it does not move).
         let mut cache = self.background.lock().unwrap_or_else(|e| e.into_inner());
@@ -436,6 +637,12 @@ impl Pipeline {
         }
         frame.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
         image
+    }
+
+    /// The material of receiver triangle `tri`.
+    #[inline]
+    pub fn material_of(&self, tri: usize) -> &Material {
+        &self.materials[self.tri_material[tri] as usize]
     }
 
     /// The camera framing the first frame's receiver and drawn spheres.
@@ -542,12 +749,12 @@ impl Pipeline {
     pub fn truth(
         &self,
         frame: &LitFrame,
-        btf: &Btf,
+        btfs: &[&Btf],
         camera: &Camera,
         width: u32,
         height: u32,
         vis_samples: usize,
-        sub: u32,
+        env_width: u32,
     ) -> anyhow::Result<TruthImages> {
         let t0 = Instant::now();
         let config = RasterConfig {
@@ -576,7 +783,7 @@ impl Pipeline {
         let offset = tt.ray_offset();
         let rec = &frame.posed.receiver;
         let g = raytraced_visibility(
-            self.material.n_bands(),
+            self.materials[0].n_bands(),
             &rec.positions,
             &rec.normals,
             &accel,
@@ -584,8 +791,9 @@ impl Pipeline {
             vis_samples,
         );
         let traced = shadowed_lighting(&self.shexp.tensor, &self.light, &g);
+        let quad = env_quadrature(&self.env, env_width);
         let eye = camera.eye;
-        let m = &self.material;
+        let m = |tri: usize| self.material_of(tri);
         let per_pixel = |f: &(dyn Fn(usize, [f32; 3]) -> [f32; 3] + Sync)| -> Vec<[f32; 3]> {
             gbuffer
                 .samples
@@ -601,19 +809,20 @@ impl Pipeline {
             let l = &frame.lighting;
             images.push((
                 path.name().to_string(),
-                per_pixel(&|tri, bary| shade_pixel(m, path, rec, l, tri, bary, eye)),
+                per_pixel(&|tri, bary| shade_pixel(m(tri), path, rec, l, tri, bary, eye)),
             ));
         }
         images.push((
             "rtt-rotation-raytraced-g".into(),
             per_pixel(&|tri, bary| {
-                shade_pixel(m, ShadePath::RttRotation, rec, &traced, tri, bary, eye)
+                shade_pixel(m(tri), ShadePath::RttRotation, rec, &traced, tri, bary, eye)
             }),
         ));
         images.push((
             "reference".into(),
             per_pixel(&|tri, bary| {
-                reference_pixel(btf, rec, tri, bary, eye, &self.env, &accel, offset, sub)
+                let btf = btfs[self.tri_material[tri] as usize];
+                reference_pixel_quadrature(btf, rec, tri, bary, eye, &quad, &accel, offset)
             }),
         ));
         Ok(TruthImages {
@@ -672,19 +881,32 @@ fn check_out(path: &Path, force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The BTF of the reference: `--btf`, else the RTT's source `btf` if it exists.
+/// The BTF of the reference: `--btf`, else the RTT's source `btf` (as written, then beside
+/// the RTT) if it exists.
 fn reference_btf(
-    args: &Args,
+    given: Option<&Path>,
+    rtt_path: &Path,
     src: &[(String, String)],
     material: &Material,
 ) -> anyhow::Result<Option<(PathBuf, Btf)>> {
-    let path = match &args.btf {
-        Some(p) => p.clone(),
+    let path = match given {
+        Some(p) => p.to_path_buf(),
         None => match src.iter().find(|(k, _)| k == "btf") {
-            Some((_, p)) if Path::new(p).exists() => PathBuf::from(p),
             Some((_, p)) => {
-                eprintln!("reference: the rtt's btf {p} is not there (pass --btf); no error table");
-                return Ok(None);
+                let beside = rtt_path
+                    .parent()
+                    .map(|d| d.join(Path::new(p).file_name().unwrap_or_default()));
+                if Path::new(p).exists() {
+                    PathBuf::from(p)
+                } else if let Some(b) = beside.filter(|b| b.exists()) {
+                    b
+                } else {
+                    eprintln!(
+                        "reference: the btf {p} of {} is not there (pass --btf); no error table",
+                        rtt_path.display()
+                    );
+                    return Ok(None);
+                }
             }
             None => return Ok(None),
         },
@@ -737,25 +959,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     check_out(&args.out, args.force)?;
     let t_setup = Instant::now();
-    let (material, src) = load_material(&args.rtt, args.lobes)?;
-    let btf = reference_btf(args, &src, &material)?;
     let (env_path, env) = load_env(args.env.as_deref())?;
     let (scene_label, scene) = build_scene(&args.scene, args.spheres)?;
-    let pipe = Pipeline::new(scene, material, env, &env_path)?;
+    let mut entries = load_materials(args)?;
+    let materials = entries.iter().map(|e| e.material.clone()).collect();
+    let pipe = Pipeline::new(scene, materials, env, &env_path)?;
+    for e in &mut entries {
+        // The pipeline holds the materials; keep only the labels, BTFs and errors here.
+        e.material.rtt.coeffs = Vec::new();
+    }
     let setup_s = t_setup.elapsed().as_secs_f64();
-    eprintln!(
-        "scene {scene_label}; rtt {}x{} texels, {} views, {} bands, {} lobes; setup {setup_s:.2} s",
-        pipe.material.rtt.res_u,
-        pipe.material.rtt.res_v,
-        pipe.material.rtt.view.len(),
-        pipe.material.n_bands(),
-        pipe.material.lobes.n_lobes
-    );
+    for (e, m) in entries.iter().zip(&pipe.materials) {
+        eprintln!(
+            "material {}: {}x{} texels, {} views, {} bands, {} lobes",
+            e.label,
+            m.rtt.res_u,
+            m.rtt.res_v,
+            m.rtt.view.len(),
+            m.n_bands(),
+            m.lobes.n_lobes
+        );
+    }
+    eprintln!("scene {scene_label}; setup {setup_s:.2} s");
     let out = super::shexp_out::OutputDir::check(&args.out, true)?.begin()?;
     let result = frames(
         args,
         &pipe,
-        btf.as_ref(),
+        &entries,
         &out,
         &scene_label,
         &env_path,
@@ -768,7 +998,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 fn frames(
     args: &Args,
     pipe: &Pipeline,
-    btf: Option<&(PathBuf, Btf)>,
+    entries: &[MaterialEntry],
     out: &super::shexp_out::Staging,
     scene_label: &str,
     env_path: &Path,
@@ -776,6 +1006,10 @@ fn frames(
 ) -> anyhow::Result<()> {
     let path = args.path.path();
     let period = pipe.scene.period();
+    let btfs: Option<Vec<&Btf>> = entries
+        .iter()
+        .map(|e| e.btf.as_ref().map(|(_, b)| b))
+        .collect();
     let truth_at: Vec<usize> = (0..args.truth_frames)
         .map(|k| k * args.frames / args.truth_frames.max(1))
         .collect();
@@ -804,17 +1038,17 @@ fn frames(
             ms.total()
         ));
         stages.push(ms);
-        if let (true, Some((_, btf))) = (truth_at.contains(&k), btf) {
+        if let (true, Some(btfs)) = (truth_at.contains(&k), &btfs) {
             bar.suspend(|| eprintln!("  frame {k}: reference"));
             let s = args.truth_scale;
             let tr = pipe.truth(
                 &frame,
-                btf,
+                btfs,
                 &cam,
                 (args.width / s).max(8),
                 (args.height / s).max(8),
                 args.vis_samples,
-                args.truth_sub,
+                args.truth_env,
             )?;
             truths.push((k, tr));
         }
@@ -856,7 +1090,7 @@ fn frames(
     let md = summary(
         args,
         pipe,
-        btf,
+        entries,
         scene_label,
         env_path,
         setup_s,
@@ -880,14 +1114,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn summary(
     args: &Args,
     pipe: &Pipeline,
-    btf: Option<&(PathBuf, Btf)>,
+    entries: &[MaterialEntry],
     scene_label: &str,
     env_path: &Path,
     setup_s: f64,
     stages: &[StageMs],
     truths: &[(usize, TruthImages)],
 ) -> String {
-    let m = &pipe.material;
     let mut s = String::from("# prt biscale\n\n");
     s.push_str(&format!(
         "- scene: {scene_label}; {} frames at {}x{}, path `{}`\n",
@@ -896,16 +1129,18 @@ fn summary(
         args.height,
         args.path.path().name()
     ));
-    s.push_str(&format!(
-        "- material: {} ({}x{} texels, {} view bins, {} bands, {} lobes, mean lobe E/cell {:.3e})\n",
-        args.rtt.display(),
-        m.rtt.res_u,
-        m.rtt.res_v,
-        m.rtt.view.len(),
-        m.n_bands(),
-        m.lobes.n_lobes,
-        m.lobes.error.iter().map(|&e| e as f64).sum::<f64>() / m.lobes.error.len().max(1) as f64
-    ));
+    for (i, (e, m)) in entries.iter().zip(&pipe.materials).enumerate() {
+        s.push_str(&format!(
+            "- material {}: {} ({}x{} texels, {} view bins, {} bands, {} lobes)\n",
+            i + 1,
+            e.label,
+            m.rtt.res_u,
+            m.rtt.res_v,
+            m.rtt.view.len(),
+            m.n_bands(),
+            m.lobes.n_lobes,
+        ));
+    }
     s.push_str(&format!(
         "- environment: {}; SHEXP HYB, {} threads; setup {setup_s:.2} s\n\n",
         env_path.display(),
@@ -923,18 +1158,52 @@ fn summary(
         total,
         1e3 / total.max(1e-9)
     ));
-    s.push_str("Frame rates beside the dissertation: `prt bench biscale`.\n\n## Error against the BTF reference\n\n");
-    match btf {
-        None => s.push_str("No reference: pass `--btf` (the BTF the RTT was fitted from).\n"),
-        Some((p, _)) => {
+    s.push_str("Frame rates beside the dissertation: `prt bench biscale`.\n\n");
+    s.push_str(
+        "## Lobe fitting error (eq. 4.7)\n\nE = Σ over (texel, view) cells of ‖B − Σᵢ y(sᵢ) ⊙ Gᵢ‖² \
+         (RGB summed); relative = E / Σ‖B‖². *fit*: from the fit itself; *kept axes*: the first N \
+         lobes of the file with re-solved ZH coefficients (an upper bound on an N-lobe fit; \
+         `prt btf fit` prints the fit's own E per N).\n\n| material | N | E | mean E per cell | relative | source |\n|---|---|---|---|---|---|\n",
+    );
+    for (e, m) in entries.iter().zip(&pipe.materials) {
+        let cells = m.rtt.n_cells().max(1) as f64;
+        for (n, err) in e.error_per_n.iter().enumerate() {
             s.push_str(&format!(
-                "Reference: {} directly, {}×{} stratified directions per light bin, environment map \
-                 looked up per direction, visibility ray-cast against the true geometry (the receiver's \
+                "| {} | {} | {:.4e} | {:.3e} | {:.3e} | {} |\n",
+                e.label,
+                n + 1,
+                err,
+                err / cells,
+                err / e.energy.max(1e-30),
+                if e.exact { "fit" } else { "kept axes" }
+            ));
+        }
+    }
+    s.push_str("\n## Error against the BTF reference\n\n");
+    let labels: Vec<String> = entries
+        .iter()
+        .map(|e| {
+            e.btf
+                .as_ref()
+                .map_or("?".into(), |(p, _)| p.display().to_string())
+        })
+        .collect();
+    match entries.iter().all(|e| e.btf.is_some()) {
+        false => s.push_str("No reference: pass `--btf` (the BTF each RTT was fitted from).\n"),
+        true => {
+            let p = labels.join(", ");
+            s.push_str(&format!(
+                "Reference: {} directly against the environment box-filtered onto {}×{} lat-long cells \
+                 (one ray per cell above the horizon per pixel, each cell's power in the BTF light bin \
+                 of its direction), visibility ray-cast against the true geometry (the receiver's \
                  triangles{}); ray-traced g from {} rays per vertex. Images at 1/{} size; relative RMS \
-                 over receiver pixels.\n\n",
-                p.display(),
-                args.truth_sub,
-                args.truth_sub,
+                 over receiver pixels. Rows: lobe fitting = eq. 4.5 against the full RTT rotated \
+                 exactly (same SHEXP f); macro visibility = SHEXP g against g projected from ray casting \
+                 (full RTT both); SH truncation = full RTT with ray-traced g against the reference \
+                 (n-band truncation of the BTF's light response, of g, of L and of their product).\n\n",
+                p,
+                args.truth_env,
+                args.truth_env / 2,
                 if matches!(pipe.scene, BiscaleScene::Cloth(_)) { " and the sphere" } else { "" },
                 args.vis_samples,
                 args.truth_scale

@@ -28,21 +28,50 @@ fn tiny_rtt(dir: &Path) -> (PathBuf, PathBuf) {
     ok(&prt(
         dir,
         &[
-            "btf", "synth", "--pattern", "bumps", "--brdf", "lambert", "--res", "4", "--views",
-            "2x2", "--spp", "1", "--grid", "16", "--out", "t.btf",
+            "btf",
+            "synth",
+            "--pattern",
+            "bumps",
+            "--brdf",
+            "lambert",
+            "--res",
+            "4",
+            "--views",
+            "2x2",
+            "--spp",
+            "1",
+            "--grid",
+            "16",
+            "--out",
+            "t.btf",
         ],
     ));
     ok(&prt(
         dir,
-        &["btf", "fit", "--btf", "t.btf", "--lobes", "2", "--bands", "3", "--out", "t.rtt"],
+        &[
+            "btf", "fit", "--btf", "t.btf", "--lobes", "2", "--bands", "3", "--out", "t.rtt",
+        ],
     ));
     (btf, rtt)
 }
 
 fn biscale(dir: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
-        "biscale", "--rtt", "t.rtt", "--frames", "2", "--width", "64", "--height", "48",
-        "--truth-scale", "2", "--vis-samples", "64", "--out", "out",
+        "biscale",
+        "--rtt",
+        "t.rtt",
+        "--frames",
+        "2",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--truth-scale",
+        "2",
+        "--vis-samples",
+        "64",
+        "--out",
+        "out",
     ];
     args.extend(extra);
     prt(dir, &args)
@@ -68,11 +97,34 @@ fn synth_fit_biscale_writes_frames_animation_and_error_table() {
     }
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.starts_with("# prt biscale"), "{md}");
-    assert!(md.contains("lobe fitting") && md.contains("SH truncation"), "{md}");
+    assert!(
+        md.contains("lobe fitting") && md.contains("SH truncation"),
+        "{md}"
+    );
     let acc = std::fs::read_to_string(out.join("accuracy.csv")).unwrap();
     assert_eq!(acc.lines().count(), 1 + 6, "{acc}");
-    // A second run replaces the first without --force; the normal-map path runs too.
-    ok(&biscale(&dir, &["--path", "normal-map", "--truth-frames", "0", "--lobes", "1"]));
+    assert!(
+        md.contains("Lobe fitting error") && md.contains("kept axes"),
+        "{md}"
+    );
+    // A second run replaces the first without --force; the normal-map path runs too, with
+    // the same material twice (two bands of the cloth).
+    ok(&biscale(
+        &dir,
+        &[
+            "--path",
+            "normal-map",
+            "--truth-frames",
+            "0",
+            "--lobes",
+            "1",
+            "--rtt",
+            "t.rtt",
+        ],
+    ));
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("material 2: t.rtt"), "{md}");
+    assert!(!out.join("frame_0002.png").exists());
 }
 
 #[test]
@@ -108,4 +160,50 @@ fn bad_input_is_refused_clearly() {
     let o = biscale(&dir, &["--lobes", "3", "--force"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("only 2 lobes"), "{}", stderr(&o));
+    // Two materials with different band counts: refused, naming the second file.
+    ok(&prt(
+        &dir,
+        &[
+            "btf", "fit", "--btf", "t.btf", "--lobes", "1", "--bands", "4", "--out", "t4.rtt",
+        ],
+    ));
+    let o = biscale(&dir, &["--rtt", "t4.rtt", "--force"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("t4.rtt") && stderr(&o).contains("bands"),
+        "{}",
+        stderr(&o)
+    );
+    // A --btf per --rtt or none.
+    let o = biscale(&dir, &["--btf", "t.btf", "--btf", "t.btf", "--force"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--btf"), "{}", stderr(&o));
+    // A BTF that is not the RTT's shape.
+    ok(&prt(
+        &dir,
+        &[
+            "btf",
+            "synth",
+            "--pattern",
+            "bumps",
+            "--res",
+            "2",
+            "--views",
+            "2x2",
+            "--spp",
+            "1",
+            "--grid",
+            "16",
+            "--out",
+            "small.btf",
+        ],
+    ));
+    let o = biscale(&dir, &["--btf", "small.btf", "--force"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("small.btf"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(dir.join("out/notes.txt")).unwrap(),
+        b"mine",
+        "a refused run leaves the folder as it was"
+    );
 }

@@ -5,8 +5,9 @@
 use glam::{Vec2, Vec3, Vec4};
 use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
 use prt_biscale::frame::{
-    Material, ShadePath, raytraced_visibility, reference_pixel, shade_pixel, shadowed_lighting,
-    shexp_visibility, surface_point, texel_of,
+    Material, ShadePath, env_quadrature, raytraced_visibility, reference_pixel,
+    reference_pixel_quadrature, shade_pixel, shadowed_lighting, shexp_visibility, surface_point,
+    texel_of,
 };
 use prt_biscale::lobes::{FitConfig, fit_lobes};
 use prt_biscale::rtt::project_rtt;
@@ -46,8 +47,8 @@ fn material(b: &prt_biscale::btf::Btf, n_bands: usize, n_lobes: usize) -> Materi
     Material::new(rtt, lobes).unwrap()
 }
 
-/// One flat quad in the plane y = 0 facing +y, UVs `[u0, u0 + 1] × [0, 1]`.
-fn quad(u0: f32) -> TriangleMesh {
+/// One flat quad in the plane y = 0 facing +y, UVs `[u0, u0 + span] × [0, 1]`.
+fn quad(u0: f32, span: f32) -> TriangleMesh {
     let mut m = TriangleMesh {
         positions: vec![
             Vec3::new(-1.0, 0.0, -1.0),
@@ -58,9 +59,9 @@ fn quad(u0: f32) -> TriangleMesh {
         normals: vec![Vec3::Y; 4],
         uvs: Some(vec![
             Vec2::new(u0, 0.0),
-            Vec2::new(u0 + 1.0, 0.0),
+            Vec2::new(u0 + span, 0.0),
             Vec2::new(u0, 1.0),
-            Vec2::new(u0 + 1.0, 1.0),
+            Vec2::new(u0 + span, 1.0),
         ]),
         tangents: None,
         triangles: vec![[0, 2, 1], [1, 2, 3]],
@@ -86,7 +87,7 @@ fn flat_lambertian_under_unit_light_gives_the_albedo_on_every_path() {
     let b = btf(Pattern::Flat, MicroBrdf::Lambertian, 2);
     let m = material(&b, 4, 2);
     let shexp = Shexp::new(4);
-    let mesh = quad(0.0);
+    let mesh = quad(0.0, 1.0);
     let g = shexp_visibility(&shexp, HYB, &mesh.positions, &mesh.normals, &[]);
     let f = shadowed_lighting(&shexp.tensor, &unit_light(4), &g);
     let albedo = b.get(0, 0, 0, 0)[0] / (b.light.dirs()[0][2] / std::f32::consts::PI);
@@ -121,12 +122,38 @@ fn flat_lambertian_under_unit_light_gives_the_albedo_on_every_path() {
     for x in r {
         assert!((x - albedo).abs() < TOL_FLAT_LAMBERT, "{r:?} vs {albedo}");
     }
+    // And the quadrature reference: a constant map at 256 × 128 cells.
+    let big = EnvironmentMap::constant(256, 128, [1.0; 3]);
+    let q = env_quadrature(&big, 256);
+    let r = reference_pixel_quadrature(
+        &b,
+        &mesh,
+        0,
+        [0.3, 0.3, 0.4],
+        Vec3::Y * 3.0,
+        &q,
+        &accel,
+        1e-4,
+    );
+    println!("flat Lambertian, quadrature reference: {r:?} vs albedo {albedo}");
+    for x in r {
+        assert!(
+            (x - albedo).abs() < TOL_FLAT_QUADRATURE,
+            "{r:?} vs {albedo}"
+        );
+    }
 }
 
+/// The quadrature reference assigns each environment cell wholly to the BTF light bin of its
+/// centre; at 256 × 128 cells against 8 × 8 bins the misassigned cells along bin borders
+/// leave 4.7e-4 of the albedo 0.7 (measured 2026-12-12); bound 2× that.
+const TOL_FLAT_QUADRATURE: f32 = 1e-3;
+
 /// SHEXP of one sphere against the ray-cast projection of the same sphere's visibility at
-/// 4 bands: HYB's exponentiation error plus the 4096-direction quadrature. NOT YET
-/// MEASURED: a placeholder bound to be set from the first run.
-const TOL_ONE_SPHERE_G: f64 = 0.04;
+/// 4 bands: HYB's exponentiation error plus the 4096-direction quadrature. Measured worst
+/// 0.0032 over the 12 receivers (2026-12-12); the bound leaves 3× for changes of SHEXP's
+/// tables (the lead is tuning them) while still failing on a wrong sign or band.
+const TOL_ONE_SPHERE_G: f64 = 0.01;
 
 #[test]
 fn shexp_visibility_of_one_sphere_matches_ray_casting() {
@@ -146,6 +173,7 @@ fn shexp_visibility_of_one_sphere_matches_ray_casting() {
     )
     .unwrap();
     let t = raytraced_visibility(4, &positions, &normals, &accel, 1e-4, 4096);
+    let mut worst = 0.0f64;
     for (a, b) in g.chunks(16).zip(t.chunks(16)) {
         let e: f64 = a
             .iter()
@@ -155,7 +183,9 @@ fn shexp_visibility_of_one_sphere_matches_ray_casting() {
             .sqrt()
             / b.iter().map(|y| (*y as f64).powi(2)).sum::<f64>().sqrt();
         assert!(e < TOL_ONE_SPHERE_G, "relative error {e}");
+        worst = worst.max(e);
     }
+    println!("SHEXP g vs ray-cast g, one sphere, 12 receivers: worst relative error {worst:.4}");
 }
 
 #[test]
@@ -166,55 +196,64 @@ fn texels_wrap_at_tile_borders() {
     assert_eq!(texel_of(Vec2::new(3.5, 2.26), 8, 8), 2 * 8 + 4);
 }
 
-/// No seams: along a line of pixels crossing the tile border `u = 1`, the jump between
-/// neighbouring samples at the border is no larger than the largest jump between
-/// neighbouring samples inside the tile (the height field and its BTF are periodic).
+/// No seams: on a flat quad whose UVs run over two tiles, [0.5, 2.5], seen from far away
+/// (one view bin everywhere) under one lighting, every path gives the same value at `u` and
+/// at `u + 1` (one tile on, across the tile borders at 1 and 2): shading depends on the
+/// texture coordinate only modulo the tile, and the synthesised height field is periodic,
+/// so texel `res − 1` of one tile meets texel 0 of the next as it meets it inside a tile.
+/// Values at texel centres; only f32 rounding of the interpolated `f` remains.
+const TOL_SEAM: f32 = 1e-4;
+
 #[test]
 fn shading_has_no_seam_at_tile_borders() {
     let res = 8;
     let b = btf(Pattern::Bricks, MicroBrdf::Lambertian, res);
     let m = material(&b, 4, 2);
     let shexp = Shexp::new(4);
-    let mesh = quad(0.5);
+    let mesh = quad(0.5, 2.0);
     let g = shexp_visibility(&shexp, HYB, &mesh.positions, &mesh.normals, &[]);
     let mut rgb = vec![[0.0f32; 3]; 16];
     rgb[0] = [3.0; 3];
     rgb[2] = [1.5; 3];
     rgb[3] = [0.8; 3];
     let f = shadowed_lighting(&shexp.tensor, &ShLight::from_rgb(&rgb), &g);
-    let eye = Vec3::new(0.0, 4.0, 0.5);
+    // Far away and 20° off the normal, inside one view bin (head-on would sit on the corner
+    // of the first ring's φ bins, where a 1e-5 rad change of direction changes the bin).
+    let eye = Vec3::new(0.3, 1.0, 0.2) * 1.0e5;
+    // The point of the quad (triangle, barycentrics) with UV (u, 0.3).
+    let at = |u: f32| {
+        let s = (u - 0.5) / 2.0; // quad parameter along x in [0, 1]
+        let t = 0.3f32;
+        if s + t <= 1.0 {
+            (0, [1.0 - s - t, t, s])
+        } else {
+            (1, [1.0 - t, 1.0 - s, s + t - 1.0])
+        }
+    };
     for path in ShadePath::ALL {
-        // Samples at texel centres: u from 0.5 + 0.5/res to 1.5 − 0.5/res, v = 0.3.
         let n = res as usize;
-        let vals: Vec<(f32, f32)> = (0..n)
-            .map(|k| {
-                let u = 0.5 + (k as f32 + 0.5) / n as f32; // uv u
-                let s = u - 0.5; // quad parameter in [0, 1]
-                // Triangle 0 covers s + t ≤ 1 with corners (0,0), (0,1), (1,0) in (s, t) = (x, z).
-                let t = 0.3f32.min(0.99 - s).max(0.0);
-                let (tri, bary) = if s + t <= 1.0 {
-                    (0, [1.0 - s - t, t, s])
-                } else {
-                    (1, [1.0 - t, 1.0 - s, s + t - 1.0])
-                };
-                let sp = surface_point(&mesh, tri, bary);
-                let c = shade_pixel(&m, path, &mesh, &f, tri, bary, eye);
-                (sp.uv.x, c[0] + c[1] + c[2])
-            })
-            .collect();
-        let border = vals.iter().position(|(u, _)| *u > 1.0).unwrap();
-        let jumps: Vec<f32> = vals.windows(2).map(|w| (w[1].1 - w[0].1).abs()).collect();
-        let at_border = jumps[border - 1];
-        let inside = jumps
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| *i != border - 1)
-            .map(|(_, j)| *j)
-            .fold(0.0f32, f32::max);
-        assert!(
-            at_border <= inside + 1e-6,
-            "{path:?}: jump {at_border} at the border, {inside} inside ({vals:?})"
-        );
+        let mut distinct = 0.0f32;
+        for k in 0..n {
+            let u = 0.5 + (k as f32 + 0.5) / n as f32;
+            let (ta, ba) = at(u);
+            let (tb, bb) = at(u + 1.0);
+            assert!((surface_point(&mesh, ta, ba).uv.x - u).abs() < 1e-4);
+            let ca = shade_pixel(&m, path, &mesh, &f, ta, ba, eye);
+            let cb = shade_pixel(&m, path, &mesh, &f, tb, bb, eye);
+            for c in 0..3 {
+                assert!(
+                    (ca[c] - cb[c]).abs() <= TOL_SEAM * ca[c].abs().max(1.0),
+                    "{path:?}: u = {u}: {ca:?} vs u + 1: {cb:?}"
+                );
+            }
+            let (t0, b0) = at(0.5 + 0.5 / n as f32);
+            let c0 = shade_pixel(&m, path, &mesh, &f, t0, b0, eye);
+            distinct = distinct.max((ca[0] - c0[0]).abs());
+        }
+        // The pattern is not constant (the check above would hold trivially).
+        if path != ShadePath::NormalMap || distinct > 0.0 {
+            assert!(distinct > 1e-3, "{path:?}: the texture is constant");
+        }
     }
 }
 
@@ -244,25 +283,50 @@ fn cylindrical_uvs_split_the_wrap() {
     let m = cylindrical_uvs(&s, 4);
     m.validate().unwrap();
     let uvs = m.uvs.as_ref().unwrap();
+    // 24 segments around, 4 tiles: a segment spans 1/6 tile. Triangles touching a pole (a
+    // vertex on the axis, where the angle is undefined) are skipped: they are distorted by
+    // any cylindrical map, not split.
+    let on_axis = |i: u32| {
+        let p = m.positions[i as usize];
+        p.x.abs() < 1e-5 && p.z.abs() < 1e-5
+    };
+    let mut n_wrapped = 0;
     for tri in &m.triangles {
+        if tri.iter().any(|&i| on_axis(i)) {
+            continue;
+        }
         let us = tri.map(|i| uvs[i as usize].x);
         let span = us.iter().cloned().fold(f32::MIN, f32::max)
             - us.iter().cloned().fold(f32::MAX, f32::min);
-        assert!(span <= 2.0, "a triangle spans {span} tiles in u");
+        assert!(
+            span <= 1.0 / 6.0 + 1e-4,
+            "a triangle spans {span} tiles in u"
+        );
+        n_wrapped += us.iter().any(|&u| u > 4.0) as usize;
     }
+    assert!(n_wrapped > 0, "no triangle was moved across the wrap");
     assert!(m.tangents.is_some());
     let _: &Vec<Vec4> = m.tangents.as_ref().unwrap();
 }
 
 /// Every path against the BTF-direct reference on a small waving cloth (11 × 11 vertices)
 /// under a sky-and-sun map with the sphere's shadow, at the cloth's vertices' triangles'
-/// centroids seen from above. NOT YET MEASURED: these bounds are placeholders to be set from
-/// the first run (bricks / Lambertian, 4 bands, 2 lobes).
-const TOL_LOBES_VS_REFERENCE: f64 = 0.16;
-const TOL_RTT_VS_REFERENCE: f64 = 0.16;
-const TOL_NORMAL_MAP_VS_REFERENCE: f64 = 0.32;
-/// The lobes against the full RTT with the same `f`: the 2-lobe fit's error.
-const TOL_LOBES_VS_RTT: f64 = 0.06;
+/// centroids seen from above (bricks / Lambertian, 4 bands, 2 lobes). Measured relative RMS
+/// (2026-12-12): lobes 0.0464, full RTT 0.0461, normal map 0.260, lobes vs full RTT 0.0033.
+/// All deterministic; the bounds are 1.5× the measurement. What remains against the
+/// reference is SH truncation at 4 bands of the BTF's light response, of `g` and of the
+/// sun, plus SHEXP's sphere-only shadowing (the cloth's self-shadowing is in the reference
+/// only); the normal map also loses the meso-scale masking and self-shadowing altogether,
+/// hence its larger error.
+const TOL_LOBES_VS_REFERENCE: f64 = 0.07;
+const TOL_RTT_VS_REFERENCE: f64 = 0.07;
+const TOL_NORMAL_MAP_VS_REFERENCE: f64 = 0.39;
+/// The two BTF-direct references against each other (stratified 4 × 4 per light bin and the
+/// 128 × 64 quadrature) on a broad sun: measured 0.0058 relative RMS (bin-border
+/// assignment of the cells, the 16 strata); bound 2× that.
+const TOL_REFERENCES: f64 = 0.012;
+/// The lobes against the full RTT with the same `f`: the 2-lobe fit's error (measured 0.0033).
+const TOL_LOBES_VS_RTT: f64 = 0.005;
 
 #[test]
 fn paths_match_the_btf_reference_on_a_waving_cloth() {
@@ -300,6 +364,21 @@ fn paths_match_the_btf_reference_on_a_waving_cloth() {
         .iter()
         .map(|&t| reference_pixel(&b, rec, t, bary, eye, &env, &accel, offset, 2))
         .collect();
+    // The two references against each other: stratified samples per bin (4 × 4) and the
+    // box-filtered quadrature (128 × 64 cells).
+    let quad = env_quadrature(&env, 128);
+    let (mut se, mut sr) = (0.0f64, 0.0f64);
+    for (&t, r) in tris.iter().zip(&reference) {
+        let a = reference_pixel(&b, rec, t, bary, eye, &env, &accel, offset, 4);
+        let q = reference_pixel_quadrature(&b, rec, t, bary, eye, &quad, &accel, offset);
+        for k in 0..3 {
+            se += ((q[k] - a[k]) as f64).powi(2);
+            sr += (r[k] as f64).powi(2);
+        }
+    }
+    let refs = (se / sr).sqrt();
+    println!("stratified (4x4 per bin) vs quadrature (128x64) reference: {refs:.4}");
+    assert!(refs < TOL_REFERENCES, "references differ by {refs}");
     let rel = |path: ShadePath| {
         let (mut se, mut sr) = (0.0f64, 0.0f64);
         for (&t, r) in tris.iter().zip(&reference) {
@@ -332,7 +411,19 @@ fn paths_match_the_btf_reference_on_a_waving_cloth() {
     let fit = (se / sr).sqrt();
     println!("lobes vs full rtt: {fit:.4}");
     assert!(fit < TOL_LOBES_VS_RTT, "lobes vs rtt {fit}");
-    // The ray-traced g is closer to the reference than nothing: sanity of the decomposition.
+    // The same full RTT with ray-traced g (the true geometry: sphere and cloth): what is
+    // left against the reference is the SH truncation alone.
     let gt = raytraced_visibility(4, &rec.positions, &rec.normals, &accel, offset, 512);
-    assert_eq!(gt.len(), g.len());
+    let ft = shadowed_lighting(&shexp.tensor, &light, &gt);
+    let (mut se, mut sr) = (0.0f64, 0.0f64);
+    for (&t, r) in tris.iter().zip(&reference) {
+        let c = shade_pixel(&m, ShadePath::RttRotation, rec, &ft, t, bary, eye);
+        for k in 0..3 {
+            se += ((c[k] - r[k]) as f64).powi(2);
+            sr += (r[k] as f64).powi(2);
+        }
+    }
+    let trunc = (se / sr).sqrt();
+    println!("full rtt with ray-traced g vs reference (SH truncation): {trunc:.4}");
+    assert!(trunc < TOL_RTT_VS_REFERENCE, "ray-traced g {trunc}");
 }
