@@ -75,22 +75,38 @@ fn gi_on_the_cornell_box_writes_vertices_and_the_comparison_image() {
     let png = std::fs::read(dir.join("gi.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let out = stdout(&o);
-    let total = out
-        .lines()
-        .find(|l| l.starts_with("| total radiance"))
-        .unwrap_or_else(|| panic!("no error table:\n{out}"));
-    // The table's figures are finite percentages. Their size is not asserted: at this
-    // tiny reference (32 samples) the total measured 45 % (37 % for the same estimator on
-    // ray casting), and GI accuracy is not established yet (see the closing note).
-    let rmse: f64 = total
-        .split('|')
-        .nth(3)
-        .unwrap()
-        .trim()
-        .trim_end_matches(" %")
-        .parse()
-        .unwrap();
-    assert!(rmse.is_finite() && rmse >= 0.0, "{total}");
+    // Columns: term | i-field ratio | i-field rel. RMSE | ray-cast ratio | ray-cast rel.
+    // RMSE | reference noise (percent signs dropped, "–" as NaN).
+    let row = |term: &str| -> Vec<f64> {
+        let l = out
+            .lines()
+            .find(|l| l.starts_with(&format!("| {term} |")))
+            .unwrap_or_else(|| panic!("no `{term}` row in the error table:\n{out}"));
+        l.split('|')
+            .skip(2)
+            .filter(|c| !c.trim().is_empty())
+            .map(|c| c.trim().trim_end_matches(" %").parse().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (direct, total) = (row("direct"), row("total radiance"));
+    // Measured (cornell:3, res 16, 2,000 photons, 32 reference samples): direct 14.51 % for
+    // both the field and the same estimator on ray casting (mean ratio 1.0180 for both), the
+    // reference's own noise 13.73 %; total 38.23 % vs 38.19 % on ray casting. The field's
+    // shadow rays answer as ray casting does, so its direct term must not add error
+    // (TOL_DIRECT_POINTS), the direct error is the tiny reference's noise (at most 1.5× it),
+    // and the total differs from ray casting only by the photon paths the field changes.
+    const TOL_DIRECT_POINTS: f64 = 0.05;
+    const TOL_DIRECT_VS_NOISE: f64 = 1.5;
+    const TOL_TOTAL_POINTS: f64 = 1.0;
+    assert!(
+        (direct[1] - direct[3]).abs() <= TOL_DIRECT_POINTS && (direct[0] - direct[2]).abs() <= 1e-3,
+        "direct: field {direct:?}"
+    );
+    assert!(
+        direct[1] <= TOL_DIRECT_VS_NOISE * direct[4],
+        "direct {direct:?}"
+    );
+    assert!(total[1] <= total[3] + TOL_TOTAL_POINTS, "total {total:?}");
 }
 
 #[test]

@@ -25,8 +25,8 @@
 //! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates and a walk across mesh edges from a missed candidate ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
 //! | shards | contiguous slice ranges, arrays concatenated in slice order | merging is concatenation, so shards merge byte for byte |
 //!
-//! What this crate does not do (yet): local fields for moving objects (the paper's
-//! local/global fields), and T-quantised storage.
+//! What this crate does not do (yet): free deformation of an object (local fields move
+//! rigidly), and T-quantised storage.
 
 pub mod bake;
 pub mod cornell;

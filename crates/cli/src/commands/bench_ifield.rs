@@ -36,6 +36,15 @@ pub struct Args {
     /// Seed of the rays.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Scene of the GI-update table (a light moves, an object moves); empty: no table.
+    #[arg(long, default_value = "cornell:4")]
+    gi_scene: String,
+    /// Photons per GI update (1 to 2²⁴).
+    #[arg(long, default_value_t = 20_000, value_parser = super::common::in_range(1u32, 1 << 24))]
+    gi_photons: u32,
+    /// Field resolution of the GI-update table (1 to 1024).
+    #[arg(long, default_value_t = 24, value_parser = super::common::in_range(1u32, 1024))]
+    gi_res: u32,
 }
 
 /// Relative t tolerance of an agreeing hit.
@@ -198,6 +207,9 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
     }
     if a.scene == "cornell" {
         bench_dynamic(a, &box_rays)?;
+    }
+    if !a.gi_scene.is_empty() {
+        super::ifield_gi::bench_gi_updates(&a.gi_scene, a.gi_res, a.gi_photons, a.repeats)?;
     }
     println!("\n(timings on a shared machine are noisy: compare the ratios within this run)");
     Ok(())
