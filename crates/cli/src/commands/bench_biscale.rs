@@ -53,7 +53,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// The default material: the first built-in one (weave / Ashikhmin–Shirley), synthesised
 /// and fitted in memory at 4 bands.
 fn default_material(n_lobes: usize) -> Material {
-    super::biscale::builtin_materials(n_lobes, 4)
+    super::biscale::builtin_materials(n_lobes, 4, 1)
         .swap_remove(0)
         .material
 }

@@ -219,9 +219,9 @@ pub struct MaterialEntry {
     pub exact: bool,
 }
 
-/// The built-in materials: (pattern, brdf) synthesised at 16×16 texels, 4×4 views, 8×8
+/// The first `count` (1..=3) built-in materials: (pattern, brdf) synthesised at 16×16 texels, 4×4 views, 8×8
 /// lights, projected on `n_bands` bands and fitted with `n_lobes` lobes.
-pub fn builtin_materials(n_lobes: usize, n_bands: usize) -> Vec<MaterialEntry> {
+pub fn builtin_materials(n_lobes: usize, n_bands: usize, count: usize) -> Vec<MaterialEntry> {
     use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
     let set = [
         (Pattern::Weave, MicroBrdf::HELM, [0.55, 0.35, 0.25]),
@@ -237,6 +237,7 @@ pub fn builtin_materials(n_lobes: usize, n_bands: usize) -> Vec<MaterialEntry> {
         ),
     ];
     set.iter()
+        .take(count.max(1))
         .map(|&(pattern, brdf, tint)| {
             let cfg = SynthConfig {
                 pattern,
@@ -337,7 +338,7 @@ pub fn load_materials(args: &Args) -> anyhow::Result<Vec<MaterialEntry>> {
         if !args.btf.is_empty() {
             bail!("--btf needs the --rtt it belongs to");
         }
-        return Ok(builtin_materials(args.lobes.unwrap_or(4), 4));
+        return Ok(builtin_materials(args.lobes.unwrap_or(4), 4, 3));
     }
     if !args.btf.is_empty() && args.btf.len() != args.rtt.len() {
         bail!(
