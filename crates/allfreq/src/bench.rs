@@ -126,6 +126,29 @@ pub fn bench_relight(
     view_responses: &dyn Fn(usize) -> Responses,
     config: &BenchConfig,
 ) -> Result<BenchReport, String> {
+    bench_relight_with(
+        m,
+        b,
+        lights,
+        scales,
+        resp,
+        view_responses,
+        config,
+        &|_, _| {},
+    )
+}
+
+/// [`bench_relight`], telling `phase` each step as it ends (name, seconds).
+pub fn bench_relight_with(
+    m: &TransferMatrix,
+    b: &BiclusteredTransfer,
+    lights: &[Vec<[f32; 3]>],
+    scales: &[f32],
+    resp: &Responses,
+    view_responses: &dyn Fn(usize) -> Responses,
+    config: &BenchConfig,
+    phase: &dyn Fn(&str, f64),
+) -> Result<BenchReport, String> {
     let scaled: Vec<Vec<Vec4>> = lights
         .iter()
         .map(|l| {
@@ -143,16 +166,21 @@ pub fn bench_relight(
                 .collect()
         })
         .collect();
+    let t0 = Instant::now();
     let csr = crate::CsrBaseline::new(m, scales);
+    phase("sprs matrix", t0.elapsed().as_secs_f64());
     let t_plan0 = Instant::now();
     let plan = crate::RelightPlan::new(b)
         .ok_or("the decomposition is not bin-contiguous (not from prt allfreq compress)")?;
     let plan_s = t_plan0.elapsed().as_secs_f64();
+    phase("plan", plan_s);
     let n = scaled.len();
     let s = b.stats();
     let n_cols = 6 * (m.face_size as usize).pow(2);
     let nv = m.n_vertices;
+    let t0 = Instant::now();
     let exact = crate::relight_reference(m, &scaled[0]);
+    phase("exact M L (f64)", t0.elapsed().as_secs_f64());
     let mut rows = Vec::new();
     let mut scratch = RelightScratch::default();
     let mut sink = 0.0f32;
@@ -171,6 +199,7 @@ pub fn bench_relight(
         t_plan,
         rows_error(&plan_rows, &exact),
     ));
+    phase("timing the plan", f64::NAN);
     let t_bic = time_it(config.repeats, |i| {
         crate::relight_biclustered(b, &scaled[i % n], &mut scratch, &mut rows);
         sink += crate::shade(&rows, resp)[0][0];
@@ -212,6 +241,7 @@ pub fn bench_relight(
         t_sprs,
         rows_error(&sp_rows, &exact),
     ));
+    phase("timing row-major Algorithm 4 and both CSR", f64::NAN);
     // Haar wavelets (Ng et al. 2003).
     let haar_terms: Vec<usize> = config
         .haar_terms
@@ -225,6 +255,7 @@ pub fn bench_relight(
         let haar = crate::HaarTransfer::new(m)
             .ok_or("the Haar baseline needs a power-of-two cube face")?;
         haar_s = t0.elapsed().as_secs_f64();
+        phase("Haar matrix", haar_s);
         for &k in &haar_terms {
             let t = time_it(config.repeats, |i| {
                 haar.relight(&scaled[i % n], k, &mut rows);
@@ -252,10 +283,12 @@ pub fn bench_relight(
             n_pc: config.cpca_pcs,
             ..crate::CpcaConfig::default()
         };
-        let c1 = crate::Cpca::new(m, &first);
-        // Per-row weights are fixed; the bases scale with the cluster count.
+        // Supports only (no principal vectors): per-row weights are fixed, the bases
+        // scale with the cluster count, each support entry holding a u16 column and
+        // 1 + n_pc f32 values.
+        let c1 = crate::Cpca::new(m, &crate::CpcaConfig { n_pc: 0, ..first });
         let row_bytes = 4 * (1 + config.cpca_pcs) * m.n_rows();
-        let basis1 = c1.bytes().saturating_sub(row_bytes).max(1);
+        let basis1 = (c1.support_total() * (2 + 4 * (1 + config.cpca_pcs))).max(1);
         let want = target.saturating_sub(row_bytes).max(1);
         let per_bin = ((16.0 * want as f64 / basis1 as f64).round() as usize).clamp(1, nv.max(1));
         let cpca = crate::Cpca::new(
@@ -266,6 +299,7 @@ pub fn bench_relight(
             },
         );
         cpca_s = t0.elapsed().as_secs_f64();
+        phase("CPCA", cpca_s);
         let t = time_it(config.repeats, |i| {
             cpca.relight(&scaled[i % n], &mut rows);
             sink += crate::shade(&rows, resp)[0][0];
@@ -309,5 +343,176 @@ pub fn bench_relight(
         cpca_s,
         view_s: t_view,
         view_dot_s: t_view_dot,
+    })
+}
+
+/// The material of one table case.
+#[derive(Clone, Debug)]
+pub enum TableMaterial {
+    /// Lambertian (view-independent: a view change costs nothing but the dot products).
+    Lambert,
+    /// Modified Phong with this exponent (`ks = 0.3`).
+    Phong(f32),
+    /// A BTF with its texel per vertex ([`crate::vertex_texels`]) and a label.
+    Btf(Box<prt_biscale::btf::Btf>, Vec<u32>, String),
+}
+
+impl TableMaterial {
+    /// A short name for tables.
+    pub fn label(&self) -> String {
+        match self {
+            TableMaterial::Lambert => "Lambert".into(),
+            TableMaterial::Phong(n) => format!("Phong n = {n}"),
+            TableMaterial::Btf(_, _, l) => l.clone(),
+        }
+    }
+}
+
+/// One row of the dissertation's Tables 4.1 and 4.2 ([`table_case`]).
+pub struct TableCase<'a> {
+    /// The mesh (vertex normals used as receivers).
+    pub mesh: &'a prt_scene::TriangleMesh,
+    /// Its occluder (the whole mesh).
+    pub occluder: &'a dyn prt_accel::Occluder,
+    /// The environment; rotated about +Y for the lighting changes.
+    pub env: &'a prt_scene::EnvironmentMap,
+    /// The material.
+    pub material: TableMaterial,
+    /// Cube-map edge N.
+    pub face_size: u32,
+    /// Distinct lightings cycled through.
+    pub lightings: usize,
+    /// What [`bench_relight`] runs.
+    pub bench: BenchConfig,
+}
+
+/// Everything one table row reports; times in seconds.
+#[derive(Clone, Debug)]
+pub struct TableRow {
+    /// Vertices.
+    pub vertices: usize,
+    /// nnz(M).
+    pub nnz: usize,
+    /// The cost model of the decomposition.
+    pub stats: crate::BiclusterStats,
+    /// Storage of `Σ B_i + D` as the cost model counts it.
+    pub bytes_model: usize,
+    /// Bytes of `M` as this crate holds it (u16 column + u8 level + u64 row offsets).
+    pub bytes_matrix: usize,
+    /// Ray casting (the bake).
+    pub bake_s: f64,
+    /// Assembling `M` from the bits.
+    pub matrix_s: f64,
+    /// Algorithm 3.
+    pub bicluster_s: f64,
+    /// Checking `Σ B_i + D = M` entry by entry.
+    pub check_s: f64,
+    /// Material responses at the table's eye.
+    pub responses_s: f64,
+    /// What [`bench_relight`] measured.
+    pub report: BenchReport,
+}
+
+/// Runs one case: bake, `M`, Algorithm 3 (checked lossless, an error otherwise), the plan
+/// and the baselines (through [`bench_relight`]). `phase` is told each step as it ends
+/// (name, seconds), so a caller can print progress.
+pub fn table_case(case: &TableCase<'_>, phase: &dyn Fn(&str, f64)) -> Result<TableRow, String> {
+    use glam::{Mat3, Vec3};
+    let mesh = case.mesh;
+    let t = Instant::now();
+    let config = crate::AllFreqConfig {
+        face_size: case.face_size,
+        ray_offset: mesh.ray_offset(),
+        shard: prt_bake::Shard::WHOLE,
+    };
+    let bake = crate::bake_transfer(
+        &prt_bake::Receivers::from_mesh(mesh),
+        case.occluder,
+        &config,
+        &|_, _| {},
+    );
+    let bake_s = t.elapsed().as_secs_f64();
+    phase("bake", bake_s);
+    let t = Instant::now();
+    let m = crate::transfer_matrix(&bake);
+    let matrix_s = t.elapsed().as_secs_f64();
+    phase("matrix", matrix_s);
+    let t = Instant::now();
+    let b = crate::bicluster(&m, &crate::BiclusterConfig::default());
+    let bicluster_s = t.elapsed().as_secs_f64();
+    phase("biclustering", bicluster_s);
+    let t = Instant::now();
+    if crate::reconstruct(&b) != m {
+        return Err("internal error: the biclustering is not lossless".into());
+    }
+    let check_s = t.elapsed().as_secs_f64();
+    phase("lossless check", check_s);
+    let s = b.stats();
+    let n_cols = 6 * (case.face_size as usize).pow(2);
+    let scales = crate::CubeBasis::new(case.face_size).column_scales();
+    let n_light = case.lightings.max(1);
+    let lights: Vec<Vec<[f32; 3]>> = (0..n_light)
+        .map(|i| {
+            let a = std::f32::consts::TAU * i as f32 / n_light as f32;
+            crate::CubeLighting::from_latlong(case.env, case.face_size, Mat3::from_rotation_y(a), 2)
+                .texels
+        })
+        .collect();
+    let bounds = mesh.bounding_box().unwrap_or((Vec3::ZERO, Vec3::ONE));
+    let eye = prt_render::frame_bounds(bounds, 40.0, 1.0).eye;
+    let centre = 0.5 * (bounds.0 + bounds.1);
+    let resp_at = |e: Vec3| -> Result<Responses, String> {
+        Ok(match &case.material {
+            TableMaterial::Lambert => crate::responses(
+                &prt_scene::Material::default(),
+                &bake.frames,
+                &mesh.positions,
+                None,
+                8,
+            ),
+            TableMaterial::Phong(n) => crate::responses(
+                &prt_scene::Material {
+                    kind: prt_scene::MaterialKind::Phong {
+                        exponent: *n,
+                        ks: 0.3,
+                    },
+                    ..prt_scene::Material::default()
+                },
+                &bake.frames,
+                &mesh.positions,
+                Some(e),
+                2,
+            ),
+            TableMaterial::Btf(btf, texels, _) => {
+                crate::btf_responses(btf, &bake.frames, &mesh.positions, texels, e)?
+            }
+        })
+    };
+    let t = Instant::now();
+    let resp = resp_at(eye)?;
+    let responses_s = t.elapsed().as_secs_f64();
+    // A moved eye per view change: orbits the box centre about +Y.
+    let view = |i: usize| {
+        let e = centre + Mat3::from_rotation_y(0.2 * (i + 1) as f32) * (eye - centre);
+        resp_at(e).unwrap_or_else(|_| Responses::Shared(Box::new([Vec3::ZERO; crate::N_LOCAL])))
+    };
+    let t = Instant::now();
+    let report = bench_relight_with(&m, &b, &lights, &scales, &resp, &view, &case.bench, phase)?;
+    phase(
+        "baselines and relighting benchmark",
+        t.elapsed().as_secs_f64(),
+    );
+    Ok(TableRow {
+        vertices: m.n_vertices,
+        nnz: m.nnz(),
+        stats: s,
+        bytes_model: s.bytes(m.n_rows(), n_cols),
+        bytes_matrix: 3 * m.nnz() + 8 * (m.n_rows() + 1),
+        bake_s,
+        matrix_s,
+        bicluster_s,
+        check_s,
+        responses_s,
+        report,
     })
 }

@@ -288,6 +288,7 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
     let mut touched: Vec<u32> = Vec::new();
     let mut slot = vec![NONE; n_cols];
     let mut kpos: Vec<u32> = Vec::new();
+    let mut agreement: Vec<(u32, u32)> = Vec::new();
     for &s in &order {
         let s = s as usize;
         let (s0, s1) = (rows.ptr[s] as usize, rows.ptr[s + 1] as usize);
@@ -319,26 +320,26 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
                 count[v as usize] = 0;
             }
             touched.truncate(config.max_candidates);
-            if config.agreement_order {
-                // Full agreement of each candidate with the seed's remaining entries.
-                for &c in &touched {
-                    let c = c as usize;
-                    let mut agree = 0u32;
-                    for e in rows.ptr[c] as usize..rows.ptr[c + 1] as usize {
-                        if state[e] != ALIVE {
-                            continue;
-                        }
-                        let t = slot[rows.cols[e] as usize];
-                        if t != NONE && rows.levels[e] == rows.levels[kpos[t as usize] as usize] {
-                            agree += 1;
-                        }
+            // Full agreement of each candidate with the seed's remaining entries: an upper
+            // bound on how many columns it can keep, used to skip hopeless candidates below
+            // (and, with `agreement_order`, their order).
+            agreement.clear();
+            for &c in &touched {
+                let c = c as usize;
+                let mut agree = 0u32;
+                for e in rows.ptr[c] as usize..rows.ptr[c + 1] as usize {
+                    if state[e] != ALIVE {
+                        continue;
                     }
-                    count[c] = agree;
+                    let t = slot[rows.cols[e] as usize];
+                    if t != NONE && rows.levels[e] == rows.levels[kpos[t as usize] as usize] {
+                        agree += 1;
+                    }
                 }
-                touched.sort_by_key(|&v| (std::cmp::Reverse(count[v as usize]), v));
-                for &v in &touched {
-                    count[v as usize] = 0;
-                }
+                agreement.push((agree, c as u32));
+            }
+            if config.agreement_order {
+                agreement.sort_by_key(|&(a, v)| (std::cmp::Reverse(a), v));
             }
             // Growth.
             let mut mask = vec![true; kpos.len()];
@@ -346,7 +347,13 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
             let mut gain = 0usize;
             let mut members: Vec<(u32, Vec<u32>)> = Vec::new();
             let mut matched = vec![NONE; kpos.len()];
-            for &c in &touched {
+            for &(agree, c) in &agreement {
+                let r = members.len() + 1;
+                // Accepting needs r (2 l_new - 1) > gain with l_new <= agree: skip the scan
+                // when even all agreeing columns could not (same decisions, less work).
+                if agree == 0 || r * (2 * agree as usize - 1) <= gain {
+                    continue;
+                }
                 matched.iter_mut().for_each(|m| *m = NONE);
                 let mut l_new = 0usize;
                 let c = c as usize;
@@ -363,7 +370,6 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
                         l_new += 1;
                     }
                 }
-                let r = members.len() + 1;
                 if l_new > 0 && r * (2 * l_new - 1) > gain {
                     for t in 0..kpos.len() {
                         if matched[t] == NONE {

@@ -21,6 +21,32 @@ use crate::local::{N_LOCAL, response};
 /// Vertices per rayon task (64 rows each).
 const VERTEX_CHUNK: usize = 64;
 
+/// `Σ_i f(i)` over `0..n` with four independent accumulators (lanes `i mod 4`, joined as
+/// `(a0 + a1) + (a2 + a3)`), so consecutive gathers do not wait on one add chain. Every
+/// Algorithm 4 kernel sums through this, in the same order, so they agree bit for bit.
+#[inline(always)]
+fn sum4(n: usize, f: impl Fn(usize) -> Vec4) -> Vec4 {
+    let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
+    let mut i = 0;
+    while i + 4 <= n {
+        a0 += f(i);
+        a1 += f(i + 1);
+        a2 += f(i + 2);
+        a3 += f(i + 3);
+        i += 4;
+    }
+    if i < n {
+        a0 += f(i);
+    }
+    if i + 1 < n {
+        a1 += f(i + 1);
+    }
+    if i + 2 < n {
+        a2 += f(i + 2);
+    }
+    (a0 + a1) + (a2 + a3)
+}
+
 /// `L_p` of every vertex from `M` directly, f64 accumulation in row order: the reference
 /// that the fast paths are tested against. `scaled` is `c_k L_k`
 /// ([`crate::CubeLighting::scaled`]).
@@ -51,11 +77,9 @@ pub fn relight_matrix(m: &TransferMatrix, scaled: &[Vec4], out: &mut Vec<Vec4>) 
             let r0 = c * N_LOCAL * VERTEX_CHUNK;
             for (i, o) in block.iter_mut().enumerate() {
                 let (cols, levels) = m.row(r0 + i);
-                let mut acc = Vec4::ZERO;
-                for (&k, &l) in cols.iter().zip(levels) {
-                    acc += f32::from(l) * scaled[k as usize];
-                }
-                *o = acc;
+                *o = sum4(cols.len(), |t| {
+                    f32::from(levels[t]) * scaled[cols[t] as usize]
+                });
             }
         });
 }
@@ -85,11 +109,10 @@ pub fn relight_biclustered(
             for (i, p) in block.iter_mut().enumerate() {
                 let id = c * 1024 + i;
                 let (a, e) = (b.cluster_ptr[id] as usize, b.cluster_ptr[id + 1] as usize);
-                let mut acc = Vec4::ZERO;
-                for (&k, &l) in b.cluster_cols[a..e].iter().zip(&b.cluster_levels[a..e]) {
-                    acc += f32::from(l) * scaled[k as usize];
-                }
-                *p = acc;
+                let (cols, levels) = (&b.cluster_cols[a..e], &b.cluster_levels[a..e]);
+                *p = sum4(cols.len(), |t| {
+                    f32::from(levels[t]) * scaled[cols[t] as usize]
+                });
             }
         });
     let partials = &scratch.partials;
@@ -100,15 +123,13 @@ pub fn relight_biclustered(
             let r0 = c * N_LOCAL * VERTEX_CHUNK;
             for (i, o) in block.iter_mut().enumerate() {
                 let r = r0 + i;
-                let mut acc = Vec4::ZERO;
-                for &id in &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize] {
-                    acc += partials[id as usize];
-                }
+                let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
                 let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
-                for (&k, &l) in b.residual_cols[a..e].iter().zip(&b.residual_levels[a..e]) {
-                    acc += f32::from(l) * scaled[k as usize];
-                }
-                *o = acc;
+                let (cols, levels) = (&b.residual_cols[a..e], &b.residual_levels[a..e]);
+                *o = sum4(ids.len(), |t| partials[ids[t] as usize])
+                    + sum4(cols.len(), |t| {
+                        f32::from(levels[t]) * scaled[cols[t] as usize]
+                    });
             }
         });
 }
@@ -313,11 +334,8 @@ impl RelightPlan {
                         self.cluster_ptr[c0 + i] as usize,
                         self.cluster_ptr[c0 + i + 1] as usize,
                     );
-                    let mut acc = Vec4::ZERO;
-                    for &k in &self.cluster_keys[a..e] {
-                        acc += table[k as usize];
-                    }
-                    *p = acc;
+                    let keys = &self.cluster_keys[a..e];
+                    *p = sum4(keys.len(), |t| table[keys[t] as usize]);
                 }
                 match &self.row_ids {
                     LocalIds::U16(ids) => self.gather_bin(j, ids, partials, table, bin),
@@ -341,14 +359,9 @@ impl RelightPlan {
         let counts = &self.row_counts[j * n..(j + 1) * n];
         for (o, &[nc, nr]) in out.iter_mut().zip(counts) {
             let (ie, re) = (ia + nc as usize, ra + nr as usize);
-            let mut acc = Vec4::ZERO;
-            for &id in &ids[ia..ie] {
-                acc += partials[id.into() as usize];
-            }
-            for &k in &self.residual_keys[ra..re] {
-                acc += table[k as usize];
-            }
-            *o = acc;
+            let (row_ids, keys) = (&ids[ia..ie], &self.residual_keys[ra..re]);
+            *o = sum4(row_ids.len(), |t| partials[row_ids[t].into() as usize])
+                + sum4(keys.len(), |t| table[keys[t] as usize]);
             (ia, ra) = (ie, re);
         }
     }
