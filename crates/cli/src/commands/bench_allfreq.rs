@@ -6,6 +6,11 @@
 //! non-linear lighting approximation (Ng et al. 2003) and clustered PCA (Sloan et al. 2003)
 //! at the biclustered plan's memory, each with its error against the exact `M·L`, in one
 //! process.
+//!
+//! `prt bench allfreq --tables`: both tables for several meshes × materials (default: the
+//! elephant with Lambert, the fandisk with Phong n = 15, the armadillo with a synthesised
+//! weave BTF, all from `$PRT_SHARED_DATA`), each row printed (and the markdown / CSV files
+//! rewritten) as soon as its case is done, with the time of every phase on stderr.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -22,12 +27,32 @@ use super::common::in_range;
 /// Arguments of `prt bench allfreq`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Triangle mesh.
+    /// Triangle mesh (one case; not with --tables).
+    #[arg(long, required_unless_present = "tables", conflicts_with = "tables")]
+    mesh: Option<PathBuf>,
+    /// Environment map (lat-long EXR/HDR); rotated about +Y for each lighting change
+    /// (with --tables default `DATA/env/polyhaven-1024/city.exr`).
+    #[arg(long, required_unless_present = "tables")]
+    env: Option<PathBuf>,
+    /// Run Tables 4.1 and 4.2 over the --case list (bake, biclustering and all the
+    /// baselines per case) instead of one mesh.
     #[arg(long)]
-    mesh: PathBuf,
-    /// Environment map (lat-long EXR/HDR); rotated about +Y for each lighting change.
-    #[arg(long)]
-    env: PathBuf,
+    tables: bool,
+    /// A case of --tables: `MESH:MATERIAL`, MESH a file (or a name under DATA/meshes),
+    /// MATERIAL `lambert`, `phong:N` or `btf-weave` (a weave BTF synthesised here,
+    /// Ashikhmin–Shirley micro BRDF, 16x16 texels); repeat for several
+    /// [default: elephant.off:lambert fandisk.off:phong:15 armadillo.off:btf-weave].
+    #[arg(long = "case", requires = "tables")]
+    cases: Vec<String>,
+    /// Shared data folder of --tables [default: $PRT_SHARED_DATA, else ../shared/data].
+    #[arg(long, requires = "tables")]
+    data: Option<PathBuf>,
+    /// Cube-map edge N of the --tables bakes (6N² directions; 2 to 64, the dissertation's 32).
+    #[arg(long, default_value_t = 32, value_parser = in_range(2u32, 64), requires = "tables")]
+    face_size: u32,
+    /// Output prefix of --tables: PREFIX.md and PREFIX.csv, rewritten after every case.
+    #[arg(long, default_value = "allfreq-tables", requires = "tables")]
+    out: PathBuf,
     /// A whole transfer archive of the mesh (`prt allfreq bake`); baked here when absent.
     #[arg(long)]
     transfer: Option<PathBuf>,
@@ -64,8 +89,14 @@ fn parse_terms(s: &str, n_cols: usize) -> anyhow::Result<Vec<usize>> {
 
 /// Runs `prt bench allfreq`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let (mesh, accel) = super::allfreq::load_mesh_bvh(&args.mesh)?;
-    let env = super::common::load_environment(&args.env, prt_io::Layout::Auto)
+    if args.tables {
+        return run_tables(args);
+    }
+    let (Some(mesh_path), Some(env_path)) = (&args.mesh, &args.env) else {
+        bail!("--mesh and --env are needed without --tables");
+    };
+    let (mesh, accel) = super::allfreq::load_mesh_bvh(mesh_path)?;
+    let env = super::common::load_environment(env_path, prt_io::Layout::Auto)
         .context("loading the environment map")?;
     let mut material = Material::default();
     let mut btf_path = match &args.material {
@@ -241,5 +272,324 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!(
         "lighting rotation (cube resampling, 4x4 per texel): {rotate_ms:.1} ms per lighting, not included above"
     );
+    Ok(())
+}
+
+/// The default cases of `--tables`.
+const DEFAULT_CASES: [&str; 3] = [
+    "elephant.off:lambert",
+    "fandisk.off:phong:15",
+    "armadillo.off:btf-weave",
+];
+
+/// One finished `--tables` case.
+struct Done {
+    mesh: String,
+    material: String,
+    row: prt_allfreq::bench::TableRow,
+    /// Peak resident memory of the process after the case (VmHWM), bytes, when known.
+    peak_rss: Option<u64>,
+}
+
+/// The process's peak resident set (Linux `VmHWM`), bytes.
+fn peak_rss() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn mb(x: usize) -> f64 {
+    x as f64 / 1e6
+}
+
+/// Table 4.1 as markdown rows.
+fn table41(done: &[Done], face: u32, threads: usize) -> String {
+    let mut t = format!(
+        "Table 4.1 (6x{face}x{face} cube, {threads} threads; storage as the dissertation counts it: CSR 6 bytes per non-zero, u16 column + f32 value):\n\n\
+         | mesh | material | vertices | nnz(M) | flops before | flops after | flops ratio | storage before | storage after (model / u16 plan) | storage ratio (model / plan) | bake | matrix + biclustering | lossless check | biclusters (mean r, l), nnz(D) | M in memory | peak RSS |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for d in done {
+        let r = &d.row;
+        let s = &r.stats;
+        let plan = r.report.rows[0].bytes;
+        let csr = r.report.bytes_csr;
+        t += &format!(
+            "| {} | {} | {} | {:.2}M | {:.2}M | {:.2}M | {:.1} % | {:.1} MB | {:.1} / {:.1} MB | {:.1} / {:.1} % | {:.1} s | {:.1} + {:.1} s | {:.1} s | {} ({:.1}, {:.1}), {:.1} % | {:.0} MB | {} |\n",
+            d.mesh,
+            d.material,
+            r.vertices,
+            r.nnz as f64 / 1e6,
+            s.flops_csr as f64 / 1e6,
+            s.flops as f64 / 1e6,
+            100.0 * s.flops_ratio(),
+            mb(csr),
+            mb(r.bytes_model),
+            mb(plan),
+            100.0 * r.bytes_model as f64 / csr as f64,
+            100.0 * plan as f64 / csr as f64,
+            r.bake_s,
+            r.matrix_s,
+            r.bicluster_s,
+            r.check_s,
+            s.n_clusters,
+            s.sum_rows as f64 / s.n_clusters.max(1) as f64,
+            s.sum_cols as f64 / s.n_clusters.max(1) as f64,
+            100.0 * s.nnz_residual as f64 / r.nnz.max(1) as f64,
+            mb(r.bytes_matrix),
+            d.peak_rss
+                .map_or("?".to_owned(), |b| format!("{:.0} MB", b as f64 / 1e6)),
+        );
+    }
+    t
+}
+
+/// Table 4.2 as markdown rows.
+fn table42(done: &[Done], repeats: usize) -> String {
+    let mut t = format!(
+        "Table 4.2 (median of {repeats}; a lighting change = relight + 64-D shading of every vertex; a view change = new responses + 64-D shading):\n\n\
+         | mesh | material | method | storage | vs CSR | lighting change | per s | vs sprs CSR | error vs exact M L |\n\
+         |---|---|---|---|---|---|---|---|---|\n"
+    );
+    for d in done {
+        let r = &d.row.report;
+        for m in &r.rows {
+            t += &format!(
+                "| {} | {} | {} | {:.1} MB | {:.1} % | {:.2} ms | {:.1} | {:.2}x | {:.2e} |\n",
+                d.mesh,
+                d.material,
+                m.name,
+                mb(m.bytes),
+                100.0 * m.bytes as f64 / r.bytes_csr as f64,
+                m.lighting_s * 1e3,
+                1.0 / m.lighting_s,
+                r.sprs_s / m.lighting_s,
+                m.error
+            );
+        }
+        t += &format!(
+            "| {} | {} | view change (plan rows kept) | | | {:.2} ms | {:.1} | | (dot products alone {:.2} ms) |\n",
+            d.mesh,
+            d.material,
+            r.view_s * 1e3,
+            1.0 / r.view_s,
+            r.view_dot_s * 1e3
+        );
+    }
+    t
+}
+
+/// Every measured figure as CSV, one line per (case, method).
+fn csv(done: &[Done]) -> String {
+    let mut t = String::from(
+        "mesh,material,vertices,nnz,flops_csr,flops_after,bytes_csr,bytes_model,bake_s,matrix_s,bicluster_s,check_s,peak_rss,method,method_bytes,lighting_s,error,view_s,view_dot_s\n",
+    );
+    for d in done {
+        let r = &d.row;
+        for m in &r.report.rows {
+            t += &format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\",{},{},{},{},{}\n",
+                d.mesh,
+                d.material,
+                r.vertices,
+                r.nnz,
+                r.stats.flops_csr,
+                r.stats.flops,
+                r.report.bytes_csr,
+                r.bytes_model,
+                r.bake_s,
+                r.matrix_s,
+                r.bicluster_s,
+                r.check_s,
+                d.peak_rss.unwrap_or(0),
+                m.name,
+                m.bytes,
+                m.lighting_s,
+                m.error,
+                r.report.view_s,
+                r.report.view_dot_s
+            );
+        }
+    }
+    t
+}
+
+fn write_text(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    prt_io::write_atomically(path, |w| {
+        use std::io::Write;
+        w.write_all(text.as_bytes())
+            .map_err(|e| prt_io::IoError::Io {
+                path: path.to_path_buf(),
+                source: e,
+            })
+    })
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+/// A `--case` material.
+fn table_material(
+    spec: &str,
+    mesh: &prt_scene::TriangleMesh,
+) -> anyhow::Result<prt_allfreq::bench::TableMaterial> {
+    use prt_allfreq::bench::TableMaterial;
+    if spec == "btf-weave" {
+        let t = Instant::now();
+        let btf = prt_biscale::btf::synthesize(&prt_biscale::btf::SynthConfig {
+            pattern: prt_biscale::btf::Pattern::Weave,
+            brdf: prt_biscale::btf::MicroBrdf::parse("as").map_err(|e| anyhow::anyhow!("{e}"))?,
+            res: 16,
+            ..prt_biscale::btf::SynthConfig::default()
+        });
+        prt_allfreq::check_btf(&btf).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let texels = prt_allfreq::vertex_texels(
+            &btf,
+            &mesh.positions,
+            &mesh.normals,
+            mesh.uvs.as_deref(),
+            8.0,
+        );
+        eprintln!(
+            "  weave BTF synthesised in {:.1} s",
+            t.elapsed().as_secs_f64()
+        );
+        return Ok(TableMaterial::Btf(
+            Box::new(btf),
+            texels,
+            "BTF weave/AS 16x16".into(),
+        ));
+    }
+    match parse_material_spec(spec).map_err(|e| anyhow::anyhow!("{e}"))? {
+        MaterialSpec::Lambert => Ok(TableMaterial::Lambert),
+        MaterialSpec::Phong(n) => Ok(TableMaterial::Phong(n)),
+        MaterialSpec::Btf(p) => Ok({
+            let btf = super::allfreq::load_btf(&p)?;
+            let texels = prt_allfreq::vertex_texels(
+                &btf,
+                &mesh.positions,
+                &mesh.normals,
+                mesh.uvs.as_deref(),
+                8.0,
+            );
+            TableMaterial::Btf(Box::new(btf), texels, format!("BTF {}", p.display()))
+        }),
+    }
+}
+
+/// `prt bench allfreq --tables`.
+fn run_tables(args: &Args) -> anyhow::Result<()> {
+    let data = args
+        .data
+        .clone()
+        .or_else(|| std::env::var_os("PRT_SHARED_DATA").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("../shared/data"));
+    let env_path = args
+        .env
+        .clone()
+        .unwrap_or_else(|| data.join("env/polyhaven-1024/city.exr"));
+    let env = super::common::load_environment(&env_path, prt_io::Layout::Auto)
+        .context("loading the environment map")?;
+    let specs: Vec<String> = if args.cases.is_empty() {
+        DEFAULT_CASES.iter().map(|s| (*s).to_owned()).collect()
+    } else {
+        args.cases.clone()
+    };
+    // Parse every case before the first (long) one runs.
+    let mut cases = Vec::new();
+    for spec in &specs {
+        let (mesh, material) = spec
+            .split_once(':')
+            .with_context(|| format!("--case {spec:?}: expected MESH:MATERIAL"))?;
+        let direct = PathBuf::from(mesh);
+        let path = if direct.exists() {
+            direct
+        } else {
+            data.join("meshes").join(mesh)
+        };
+        if !path.exists() {
+            bail!("--case {spec:?}: no mesh {}", path.display());
+        }
+        if material != "btf-weave" {
+            parse_material_spec(material).map_err(|e| anyhow::anyhow!("--case {spec:?}: {e}"))?;
+        }
+        cases.push((path, material.to_owned()));
+    }
+    let md = args.out.with_extension("md");
+    let csv_path = args.out.with_extension("csv");
+    let threads = rayon::current_num_threads();
+    let bench = prt_allfreq::bench::BenchConfig {
+        repeats: args.repeats,
+        haar_terms: parse_terms(&args.haar_terms, 6 * (args.face_size as usize).pow(2))?,
+        cpca_pcs: args.cpca_pcs,
+    };
+    eprintln!(
+        "prt bench allfreq --tables: {} cases at 6x{f}x{f}, environment {}, {threads} threads; rows are printed as cases finish and {} / {} rewritten",
+        cases.len(),
+        env_path.display(),
+        md.display(),
+        csv_path.display(),
+        f = args.face_size,
+    );
+    let t_all = Instant::now();
+    let mut done: Vec<Done> = Vec::new();
+    for (path, material) in &cases {
+        let t_case = Instant::now();
+        let name = path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        eprintln!("{name} ({material}):");
+        let (mesh, accel) = super::allfreq::load_mesh_bvh(path)?;
+        let mat = table_material(material, &mesh)?;
+        let label = mat.label();
+        let case = prt_allfreq::bench::TableCase {
+            mesh: &mesh,
+            occluder: &accel,
+            env: &env,
+            material: mat,
+            face_size: args.face_size,
+            lightings: args.lightings,
+            bench: bench.clone(),
+        };
+        let phase = |what: &str, s: f64| {
+            let at = t_case.elapsed().as_secs_f64();
+            if s.is_nan() {
+                eprintln!("  {what} done (at {at:.1} s)");
+            } else {
+                eprintln!("  {what}: {s:.2} s (at {at:.1} s)");
+            }
+        };
+        let row = prt_allfreq::bench::table_case(&case, &phase)
+            .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+        done.push(Done {
+            mesh: name,
+            material: label,
+            row,
+            peak_rss: peak_rss(),
+        });
+        let last = std::slice::from_ref(done.last().expect("just pushed"));
+        println!("{}", table41(last, args.face_size, threads));
+        println!("{}", table42(last, args.repeats));
+        let text = format!(
+            "# prt bench allfreq --tables\n\nEnvironment {}; {} of {} cases done in {:.0} s.\n\n{}\n{}",
+            env_path.display(),
+            done.len(),
+            cases.len(),
+            t_all.elapsed().as_secs_f64(),
+            table41(&done, args.face_size, threads),
+            table42(&done, args.repeats)
+        );
+        write_text(&md, &text)?;
+        write_text(&csv_path, &csv(&done))?;
+        eprintln!(
+            "  case done in {:.1} s (total {:.1} s); wrote {} and {}",
+            t_case.elapsed().as_secs_f64(),
+            t_all.elapsed().as_secs_f64(),
+            md.display(),
+            csv_path.display()
+        );
+    }
+    println!("{}", table41(&done, args.face_size, threads));
+    println!("{}", table42(&done, args.repeats));
     Ok(())
 }
