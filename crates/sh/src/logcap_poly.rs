@@ -257,6 +257,7 @@ impl LogCapPoly {
     }
 
     /// Band count.
+    #[inline]
     pub fn n_bands(&self) -> usize {
         self.n_bands
     }
@@ -274,11 +275,13 @@ impl LogCapPoly {
 
     /// The start of every segment in `x` (increasing, the first is 0): what SIMD kernels
     /// search.
+    #[inline]
     pub fn starts(&self) -> &[f32] {
         &self.starts
     }
 
     /// The [`SEGMENTS`] coefficients of `t^k` of band `l` (one per segment).
+    #[inline]
     pub fn coefficients(&self, l: usize, k: usize) -> &[f32] {
         let at = (l * (DEGREE + 1) + k) * SEGMENTS;
         &self.coeffs[at..at + SEGMENTS]

@@ -118,6 +118,7 @@ impl LogCapTable {
     }
 
     /// Number of α samples.
+    #[inline]
     pub fn n_samples(&self) -> usize {
         self.n_samples
     }
@@ -129,6 +130,7 @@ impl LogCapTable {
 
     /// All rows in f32, premultiplied by the ZH rotation factor `√(4π/(2l+1))`
     /// (`n_samples × n_bands`): what SIMD callers gather from.
+    #[inline]
     pub fn rotated_rows(&self) -> &[f32] {
         &self.rotated_f32
     }
