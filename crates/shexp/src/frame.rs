@@ -303,7 +303,7 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
         };
         let g = transpose::<L, NC>(&g);
         for lane in 0..k {
-            out[lane] = ctx.lh.shade(nb[lane], &g[lane]);
+            out[lane] = ctx.lh.shade_n::<NC>(nb[lane], &g[lane]);
         }
     }
 }
@@ -735,6 +735,9 @@ fn lane_cap<L: Lane>(rec: &LaneReceivers<L>, s: &Sphere) -> Option<([L; 3], L, L
     Some((dir, sin_a, keep))
 }
 
+/// Spheres per group of [`block`]'s three passes (a few KB of caps and logs on the stack).
+const FISSION: usize = 16;
+
 #[inline(always)]
 fn block<L: Lane, const N: usize, const NC: usize>(
     shexp: &Shexp,
@@ -753,53 +756,74 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     let to_index = L::splat((n_samples - 1) as f32 / std::f32::consts::FRAC_PI_2);
     let max_index = L::splat((n_samples - 1) as f32);
     let mut y = [zero; NC];
-    for (si, s) in spheres.iter().enumerate() {
-        let cap = match merged {
-            // The overlap remedy's caps, merged per lane (`crate::overlap::block_caps`).
-            Some(m) => {
-                let at = si * L::N..(si + 1) * L::N;
-                let sin_a = L::load(&m.sin_a[at.clone()]);
-                let keep = sin_a.gt(zero);
-                (keep.any()).then(|| {
-                    let d = [
-                        L::load(&m.dx[at.clone()]),
-                        L::load(&m.dy[at.clone()]),
-                        L::load(&m.dz[at]),
-                    ];
-                    (d, sin_a, keep)
-                })
+    // Loop fission: the spheres go through three passes per group of `FISSION`, cap
+    // geometry, then the zonal logs, then basis and accumulation. Each pass's iterations
+    // are independent and short, so out-of-order execution overlaps several spheres'
+    // latency chains (two square roots and a division, then the five-step segment search
+    // and Horner's rule), which one fused iteration of about 200 instructions could not:
+    // the fused loop was latency-bound. Same arithmetic, same accumulation order.
+    for (group, chunk) in spheres.chunks(FISSION).enumerate() {
+        let mut caps = [None; FISSION];
+        let mut index = [0usize; FISSION];
+        let mut kept = 0;
+        for (j, s) in chunk.iter().enumerate() {
+            let si = group * FISSION + j;
+            let cap = match merged {
+                // The overlap remedy's caps, merged per lane (`crate::overlap::block_caps`).
+                Some(m) => {
+                    let at = si * L::N..(si + 1) * L::N;
+                    let sin_a = L::load(&m.sin_a[at.clone()]);
+                    let keep = sin_a.gt(zero);
+                    (keep.any()).then(|| {
+                        let d = [
+                            L::load(&m.dx[at.clone()]),
+                            L::load(&m.dy[at.clone()]),
+                            L::load(&m.dz[at]),
+                        ];
+                        (d, sin_a, keep)
+                    })
+                }
+                None => lane_cap(&rec, s),
+            };
+            if cap.is_some() {
+                caps[kept] = cap;
+                index[kept] = si;
+                kept += 1;
             }
-            None => lane_cap(&rec, s),
-        };
-        let Some(([dx, dy, dz], sin_a, keep)) = cap else {
-            continue;
-        };
+        }
         // The zonal log per lane, culled lanes zero: on AVX-512 from the piecewise
         // polynomials in x = 1 − cos α by register permutes; elsewhere by a gather from the
         // α table, linear in α (see prt_sh::LogCapPoly for why, and the error of each).
         // (No closure here: closures do not inherit the caller's target features.)
-        let poly = match shexp.log_poly.as_ref() {
-            Some(poly) => {
-                let x = one - (one - sin_a * sin_a).max(zero).sqrt();
-                L::log_cap_poly::<N>(poly, x, keep)
-            }
-            None => None,
-        };
-        let zl = match poly {
-            Some(zl) => zl,
-            None => {
-                let x = (sin_a.asin() * to_index).max(zero).min(max_index);
-                L::table_lerp::<N>(table, x, n_samples - 2, keep.bits())
-            }
-        };
-        eval_basis_lanes(N, dx, dy, dz, &mut y);
-        for l in 0..N {
-            let mut w = zl[l];
-            if let Some(bw) = band_weights {
-                w = w * L::splat(bw[si * N + l]);
-            }
-            for i in l * l..(l + 1) * (l + 1) {
-                acc[i] = w.mul_add(y[i], acc[i]);
+        let mut zls = [[zero; N]; FISSION];
+        for (zl, &(_, sin_a, keep)) in zls.iter_mut().zip(caps[..kept].iter().flatten()) {
+            let poly = match shexp.log_poly.as_ref() {
+                Some(poly) => {
+                    let x = one - (one - sin_a * sin_a).max(zero).sqrt();
+                    L::log_cap_poly::<N>(poly, x, keep)
+                }
+                None => None,
+            };
+            *zl = match poly {
+                Some(z) => z,
+                None => {
+                    let x = (sin_a.asin() * to_index).max(zero).min(max_index);
+                    L::table_lerp::<N>(table, x, n_samples - 2, keep.bits())
+                }
+            };
+        }
+        for ((zl, &([dx, dy, dz], _, _)), &si) in
+            zls.iter().zip(caps[..kept].iter().flatten()).zip(&index)
+        {
+            eval_basis_lanes(N, dx, dy, dz, &mut y);
+            for l in 0..N {
+                let mut w = zl[l];
+                if let Some(bw) = band_weights {
+                    w = w * L::splat(bw[si * N + l]);
+                }
+                for i in l * l..(l + 1) * (l + 1) {
+                    acc[i] = w.mul_add(y[i], acc[i]);
+                }
             }
         }
     }

@@ -76,6 +76,54 @@ impl ShCubeTable {
         }
     }
 
+    /// [`Self::shade`] with the coefficient count `NC = n²` known at compile time, the
+    /// same arithmetic in the same order (so the same result, bit for bit): inlined into
+    /// the SIMD kernels' `#[target_feature]` code, where the blend vectorises at their
+    /// width and no call or bounds check remains per receiver.
+    #[inline(always)]
+    fn shade_n<const NC: usize>(&self, dir: Vec3, g: &[f32; NC]) -> [f32; 3] {
+        debug_assert_eq!(n_coeffs(self.n_bands), NC);
+        let (face, s, t) = cube_face_st(dir);
+        let fs = self.face_size;
+        let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
+        let y = (t * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
+        let (i0, j0) = (x as usize, y as usize);
+        let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
+        let (fx, fy) = (x - i0 as f32, y - j0 as f32);
+        let f = face as usize;
+        let (wa, wb, wc, wd) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        let row = |j: usize| (f * fs + j) * fs;
+        let (a, b) = ((row(j0) + i0) * 3 * NC, (row(j0) + i1) * 3 * NC);
+        let (c, d) = ((row(j1) + i0) * 3 * NC, (row(j1) + i1) * 3 * NC);
+        let mut out = [0.0f32; 3];
+        for (ch, o) in out.iter_mut().enumerate() {
+            let at = ch * NC;
+            let ta: &[f32; NC] = self.data[a + at..a + at + NC]
+                .try_into()
+                .expect("NC floats");
+            let tb: &[f32; NC] = self.data[b + at..b + at + NC]
+                .try_into()
+                .expect("NC floats");
+            let tc: &[f32; NC] = self.data[c + at..c + at + NC]
+                .try_into()
+                .expect("NC floats");
+            let td: &[f32; NC] = self.data[d + at..d + at + NC]
+                .try_into()
+                .expect("NC floats");
+            let mut v = [0.0f32; NC];
+            for k in 0..NC {
+                v[k] = wa * ta[k] + wb * tb[k] + wc * tc[k] + wd * td[k];
+            }
+            *o = v.iter().zip(g).map(|(x, y)| x * y).sum();
+        }
+        out
+    }
+
     #[inline]
     fn shade(&self, dir: Vec3, g: &[f32]) -> [f32; 3] {
         let nc = n_coeffs(self.n_bands);
@@ -135,6 +183,13 @@ impl LhCubeMap {
     #[inline]
     pub fn shade(&self, normal: Vec3, g: &[f32]) -> [f32; 3] {
         self.table.shade(normal, g)
+    }
+
+    /// [`Self::shade`] at a compile-time coefficient count (the same result, bit for bit),
+    /// for the SIMD kernels.
+    #[inline(always)]
+    pub fn shade_n<const NC: usize>(&self, normal: Vec3, g: &[f32; NC]) -> [f32; 3] {
+        self.table.shade_n(normal, g)
     }
 }
 
