@@ -40,6 +40,7 @@ pub mod frame;
 pub mod glossy;
 pub mod hierarchy;
 pub mod lighting;
+pub mod order;
 pub mod overlap;
 pub mod receiver;
 pub mod scene;
@@ -49,6 +50,7 @@ pub mod truth;
 
 pub use frame::{FrameContext, Isa, ShadeMethod, Shading, shade};
 pub use lighting::{GlossyCubeMap, LhCubeMap};
+pub use order::receiver_order;
 pub use prt_sh::ShLight;
 pub use receiver::VisibilityMethod;
 pub use scene::{
