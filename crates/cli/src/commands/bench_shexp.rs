@@ -318,11 +318,34 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             args.product_frames.max(1),
         ),
     ];
+    // On a mesh, OL and HYB also run with the receivers in the spatially coherent order of
+    // `prt_shexp::receiver_order` (computed once, as a renderer reorders a vertex buffer
+    // once per mesh; outside the timing), interleaved with the rows in file order.
+    let ordered: Option<(Vec<Vec3>, Vec<Vec3>)> = moving_mesh.then(|| {
+        let order = prt_shexp::receiver_order(&positions, &normals);
+        (
+            order.iter().map(|&i| positions[i as usize]).collect(),
+            order.iter().map(|&i| normals[i as usize]).collect(),
+        )
+    });
+    let ordered_methods: Vec<ShadeMethod> = if ordered.is_some() {
+        vec![methods[0].0, methods[1].0]
+    } else {
+        Vec::new()
+    };
+    let mut ordered_times: Vec<Vec<f64>> = vec![Vec::new(); ordered_methods.len()];
     let mut out = vec![[0.0f32; 3]; n];
-    let mut results: Vec<(String, f64)> = Vec::new();
-    for (method, frames) in methods {
-        let mut times = Vec::with_capacity(frames);
-        for frame in 0..frames {
+    // Methods are interleaved frame by frame (round robin, after one untimed warm-up
+    // round), so that a change of load or clock on this shared machine hits every row alike
+    // and the ratios stay fair; a method with fewer frames drops out of later rounds.
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); methods.len()];
+    let rounds = methods.iter().map(|m| m.1).max().unwrap_or(1);
+    for round in 0..=rounds {
+        for (m, &(method, frames)) in methods.iter().enumerate() {
+            if round > frames {
+                continue;
+            }
+            let frame = round.saturating_sub(1);
             let t = Instant::now();
             let spheres = pose(frame);
             let posed = pose_receivers(frame);
@@ -330,10 +353,33 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 .as_ref()
                 .map_or((&positions, &normals), |(p, n)| (p, n));
             prt_shexp::shade(&ctx, &method.into(), p, nrm, &spheres, None, &mut out);
-            times.push(t.elapsed().as_secs_f64());
+            if round > 0 {
+                times[m].push(t.elapsed().as_secs_f64());
+            }
         }
-        times.sort_by(f64::total_cmp);
-        results.push((method.label(), times[times.len() / 2]));
+        if let Some((op, on)) = &ordered {
+            for (m, &method) in ordered_methods.iter().enumerate() {
+                if round > args.frames {
+                    continue;
+                }
+                let frame = round.saturating_sub(1);
+                let t = Instant::now();
+                let spheres = pose(frame);
+                let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
+                let p: Vec<Vec3> = op.iter().map(|&p| turn * p).collect();
+                let nrm: Vec<Vec3> = on.iter().map(|&n| turn * n).collect();
+                prt_shexp::shade(&ctx, &method.into(), &p, &nrm, &spheres, None, &mut out);
+                if round > 0 {
+                    ordered_times[m].push(t.elapsed().as_secs_f64());
+                }
+            }
+        }
+    }
+    let mut results: Vec<(String, f64)> = Vec::new();
+    for (m, (method, _)) in methods.iter().enumerate() {
+        let t = &mut times[m];
+        t.sort_by(f64::total_cmp);
+        results.push((method.label(), t[t.len() / 2]));
     }
     // The product baseline one receiver at a time (scalar), as CPU shadow-field
     // implementations and the paper's CPU timings run it; the `products` row above runs
@@ -433,11 +479,15 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     // Speed-ups are against the SIMD product baseline (the second-last row).
     let products = results[results.len() - 2].1;
     let ghz = cpu_ghz();
-    // Peaks: 4-wide SSE multiply + add per cycle per core (what `wide` compiles to on the
-    // x86-64 baseline), and the CPU's widest fused multiply-add (2 FMA ports).
-    let peak_sse = threads as f64 * ghz * 8.0;
-    let fma_lanes = fma_lanes();
-    let peak_hw = threads as f64 * ghz * fma_lanes * 2.0 * 2.0;
+    // Nominal peak of the ISA the main table ran on: its f32 lanes × 2 flops (multiply + add,
+    // fused or not) × 2 ports per core. The per-ISA table below uses a measured peak instead.
+    let run_isa = main_isa.or_fallback();
+    let isa_lanes = match run_isa {
+        prt_shexp::Isa::Sse => 4.0,
+        prt_shexp::Isa::Avx2 => 8.0,
+        prt_shexp::Isa::Avx512 => 16.0,
+    };
+    let peak_isa = threads as f64 * ghz * isa_lanes * 2.0 * 2.0;
     println!("\n| method | ms / frame | frames / s | speed-up vs SIMD products |");
     println!("|---|---|---|---|");
     for (label, t) in &results {
@@ -448,35 +498,42 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             products / t
         );
     }
+    if !ordered_methods.is_empty() {
+        println!(
+            "\nReceivers in spatial order (`prt_shexp::receiver_order`: normal's cube face, then Morton code; \
+             interleaved with the rows above, same frames):\n"
+        );
+        println!(
+            "| method | ms / frame | frames / s | speed-up vs file order | speed-up vs SIMD products |"
+        );
+        println!("|---|---|---|---|---|");
+        for (m, method) in ordered_methods.iter().enumerate() {
+            let t = &mut ordered_times[m];
+            t.sort_by(f64::total_cmp);
+            let med = t[t.len() / 2];
+            println!(
+                "| {} | {:.2} | {:.1} | {:.2}× | {:.1}× |",
+                method.label(),
+                med * 1e3,
+                1.0 / med,
+                results[m].1 / med,
+                products / med
+            );
+        }
+    }
     let ol = results[0].1;
     let gflops = n as f64 * rest.len() as f64 * flops_per_pair(args.bands) / ol / 1e9;
     println!(
         "\nSHEXP-OL frame: at most {gflops:.1} GFLOP/s by an operation-count model ({:.0} flops per receiver–sphere pair, \
-         counted from the kernel's source as if every pair were kept and straddling, so an upper bound), {:.0}% of the \
-         {peak_sse:.0} GFLOP/s SSE peak the kernel can use and {:.0}% of the CPU's {peak_hw:.0} GFLOP/s {}-wide FMA peak \
-         ({threads} cores × {ghz:.2} GHz)",
+         counted from the kernel's source as if every pair were kept and straddling, so an upper bound): {:.0}% of the \
+         nominal {} peak of {peak_isa:.0} GFLOP/s ({}-wide multiply-add on 2 ports, {threads} cores × {ghz:.2} GHz from \
+         /proc/cpuinfo, which turbo exceeds)",
         flops_per_pair(args.bands),
-        100.0 * gflops / peak_sse,
-        100.0 * gflops / peak_hw,
-        fma_lanes as u32
+        100.0 * gflops / peak_isa,
+        run_isa.name(),
+        isa_lanes as u32
     );
     if args.isa == "all" {
-        let time =
-            |ctx: &FrameContext, method: ShadeMethod, frames: usize, out: &mut [[f32; 3]]| {
-                let mut times = Vec::with_capacity(frames);
-                for frame in 0..frames {
-                    let t = Instant::now();
-                    let spheres = pose(frame);
-                    let posed = pose_receivers(frame);
-                    let (p, nrm) = posed
-                        .as_ref()
-                        .map_or((&positions, &normals), |(p, n)| (p, n));
-                    prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
-                    times.push(t.elapsed().as_secs_f64());
-                }
-                times.sort_by(f64::total_cmp);
-                times[times.len() / 2]
-            };
         let isa_methods = [
             (
                 ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)),
@@ -510,11 +567,41 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             "| ISA | measured peak GFLOP/s | method | ms / frame | frames / s | GFLOP/s (model) | % of this ISA's peak | % of the best peak | speed-up vs products, same ISA |"
         );
         println!("|---|---|---|---|---|---|---|---|---|");
-        for &(isa, peak) in &peaks {
-            let ctx = ctx.clone().with_isa(isa);
+        // Every (ISA, method) pair interleaved frame by frame, as in the main table.
+        let contexts: Vec<FrameContext> = peaks
+            .iter()
+            .map(|&(isa, _)| ctx.clone().with_isa(isa))
+            .collect();
+        let mut isa_times = vec![vec![Vec::new(); isa_methods.len()]; peaks.len()];
+        let rounds = isa_methods.iter().map(|m| m.1).max().unwrap_or(1);
+        for round in 0..=rounds {
+            for (c, ctx) in contexts.iter().enumerate() {
+                for (m, &(method, frames)) in isa_methods.iter().enumerate() {
+                    if round > frames {
+                        continue;
+                    }
+                    let frame = round.saturating_sub(1);
+                    let t = Instant::now();
+                    let spheres = pose(frame);
+                    let posed = pose_receivers(frame);
+                    let (p, nrm) = posed
+                        .as_ref()
+                        .map_or((&positions, &normals), |(p, n)| (p, n));
+                    prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, &mut out);
+                    if round > 0 {
+                        isa_times[c][m].push(t.elapsed().as_secs_f64());
+                    }
+                }
+            }
+        }
+        for (c, &(isa, peak)) in peaks.iter().enumerate() {
             let rows: Vec<(ShadeMethod, f64)> = isa_methods
                 .iter()
-                .map(|&(m, frames)| (m, time(&ctx, m, frames, &mut out)))
+                .zip(&mut isa_times[c])
+                .map(|(&(m, _), t)| {
+                    t.sort_by(f64::total_cmp);
+                    (m, t[t.len() / 2])
+                })
                 .collect();
             let products = rows.last().expect("the product row").1;
             for (m, t) in &rows {
@@ -558,20 +645,6 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         &pose_receivers,
     );
     Ok(())
-}
-
-/// f32 lanes of the widest fused multiply-add this CPU has.
-fn fma_lanes() -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            return 16.0;
-        }
-        if std::is_x86_feature_detected!("fma") {
-            return 8.0;
-        }
-    }
-    4.0
 }
 
 /// The CPU clock from /proc/cpuinfo (first core), or 3 GHz when it cannot be read.
