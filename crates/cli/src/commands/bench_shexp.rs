@@ -243,14 +243,15 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             })
             .collect()
     };
+    let turn_points = |frame: usize, p: &[Vec3], n: &[Vec3]| -> (Vec<Vec3>, Vec<Vec3>) {
+        let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
+        (
+            p.iter().map(|&p| turn * p).collect(),
+            n.iter().map(|&n| turn * n).collect(),
+        )
+    };
     let pose_receivers = |frame: usize| -> Option<(Vec<Vec3>, Vec<Vec3>)> {
-        moving_mesh.then(|| {
-            let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
-            (
-                positions.iter().map(|&p| turn * p).collect(),
-                normals.iter().map(|&n| turn * n).collect(),
-            )
-        })
+        moving_mesh.then(|| turn_points(frame, &positions, &normals))
     };
     // A sky-like light: the exact lighting does not change the cost.
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(args.bands)];
@@ -335,6 +336,22 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     };
     let mut ordered_times: Vec<Vec<f64>> = vec![Vec::new(); ordered_methods.len()];
     let mut out = vec![[0.0f32; 3]; n];
+    // One timed frame: pose the blockers and (on a mesh) the receivers, then shade;
+    // `receivers` replaces the file-order receivers (the spatially ordered rows).
+    let time_frame = |ctx: &FrameContext,
+                      method: ShadeMethod,
+                      frame: usize,
+                      receivers: Option<&(Vec<Vec3>, Vec<Vec3>)>,
+                      out: &mut [[f32; 3]]|
+     -> f64 {
+        let t = Instant::now();
+        let spheres = pose(frame);
+        let (rp, rn) = receivers.map_or((&positions, &normals), |(p, n)| (p, n));
+        let posed = moving_mesh.then(|| turn_points(frame, rp, rn));
+        let (p, nrm) = posed.as_ref().map_or((rp, rn), |(p, n)| (p, n));
+        prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
+        t.elapsed().as_secs_f64()
+    };
     // Methods are interleaved frame by frame (round robin, after one untimed warm-up
     // round), so that a change of load or clock on this shared machine hits every row alike
     // and the ratios stay fair; a method with fewer frames drops out of later rounds.
@@ -345,32 +362,17 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             if round > frames {
                 continue;
             }
-            let frame = round.saturating_sub(1);
-            let t = Instant::now();
-            let spheres = pose(frame);
-            let posed = pose_receivers(frame);
-            let (p, nrm) = posed
-                .as_ref()
-                .map_or((&positions, &normals), |(p, n)| (p, n));
-            prt_shexp::shade(&ctx, &method.into(), p, nrm, &spheres, None, &mut out);
+            let t = time_frame(&ctx, method, round.saturating_sub(1), None, &mut out);
             if round > 0 {
-                times[m].push(t.elapsed().as_secs_f64());
+                times[m].push(t);
             }
         }
-        if let Some((op, on)) = &ordered {
+        if ordered.is_some() && round <= args.frames {
             for (m, &method) in ordered_methods.iter().enumerate() {
-                if round > args.frames {
-                    continue;
-                }
                 let frame = round.saturating_sub(1);
-                let t = Instant::now();
-                let spheres = pose(frame);
-                let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
-                let p: Vec<Vec3> = op.iter().map(|&p| turn * p).collect();
-                let nrm: Vec<Vec3> = on.iter().map(|&n| turn * n).collect();
-                prt_shexp::shade(&ctx, &method.into(), &p, &nrm, &spheres, None, &mut out);
+                let t = time_frame(&ctx, method, frame, ordered.as_ref(), &mut out);
                 if round > 0 {
-                    ordered_times[m].push(t.elapsed().as_secs_f64());
+                    ordered_times[m].push(t);
                 }
             }
         }
@@ -580,16 +582,9 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                     if round > frames {
                         continue;
                     }
-                    let frame = round.saturating_sub(1);
-                    let t = Instant::now();
-                    let spheres = pose(frame);
-                    let posed = pose_receivers(frame);
-                    let (p, nrm) = posed
-                        .as_ref()
-                        .map_or((&positions, &normals), |(p, n)| (p, n));
-                    prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, &mut out);
+                    let t = time_frame(ctx, method, round.saturating_sub(1), None, &mut out);
                     if round > 0 {
-                        isa_times[c][m].push(t.elapsed().as_secs_f64());
+                        isa_times[c][m].push(t);
                     }
                 }
             }
