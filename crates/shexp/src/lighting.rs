@@ -53,8 +53,10 @@ impl ShCubeTable {
         }
     }
 
-    fn lookup(&self, dir: Vec3, out: &mut [f32]) {
-        let nc = n_coeffs(self.n_bands);
+    /// The four bilinear taps of `dir` within its face (clamped at face edges): the start
+    /// of each texel's `3 × nc` floats in `data`, and its weight.
+    #[inline(always)]
+    fn taps(&self, dir: Vec3, nc: usize) -> ([usize; 4], [f32; 4]) {
         let (face, s, t) = cube_face_st(dir);
         let fs = self.face_size;
         let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
@@ -62,15 +64,28 @@ impl ShCubeTable {
         let (i0, j0) = (x as usize, y as usize);
         let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
-        let f = face as usize;
-        let texel = |i: usize, j: usize| &self.data[((f * fs + j) * fs + i) * 3 * nc..][..3 * nc];
-        let (a, b, c, d) = (texel(i0, j0), texel(i1, j0), texel(i0, j1), texel(i1, j1));
-        let (wa, wb, wc, wd) = (
-            (1.0 - fx) * (1.0 - fy),
-            fx * (1.0 - fy),
-            (1.0 - fx) * fy,
-            fx * fy,
-        );
+        let row = |j: usize| (face as usize * fs + j) * fs;
+        (
+            [
+                (row(j0) + i0) * 3 * nc,
+                (row(j0) + i1) * 3 * nc,
+                (row(j1) + i0) * 3 * nc,
+                (row(j1) + i1) * 3 * nc,
+            ],
+            [
+                (1.0 - fx) * (1.0 - fy),
+                fx * (1.0 - fy),
+                (1.0 - fx) * fy,
+                fx * fy,
+            ],
+        )
+    }
+
+    fn lookup(&self, dir: Vec3, out: &mut [f32]) {
+        let nc = n_coeffs(self.n_bands);
+        let ([a, b, c, d], [wa, wb, wc, wd]) = self.taps(dir, nc);
+        let texel = |at: usize| &self.data[at..at + 3 * nc];
+        let (a, b, c, d) = (texel(a), texel(b), texel(c), texel(d));
         for k in 0..3 * nc {
             out[k] = wa * a[k] + wb * b[k] + wc * c[k] + wd * d[k];
         }
@@ -83,23 +98,7 @@ impl ShCubeTable {
     #[inline(always)]
     fn shade_n<const NC: usize>(&self, dir: Vec3, g: &[f32; NC]) -> [f32; 3] {
         debug_assert_eq!(n_coeffs(self.n_bands), NC);
-        let (face, s, t) = cube_face_st(dir);
-        let fs = self.face_size;
-        let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
-        let y = (t * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
-        let (i0, j0) = (x as usize, y as usize);
-        let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
-        let (fx, fy) = (x - i0 as f32, y - j0 as f32);
-        let f = face as usize;
-        let (wa, wb, wc, wd) = (
-            (1.0 - fx) * (1.0 - fy),
-            fx * (1.0 - fy),
-            (1.0 - fx) * fy,
-            fx * fy,
-        );
-        let row = |j: usize| (f * fs + j) * fs;
-        let (a, b) = ((row(j0) + i0) * 3 * NC, (row(j0) + i1) * 3 * NC);
-        let (c, d) = ((row(j1) + i0) * 3 * NC, (row(j1) + i1) * 3 * NC);
+        let ([a, b, c, d], [wa, wb, wc, wd]) = self.taps(dir, NC);
         let mut out = [0.0f32; 3];
         for (ch, o) in out.iter_mut().enumerate() {
             let at = ch * NC;
