@@ -11,10 +11,16 @@
 //!   library (the viewer). [`device::context_or_skip`] is the tests' visible skip
 //!   (`PRT_REQUIRE_GPU=1` turns it into a failure).
 //! - [`GpuShexp`]: the tables of a [`prt_shexp::FrameContext`] uploaded as they are (the
-//!   log-cap rows, the OL table, the `LH(N)` cube map, Γ), three passes — accumulation of
-//!   the per-sphere SH logs with the CPU's culling, shrink and fade, exponentiation by OL,
-//!   HYB, PS*-2 or PS*, diffuse shading `LH(N) · g` — for 2 to 8 bands, run per frame by
-//!   [`GpuShexp::shade`] in chunks under the adapter's storage-binding limit.
+//!   log-cap rows, the OL table, the `LH(N)` cube map, Γ) and the SHEXP passes for 2 to 8
+//!   bands: sphere posing from rest spheres and one transform per moving part
+//!   ([`GpuShexp::shade_posed`]), distance culling per block of receivers, accumulation of
+//!   the per-sphere SH logs with the CPU's shrink and fade (or the per-blocker product
+//!   baseline), exponentiation by OL, HYB, PS*-2 or PS*, and shading: diffuse `LH(N) · g`
+//!   or glossy through the CPU's reflection-indexed lobe cube map (eq. 3.49). Run per
+//!   frame by [`GpuShexp::shade`] in chunks under the adapter's storage-binding limit.
+//! - [`gbuffer`]: per-pixel SHEXP, the receivers being the pixels of a G-buffer
+//!   ([`GpuShexp::shade_gbuffer`]).
+//! - [`transfer`]: classic PRT relighting ([`GpuTransfer`]), the second pipeline.
 //! - [`layout`]: the structs shared with WGSL; `tests/layout.rs` checks their sizes and
 //!   offsets against the shaders parsed by naga.
 //! - [`wgsl`]: shader assembly. The SH basis, product and squaring functions are
@@ -24,19 +30,26 @@
 //! # What it does not do
 //!
 //! No windowing, no files, no backend-specific features (only `TIMESTAMP_QUERY`, used when
-//! the adapter offers it). Not yet on the GPU: sphere posing and culling (posed spheres
-//! come from the CPU), distance culling, hierarchical culling, self-visibility logs,
-//! glossy lookups, the per-blocker product baseline, classic PRT relighting, per-pixel
-//! G-buffer accumulation.
+//! the adapter offers it). Not on the GPU: hierarchical (bounding-sphere) culling and the
+//! self-visibility logs of `prt_shexp` (frames that ask for them stay on the CPU), the
+//! exact eigen exponentiation, and the light rotation of classic PRT (host side: a few
+//! hundred multiplies).
 
 pub mod device;
+pub mod gbuffer;
 pub mod layout;
 pub mod shexp;
+pub mod transfer;
 pub mod wgsl;
 
 pub use device::{GpuContext, REQUIRE_GPU_ENV, context_or_skip};
-pub use layout::{GpuReceiver, GpuSphere, ShexpParams, WgslLayout};
+pub use gbuffer::{GBuffer, GBufferMesh};
+pub use layout::{
+    GBufferParams, GlossyParams, GpuReceiver, GpuRestSphere, GpuSphere, ShexpParams,
+    SphereTransform, TransferParams, WgslLayout,
+};
 pub use shexp::{FrameOptions, GpuFrame, GpuShexp, StageTimings, Timing, TimingClock};
+pub use transfer::GpuTransfer;
 
 /// What can go wrong on the GPU side, by cause.
 #[derive(Debug, thiserror::Error)]

@@ -10,8 +10,44 @@ pub const BASIS_WGSL: &str = include_str!("generated/basis.wgsl");
 /// Generated `sh_product_N` / `sh_square_N` for 2 to 8 bands (`prt_xtask::kernels::WGSL_BANDS`:
 /// the Rust side's generated kernels, and its grouped sparse loop unrolled at 7 and 8).
 pub const PRODUCT_WGSL: &str = include_str!("generated/product.wgsl");
+/// The structs every SHEXP module shares (`Params`, `Sphere`, `Receiver`, `RestSphere`,
+/// `SphereTransform`; their Rust twins are in [`crate::layout`]).
+pub const TYPES_WGSL: &str = include_str!("shaders/types.wgsl");
 /// The SHEXP passes (`accumulate`, `exponentiate`, `shade_diffuse`).
 pub const SHEXP_WGSL: &str = include_str!("shaders/shexp.wgsl");
+/// Sphere posing and distance culling (`pose`, `cull`).
+pub const PREP_WGSL: &str = include_str!("shaders/prep.wgsl");
+
+/// Glossy lookups (`shade_glossy`).
+pub const GLOSSY_WGSL: &str = include_str!("shaders/glossy.wgsl");
+
+/// The glossy module for `n_bands` (2 to 8): `NB`, `NC`, the shared structs,
+/// `cube_face_st` (from [`SHEXP_WGSL`]) and [`GLOSSY_WGSL`].
+///
+/// # Panics
+/// If `n_bands` is outside 2..=8.
+pub fn glossy_source(n_bands: usize) -> String {
+    assert!((2..=MAX_BANDS).contains(&n_bands), "2 to 8 bands");
+    format!(
+        "const NB: u32 = {n_bands}u;\nconst NC: u32 = {}u;\n\n{TYPES_WGSL}\n{}\n{GLOSSY_WGSL}",
+        n_coeffs(n_bands),
+        extract_function(SHEXP_WGSL, "cube_face_st").expect("cube_face_st in shexp.wgsl")
+    )
+}
+
+/// The G-buffer raster pass and the pixel gather (`vs_gbuffer`, `fs_gbuffer`, `gather`).
+pub const GBUFFER_WGSL: &str = include_str!("shaders/gbuffer.wgsl");
+
+/// The G-buffer module: the shared structs and [`GBUFFER_WGSL`].
+pub fn gbuffer_source() -> String {
+    format!("{TYPES_WGSL}\n{GBUFFER_WGSL}")
+}
+
+/// The posing and culling module: the shared structs and [`PREP_WGSL`] (no SH code, any
+/// band count).
+pub fn prep_source() -> String {
+    format!("{TYPES_WGSL}\n{PREP_WGSL}")
+}
 
 /// The text of function `name` in `source`: from its `fn name(` line (and the comment
 /// lines just above it) to the first line that is exactly `}`.
@@ -49,6 +85,7 @@ pub fn shexp_source(n_bands: usize) -> String {
         "fn sh_square(f: array<f32, NC>) -> array<f32, NC> {{\n    return sh_square_{n_bands}(f);\n}}\n\n\
          fn sh_product(f: array<f32, NC>, g: array<f32, NC>) -> array<f32, NC> {{\n    return sh_product_{n_bands}(f, g);\n}}\n\n"
     ));
+    s.push_str(TYPES_WGSL);
     s.push_str(SHEXP_WGSL);
     s
 }

@@ -1,7 +1,10 @@
 //! The `#[repr(C)]` structs of `prt_gpu::layout` against the WGSL structs of the shaders,
 //! parsed by naga (no GPU needed), and every band count's shader validates.
 
-use prt_gpu::{GpuReceiver, GpuSphere, ShexpParams, WgslLayout, wgsl};
+use prt_gpu::{
+    GBufferParams, GlossyParams, GpuReceiver, GpuRestSphere, GpuSphere, ShexpParams,
+    SphereTransform, TransferParams, WgslLayout, wgsl,
+};
 
 fn module(n_bands: usize) -> naga::Module {
     let src = wgsl::shexp_source(n_bands);
@@ -41,6 +44,55 @@ fn rust_structs_match_the_wgsl_layout() {
     check::<GpuSphere>(&m);
     check::<GpuReceiver>(&m);
     check::<ShexpParams>(&m);
+    let prep = naga::front::wgsl::parse_str(&wgsl::prep_source())
+        .unwrap_or_else(|e| panic!("prep: {}", e.emit_to_string(&wgsl::prep_source())));
+    check::<ShexpParams>(&prep);
+    check::<GpuSphere>(&prep);
+    check::<GpuRestSphere>(&prep);
+    check::<SphereTransform>(&prep);
+}
+
+/// Parses and validates `src`, checks its entry points, returns the module.
+fn validated(name: &str, src: &str, entries: &[&str]) -> naga::Module {
+    let m = naga::front::wgsl::parse_str(src)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    let mut v = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    );
+    if let Err(e) = v.validate(&m) {
+        panic!("{name}: {}", e.emit_to_string(src));
+    }
+    for entry in entries {
+        assert!(
+            m.entry_points.iter().any(|e| e.name == *entry),
+            "{name}: entry point {entry}"
+        );
+    }
+    m
+}
+
+#[test]
+fn the_other_shaders_validate_and_match_their_structs() {
+    validated("prep", &wgsl::prep_source(), &["pose", "cull"]);
+    let t = validated("transfer", prt_gpu::transfer::TRANSFER_WGSL, &["relight"]);
+    check::<TransferParams>(&t);
+    let g = validated(
+        "gbuffer",
+        &wgsl::gbuffer_source(),
+        &["vs_gbuffer", "fs_gbuffer", "gather"],
+    );
+    check::<GBufferParams>(&g);
+    check::<GpuReceiver>(&g);
+    for n in [2, 4, 8] {
+        let g = validated(
+            &format!("glossy {n}"),
+            &wgsl::glossy_source(n),
+            &["shade_glossy"],
+        );
+        check::<GlossyParams>(&g);
+        check::<GpuReceiver>(&g);
+    }
 }
 
 #[test]

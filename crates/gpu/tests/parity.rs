@@ -149,10 +149,10 @@ fn logs_visibility_and_radiance_match_the_cpu() {
         }
         for method in methods() {
             let options = FrameOptions {
-                method,
                 read_logs: true,
                 read_visibility: true,
                 timing: Timing::PerStage,
+                ..FrameOptions::new(method)
             };
             let frame = pipe
                 .shade(&gpu, &options, &positions, &normals, &spheres)
@@ -244,7 +244,8 @@ fn chunked_frames_equal_one_chunk() {
         return;
     };
     let ctx = FrameContext::new(test_lighting(4));
-    let (positions, normals, spheres) = scene(5, 1000, 30);
+    // 150 spheres: three tiles of the accumulation, the last one partial.
+    let (positions, normals, spheres) = scene(5, 1000, 150);
     let options = FrameOptions::new(ExpMethod::Hyb { threshold: 0.25 });
     let mut whole = GpuShexp::new(&gpu, &ctx).expect("pipeline");
     let a = whole
@@ -257,6 +258,13 @@ fn chunked_frames_equal_one_chunk() {
         .shade(&gpu, &options, &positions, &normals, &spheres)
         .expect("frame");
     assert_eq!(a.radiance, b.radiance, "chunking must not change any value");
+    // The flat accumulation adds the same terms in the same order as the tiled one.
+    whole.set_tiled(&gpu, false).expect("flat pipeline");
+    assert!(!whole.tiled());
+    let c = whole
+        .shade(&gpu, &options, &positions, &normals, &spheres)
+        .expect("frame");
+    assert_eq!(a.radiance, c.radiance, "tiling must not change any value");
 }
 
 #[test]

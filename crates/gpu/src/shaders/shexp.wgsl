@@ -5,44 +5,13 @@
 // through `params` and `tables`; the arithmetic mirrors prt_shexp::frame and prt_sh::exp
 // (same order of operations where it matters).
 
-struct Params {
-    n_receivers: u32,
-    n_spheres: u32,
-    method: u32,
-    terms: u32,
-    threshold: f32,
-    squarings: u32,
-    max_squarings: u32,
-    fade_blend: f32,
-    sqrt_4pi: f32,
-    log_samples: u32,
-    to_index: f32,
-    ol_norm_max: f32,
-    ol_len: u32,
-    lh_face: u32,
-    log_offset: u32,
-    ol_offset: u32,
-    lh_offset: u32,
-    _pad0: u32,
-}
-
-struct Sphere {
-    center: vec3<f32>,
-    radius: f32,
-}
-
-struct Receiver {
-    position: vec3<f32>,
-    _pad0: f32,
-    normal: vec3<f32>,
-    _pad1: f32,
-}
-
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> spheres: array<Sphere>;
 @group(0) @binding(2) var<storage, read> receivers: array<Receiver>;
 // Log-cap rows (premultiplied by the ZH rotation factor), OL (a, b) pairs, LH texels.
 @group(0) @binding(3) var<storage, read> tables: array<f32>;
+// Per block of params.cull_block receivers, one bit per sphere it keeps (prep.wgsl `cull`).
+@group(0) @binding(4) var<storage, read> cull_bits: array<u32>;
 @group(0) @binding(5) var<storage, read_write> logs: array<f32>;
 @group(0) @binding(6) var<storage, read_write> vis: array<f32>;
 @group(0) @binding(7) var<storage, read_write> radiance: array<vec4<f32>>;
@@ -73,72 +42,146 @@ fn asin_accurate(a: f32) -> f32 {
     return p;
 }
 
+// Spheres per tile: one per invocation of a workgroup.
+const TILE: u32 = 64u;
+
+// Tiled accumulation (pipeline constant; the flat loop reads every sphere from the
+// storage buffer, the tiled one stages 64 spheres at a time in workgroup memory, each
+// invocation loading one).
+override TILED: bool = true;
+
+var<workgroup> tile: array<Sphere, TILE>;
+
 @compute @workgroup_size(64)
-fn accumulate(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn accumulate(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
     let r = gid.x;
-    if (r >= params.n_receivers) {
-        return;
-    }
-    let p = receivers[r].position;
-    let n = receivers[r].normal;
+    // Invocations past the end still load their tile share (uniform barriers), then stop.
+    let in_range = r < params.n_receivers;
+    let rr = min(r, params.n_receivers - 1u);
+    let p = receivers[rr].position;
+    let n = receivers[rr].normal;
     var acc: array<f32, NC>;
+    let products = params.products == 1u;
+    if (products) {
+        acc[0] = params.sqrt_4pi;
+    }
     let max_index = f32(params.log_samples - 1u);
-    for (var si = 0u; si < params.n_spheres; si++) {
-        let sph = spheres[si];
-        let rad = sph.radius;
-        let v = sph.center - p;
-        let h = v.x * n.x + v.y * n.y + v.z * n.z;
-        // Below the tangent plane: culled (prt_shexp::cull::effective_sphere).
-        if (!(h + rad > 0.0)) {
-            continue;
+    let use_cull = params.cull_block > 0u;
+    var bits_at = 0u;
+    if (use_cull) {
+        bits_at = (rr / params.cull_block) * params.cull_words;
+    }
+    let step = select(params.n_spheres, TILE, TILED);
+    for (var base = 0u; base < params.n_spheres; base += step) {
+        let count = min(step, params.n_spheres - base);
+        if (TILED) {
+            workgroupBarrier();
+            if (lid < count) {
+                tile[lid] = spheres[base + lid];
+            }
+            workgroupBarrier();
         }
-        var shift = 0.0;
-        var radius = rad;
-        if (h < rad) {
-            // Straddling: shrink to the part above the plane, fade near the plane circle.
-            shift = 0.5 * (rad - h);
-            radius = 0.5 * (rad + h);
-            if (h < params.fade_blend * rad) {
-                let q = v - h * n;
-                let dist = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
-                let rho = sqrt(max(rad * rad - h * h, 0.0));
-                var fade_dist = 1.0;
-                if (rho > 0.0) {
-                    fade_dist = min(max((dist - rho) / rho, 0.0), 1.0);
+        for (var k = 0u; k < count; k++) {
+            let si = base + k;
+            if (use_cull && ((cull_bits[bits_at + si / 32u] >> (si % 32u)) & 1u) == 0u) {
+                continue;
+            }
+            var sph: Sphere;
+            if (TILED) {
+                sph = tile[k];
+            } else {
+                sph = spheres[si];
+            }
+            let rad = sph.radius;
+            let v = sph.center - p;
+            let h = v.x * n.x + v.y * n.y + v.z * n.z;
+            // Below the tangent plane: culled (prt_shexp::cull::effective_sphere).
+            if (!(h + rad > 0.0)) {
+                continue;
+            }
+            var shift = 0.0;
+            var radius = rad;
+            if (h < rad) {
+                // Straddling: shrink to the part above the plane, fade near the plane circle.
+                shift = 0.5 * (rad - h);
+                radius = 0.5 * (rad + h);
+                if (h < params.fade_blend * rad) {
+                    let q = v - h * n;
+                    let dist = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+                    let rho = sqrt(max(rad * rad - h * h, 0.0));
+                    var fade_dist = 1.0;
+                    if (rho > 0.0) {
+                        fade_dist = min(max((dist - rho) / rho, 0.0), 1.0);
+                    }
+                    let blend = min(max(h * (1.0 / (params.fade_blend * rad)), 0.0), 1.0);
+                    radius = radius * (fade_dist + (1.0 - fade_dist) * blend);
                 }
-                let blend = min(max(h * (1.0 / (params.fade_blend * rad)), 0.0), 1.0);
-                radius = radius * (fade_dist + (1.0 - fade_dist) * blend);
+            }
+            if (!(radius > 0.0)) {
+                continue;
+            }
+            let w = v + shift * n;
+            let d = sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
+            var dir = n;
+            var sin_a = 1.0;
+            if (d > 0.0) {
+                let inv_d = 1.0 / d;
+                dir = w * inv_d;
+                sin_a = min(radius * inv_d, 1.0);
+            }
+            if (products) {
+                // prt_sh::experiment::multiply_by_cap: the cap's closed-form visibility ZH
+                // (Bonnet's recurrence), rotated to `dir`, one SH product.
+                let c = sqrt(max(1.0 - sin_a * sin_a, 0.0));
+                var yb = sh_basis(dir);
+                var g: array<f32, NC>;
+                var p_prev = 1.0;
+                var p_l = c;
+                let zh0 = tables[params.const_offset + 16u] * (1.0 + c);
+                g[0] = tables[params.const_offset] * zh0 * yb[0];
+                for (var l = 1u; l < NB; l++) {
+                    let p_next = (f32(2u * l + 1u) * c * p_l - f32(l) * p_prev) / f32(l + 1u);
+                    let zl = -tables[params.const_offset + 8u + l] * (p_prev - p_next);
+                    let sl = tables[params.const_offset + l] * zl;
+                    for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
+                        g[i] = sl * yb[i];
+                    }
+                    p_prev = p_l;
+                    p_l = p_next;
+                }
+                acc = sh_product(acc, g);
+                continue;
+            }
+            let alpha = asin_accurate(sin_a);
+            let x = min(max(alpha * params.to_index, 0.0), max_index);
+            let j = min(u32(x), params.log_samples - 2u);
+            let t = x - f32(j);
+            var y = sh_basis(dir);
+            let row0 = params.log_offset + j * NB;
+            for (var l = 0u; l < NB; l++) {
+                let z0 = tables[row0 + l];
+                let z1 = tables[row0 + NB + l];
+                let zl = z0 + (z1 - z0) * t;
+                for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
+                    acc[i] = fma(zl, y[i], acc[i]);
+                }
             }
         }
-        if (!(radius > 0.0)) {
-            continue;
-        }
-        let w = v + shift * n;
-        let d = sqrt(w.x * w.x + w.y * w.y + w.z * w.z);
-        var dir = n;
-        var sin_a = 1.0;
-        if (d > 0.0) {
-            let inv_d = 1.0 / d;
-            dir = w * inv_d;
-            sin_a = min(radius * inv_d, 1.0);
-        }
-        let alpha = asin_accurate(sin_a);
-        let x = min(max(alpha * params.to_index, 0.0), max_index);
-        let j = min(u32(x), params.log_samples - 2u);
-        let t = x - f32(j);
-        var y = sh_basis(dir);
-        let row0 = params.log_offset + j * NB;
-        for (var l = 0u; l < NB; l++) {
-            let z0 = tables[row0 + l];
-            let z1 = tables[row0 + NB + l];
-            let zl = z0 + (z1 - z0) * t;
-            for (var i = l * l; i < (l + 1u) * (l + 1u); i++) {
-                acc[i] = fma(zl, y[i], acc[i]);
-            }
-        }
+    }
+    if (!in_range) {
+        return;
     }
     for (var i = 0u; i < NC; i++) {
         logs[r * NC + i] = acc[i];
+    }
+    if (products) {
+        // The product is the visibility itself: no exponentiation pass runs.
+        for (var i = 0u; i < NC; i++) {
+            vis[r * NC + i] = acc[i];
+        }
     }
 }
 
