@@ -40,7 +40,15 @@ fn gpu_backend_matches_the_cpu_csv() {
     let d = scratch("gpu", "csv");
     let mesh = asset("meshes/teapot_792v.obj");
     let env = asset("env/city_64x32.hdr");
-    for method in ["shexp-hyb", "shexp-ol", "shexp-ps"] {
+    // prt-shadowed bakes on the CPU in each run (same seed: the same bake) and relights on
+    // the chosen backend; shexp-product is the per-blocker product baseline.
+    for method in [
+        "shexp-hyb",
+        "shexp-ol",
+        "shexp-ps",
+        "shexp-product",
+        "prt-shadowed",
+    ] {
         let mut csv = Vec::new();
         for backend in ["cpu", "gpu"] {
             let out = d.join(format!("{method}-{backend}.csv"));
@@ -58,6 +66,8 @@ fn gpu_backend_matches_the_cpu_csv() {
                     "4",
                     "--sphere-count",
                     "12",
+                    "--samples",
+                    "64",
                     "--backend",
                     backend,
                     "--out",

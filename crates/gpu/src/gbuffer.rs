@@ -383,10 +383,7 @@ impl GBuffer {
     ///
     /// # Errors
     /// [`GpuError::Readback`] when mapping fails.
-    pub fn read_pixels(
-        &self,
-        gpu: &GpuContext,
-    ) -> Result<(PixelTarget, PixelTarget), GpuError> {
+    pub fn read_pixels(&self, gpu: &GpuContext) -> Result<(PixelTarget, PixelTarget), GpuError> {
         Ok((
             self.read_target(gpu, &self.position)?,
             self.read_target(gpu, &self.normal)?,

@@ -472,7 +472,7 @@ impl ShexpScene {
 
     /// Every object and its spheres posed at time `t`: meshes (unit normals), spheres and
     /// their owners.
-    fn pose(&self, t: f32) -> (Vec<PosedMesh>, Vec<Sphere>, Vec<usize>) {
+    pub fn pose(&self, t: f32) -> (Vec<PosedMesh>, Vec<Sphere>, Vec<usize>) {
         let mut meshes: Vec<PosedMesh> = self.scene.objects.iter().map(|o| pose(o, t)).collect();
         for m in &mut meshes {
             m.normals

@@ -7,7 +7,7 @@ use std::time::Instant;
 use eframe::egui;
 use eframe::egui_wgpu;
 
-use crate::gpu::{DrawData, Resources, ViewportCallback};
+use crate::gpu::{ColorSource, DrawData, Resources, ViewportCallback};
 use crate::state::{Action, ViewerState, method_names};
 use crate::{RunOptions, Screenshot, ViewerError};
 
@@ -30,7 +30,7 @@ struct Headless {
 type Uploaded = (
     u64,
     Arc<Vec<glam::Vec3>>,
-    Arc<Vec<[f32; 3]>>,
+    ColorSource,
     Arc<Vec<prt_geom::Sphere>>,
 );
 
@@ -63,6 +63,15 @@ impl ViewerApp {
             "prt view: adapter {} ({:?}, {:?}), target {:?}",
             info.name, info.device_type, info.backend, rs.target_format
         );
+        let mut state = state;
+        // SHEXP through prt-gpu on the window's own device (same wgpu crate).
+        state.attach_gpu(prt_gpu::GpuContext::from_device(
+            info,
+            rs.device.clone(),
+            rs.queue.clone(),
+        ));
+        // GPU frames stay on the GPU: the raster pipeline draws prt-gpu's radiance buffer.
+        state.set_readback(false);
         Ok(ViewerApp {
             state,
             frame_index: 0,
@@ -109,6 +118,11 @@ impl ViewerApp {
         ui.add(egui::Slider::new(&mut rot, 0.0..=359.0).text("env rotation °"));
         if rot != c.env_rotation_deg {
             actions.push(Action::EnvRotation(rot));
+        }
+        let mut glossy = c.glossy;
+        ui.add(egui::Slider::new(&mut glossy, 0.0..=64.0).text("glossy exponent (0: diffuse)"));
+        if glossy != c.glossy {
+            actions.push(Action::Glossy(glossy));
         }
         let mut exposure = c.exposure;
         ui.add(egui::Slider::new(&mut exposure, -10.0..=10.0).text("exposure"));
@@ -176,7 +190,7 @@ impl ViewerApp {
             self.frame_ms, self.fps
         ));
         ui.label(format!(
-            "CPU shade {:.1} ms · pose {:.1} ms",
+            "shade {:.1} ms · pose {:.1} ms",
             s.shade_s * 1e3,
             s.pose_s * 1e3
         ));
@@ -189,7 +203,12 @@ impl ViewerApp {
             s.blockers_per_receiver
         ));
         ui.label(format!("shading: {}", options.method.label()));
-        ui.label("shading on the CPU (prt_shexp), raster on wgpu");
+        let on = frame.shaded_on.clone();
+        if on.is_gpu() {
+            ui.label(on.label());
+        } else {
+            ui.colored_label(egui::Color32::from_rgb(255, 190, 90), on.label());
+        }
     }
 
     fn viewport(&mut self, ui: &mut egui::Ui) -> Option<egui::epaint::ViewportInPixels> {
@@ -230,10 +249,17 @@ impl ViewerApp {
         };
         let generation = self.state.generation();
         if self.uploaded.as_ref().is_none_or(|u| u.0 != generation) {
+            let colors = match frame.gpu_radiance {
+                Some(buffer) => ColorSource::Gpu {
+                    buffer,
+                    scale: self.state.scene().albedo,
+                },
+                None => ColorSource::Host(Arc::new(frame.colors)),
+            };
             self.uploaded = Some((
                 generation,
                 Arc::new(frame.positions),
-                Arc::new(frame.colors),
+                colors,
                 Arc::new(frame.spheres.unwrap_or_default()),
             ));
         }
@@ -332,10 +358,20 @@ impl ViewerApp {
         let reference = h.reference;
         let env = self.state.scene().env.clone();
         let frame = self.state.frame().ok().cloned();
+        // The reference shades the same frame on the CPU (prt_shexp), the oracle of the
+        // GPU shading the window shows.
+        let cpu_frame = if reference {
+            self.state.frame_on_cpu().ok()
+        } else {
+            None
+        };
         let Some(h) = &mut self.headless else {
             return;
         };
-        let reference = match (&frame, reference) {
+        if let Some(f) = &frame {
+            eprintln!("prt view: {}", f.shaded_on.label());
+        }
+        let reference = match (&cpu_frame, reference) {
             (Some(f), true) => Some(crate::reference::to_srgb8(
                 &crate::reference::render_reference(f, &env, &camera, w, hgt, rot, exposure),
             )),

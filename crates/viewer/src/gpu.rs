@@ -1,8 +1,11 @@
 //! The wgpu raster pipeline of the viewport, drawn inside egui's render pass through an
 //! `egui_wgpu` paint callback: the environment as background (a full-viewport triangle,
 //! the camera ray of each pixel rotated by `Rᵀ`, bilinear between texel centres as
-//! `prt_envmap::sample_bilinear`), the meshes with their per-vertex colours (shaded on the
-//! CPU by `prt_shexp`, uploaded each frame), and optionally the sphere set as wireframes.
+//! `prt_envmap::sample_bilinear`), the meshes with their per-vertex colours, and optionally
+//! the sphere set as wireframes. The colours are a second vertex buffer (`vec4` per
+//! vertex): either uploaded from the host ([`ColorSource::Host`], CPU frames) or
+//! `prt-gpu`'s radiance buffer itself ([`ColorSource::Gpu`], no readback: the raster
+//! reads what the compute passes wrote, scaled by the albedo in the vertex shader).
 //! Colours are tone-mapped in the fragment shader by the same curve as
 //! [`crate::reference`] and written as sRGB (encoded by hand when the window's format is
 //! not an sRGB one).
@@ -35,7 +38,8 @@ struct Uniforms {
     env0: vec4<f32>,
     env1: vec4<f32>,
     env2: vec4<f32>,
-    // x: 2^exposure, y: white point, z: 1 when the target encodes sRGB itself
+    // x: 2^exposure, y: white point, z: 1 when the target encodes sRGB itself,
+    // w: scale of the vertex colours (the albedo for GPU radiance, 1 otherwise)
     params: vec4<f32>,
 };
 
@@ -118,10 +122,10 @@ struct MeshOut {
 };
 
 @vertex
-fn vs_mesh(@location(0) p: vec3<f32>, @location(1) c: vec3<f32>) -> MeshOut {
+fn vs_mesh(@location(0) p: vec3<f32>, @location(1) c: vec4<f32>) -> MeshOut {
     var o: MeshOut;
     o.pos = u.view_proj * vec4<f32>(p, 1.0);
-    o.color = c;
+    o.color = max(c.xyz * u.params.w, vec3<f32>(0.0));
     return o;
 }
 
@@ -153,12 +157,19 @@ struct Uniforms {
     params: [f32; 4],
 }
 
-/// Per-vertex data of the mesh pipeline.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-struct MeshVertex {
-    position: [f32; 3],
-    color: [f32; 3],
+/// Where the mesh's vertex colours come from.
+#[derive(Clone, Debug)]
+pub enum ColorSource {
+    /// Linear colours from the host, uploaded when the draw's version changes.
+    Host(Arc<Vec<[f32; 3]>>),
+    /// A GPU buffer of `vec4<f32>` radiance per vertex (prt-gpu's radiance buffer), drawn
+    /// as it is times `scale` (the albedo): no readback, no upload.
+    Gpu {
+        /// The buffer (on the window's device).
+        buffer: wgpu::Buffer,
+        /// Colour = radiance × scale.
+        scale: f32,
+    },
 }
 
 /// What one viewport draw needs: shared geometry (uploaded when `version` changes) and the
@@ -169,8 +180,8 @@ pub struct DrawData {
     pub version: u64,
     /// Vertex positions.
     pub positions: Arc<Vec<Vec3>>,
-    /// Linear vertex colours.
-    pub colors: Arc<Vec<[f32; 3]>>,
+    /// The vertex colours.
+    pub colors: ColorSource,
     /// Triangles.
     pub triangles: Arc<Vec<[u32; 3]>>,
     /// Spheres of the wireframe overlay (empty: none).
@@ -193,6 +204,8 @@ pub struct Resources {
     bind_group: wgpu::BindGroup,
     uniforms: wgpu::Buffer,
     vertices: Option<wgpu::Buffer>,
+    colors: Option<wgpu::Buffer>,
+    color_scale: f32,
     indices: Option<(wgpu::Buffer, u32)>,
     line_vertices: Option<(wgpu::Buffer, u32)>,
     version: Option<u64>,
@@ -325,10 +338,15 @@ impl Resources {
                 cache: None,
             })
         };
-        let mesh_layout = wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<MeshVertex>() as u64,
+        let position_layout = wgpu::VertexBufferLayout {
+            array_stride: 12,
             step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3],
+        };
+        let color_layout = wgpu::VertexBufferLayout {
+            array_stride: 16,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![1 => Float32x4],
         };
         let line_layout = wgpu::VertexBufferLayout {
             array_stride: 12,
@@ -348,7 +366,7 @@ impl Resources {
                 "prt-viewer mesh",
                 "vs_mesh",
                 "fs_mesh",
-                vec![Some(mesh_layout)],
+                vec![Some(position_layout), Some(color_layout)],
                 wgpu::PrimitiveTopology::TriangleList,
                 true,
             ),
@@ -363,6 +381,8 @@ impl Resources {
             bind_group,
             uniforms,
             vertices: None,
+            colors: None,
+            color_scale: 1.0,
             indices: None,
             line_vertices: None,
             version: None,
@@ -371,30 +391,37 @@ impl Resources {
     }
 
     fn prepare(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, d: &DrawData) {
+        self.color_scale = match &d.colors {
+            ColorSource::Host(_) => 1.0,
+            ColorSource::Gpu { scale, .. } => *scale,
+        };
         queue.write_buffer(
             &self.uniforms,
             0,
-            bytemuck::bytes_of(&uniforms(d, self.srgb_target)),
+            bytemuck::bytes_of(&uniforms(d, self.srgb_target, self.color_scale)),
         );
         if self.version == Some(d.version) {
             return;
         }
-        let verts: Vec<MeshVertex> = d
-            .positions
-            .iter()
-            .zip(d.colors.iter())
-            .map(|(p, c)| MeshVertex {
-                position: p.to_array(),
-                color: *c,
-            })
-            .collect();
-        self.vertices = (!verts.is_empty()).then(|| {
+        let positions: Vec<[f32; 3]> = d.positions.iter().map(|p| p.to_array()).collect();
+        self.vertices = (!positions.is_empty()).then(|| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("prt-viewer vertices"),
-                contents: bytemuck::cast_slice(&verts),
+                label: Some("prt-viewer positions"),
+                contents: bytemuck::cast_slice(&positions),
                 usage: wgpu::BufferUsages::VERTEX,
             })
         });
+        self.colors = match &d.colors {
+            ColorSource::Host(c) => (!c.is_empty()).then(|| {
+                let c4: Vec<[f32; 4]> = c.iter().map(|c| [c[0], c[1], c[2], 0.0]).collect();
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("prt-viewer colours"),
+                    contents: bytemuck::cast_slice(&c4),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+            }),
+            ColorSource::Gpu { buffer, .. } => Some(buffer.clone()),
+        };
         let same_triangles = self
             .indices
             .as_ref()
@@ -429,9 +456,10 @@ impl Resources {
         pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_pipeline(&self.background);
         pass.draw(0..3, 0..1);
-        if let (Some(v), Some((i, n))) = (&self.vertices, &self.indices) {
+        if let (Some(v), Some(c), Some((i, n))) = (&self.vertices, &self.colors, &self.indices) {
             pass.set_pipeline(&self.mesh);
             pass.set_vertex_buffer(0, v.slice(..));
+            pass.set_vertex_buffer(1, c.slice(..));
             pass.set_index_buffer(i.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..*n, 0, 0..1);
         }
@@ -464,7 +492,7 @@ pub fn view_proj(camera: &Camera, aspect: f32) -> Mat4 {
     .transpose()
 }
 
-fn uniforms(d: &DrawData, srgb_target: bool) -> Uniforms {
+fn uniforms(d: &DrawData, srgb_target: bool, color_scale: f32) -> Uniforms {
     let rig = prt_render::CameraRig::new(&d.camera, 1000, 1000);
     let tan_y = rig.tan_half_y;
     let tan_x = tan_y * d.aspect;
@@ -480,7 +508,7 @@ fn uniforms(d: &DrawData, srgb_target: bool) -> Uniforms {
             d.exposure.exp2(),
             WHITE,
             if srgb_target { 1.0 } else { 0.0 },
-            0.0,
+            color_scale,
         ],
     }
 }

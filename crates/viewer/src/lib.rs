@@ -18,11 +18,15 @@
 //!
 //! # How a frame is made
 //!
-//! Shading runs on the CPU: `ShexpScene::shade` gives per-vertex radiance every frame
-//! (the CPU runtime is interactive on the demo scenes), which is uploaded as vertex
+//! The scene is posed on the CPU (`ShexpScene::pose`) and shaded through `prt-gpu`'s
+//! SHEXP compute passes (`GpuShexp`) on the window's own wgpu device, for the methods
+//! with a GPU path (OL, HYB, PS*-2, PS*, products; without self-visibility or
+//! hierarchical culling). Everything else, and every frame on a machine where the GPU
+//! pipelines fail, is shaded on the CPU by `ShexpScene::shade`; the stats panel says
+//! which ([`ShadedOn`]). The per-vertex radiance is read back and uploaded as vertex
 //! colours to this crate's own wgpu raster pipeline ([`gpu`]): environment background,
 //! meshes with depth test, optional sphere wireframes, tone mapping and sRGB in the
-//! fragment shader. The GPU SHEXP compute runtime (crate `prt-gpu`) is not used yet.
+//! fragment shader.
 //! The environment rotation rotates the SH light (`ShLight::rotated`, a new
 //! `ShexpScene` with the same spheres) and the background lookup together.
 //!
@@ -40,7 +44,9 @@ mod app;
 use std::sync::{Arc, Mutex};
 
 pub use app::{HEADLESS_DT, PANEL_WIDTH};
-pub use state::{Action, Controls, Frame, FrameStats, ViewerScene, ViewerState, method_names};
+pub use state::{
+    Action, Controls, Frame, FrameStats, ShadedOn, ViewerScene, ViewerState, method_names,
+};
 
 /// Why the viewer could not run.
 #[derive(Debug, thiserror::Error)]

@@ -247,3 +247,28 @@ fn exposure_changes_the_image_not_the_shading() {
     let brighter = i1.iter().zip(&i0).filter(|(a, b)| a > b).count();
     assert!(brighter as f64 > 0.5 * i0.len() as f64);
 }
+
+#[test]
+fn classic_prt_and_glossy_change_the_shading() {
+    let mut s = common::quick_state();
+    let hyb = colors(&mut s);
+    s.apply(Action::Method(prt_viewer::state::CLASSIC_PRT.into()));
+    let classic = colors(&mut s);
+    let f = s.frame().expect("frame");
+    assert!(!f.shaded_on.is_gpu(), "no GPU attached: {:?}", f.shaded_on);
+    let d = rel_diff(&classic, &hyb);
+    eprintln!("classic PRT vs HYB: {d:.3}");
+    // Classic PRT keeps only self-shadowing: the moving objects' shadows on the ground go.
+    assert!(d > 0.01, "classic PRT {d}");
+    s.apply(Action::Method("hyb".into()));
+    s.apply(Action::Glossy(8.0));
+    let glossy = colors(&mut s);
+    let d = rel_diff(&glossy, &hyb);
+    eprintln!("glossy s = 8 vs diffuse HYB: {d:.3}");
+    assert!(d > 0.01, "glossy {d}");
+    // Glossy frames depend on the eye.
+    s.apply(Action::Orbit(80.0, 0.0));
+    assert!(rel_diff(&colors(&mut s), &glossy) > TOL_SAME);
+    s.apply(Action::Glossy(f32::NAN));
+    assert_eq!(s.controls.glossy, 0.0);
+}

@@ -1,27 +1,35 @@
 //! `prt bench gpu`: SHEXP frames on the wgpu runtime (`prt_gpu`), timed per stage, beside
 //! the CPU runtime (`prt_shexp::shade`) on the same posed scenes in the same process; and
-//! the GPU backend of `prt shade-vertices` ([`shade_vertices_gpu`]).
+//! the GPU backends of `prt shade-vertices` ([`shade_vertices_gpu`], [`relight_gpu`]).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use prt_geom::{Rng, Sphere};
-use prt_gpu::{FrameOptions, GpuContext, GpuShexp, StageTimings, Timing, TimingClock};
+use prt_geom::Sphere;
+use prt_gpu::{
+    FrameOptions, GpuContext, GpuFrame, GpuShexp, SphereTransform, StageTimings, Timing,
+    TimingClock,
+};
 use prt_sh::{ExpMethod, Window, n_coeffs};
+use prt_shexp::cull::DistanceCull;
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
+
+use super::bench_scene::{BenchScene, drift, turn};
 
 /// Arguments of `prt bench gpu`.
 #[derive(clap::Args, Debug)]
 #[command(
     long_about = "Shades the two scenes of `prt bench shexp` once per frame on the GPU (wgpu compute: \
-log accumulation, exponentiation, shading, each timed with GPU timestamps when the adapter has them, else \
-by wall clock with a queue wait after each pass) and on the CPU runtime, side by side in one process, and \
-prints median times, frames per second and the CPU/GPU ratio. Scenes: a grid of --receivers receivers \
-under --blockers moving spheres, and a mesh (default: bunny00 of the shared data, with --mesh-spheres \
-variational spheres) turning with its spheres. On a software adapter (lavapipe) the GPU numbers are CPU \
-numbers; the output says so."
+sphere posing, distance culling, log accumulation, exponentiation, shading, each timed with GPU timestamps \
+when the adapter has them, else by wall clock with a queue wait after each pass) and on the CPU runtime, side \
+by side in one process, and prints median times, frames per second and the CPU/GPU ratio. Rows: OL, HYB and \
+PS*-2 with host-posed spheres; HYB with the spheres posed on the GPU from one transform per moving part; HYB \
+with distance culling (3°) on both sides; the per-blocker SH product baseline on both sides. Scenes: a grid \
+of --receivers receivers under --blockers moving spheres, and a mesh (default: bunny00 of the shared data, \
+with --mesh-spheres variational spheres) turning with its spheres. On a software adapter (lavapipe) the GPU \
+numbers are CPU numbers; the output says so."
 )]
 pub struct Args {
     /// Receivers of the grid scene (a square grid of about this many), 1 to 4 million.
@@ -33,7 +41,7 @@ pub struct Args {
     /// SH band count (2 to 8).
     #[arg(long, default_value_t = 4, value_parser = super::common::in_range(2usize, prt_sh::MAX_BANDS))]
     bands: usize,
-    /// Timed frames per method and backend (the median is reported), 1 to 1000.
+    /// Timed frames per row and backend (the median is reported), 1 to 1000.
     #[arg(long, default_value_t = 10, value_parser = super::common::in_range(1usize, 1000))]
     frames: usize,
     /// Seed of the grid's sphere layout.
@@ -47,89 +55,24 @@ pub struct Args {
     /// Variational spheres fitted to the mesh (the dissertation's bunny has 63), 1 to 4096.
     #[arg(long, default_value_t = 63, value_parser = super::common::in_range(1usize, 4096))]
     mesh_spheres: usize,
+    /// Per-pixel row: a G-buffer of this many pixels wide (and 9/16 as high) of the grid
+    /// scene's ground seen from above, its pixels the receivers (`prt_gpu::GBuffer`), under
+    /// the grid's spheres; 0 skips it. 1920 is the issue's 1080p row (slow on a software
+    /// adapter: some seconds per frame). At most 7680.
+    #[arg(long, default_value_t = 0, value_parser = super::common::in_range(0u32, 7680))]
+    pixels_wide: u32,
 }
 
-/// A blocker's rest centre, radius and motion phase (as in `prt bench shexp`).
-type RestSphere = (Vec3, f32, f32);
-
-/// One benchmark scene.
-struct Scene {
-    name: String,
-    positions: Vec<Vec3>,
-    normals: Vec<Vec3>,
-    rest: Vec<RestSphere>,
-    moving_mesh: bool,
-}
-
-impl Scene {
-    /// The grid scene of `prt bench shexp` (the same generator, seed and motion).
-    fn grid(receivers: usize, blockers: usize, seed: u64) -> Self {
-        let side = (receivers as f64).sqrt().ceil() as usize;
-        let positions: Vec<Vec3> = (0..side * side)
-            .map(|i| {
-                Vec3::new(
-                    (i % side) as f32 / side as f32 * 4.0 - 2.0,
-                    0.0,
-                    (i / side) as f32 / side as f32 * 4.0 - 2.0,
-                )
-            })
-            .collect();
-        let normals = vec![Vec3::Y; positions.len()];
-        let mut rng = Rng::new(seed);
-        let rest = (0..blockers)
-            .map(|_| {
-                let c = Vec3::new(
-                    rng.uniform_f32() * 4.0 - 2.0,
-                    0.1 + rng.uniform_f32() * 0.8,
-                    rng.uniform_f32() * 4.0 - 2.0,
-                );
-                (
-                    c,
-                    0.05 + 0.15 * rng.uniform_f32(),
-                    rng.uniform_f32() * std::f32::consts::TAU,
-                )
-            })
-            .collect();
-        Scene {
-            name: format!("grid {} x {blockers}", side * side),
-            positions,
-            normals,
-            rest,
-            moving_mesh: false,
-        }
-    }
-
-    /// Spheres at `frame`: on the grid each bobs and drifts; a mesh turns with its spheres.
-    fn spheres(&self, frame: usize) -> Vec<Sphere> {
-        let t = frame as f32 * 0.05;
-        let turn = glam::Quat::from_rotation_y(0.3 * t.sin());
-        self.rest
-            .iter()
-            .map(|&(c, r, phase)| Sphere {
-                center: if self.moving_mesh {
-                    turn * c
-                } else {
-                    c + Vec3::new(
-                        0.2 * (t + phase).sin(),
-                        0.1 * (2.0 * t + phase).cos(),
-                        0.2 * (t + phase).cos(),
-                    )
-                },
-                radius: r,
-            })
-            .collect()
-    }
-
-    /// Posed receivers at `frame` (`None`: the rest positions).
-    fn receivers(&self, frame: usize) -> Option<(Vec<Vec3>, Vec<Vec3>)> {
-        self.moving_mesh.then(|| {
-            let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
-            (
-                self.positions.iter().map(|&p| turn * p).collect(),
-                self.normals.iter().map(|&n| turn * n).collect(),
-            )
-        })
-    }
+/// One row of the table: what the CPU and the GPU run.
+struct Row {
+    label: String,
+    cpu: ShadeMethod,
+    cull: Option<DistanceCull>,
+    gpu: FrameOptions,
+    /// Spheres posed on the GPU from transforms.
+    gpu_posed: bool,
+    /// The untiled accumulation (what the tiling buys).
+    flat: bool,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -146,10 +89,46 @@ fn default_mesh() -> Option<PathBuf> {
     p.is_file().then_some(p)
 }
 
+/// The scene's moving parts as GPU transforms: one translation per grid sphere, or one
+/// rotation for the mesh and all its spheres; and which transform poses each sphere.
+fn transforms(scene: &BenchScene, frame: usize) -> Vec<SphereTransform> {
+    if scene.moving_mesh {
+        vec![SphereTransform::new(
+            glam::Affine3A::from_quat(turn(frame)),
+            1.0,
+        )]
+    } else {
+        scene
+            .rest
+            .iter()
+            .map(|&(_, _, phase)| SphereTransform::from_translation(drift(phase, frame)))
+            .collect()
+    }
+}
+
+fn transform_of(scene: &BenchScene) -> Vec<u32> {
+    if scene.moving_mesh {
+        vec![0; scene.rest.len()]
+    } else {
+        (0..scene.rest.len() as u32).collect()
+    }
+}
+
+fn rest_spheres(scene: &BenchScene) -> Vec<Sphere> {
+    scene
+        .rest
+        .iter()
+        .map(|&(c, r, _)| Sphere {
+            center: c,
+            radius: r,
+        })
+        .collect()
+}
+
 /// Runs `prt bench gpu`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let gpu = GpuContext::new_headless().context("prt bench gpu needs a GPU adapter")?;
-    let mut scenes = vec![Scene::grid(args.receivers, args.blockers, args.seed)];
+    let mut scenes = vec![BenchScene::grid(args.receivers, args.blockers, args.seed)];
     match args.mesh.clone().or_else(default_mesh) {
         Some(path) => {
             let mesh = super::common::load_mesh(&path)
@@ -167,26 +146,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 path.display(),
                 t.elapsed().as_secs_f64()
             );
-            scenes.push(Scene {
-                name: format!(
-                    "{} {} x {}",
-                    path.file_stem().unwrap_or_default().to_string_lossy(),
-                    mesh.positions.len(),
-                    set.len()
-                ),
-                normals: mesh
-                    .normals
-                    .iter()
-                    .map(|n| n.normalize_or(Vec3::Y))
-                    .collect(),
-                positions: mesh.positions,
-                rest: set
-                    .spheres
-                    .iter()
-                    .map(|s| (s.center, s.radius, 0.0))
-                    .collect(),
-                moving_mesh: true,
-            });
+            let name = path.file_stem().unwrap_or_default().to_string_lossy();
+            scenes.push(BenchScene::mesh(&name, mesh, &set.spheres));
         }
         None => println!(
             "skipped: the mesh scene (no --mesh, and no bunny00.off under $PRT_SHARED_DATA/meshes)"
@@ -218,96 +179,82 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     );
     println!(
-        "\n| scene | method | CPU ms | GPU accumulate ms | GPU exponentiate ms | GPU shade ms | GPU passes ms | GPU frame ms (wall, with upload + readback) | GPU passes frames/s | CPU / GPU frame | max |ΔR| / mean R |"
+        "\n| scene | row | CPU ms | GPU pose ms | GPU cull ms | GPU accumulate ms | GPU exponentiate ms | GPU shade ms | GPU passes ms | GPU frame ms (wall, with upload + readback) | GPU passes frames/s | CPU / GPU frame | max |ΔR| / mean R |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    let methods = [
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let hyb = ExpMethod::Hyb { threshold: 0.25 };
+    let shexp = |m| ShadeMethod::Visibility(VisibilityMethod::Shexp(m));
+    let mut rows: Vec<Row> = [
         ExpMethod::Ol,
-        ExpMethod::Hyb { threshold: 0.25 },
+        hyb,
         ExpMethod::Ps2 {
             threshold: prt_sh::PS2_THRESHOLD,
         },
-    ];
+    ]
+    .into_iter()
+    .map(|m| Row {
+        label: m.label(),
+        cpu: shexp(m),
+        cull: None,
+        gpu: FrameOptions::new(m),
+        gpu_posed: false,
+        flat: false,
+    })
+    .collect();
+    rows.push(Row {
+        label: format!("{}, untiled accumulation", hyb.label()),
+        cpu: shexp(hyb),
+        cull: None,
+        gpu: FrameOptions::new(hyb),
+        gpu_posed: false,
+        flat: true,
+    });
+    rows.push(Row {
+        label: format!("{}, spheres posed on the GPU", hyb.label()),
+        cpu: shexp(hyb),
+        cull: None,
+        gpu: FrameOptions::new(hyb),
+        gpu_posed: true,
+        flat: false,
+    });
+    let cull = DistanceCull::standard();
+    rows.push(Row {
+        label: format!("{}, distance culling 3°", hyb.label()),
+        cpu: shexp(hyb),
+        cull: Some(cull),
+        gpu: FrameOptions {
+            cull: Some(cull),
+            ..FrameOptions::new(hyb)
+        },
+        gpu_posed: false,
+        flat: false,
+    });
+    rows.push(Row {
+        label: "products (per-blocker baseline)".into(),
+        cpu: ShadeMethod::Visibility(VisibilityMethod::Products),
+        cull: None,
+        gpu: FrameOptions {
+            products: true,
+            ..FrameOptions::new(ExpMethod::Ol)
+        },
+        gpu_posed: false,
+        flat: false,
+    });
     for scene in &scenes {
-        let n = scene.positions.len();
-        let mut cpu_out = vec![[0.0f32; 3]; n];
-        for method in methods {
-            let shading = ShadeMethod::Visibility(VisibilityMethod::Shexp(method)).into();
-            let options = FrameOptions {
-                timing: Timing::PerStage,
-                ..FrameOptions::new(method)
-            };
-            // One untimed warm-up of each (pipeline caches, buffer allocation).
-            pipe.shade(
-                &gpu,
-                &options,
-                &scene.positions,
-                &scene.normals,
-                &scene.spheres(0),
-            )?;
-            let (mut cpu_t, mut gpu_t) = (Vec::new(), Vec::<StageTimings>::new());
-            let mut max_err = 0.0f64;
-            // Interleave the backends frame by frame, so load from other processes hits both.
-            for frame in 0..args.frames {
-                let t = Instant::now();
-                let spheres = scene.spheres(frame);
-                let posed = scene.receivers(frame);
-                let (p, nrm) = posed
-                    .as_ref()
-                    .map_or((&scene.positions, &scene.normals), |(p, n)| (p, n));
-                prt_shexp::shade(&ctx, &shading, p, nrm, &spheres, None, &mut cpu_out);
-                cpu_t.push(t.elapsed().as_secs_f64());
-                let t = Instant::now();
-                let spheres = scene.spheres(frame);
-                let posed = scene.receivers(frame);
-                let (p, nrm) = posed
-                    .as_ref()
-                    .map_or((&scene.positions, &scene.normals), |(p, n)| (p, n));
-                let mut g = pipe.shade(&gpu, &options, p, nrm, &spheres)?;
-                g.timings.total_s = t.elapsed().as_secs_f64();
-                if frame == 0 {
-                    let mean =
-                        cpu_out.iter().flatten().map(|&x| x as f64).sum::<f64>() / (3 * n) as f64;
-                    max_err = g
-                        .radiance
-                        .iter()
-                        .flatten()
-                        .zip(cpu_out.iter().flatten())
-                        .map(|(a, b)| (*a as f64 - *b as f64).abs() / mean)
-                        .fold(0.0, f64::max);
-                }
-                gpu_t.push(g.timings);
-            }
-            let cpu = median(cpu_t);
-            let stage = |f: fn(&StageTimings) -> f64| median(gpu_t.iter().map(f).collect());
-            let acc = stage(|t| t.accumulate_s);
-            let exp = stage(|t| t.exponentiate_s);
-            let shade = stage(|t| t.shade_s);
-            let passes = stage(|t| t.accumulate_s + t.exponentiate_s + t.shade_s);
-            let total = stage(|t| t.total_s);
-            let clock_ok = gpu_t.iter().all(|t| t.clock != TimingClock::NotMeasured);
-            let ms = |s: f64| {
-                if clock_ok {
-                    format!("{:.3}", s * 1e3)
-                } else {
-                    "n/a".into()
-                }
-            };
-            println!(
-                "| {} | {} | {:.3} | {} | {} | {} | {} | {:.3} | {:.1} | {:.2}x | {:.1e} |",
-                scene.name,
-                method.label(),
-                cpu * 1e3,
-                ms(acc),
-                ms(exp),
-                ms(shade),
-                ms(passes),
-                total * 1e3,
-                1.0 / passes,
-                cpu / total,
-                max_err
-            );
+        pipe.bind_rest_spheres(&gpu, &rest_spheres(scene), &transform_of(scene))?;
+        for row in &rows {
+            bench_row(&gpu, &mut pipe, &ctx, scene, row, args.frames)?;
         }
+    }
+    if args.pixels_wide > 0 {
+        per_pixel_row(
+            &gpu,
+            &mut pipe,
+            &ctx,
+            &scenes[0],
+            args.pixels_wide,
+            args.frames,
+        )?;
     }
     println!(
         "\nCPU / GPU frame compares whole frames (the GPU's with upload and readback); on a software adapter both run on the same cores."
@@ -315,12 +262,218 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The GPU backend of `prt shade-vertices` for the SHEXP methods: the same inputs as the
+fn bench_row(
+    gpu: &GpuContext,
+    pipe: &mut GpuShexp,
+    ctx: &FrameContext,
+    scene: &BenchScene,
+    row: &Row,
+    frames: usize,
+) -> anyhow::Result<()> {
+    let n = scene.positions.len();
+    let mut cpu_out = vec![[0.0f32; 3]; n];
+    let own;
+    let cpu_ctx = if row.cull.is_some() {
+        own = FrameContext {
+            cull: row.cull,
+            ..ctx.clone()
+        };
+        &own
+    } else {
+        ctx
+    };
+    let shading = row.cpu.into();
+    let options = FrameOptions {
+        timing: Timing::PerStage,
+        ..row.gpu
+    };
+    let gpu_frame = |pipe: &mut GpuShexp, frame: usize| -> anyhow::Result<GpuFrame> {
+        let posed = scene.receivers(frame);
+        let (p, nrm) = posed
+            .as_ref()
+            .map_or((&scene.positions, &scene.normals), |(p, n)| (p, n));
+        Ok(if row.gpu_posed {
+            pipe.shade_posed(gpu, &options, p, nrm, &transforms(scene, frame))?
+        } else {
+            pipe.shade(gpu, &options, p, nrm, &scene.spheres(frame))?
+        })
+    };
+    pipe.set_tiled(gpu, !row.flat)?;
+    // One untimed warm-up (pipeline caches, buffer allocation).
+    gpu_frame(pipe, 0)?;
+    let (mut cpu_t, mut gpu_t) = (Vec::new(), Vec::<StageTimings>::new());
+    let mut max_err = 0.0f64;
+    // Interleave the backends frame by frame, so load from other processes hits both.
+    for frame in 0..frames {
+        let t = Instant::now();
+        let spheres = scene.spheres(frame);
+        let posed = scene.receivers(frame);
+        let (p, nrm) = posed
+            .as_ref()
+            .map_or((&scene.positions, &scene.normals), |(p, n)| (p, n));
+        prt_shexp::shade(cpu_ctx, &shading, p, nrm, &spheres, None, &mut cpu_out);
+        cpu_t.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let mut g = gpu_frame(pipe, frame)?;
+        g.timings.total_s = t.elapsed().as_secs_f64();
+        if frame == 0 {
+            let mean = cpu_out.iter().flatten().map(|&x| x as f64).sum::<f64>() / (3 * n) as f64;
+            max_err = g
+                .radiance
+                .iter()
+                .flatten()
+                .zip(cpu_out.iter().flatten())
+                .map(|(a, b)| (*a as f64 - *b as f64).abs() / mean)
+                .fold(0.0, f64::max);
+        }
+        gpu_t.push(g.timings);
+    }
+    pipe.set_tiled(gpu, true)?;
+    let cpu = median(cpu_t);
+    let stage = |f: fn(&StageTimings) -> f64| median(gpu_t.iter().map(f).collect());
+    let pose = stage(|t| t.pose_s);
+    let cull = stage(|t| t.cull_s);
+    let acc = stage(|t| t.accumulate_s);
+    let exp = stage(|t| t.exponentiate_s);
+    let shade = stage(|t| t.shade_s);
+    let passes = stage(|t| t.pose_s + t.cull_s + t.accumulate_s + t.exponentiate_s + t.shade_s);
+    let total = stage(|t| t.total_s);
+    let clock_ok = gpu_t.iter().all(|t| t.clock != TimingClock::NotMeasured);
+    let ms = |s: f64| {
+        if clock_ok {
+            format!("{:.3}", s * 1e3)
+        } else {
+            "n/a".into()
+        }
+    };
+    println!(
+        "| {} | {} | {:.3} | {} | {} | {} | {} | {} | {} | {:.3} | {:.1} | {:.2}x | {:.1e} |",
+        scene.name,
+        row.label,
+        cpu * 1e3,
+        ms(pose),
+        ms(cull),
+        ms(acc),
+        ms(exp),
+        ms(shade),
+        ms(passes),
+        total * 1e3,
+        1.0 / passes,
+        cpu / total,
+        max_err
+    );
+    Ok(())
+}
+
+/// Right-handed view (looking from `eye` at `center`) and perspective projection with
+/// wgpu's depth range 0..1.
+fn view_proj(eye: Vec3, center: Vec3, vfov_deg: f32, aspect: f32) -> glam::Mat4 {
+    let f = (center - eye).normalize();
+    let s = f.cross(Vec3::Y).normalize();
+    let u = s.cross(f);
+    let view = glam::Mat4::from_cols(
+        glam::Vec4::new(s.x, u.x, -f.x, 0.0),
+        glam::Vec4::new(s.y, u.y, -f.y, 0.0),
+        glam::Vec4::new(s.z, u.z, -f.z, 0.0),
+        glam::Vec4::new(-s.dot(eye), -u.dot(eye), f.dot(eye), 1.0),
+    );
+    let (near, far) = (0.1f32, 50.0f32);
+    let h = 1.0 / (0.5 * vfov_deg.to_radians()).tan();
+    let r = far / (near - far);
+    let proj = glam::Mat4::from_cols(
+        glam::Vec4::new(h / aspect, 0.0, 0.0, 0.0),
+        glam::Vec4::new(0.0, h, 0.0, 0.0),
+        glam::Vec4::new(0.0, 0.0, r, -1.0),
+        glam::Vec4::new(0.0, 0.0, r * near, 0.0),
+    );
+    proj * view
+}
+
+/// The per-pixel row: the grid's ground as a G-buffer of `width × 9/16 width` pixels seen
+/// from above and in front, every pixel a receiver (background pixels included, culled at
+/// the first test), HYB, beside the CPU on the covered pixels read back once.
+fn per_pixel_row(
+    gpu: &GpuContext,
+    pipe: &mut GpuShexp,
+    ctx: &FrameContext,
+    grid: &BenchScene,
+    width: u32,
+    frames: usize,
+) -> anyhow::Result<()> {
+    let height = (width * 9 / 16).max(1);
+    let quad = [
+        Vec3::new(-2.0, 0.0, -2.0),
+        Vec3::new(2.0, 0.0, -2.0),
+        Vec3::new(2.0, 0.0, 2.0),
+        Vec3::new(-2.0, 0.0, 2.0),
+    ];
+    let mesh = prt_gpu::GBufferMesh::new(gpu, &quad, &[Vec3::Y; 4], &[[0, 1, 2], [0, 2, 3]])?;
+    let vp = view_proj(
+        Vec3::new(0.0, 2.2, 3.0),
+        Vec3::new(0.0, 0.0, -0.3),
+        55.0,
+        width as f32 / height as f32,
+    );
+    let mut gb = prt_gpu::GBuffer::new(gpu, width, height)?;
+    gb.render(gpu, &mesh, vp);
+    let (pos, nrm) = gb.read_pixels(gpu)?;
+    let covered: Vec<usize> = (0..pos.len()).filter(|&i| pos[i][3] > 0.5).collect();
+    let p: Vec<Vec3> = covered
+        .iter()
+        .map(|&i| Vec3::new(pos[i][0], pos[i][1], pos[i][2]))
+        .collect();
+    let n: Vec<Vec3> = covered
+        .iter()
+        .map(|&i| Vec3::new(nrm[i][0], nrm[i][1], nrm[i][2]))
+        .collect();
+    let hyb = ExpMethod::Hyb { threshold: 0.25 };
+    let options = FrameOptions {
+        timing: Timing::PerStage,
+        read_radiance: false,
+        ..FrameOptions::new(hyb)
+    };
+    let shading = ShadeMethod::Visibility(VisibilityMethod::Shexp(hyb)).into();
+    pipe.shade_gbuffer(gpu, &options, &gb, &grid.spheres(0))?;
+    let mut cpu_out = vec![[0.0f32; 3]; p.len()];
+    let (mut cpu_t, mut gpu_t) = (Vec::new(), Vec::<StageTimings>::new());
+    for frame in 0..frames {
+        let spheres = grid.spheres(frame);
+        let t = Instant::now();
+        prt_shexp::shade(ctx, &shading, &p, &n, &spheres, None, &mut cpu_out);
+        cpu_t.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let mut g = pipe.shade_gbuffer(gpu, &options, &gb, &spheres)?;
+        g.timings.total_s = t.elapsed().as_secs_f64();
+        gpu_t.push(g.timings);
+    }
+    let cpu = median(cpu_t);
+    let stage = |f: fn(&StageTimings) -> f64| median(gpu_t.iter().map(f).collect());
+    let passes = stage(|t| t.gather_s + t.accumulate_s + t.exponentiate_s + t.shade_s);
+    println!(
+        "| per-pixel {width}x{height} ({} covered) x {} | {} (no readback) | {:.3} (covered pixels only) | gather {:.3} | - | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {:.2}x | - |",
+        covered.len(),
+        grid.rest.len(),
+        hyb.label(),
+        cpu * 1e3,
+        stage(|t| t.gather_s) * 1e3,
+        stage(|t| t.accumulate_s) * 1e3,
+        stage(|t| t.exponentiate_s) * 1e3,
+        stage(|t| t.shade_s) * 1e3,
+        passes * 1e3,
+        stage(|t| t.total_s) * 1e3,
+        1.0 / passes,
+        cpu / stage(|t| t.total_s),
+    );
+    Ok(())
+}
+
+/// The GPU backend of `prt shade-vertices` for the SHEXP methods and the per-blocker
+/// products: the same inputs as the
 /// CPU path (`FrameContext` built from the same windowed lighting), exit radiance per
 /// receiver for albedo 1.
 ///
 /// # Errors
-/// No adapter, or a method the GPU path lacks (exact, products).
+/// No adapter, or a method the GPU path lacks (exact).
 pub fn shade_vertices_gpu(
     ctx: &FrameContext,
     method: VisibilityMethod,
@@ -328,10 +481,14 @@ pub fn shade_vertices_gpu(
     normals: &[Vec3],
     spheres: &[Sphere],
 ) -> anyhow::Result<Vec<[f32; 3]>> {
-    let exp = match method {
-        VisibilityMethod::Shexp(e) if e != ExpMethod::Exact => e,
+    let options = match method {
+        VisibilityMethod::Shexp(e) if e != ExpMethod::Exact => FrameOptions::new(e),
+        VisibilityMethod::Products => FrameOptions {
+            products: true,
+            ..FrameOptions::new(ExpMethod::Ol)
+        },
         m => bail!(
-            "--backend gpu runs shexp-ol, shexp-hyb and shexp-ps; {} has no GPU path yet (use --backend cpu)",
+            "--backend gpu runs shexp-ol, shexp-hyb, shexp-ps and shexp-product; {} has no GPU path yet (use --backend cpu)",
             m.label()
         ),
     };
@@ -339,7 +496,24 @@ pub fn shade_vertices_gpu(
     eprintln!("GPU: {}", gpu.describe());
     let mut pipe = GpuShexp::new(&gpu, ctx).context("building the GPU pipelines")?;
     let frame = pipe
-        .shade(&gpu, &FrameOptions::new(exp), positions, normals, spheres)
+        .shade(&gpu, &options, positions, normals, spheres)
         .context("shading on the GPU")?;
     Ok(frame.radiance)
+}
+
+/// The GPU backend of `prt shade-vertices` for the prt-* methods: `prt_transfer::relight`
+/// (`T_p · L`, irradiance / π) on `prt_gpu::GpuTransfer`.
+///
+/// # Errors
+/// No adapter, or a bake the GPU pipeline refuses.
+pub fn relight_gpu(
+    bake: &prt_transfer::TransferBake,
+    light: &ShLight,
+) -> anyhow::Result<Vec<[f32; 3]>> {
+    let gpu = GpuContext::new_headless().context("--backend gpu needs a GPU adapter")?;
+    eprintln!("GPU: {}", gpu.describe());
+    let mut pipe =
+        prt_gpu::GpuTransfer::new(&gpu, bake).context("building the GPU relighting pipeline")?;
+    pipe.relight(&gpu, light, 1.0)
+        .context("relighting on the GPU")
 }

@@ -3,10 +3,12 @@
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use prt_geom::{Rng, Sphere};
+use prt_geom::Sphere;
 use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 use std::time::Instant;
+
+use super::bench_scene::{BenchScene, posed_receivers, posed_spheres};
 
 /// Arguments of `prt bench shexp`.
 #[derive(clap::Args, Debug)]
@@ -141,9 +143,6 @@ fn check_size(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A blocker's rest centre, radius and motion phase.
-type RestSphere = (Vec3, f32, f32);
-
 /// Runs the benchmark.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     if !(2..=prt_sh::MAX_BANDS).contains(&args.bands) {
@@ -163,36 +162,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
-    let (positions, normals, rest): (Vec<Vec3>, Vec<Vec3>, Vec<RestSphere>) = match &args.mesh {
-        None => {
-            let side = (args.receivers as f64).sqrt().ceil() as usize;
-            let positions: Vec<Vec3> = (0..side * side)
-                .map(|i| {
-                    Vec3::new(
-                        (i % side) as f32 / side as f32 * 4.0 - 2.0,
-                        0.0,
-                        (i / side) as f32 / side as f32 * 4.0 - 2.0,
-                    )
-                })
-                .collect();
-            let normals = vec![Vec3::Y; positions.len()];
-            let mut rng = Rng::new(args.seed);
-            let rest = (0..args.blockers)
-                .map(|_| {
-                    let c = Vec3::new(
-                        rng.uniform_f32() * 4.0 - 2.0,
-                        0.1 + rng.uniform_f32() * 0.8,
-                        rng.uniform_f32() * 4.0 - 2.0,
-                    );
-                    (
-                        c,
-                        0.05 + 0.15 * rng.uniform_f32(),
-                        rng.uniform_f32() * std::f32::consts::TAU,
-                    )
-                })
-                .collect();
-            (positions, normals, rest)
-        }
+    let scene = match &args.mesh {
+        None => BenchScene::grid(args.receivers, args.blockers, args.seed),
         Some(path) => {
             let mesh =
                 prt_io::load_mesh(path).with_context(|| format!("loading {}", path.display()))?;
@@ -208,50 +179,22 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 set.len(),
                 t.elapsed().as_secs_f64()
             );
-            let normals = mesh
-                .normals
-                .iter()
-                .map(|n| n.normalize_or(Vec3::Y))
-                .collect();
-            let rest = set
-                .spheres
-                .iter()
-                .map(|s| (s.center, s.radius, 0.0))
-                .collect();
-            (mesh.positions, normals, rest)
+            BenchScene::mesh("mesh", mesh, &set.spheres)
         }
     };
-    let moving_mesh = args.mesh.is_some();
     // Blockers move every frame (nothing is precomputed per pose): on the grid each sphere
     // bobs and drifts; a mesh turns about the vertical with its spheres (receivers and
     // blockers are posed inside the timed frame).
-    let pose = |frame: usize| -> Vec<Sphere> {
-        let t = frame as f32 * 0.05;
-        let turn = glam::Quat::from_rotation_y(0.3 * t.sin());
-        rest.iter()
-            .map(|&(c, r, phase)| Sphere {
-                center: if moving_mesh {
-                    turn * c
-                } else {
-                    c + Vec3::new(
-                        0.2 * (t + phase).sin(),
-                        0.1 * (2.0 * t + phase).cos(),
-                        0.2 * (t + phase).cos(),
-                    )
-                },
-                radius: r,
-            })
-            .collect()
-    };
-    let turn_points = |frame: usize, p: &[Vec3], n: &[Vec3]| -> (Vec<Vec3>, Vec<Vec3>) {
-        let turn = glam::Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
-        (
-            p.iter().map(|&p| turn * p).collect(),
-            n.iter().map(|&n| turn * n).collect(),
-        )
-    };
+    let BenchScene {
+        positions,
+        normals,
+        rest,
+        moving_mesh,
+        ..
+    } = scene;
+    let pose = |frame: usize| -> Vec<Sphere> { posed_spheres(&rest, moving_mesh, frame) };
     let pose_receivers = |frame: usize| -> Option<(Vec<Vec3>, Vec<Vec3>)> {
-        moving_mesh.then(|| turn_points(frame, &positions, &normals))
+        posed_receivers(&positions, &normals, moving_mesh, frame)
     };
     // A sky-like light: the exact lighting does not change the cost.
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(args.bands)];
@@ -347,7 +290,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let t = Instant::now();
         let spheres = pose(frame);
         let (rp, rn) = receivers.map_or((&positions, &normals), |(p, n)| (p, n));
-        let posed = moving_mesh.then(|| turn_points(frame, rp, rn));
+        let posed = posed_receivers(rp, rn, moving_mesh, frame);
         let (p, nrm) = posed.as_ref().map_or((rp, rn), |(p, n)| (p, n));
         prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
         t.elapsed().as_secs_f64()

@@ -81,7 +81,8 @@ pub struct Args {
     /// band count is used.
     #[arg(long)]
     pub transfer: Option<PathBuf>,
-    /// Where shexp-ol, shexp-hyb and shexp-ps run: `cpu` or `gpu` (same CSV); every other
+    /// Where shexp-ol, shexp-hyb, shexp-ps, shexp-product and the prt-* relighting run:
+    /// `cpu` or `gpu` (same CSV; the prt-* bakes run on the CPU either way); every other
     /// method runs on the CPU only.
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: Backend,
@@ -100,10 +101,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.backend == Backend::Gpu
         && !matches!(
             args.method,
-            VertexMethod::ShexpOl | VertexMethod::ShexpHyb | VertexMethod::ShexpPs
+            VertexMethod::ShexpOl
+                | VertexMethod::ShexpHyb
+                | VertexMethod::ShexpPs
+                | VertexMethod::ShexpProduct
+                | VertexMethod::PrtUnshadowed
+                | VertexMethod::PrtShadowed
+                | VertexMethod::PrtInterreflected
         )
     {
-        bail!("--backend gpu runs shexp-ol, shexp-hyb and shexp-ps only (use --backend cpu)");
+        bail!(
+            "--backend gpu runs shexp-ol, shexp-hyb, shexp-ps, shexp-product and prt-* only (use --backend cpu)"
+        );
     }
     let scene = load_scene(&args.scene)?;
     let n = scene.n_mesh_vertices;
@@ -163,7 +172,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 None => bake(&scene, &args.scene, kind, args.samples),
             };
             let light = super::common::project_sh(&scene.env, bake.n_bands, &args.scene.env)?;
-            let mut v = prt_transfer::relight(&bake, &light);
+            let mut v = if args.backend == Backend::Gpu {
+                super::bench_gpu::relight_gpu(&bake, &light)?
+            } else {
+                prt_transfer::relight(&bake, &light)
+            };
             v.truncate(n);
             v
         }
