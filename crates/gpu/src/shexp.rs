@@ -44,6 +44,11 @@ pub enum Timing {
     /// Per-pass times: GPU timestamps when the adapter has `TIMESTAMP_QUERY`, otherwise one
     /// submission per pass with a wait after each (wall clock with queue sync).
     PerStage,
+    /// Per-pass times by the wall clock (one submission and queue wait per pass) even where
+    /// the adapter has timestamps: a cross-check of the timestamps, and the clock of
+    /// `prt bench gpu`'s per-pixel row, whose gather-fed passes lavapipe timestamps as
+    /// near zero while the frame takes seconds.
+    PerStageWall,
 }
 
 /// What the per-stage times were measured with.
@@ -1038,6 +1043,7 @@ impl GpuShexp {
             ..Default::default()
         };
         frame.timings.clock = match (options.timing, self.timestamps.is_some()) {
+            (Timing::PerStageWall, _) => TimingClock::WallClock,
             (_, true) => TimingClock::GpuTimestamps,
             (Timing::PerStage, false) => TimingClock::WallClock,
             (Timing::Total, false) => TimingClock::NotMeasured,
@@ -1337,7 +1343,8 @@ impl GpuShexp {
 
     /// Encodes and submits `passes` (stage, pipeline, bind group, workgroups in x and y),
     /// timing them into `timings`: GPU timestamps when the adapter has them; otherwise,
-    /// with [`Timing::PerStage`], one submission and queue wait per pass.
+    /// with [`Timing::PerStage`] (or always with [`Timing::PerStageWall`]), one submission
+    /// and queue wait per pass.
     fn run_passes(
         &self,
         gpu: &GpuContext,
@@ -1345,8 +1352,11 @@ impl GpuShexp {
         timing: Timing,
         timings: &mut StageTimings,
     ) -> Result<(), GpuError> {
-        let stamps = self.timestamps.as_ref();
-        let separate = stamps.is_none() && timing == Timing::PerStage;
+        let stamps = self
+            .timestamps
+            .as_ref()
+            .filter(|_| timing != Timing::PerStageWall);
+        let separate = stamps.is_none() && timing != Timing::Total;
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         let mut secs = vec![0.0f64; passes.len()];
         for (k, (_, pipeline, bind_group, [gx, gy])) in passes.iter().enumerate() {

@@ -428,7 +428,7 @@ fn per_pixel_row(
         .collect();
     let hyb = ExpMethod::Hyb { threshold: 0.25 };
     let options = FrameOptions {
-        timing: Timing::PerStage,
+        timing: Timing::PerStageWall,
         read_radiance: false,
         ..FrameOptions::new(hyb)
     };
@@ -450,7 +450,7 @@ fn per_pixel_row(
     let stage = |f: fn(&StageTimings) -> f64| median(gpu_t.iter().map(f).collect());
     let passes = stage(|t| t.gather_s + t.accumulate_s + t.exponentiate_s + t.shade_s);
     println!(
-        "| per-pixel {width}x{height} ({} covered) x {} | {} (no readback) | {:.3} (covered pixels only) | gather {:.3} | - | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {:.2}x | - |",
+        "| per-pixel {width}x{height} ({} covered) x {} | {} (no readback; stages by wall clock, one queue wait each) | {:.3} (covered pixels only) | gather {:.3} | - | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {:.2}x | - |",
         covered.len(),
         grid.rest.len(),
         hyb.label(),
