@@ -10,12 +10,15 @@
 //!   the box's 12 triangles), and every line crossing it gets its bit in a line mask (one
 //!   bit per line). A line crossing a triangle inside the box crosses the box's surface, so
 //!   the mask is conservative (tested against brute force).
-//! - A query whose window (the lines it may read, including the 256-line widening; the
-//!   refinement's mesh walk reads none) touches an invalid line falls back to exact ray casting of the static triangles (a
+//! - A query whose window (the 16 corner lines it reads; the refinement's mesh walk and
+//!   the global field's own exact fallback read none) touches an invalid line falls back to
+//!   exact ray casting of the static triangles (a
 //!   `prt-accel` BVH built once over the triangles of no object). Otherwise the global field
 //!   answers; its lists hold no record of a moved object, since no line it read crosses the
-//!   object's rest box. A walk may still step onto a moved object's rest triangle: a winner
-//!   that is a moved object's triangle (stale) also falls back.
+//!   object's rest box. A walk (or the global field's exact fallback, which casts against
+//!   every rest triangle) may still land on a moved object's rest triangle: a winner that
+//!   is a moved object's triangle (stale) also falls back. A static winner is right either
+//!   way: nothing at rest lies closer.
 //! - Each moved object answers through its [`LocalField`] (culled by its world box), and the
 //!   closest `t` wins. An object at rest is answered by the global field.
 //!

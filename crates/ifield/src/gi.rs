@@ -24,9 +24,12 @@
 //!
 //! Queries go through [`GiRays`], implemented by the field ([`FieldRays`]) and by any
 //! [`prt_accel::Bvh`] (the ray-cast reference of the same estimator), so the i-field error
-//! can be told apart from the estimator's own. [`update_light`] and [`update_object`] are the
-//! interactive updates (a light or an object moved: the solution is recomputed against a
-//! field that holds the moved geometry's stale records; see their docs for what that costs).
+//! can be told apart from the estimator's own, and by a [`crate::DynamicField`] (the field
+//! of the scene at rest with local fields of the objects that moved). Interactive updates
+//! re-solve: a light move against the kept field (which holds the light's stale records,
+//! in the ceiling's plane for a sideways move), an object move through a `DynamicField`
+//! whose object was moved by [`crate::DynamicField::set_transform`], with the scene's
+//! vertices moved by [`move_object`] for the direct term and the deposits.
 
 use glam::{DVec3, Vec3, Vec3A};
 use prt_geom::{Frame, Ray, Rng};
@@ -61,6 +64,14 @@ impl GiRays for FieldRays<'_> {
     }
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.field.occluded_with(ray, t_max, self.refine)
+    }
+}
+
+/// A dynamic field (global ⊕ local fields of moved objects, exact fallback for the lines
+/// they invalidated): the GI of a scene whose objects moved rigidly, without a re-bake.
+impl GiRays for crate::DynamicField {
+    fn first_hit(&self, ray: &Ray, t_max: f32) -> Option<(u32, f32)> {
+        crate::DynamicField::first_hit(self, ray, t_max).map(|h| (h.triangle, h.t))
     }
 }
 
@@ -465,7 +476,8 @@ pub fn move_object(scene: &mut GiScene, object: u32, world_from_old: glam::Affin
 
 /// Photon tracing: per-vertex indirect irradiance and the flux balance. `hit(ray)` returns
 /// the first `(triangle, t)`. Photon `i` uses `Rng::for_item(seed ^ PHOTON_STREAM, i)`;
-/// photons run in parallel chunks whose sums are added in chunk order (deterministic).
+/// photons run in parallel tasks whose events are summed in photon order (deterministic,
+/// independent of the thread count).
 pub fn trace_photons(
     scene: &GiScene,
     lights: &[usize],
@@ -492,21 +504,27 @@ pub fn trace_photons(
         acc += lum(p) / total;
         cdf.push(acc);
     }
+    // Photons are traced in parallel tasks of `TASK` photons, each recording its events
+    // (flux emitted, arriving first, deposited on a triangle's vertices, escaping) in photon
+    // order; the sums are then formed as before, per `CHUNK` photons in photon order and
+    // the chunks added in order, so the result is bit for bit that of the chunked loop this
+    // replaced (whose 5 chunks of 4096 photons kept one of two threads idle a third of the
+    // time) and independent of the thread count.
     const CHUNK: u32 = 4096;
+    const TASK: u32 = 256;
     const PHOTON_STREAM: u64 = 0x9e37_79b9_7f4a_7c15;
-    let n_chunks = cfg.photons.div_ceil(CHUNK);
-    let parts: Vec<(Vec<DVec3>, FluxBalance)> = (0..n_chunks)
+    let n_tasks = cfg.photons.div_ceil(TASK);
+    let tasks: Vec<Vec<Event>> = (0..n_tasks)
         .into_par_iter()
         .map(|c| {
-            let mut dep = vec![DVec3::ZERO; nv];
-            let mut b = FluxBalance::default();
-            for i in c * CHUNK..((c + 1) * CHUNK).min(cfg.photons) {
+            let mut ev = Vec::with_capacity(4 * TASK as usize);
+            for i in c * TASK..((c + 1) * TASK).min(cfg.photons) {
                 let mut rng = Rng::for_item(cfg.seed ^ PHOTON_STREAM, u64::from(i));
                 let u = rng.uniform_f32() as f64;
                 let k = cdf.partition_point(|&x| x < u).min(lights.len() - 1);
                 let pk = if k == 0 { cdf[0] } else { cdf[k] - cdf[k - 1] };
                 let mut flux = power[k] / (pk * f64::from(cfg.photons));
-                b.emitted += flux;
+                ev.push(Event::Emitted(flux));
                 let l = lights[k];
                 let q = scene.tri(l);
                 let (_, nl) = scene.area_normal(l);
@@ -517,19 +535,16 @@ pub fn trace_photons(
                 let mut ray = Ray::new(x + nl * cfg.eps, d);
                 for bounce in 0..=cfg.max_bounces {
                     let Some((tri, t)) = hit(&ray) else {
-                        b.escaped += flux;
+                        ev.push(Event::Escaped(flux));
                         break;
                     };
                     let tri = tri as usize;
                     let p = ray.at(t);
                     if bounce == 0 {
-                        b.first_hit += flux;
+                        ev.push(Event::FirstHit(flux));
                     } else {
-                        b.deposited += flux;
                         let w = barycentrics(scene.tri(tri), p);
-                        for (v, wv) in scene.triangles[tri].iter().zip(w) {
-                            dep[*v as usize] += flux * f64::from(wv);
-                        }
+                        ev.push(Event::Deposited(flux, tri as u32, w));
                     }
                     let rho = scene.albedo[tri].as_dvec3();
                     let q_surv = rho.max_element().min(1.0);
@@ -547,11 +562,27 @@ pub fn trace_photons(
                     ray = Ray::new(p + n * cfg.eps, d);
                 }
             }
-            (dep, b)
+            ev
         })
         .collect();
     let mut dep = vec![DVec3::ZERO; nv];
-    for (d, b) in parts {
+    let per_chunk = (CHUNK / TASK) as usize;
+    for chunk in tasks.chunks(per_chunk) {
+        let mut d = vec![DVec3::ZERO; nv];
+        let mut b = FluxBalance::default();
+        for e in chunk.iter().flatten() {
+            match *e {
+                Event::Emitted(f) => b.emitted += f,
+                Event::FirstHit(f) => b.first_hit += f,
+                Event::Escaped(f) => b.escaped += f,
+                Event::Deposited(f, tri, w) => {
+                    b.deposited += f;
+                    for (v, wv) in scene.triangles[tri as usize].iter().zip(w) {
+                        d[*v as usize] += f * f64::from(wv);
+                    }
+                }
+            }
+        }
         for (a, x) in dep.iter_mut().zip(d) {
             *a += x;
         }
@@ -579,6 +610,19 @@ pub fn trace_photons(
         })
         .collect();
     (e, bal)
+}
+
+/// What one photon did, in order (see [`trace_photons`]).
+#[derive(Clone, Copy)]
+enum Event {
+    /// Left its light with this flux.
+    Emitted(DVec3),
+    /// Arrived at its first hit (direct light, not deposited).
+    FirstHit(DVec3),
+    /// Deposited onto the vertices of a triangle with these weights.
+    Deposited(DVec3, u32, [f32; 3]),
+    /// Left the scene.
+    Escaped(DVec3),
 }
 
 /// Barycentric weights of `p` (on the triangle's plane) in triangle `q`, clamped to ≥ 0 and

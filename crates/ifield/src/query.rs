@@ -32,14 +32,18 @@
 //! walk reaches it. Whenever the true first triangle is a candidate or reached by a walk,
 //! the refined answer is exact, because every candidate that could be closer is tested
 //! against the true ray. A first-hit query that hits nothing although a candidate's bound
-//! overlapped `(0, t_max]` re-searches the 256 lines around the ray the same way: near a
-//! closed box's edges the corner lines can lie outside it, with no candidate to walk from
-//! (the furnace test's photons). Occlusion queries do not: there the widening fired on
-//! nearly every unoccluded shadow ray, and the walk alone makes the GI's direct light
+//! overlapped `(0, t_max]` is in doubt: near a closed box's edges the corner lines can lie
+//! outside it, with no candidate to walk from (the furnace test's photons). It falls back
+//! to exact ray casting of the same triangles (an obvhs BVH built by
+//! [`IntersectionField::new`]; [`IntersectionField::falls_back`] tells which rays do). This
+//! replaced a re-search of the 256 lines around the ray, which cost ten corner searches
+//! and was still not exact: on the Cornell box's photon rays 11 % of the queries (those
+//! leaving by the open front near its edges) took that path, half of the photon tracing's
+//! time. Occlusion queries do not fall back: the walk alone makes the GI's direct light
 //! equal to ray casting (see `tests/gi_solve.rs`).
 
 use glam::{Vec3, Vec3A};
-use prt_accel::Occluder;
+use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::{Ray, TriangleEdges};
 use rayon::prelude::*;
 
@@ -264,6 +268,9 @@ pub struct IntersectionField {
     /// Per triangle, the neighbour across the edge opposite each vertex (`NO_NEIGHBOUR` on a
     /// boundary), vertices matched by their quantised position (see [`adjacency`]).
     adj: Vec<[u32; 3]>,
+    /// Exact ray casting of the same triangles, for the first-hit queries the corner
+    /// search leaves in doubt (see the module docs); `None` without triangles.
+    exact: Option<Bvh>,
     /// Refinement of [`Occluder`] queries.
     pub occluder_refine: Refine,
 }
@@ -313,6 +320,21 @@ impl IntersectionField {
         }
         let space = bake.space;
         let adj = adjacency(&space, positions, triangles);
+        let exact = if triangles.is_empty() {
+            None
+        } else {
+            Some(
+                Bvh::build(
+                    &Geometry {
+                        positions,
+                        triangles,
+                        spheres: &[],
+                    },
+                    Backend::Obvhs,
+                )
+                .map_err(|e| StoreError::Inconsistent(format!("exact fallback: {e}")))?,
+            )
+        };
         let words_per_page = space
             .slabs
             .iter()
@@ -373,6 +395,7 @@ impl IntersectionField {
             tris,
             extent,
             adj,
+            exact,
             occluder_refine: Refine::Corners,
         })
     }
@@ -387,7 +410,8 @@ impl IntersectionField {
         self.tris.len()
     }
 
-    /// Bytes of the query index (page bitmaps, run table, ids, triangles and their extents).
+    /// Bytes of the query index (page bitmaps, run table, ids, triangles and their extents;
+    /// not the exact fallback's BVH).
     pub fn runtime_bytes(&self) -> usize {
         std::mem::size_of::<PageWord>() * self.words.len()
             + 4 * self.run_start.len()
@@ -523,9 +547,9 @@ impl IntersectionField {
         )
     }
 
-    /// Whether any line of the 256-line window around the ray (every line a refined
-    /// first-hit query may read, the corners included; the mesh walk reads none) is set in
-    /// `mask`. `false` for a ray the field cannot locate.
+    /// Whether any of the 16 corner lines around the ray (every line a refined first-hit
+    /// query reads; the mesh walk and the exact fallback read none) is set in `mask`.
+    /// `false` for a ray the field cannot locate.
     pub(crate) fn window_touches(&self, ray: &Ray, mask: &[u64]) -> bool {
         let Some(loc) = self.locate(ray.origin, ray.dir) else {
             return false;
@@ -535,38 +559,44 @@ impl IntersectionField {
             let (w, b) = self.mask_bit(page, k);
             hit |= mask[w] & b != 0;
         };
-        self.window::<2>(&loc, &mut visit);
+        self.window::<1>(&loc, &mut visit);
         hit
     }
 
     /// Tests the candidates of `runs` (see the module docs); `any` stops at the first hit.
+    /// A plain loop over each run's ids in the ray's direction (the per-id work inlined:
+    /// a closure per id was a call, 40 % of a query's time under perf).
     #[inline(always)]
     fn search<const N: usize>(&self, loc: &Loc, runs: &Runs<N>, s: &mut Search, any: bool) {
         let ext = &self.extent[loc.fam];
         for &(a, b) in &runs.r[..runs.n] {
-            let ids = &self.ids[a as usize..b as usize];
-            let mut visit = |tri: u32| -> bool {
-                let [lo, hi] = ext[tri as usize];
-                let (ta, tb) = ((lo - loc.o_a) * loc.inv_da, (hi - loc.o_a) * loc.inv_da);
-                let (tn, tf) = if loc.ascending { (ta, tb) } else { (tb, ta) };
-                if tf < 0.0 || tn > s.best_t {
-                    return false;
+            let (a, b) = (a as usize, b as usize);
+            let n = b - a;
+            for q in 0..n {
+                let tri = self.ids[if loc.ascending { a + q } else { b - 1 - q }];
+                if self.visit(ext, loc, tri, s) && any {
+                    return;
                 }
-                s.plausible = true;
-                if !s.tested.insert(tri) {
-                    return false;
-                }
-                self.test_and_walk(tri, s) && any
-            };
-            let stop = if loc.ascending {
-                ids.iter().any(|&t| visit(t))
-            } else {
-                ids.iter().rev().any(|&t| visit(t))
-            };
-            if stop {
-                return;
             }
         }
+    }
+
+    /// One candidate of [`IntersectionField::search`]: skipped when its extent along the
+    /// family axis lies behind the origin or beyond the best hit, else tested once (and
+    /// walked from); returns whether it (or its walk) hit.
+    #[inline(always)]
+    fn visit(&self, ext: &[[f32; 2]], loc: &Loc, tri: u32, s: &mut Search) -> bool {
+        let [lo, hi] = ext[tri as usize];
+        let (ta, tb) = ((lo - loc.o_a) * loc.inv_da, (hi - loc.o_a) * loc.inv_da);
+        let (tn, tf) = if loc.ascending { (ta, tb) } else { (tb, ta) };
+        if tf < 0.0 || tn > s.best_t {
+            return false;
+        }
+        s.plausible = true;
+        if !s.tested.insert(tri) {
+            return false;
+        }
+        self.test_and_walk(tri, s)
     }
 
     /// Tests candidate `tri` exactly; on a miss whose plane crossing lies in `(0, best_t)`,
@@ -636,13 +666,37 @@ impl IntersectionField {
                 let mut s = Search::new(o, d, t_max);
                 self.search(&loc, &runs, &mut s, false);
                 if s.best.is_none() && s.plausible {
-                    let mut wide = Runs::<256>::new();
-                    self.gather::<2, 256>(&loc, &mut wide);
-                    self.search(&loc, &wide, &mut s, false);
+                    return self.exact_hit(ray, t_max);
                 }
                 s.hit()
             }
         }
+    }
+
+    /// The exact first hit by ray casting (the fallback of a doubtful corner search).
+    #[cold]
+    fn exact_hit(&self, ray: &Ray, t_max: f32) -> Option<FieldHit> {
+        self.exact
+            .as_ref()?
+            .intersect(ray, t_max)
+            .map(|h| FieldHit {
+                triangle: h.prim_idx,
+                t: h.t,
+            })
+    }
+
+    /// Whether a first-hit query with [`Refine::Corners`] is answered by the exact fallback
+    /// (no corner candidate hit although one's bound overlapped `(0, t_max]`), for the
+    /// benches' fallback rates. `false` for a ray the field cannot locate.
+    pub fn falls_back(&self, ray: &Ray, t_max: f32) -> bool {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
+            return false;
+        };
+        let mut runs = Runs::<16>::new();
+        self.gather::<1, 16>(&loc, &mut runs);
+        let mut s = Search::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+        self.search(&loc, &runs, &mut s, false);
+        s.best.is_none() && s.plausible
     }
 
     fn table_hit(&self, loc: &Loc, o: Vec3A, d: Vec3A, t_max: f32) -> Option<FieldHit> {
@@ -799,17 +853,23 @@ impl Occluder for IntersectionField {
     }
 }
 
-/// Triangles already tested in one query: a small inline set (linear search), which stops
+/// Triangles already tested in one query: a small inline set (linear search behind a
+/// 64-bit filter of `id mod 64`, so that most new ids skip the search), which stops
 /// deduplicating (and lets duplicates be retested, still correct) once full.
 struct CandidateSet {
     n: usize,
+    filter: u64,
     ids: [u32; 32],
 }
 
 impl Default for CandidateSet {
     #[inline(always)]
     fn default() -> Self {
-        CandidateSet { n: 0, ids: [0; 32] }
+        CandidateSet {
+            n: 0,
+            filter: 0,
+            ids: [0; 32],
+        }
     }
 }
 
@@ -817,12 +877,14 @@ impl CandidateSet {
     /// Whether `id` is new (then it is recorded); `true` once the set is full.
     #[inline(always)]
     fn insert(&mut self, id: u32) -> bool {
-        if self.ids[..self.n].contains(&id) {
+        let bit = 1u64 << (id & 63);
+        if self.filter & bit != 0 && self.ids[..self.n].contains(&id) {
             return false;
         }
         if self.n < self.ids.len() {
             self.ids[self.n] = id;
             self.n += 1;
+            self.filter |= bit;
         }
         true
     }

@@ -154,3 +154,73 @@ fn room_scene_is_closed_and_lit() {
         );
     }
 }
+
+/// An object move through local fields ([`DynamicField`] as the GI's rays: the global field
+/// at rest, the small box's own field under its rigid map, exact fallback for the lines its
+/// rest box invalidated) against the same estimator on ray casting of the moved scene. The
+/// direct terms agree exactly (measured 0.0000 %; bound as for the static field); the
+/// photon paths differ where a query differs: measured indirect relative RMSE 1.4 % at
+/// 20 000 photons on the box split 3 times at res 24, against 22 % between two seeds of
+/// the ray-cast run (0.06×); bound 0.35× the seed noise, as for the static field.
+#[test]
+fn object_move_through_local_fields_matches_ray_casting_the_moved_scene() {
+    use prt_ifield::{DynamicField, LocalField};
+    let mut s = GiScene::from_animated(&cornell::cornell_box_subdivided(3));
+    let object = 5; // the small box
+    let verts = s.object_vertices(object);
+    let first = s.object.iter().position(|&o| o == object).unwrap();
+    let n = s.object.iter().filter(|&&o| o == object).count();
+    let local_pos = s.positions[verts.clone()].to_vec();
+    let local_tris: Vec<[u32; 3]> = s.triangles[first..first + n]
+        .iter()
+        .map(|t| t.map(|v| v - verts.start as u32))
+        .collect();
+    let lb = bake(
+        &local_pos,
+        &local_tris,
+        &IFieldConfig {
+            res: 24,
+            slices: None,
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    let local = LocalField::new(&lb, &local_pos, &local_tris, first as u32).unwrap();
+    let mut d =
+        DynamicField::new(field_of(&s, 24), &s.positions, &s.triangles, vec![local]).unwrap();
+    let c = local_pos.iter().copied().sum::<Vec3>() / local_pos.len() as f32;
+    let t = Affine3A::from_translation(c + Vec3::new(0.1, 0.0, 0.15))
+        * Affine3A::from_rotation_y(0.3)
+        * Affine3A::from_translation(-c);
+    d.set_transform(0, t).unwrap();
+    move_object(&mut s, object, t);
+    let bvh = prt_accel::Bvh::build(
+        &prt_accel::Geometry {
+            positions: &s.positions,
+            triangles: &s.triangles,
+            spheres: &[],
+        },
+        prt_accel::Backend::Obvhs,
+    )
+    .unwrap();
+    let cfg = GiConfig {
+        photons: 20_000,
+        ..GiConfig::default()
+    };
+    let reference = solve_with(&s, &bvh, &cfg);
+    let noise = rel_rmse(
+        &solve_with(&s, &bvh, &GiConfig { seed: 2, ..cfg }).indirect,
+        &reference.indirect,
+    );
+    let sol = solve_with(&s, &d, &cfg);
+    let e_dir = rel_rmse(&sol.direct, &reference.direct);
+    let e_ind = rel_rmse(&sol.indirect, &reference.indirect);
+    println!(
+        "moved small box: direct rel. RMSE {e_dir:.5}, indirect {e_ind:.5}, seed noise {noise:.5}"
+    );
+    assert!(e_dir <= TOL_DIRECT_FIELD_VS_BVH, "direct {e_dir}");
+    assert!(
+        e_ind <= TOL_INDIRECT_VS_SEED_NOISE * noise,
+        "indirect {e_ind}, seed noise {noise}"
+    );
+}

@@ -614,8 +614,9 @@ fn write_comparison(
 /// the light moves and when an object moves (medians of `repeats`), with the ratio to the
 /// target of 10 updates per second. Light moves: the field is kept (it holds the light's
 /// stale records, which only ever lie in the ceiling's plane for a sideways move); object
-/// moves: the field is re-baked, then solved.
-#[allow(dead_code)] // to be called from bench_ifield.rs (one line, by its owner or the lead)
+/// moves: through a [`prt_ifield::DynamicField`] (global field at rest, a local field of the
+/// object under its transform, exact fallback for the lines its rest box invalidated), and
+/// for comparison by re-baking the whole field.
 pub fn bench_gi_updates(
     scene_name: &str,
     res: u32,
@@ -673,6 +674,67 @@ pub fn bench_gi_updates(
             photon_s.push(tm.photons_s);
         }
     }
+    // Object moves through local fields: the global field of the scene at rest (the light
+    // as the light loop left it, back at rest after an even number of moves) and a local
+    // field of the object; each move sets the object's accumulated transform and re-solves.
+    let tri_range = |o: u32| -> std::ops::Range<u32> {
+        let first = gs.object.iter().position(|&x| x == o).unwrap_or(0) as u32;
+        let n = gs.object.iter().filter(|&&x| x == o).count() as u32;
+        first..first + n
+    };
+    // The object's own vertices (contiguous), so that its field and box are its own.
+    let objs = tri_range(movable);
+    let verts = gs.object_vertices(movable);
+    let local_pos = gs.positions[verts.clone()].to_vec();
+    let local_tris: Vec<[u32; 3]> = gs.triangles[objs.start as usize..objs.end as usize]
+        .iter()
+        .map(|t| t.map(|v| v - verts.start as u32))
+        .collect();
+    let lb = prt_ifield::bake(
+        &local_pos,
+        &local_tris,
+        &prt_ifield::IFieldConfig { res, slices: None },
+        &|_, _| {},
+    )?;
+    let local = prt_ifield::LocalField::new(&lb, &local_pos, &local_tris, objs.start)?;
+    let mut dynamic =
+        prt_ifield::DynamicField::new(bake(&gs)?, &gs.positions, &gs.triangles, vec![local])?;
+    let mut placed = glam::Affine3A::IDENTITY;
+    let (mut local_times, mut local_solve_s, mut first_move_s) = (Vec::new(), Vec::new(), 0.0);
+    let mut fallback = 0.0;
+    for k in 0..repeats.max(1) + 1 {
+        let d = if k % 2 == 0 { 0.05 } else { -0.05 };
+        let step = glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, d));
+        prt_ifield::gi::move_object(&mut gs, movable, step);
+        placed = step * placed;
+        let t0 = Instant::now();
+        dynamic.set_transform(0, placed)?;
+        let moved = t0.elapsed().as_secs_f64();
+        let (_, tm) = solve_timed(&gs, &dynamic as &dyn GiRays, &cfg);
+        if k == 0 {
+            // The first move scan-converts the object's rest box (invalid lines) once.
+            first_move_s = moved;
+            let lights = gs.lights();
+            let (n, fb) = (
+                std::sync::atomic::AtomicU64::new(0),
+                std::sync::atomic::AtomicU64::new(0),
+            );
+            let small = GiConfig {
+                photons: cfg.photons.min(4096),
+                ..cfg
+            };
+            let _ = prt_ifield::gi::trace_photons(&gs, &lights, &small, &|r| {
+                let (h, f) = dynamic.first_hit_traced(r, f32::INFINITY);
+                n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                fb.fetch_add(u64::from(f), std::sync::atomic::Ordering::Relaxed);
+                h.map(|h| (h.triangle, h.t))
+            });
+            fallback = fb.into_inner() as f64 / n.into_inner().max(1) as f64;
+        } else {
+            local_times.push(t0.elapsed().as_secs_f64());
+            local_solve_s.push(tm.direct_s + tm.photons_s);
+        }
+    }
     let mut object_times = Vec::new();
     let mut bake_s = Vec::new();
     for k in 0..repeats.max(1) {
@@ -692,7 +754,11 @@ pub fn bench_gi_updates(
         let _ = solve_timed(&gs, &r, &cfg);
         object_times.push(t0.elapsed().as_secs_f64());
     }
-    let (tl, to) = (median(light_times), median(object_times));
+    let (tl, to, tlo) = (
+        median(light_times),
+        median(object_times),
+        median(local_times),
+    );
     println!(
         "\nGI updates on {scene_name} ({} vertices, {photons} photons, {} light samples, field res {res}; medians of {repeats}; target >= 10 updates/s)",
         gs.positions.len(),
@@ -707,6 +773,17 @@ pub fn bench_gi_updates(
         0.1 / tl,
         1e3 * median(direct_s),
         1e3 * median(photon_s)
+    );
+    println!(
+        "| object moves (local field + solve) | {:.1} | {:.2} | {:.2}x | solve {:.1} ms; first move {:.1} ms (invalid lines {} of {}); photon rays falling back {:.1} % |",
+        1e3 * tlo,
+        1.0 / tlo,
+        0.1 / tlo,
+        1e3 * median(local_solve_s),
+        1e3 * first_move_s,
+        dynamic.n_invalid(),
+        dynamic.global().space().n_lines(),
+        100.0 * fallback
     );
     println!(
         "| object moves (re-bake + solve) | {:.1} | {:.2} | {:.2}x | bake {:.1} ms |",
