@@ -75,6 +75,13 @@ fn main() {
         field: &f,
         refine: Refine::Corners,
     };
+    let geo = prt_accel::Geometry {
+        positions: &s.positions,
+        triangles: &s.triangles,
+        spheres: &[],
+    };
+    let bvh = prt_accel::Bvh::build(&geo, prt_accel::Backend::Obvhs).unwrap();
+    let mut bvh_total = Vec::new();
     let (mut total, mut direct, mut phot) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     for k in 0..repeats + 1 {
@@ -84,6 +91,13 @@ fn main() {
             light,
             Affine3A::from_translation(Vec3::new(d, 0.0, 0.0)),
         );
+        // The same solve by ray casting (the light's triangles at rest, as in the field),
+        // interleaved, as the in-process baseline.
+        let t = Instant::now();
+        let _ = solve_timed(&s, &bvh, &cfg);
+        if k > 0 {
+            bvh_total.push(t.elapsed().as_secs_f64());
+        }
         let t = Instant::now();
         let (sol, tm) = solve_timed(&s, &rays, &cfg);
         if k > 0 {
@@ -94,6 +108,11 @@ fn main() {
         last = Some(sol);
     }
     let sol = last.unwrap();
+    println!(
+        "light move by obvhs ray casting (same estimator, interleaved): {:.2} ms, field / obvhs time {:.2}",
+        1e3 * median(bvh_total.clone()),
+        median(total.clone()) / median(bvh_total)
+    );
     println!(
         "light move: {:.2} ms median of {repeats} (direct {:.2} ms, photons {:.2} ms), {:.2} updates/s",
         1e3 * median(total.clone()),

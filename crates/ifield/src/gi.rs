@@ -46,6 +46,11 @@ pub trait GiRays: Sync {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.first_hit(ray, t_max).is_some()
     }
+    /// A key ordering rays so that rays with close keys read close data (a batch is then
+    /// queried in key order); `None`: no preferred order.
+    fn order_key(&self, _ray: &Ray) -> Option<u64> {
+        None
+    }
 }
 
 /// An intersection field as [`GiRays`], with the refinement used for both queries.
@@ -64,6 +69,9 @@ impl GiRays for FieldRays<'_> {
     }
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.field.occluded_with(ray, t_max, self.refine)
+    }
+    fn order_key(&self, ray: &Ray) -> Option<u64> {
+        Some(self.field.line_key(ray))
     }
 }
 
@@ -440,9 +448,16 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
         })
         .collect();
     let t1 = std::time::Instant::now();
-    let (indirect, flux) = trace_photons(scene, &lights, cfg, &|r: &Ray| {
-        rays.first_hit(r, f32::INFINITY)
-    });
+    let probe = Ray::new(Vec3::ZERO, Vec3::Y);
+    let key = |r: &Ray| rays.order_key(r).unwrap_or(0);
+    let (indirect, flux) = trace_photons_ordered(
+        scene,
+        &lights,
+        cfg,
+        &|r: &Ray| rays.first_hit(r, f32::INFINITY),
+        rays.order_key(&probe)
+            .map(|_| &key as &(dyn Fn(&Ray) -> u64 + Sync)),
+    );
     let t2 = std::time::Instant::now();
     let albedo = scene.vertex_albedo();
     let emission = scene.vertex_emission();
@@ -476,13 +491,38 @@ pub fn move_object(scene: &mut GiScene, object: u32, world_from_old: glam::Affin
 
 /// Photon tracing: per-vertex indirect irradiance and the flux balance. `hit(ray)` returns
 /// the first `(triangle, t)`. Photon `i` uses `Rng::for_item(seed ^ PHOTON_STREAM, i)`;
-/// photons run in parallel tasks whose events are summed in photon order (deterministic,
-/// independent of the thread count).
+/// photons are traced in waves (see [`trace_photons_ordered`]) and their events summed in
+/// photon order (deterministic, independent of the thread count).
 pub fn trace_photons(
     scene: &GiScene,
     lights: &[usize],
     cfg: &GiConfig,
     hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
+) -> (Vec<Vec3>, FluxBalance) {
+    trace_photons_ordered(scene, lights, cfg, hit, None)
+}
+
+/// One photon in flight.
+struct Photon {
+    id: u32,
+    rng: Rng,
+    flux: DVec3,
+    ray: Ray,
+    bounce: u32,
+}
+
+/// [`trace_photons`] with the rays of each wave queried in the order of `key(ray)` when
+/// given (the field's [`IntersectionField::line_key`]: rays reading the same pages run
+/// together, which keeps a query's lines in cache). Waves: every photon in flight is
+/// advanced by one bounce (query, event, Russian roulette, next ray), in parallel tasks of
+/// consecutive rays in that order; a photon's events depend on its own stream only, so the
+/// result is bit for bit the same in any order and at any thread count.
+pub fn trace_photons_ordered(
+    scene: &GiScene,
+    lights: &[usize],
+    cfg: &GiConfig,
+    hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
+    key: Option<&(dyn Fn(&Ray) -> u64 + Sync)>,
 ) -> (Vec<Vec3>, FluxBalance) {
     let nv = scene.positions.len();
     let mut bal = FluxBalance::default();
@@ -504,70 +544,98 @@ pub fn trace_photons(
         acc += lum(p) / total;
         cdf.push(acc);
     }
-    // Photons are traced in parallel tasks of `TASK` photons, each recording its events
-    // (flux emitted, arriving first, deposited on a triangle's vertices, escaping) in photon
-    // order; the sums are then formed as before, per `CHUNK` photons in photon order and
-    // the chunks added in order, so the result is bit for bit that of the chunked loop this
-    // replaced (whose 5 chunks of 4096 photons kept one of two threads idle a third of the
-    // time) and independent of the thread count.
+    // The sums are formed per `CHUNK` photons in photon order and the chunks added in
+    // order: bit for bit the sums of the chunked loop this replaced (whose 5 chunks of 4096
+    // photons kept one of two threads idle a third of the time).
     const CHUNK: u32 = 4096;
-    const TASK: u32 = 256;
+    const TASK: usize = 256;
     const PHOTON_STREAM: u64 = 0x9e37_79b9_7f4a_7c15;
-    let n_tasks = cfg.photons.div_ceil(TASK);
-    let tasks: Vec<Vec<Event>> = (0..n_tasks)
+    let mut live: Vec<Photon> = (0..cfg.photons)
         .into_par_iter()
-        .map(|c| {
-            let mut ev = Vec::with_capacity(4 * TASK as usize);
-            for i in c * TASK..((c + 1) * TASK).min(cfg.photons) {
-                let mut rng = Rng::for_item(cfg.seed ^ PHOTON_STREAM, u64::from(i));
-                let u = rng.uniform_f32() as f64;
-                let k = cdf.partition_point(|&x| x < u).min(lights.len() - 1);
-                let pk = if k == 0 { cdf[0] } else { cdf[k] - cdf[k - 1] };
-                let mut flux = power[k] / (pk * f64::from(cfg.photons));
-                ev.push(Event::Emitted(flux));
-                let l = lights[k];
-                let q = scene.tri(l);
-                let (_, nl) = scene.area_normal(l);
-                let x = sample_triangle(q, rng.uniform_vec2());
-                let d = Frame::from_normal(nl).to_world(
-                    prt_geom::sampling::sample_cosine_hemisphere(rng.uniform_vec2()),
-                );
-                let mut ray = Ray::new(x + nl * cfg.eps, d);
-                for bounce in 0..=cfg.max_bounces {
-                    let Some((tri, t)) = hit(&ray) else {
-                        ev.push(Event::Escaped(flux));
-                        break;
-                    };
-                    let tri = tri as usize;
-                    let p = ray.at(t);
-                    if bounce == 0 {
-                        ev.push(Event::FirstHit(flux));
-                    } else {
-                        let w = barycentrics(scene.tri(tri), p);
-                        ev.push(Event::Deposited(flux, tri as u32, w));
-                    }
-                    let rho = scene.albedo[tri].as_dvec3();
-                    let q_surv = rho.max_element().min(1.0);
-                    if q_surv <= 0.0 || rng.uniform_f64() >= q_surv {
-                        break;
-                    }
-                    flux *= rho / q_surv;
-                    let (_, mut n) = scene.area_normal(tri);
-                    if n.dot(ray.dir) > 0.0 {
-                        n = -n;
-                    }
-                    let d = Frame::from_normal(n).to_world(
-                        prt_geom::sampling::sample_cosine_hemisphere(rng.uniform_vec2()),
-                    );
-                    ray = Ray::new(p + n * cfg.eps, d);
-                }
+        .with_min_len(TASK)
+        .map(|i| {
+            let mut rng = Rng::for_item(cfg.seed ^ PHOTON_STREAM, u64::from(i));
+            let u = rng.uniform_f32() as f64;
+            let k = cdf.partition_point(|&x| x < u).min(lights.len() - 1);
+            let pk = if k == 0 { cdf[0] } else { cdf[k] - cdf[k - 1] };
+            let flux = power[k] / (pk * f64::from(cfg.photons));
+            let l = lights[k];
+            let q = scene.tri(l);
+            let (_, nl) = scene.area_normal(l);
+            let x = sample_triangle(q, rng.uniform_vec2());
+            let d = Frame::from_normal(nl).to_world(prt_geom::sampling::sample_cosine_hemisphere(
+                rng.uniform_vec2(),
+            ));
+            Photon {
+                id: i,
+                rng,
+                flux,
+                ray: Ray::new(x + nl * cfg.eps, d),
+                bounce: 0,
             }
-            ev
         })
         .collect();
+    let mut events: Vec<Vec<Event>> = live
+        .iter()
+        .map(|p| {
+            let mut v = Vec::with_capacity(4);
+            v.push(Event::Emitted(p.flux));
+            v
+        })
+        .collect();
+    while !live.is_empty() {
+        if let Some(key) = key {
+            let mut keyed: Vec<(u64, Photon)> = live
+                .into_par_iter()
+                .with_min_len(TASK)
+                .map(|p| (key(&p.ray), p))
+                .collect();
+            keyed.par_sort_unstable_by_key(|(k, p)| (*k, p.id));
+            live = keyed.into_iter().map(|(_, p)| p).collect();
+        }
+        let stepped: Vec<(u32, Event, Option<Photon>)> = live
+            .into_par_iter()
+            .with_min_len(TASK)
+            .map(|mut ph| {
+                let Some((tri, t)) = hit(&ph.ray) else {
+                    return (ph.id, Event::Escaped(ph.flux), None);
+                };
+                let tri = tri as usize;
+                let p = ph.ray.at(t);
+                let ev = if ph.bounce == 0 {
+                    Event::FirstHit(ph.flux)
+                } else {
+                    Event::Deposited(ph.flux, tri as u32, barycentrics(scene.tri(tri), p))
+                };
+                let rho = scene.albedo[tri].as_dvec3();
+                let q_surv = rho.max_element().min(1.0);
+                if ph.bounce == cfg.max_bounces || q_surv <= 0.0 || ph.rng.uniform_f64() >= q_surv {
+                    return (ph.id, ev, None);
+                }
+                ph.flux *= rho / q_surv;
+                let (_, mut n) = scene.area_normal(tri);
+                if n.dot(ph.ray.dir) > 0.0 {
+                    n = -n;
+                }
+                let d = Frame::from_normal(n).to_world(
+                    prt_geom::sampling::sample_cosine_hemisphere(ph.rng.uniform_vec2()),
+                );
+                ph.ray = Ray::new(p + n * cfg.eps, d);
+                ph.bounce += 1;
+                (ph.id, ev, Some(ph))
+            })
+            .collect();
+        live = Vec::with_capacity(stepped.len());
+        for (id, ev, next) in stepped {
+            events[id as usize].push(ev);
+            if let Some(p) = next {
+                live.push(p);
+            }
+        }
+    }
+    let tasks = events;
     let mut dep = vec![DVec3::ZERO; nv];
-    let per_chunk = (CHUNK / TASK) as usize;
-    for chunk in tasks.chunks(per_chunk) {
+    for chunk in tasks.chunks(CHUNK as usize) {
         let mut d = vec![DVec3::ZERO; nv];
         let mut b = FluxBalance::default();
         for e in chunk.iter().flatten() {

@@ -685,6 +685,20 @@ impl IntersectionField {
             })
     }
 
+    /// The index of the ray's nearest line in the page-major storage order (`page · 2¹⁶ +
+    /// k`; `u64::MAX` for a ray the field cannot locate): rays sorted by it read
+    /// neighbouring pages, runs and ids, so a batch in that order runs from cache.
+    pub fn line_key(&self, ray: &Ray) -> u64 {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
+            return u64::MAX;
+        };
+        let f = &self.fams[loc.fam];
+        let r = |x: f32, n: u32| ((x + 0.5).floor().max(0.0) as u32).min(n - 1);
+        let (i, j) = (r(loc.g[0], f.n[0]), r(loc.g[1], f.n[1]));
+        let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
+        ((Self::page(f, i, j, m) as u64) << 16) | u64::from(k)
+    }
+
     /// Whether a first-hit query with [`Refine::Corners`] is answered by the exact fallback
     /// (no corner candidate hit although one's bound overlapped `(0, t_max]`), for the
     /// benches' fallback rates. `false` for a ray the field cannot locate.

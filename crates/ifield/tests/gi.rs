@@ -229,3 +229,42 @@ fn direct_light_through_the_field_matches_ray_cast_visibility() {
     assert!(rel < 0.01, "{rel}");
     let _ = Vec2::ZERO;
 }
+
+/// Photon tracing in waves gives bit-identical sums whether each wave is queried in the
+/// field's line order or in photon order, and on one thread or several (every photon has
+/// its own stream, and the sums are formed in photon order).
+#[test]
+fn photon_tracing_does_not_depend_on_ray_order_or_thread_count() {
+    let s = GiScene::from_animated(&cornell::cornell_box_subdivided(2));
+    let b = bake(
+        &s.positions,
+        &s.triangles,
+        &IFieldConfig {
+            res: 16,
+            slices: None,
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    let f = IntersectionField::new(&b, &s.positions, &s.triangles).unwrap();
+    let cfg = GiConfig {
+        photons: 3_000,
+        ..GiConfig::default()
+    };
+    let lights = s.lights();
+    let hit = |r: &prt_geom::Ray| {
+        f.first_hit(r, f32::INFINITY, Refine::Corners)
+            .map(|h| (h.triangle, h.t))
+    };
+    let key = |r: &prt_geom::Ray| f.line_key(r);
+    let plain = trace_photons(&s, &lights, &cfg, &hit);
+    let ordered = prt_ifield::gi::trace_photons_ordered(&s, &lights, &cfg, &hit, Some(&key));
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| prt_ifield::gi::trace_photons_ordered(&s, &lights, &cfg, &hit, Some(&key)));
+    assert!(plain.1.deposited.x > 0.0);
+    assert_eq!(plain, ordered);
+    assert_eq!(plain, one);
+}
