@@ -10,6 +10,7 @@
 //! | ZH lobe fitting (eqs. 4.2, 4.7) | [`lobes`] | [`lobes::fit_lobes`], [`lobes::LobeRtt`], [`lobes::fit_zh_fixed_axes`] |
 //! | per-pixel shading (eqs. 4.3–4.6) | [`shade`] | [`shade::shade_lobes`], [`shade::shade_rtt_rotated`], [`shade::shade_normal_mapped`] |
 //! | the frame: per-vertex SHEXP `g`, `f = g ⋆ L` (eq. 4.4), per-pixel deformed frames, BTF-direct reference | [`frame`] | [`frame::shexp_visibility`], [`frame::shadowed_lighting`], [`frame::shade_pixel`], [`frame::reference_pixel`], [`frame::raytraced_visibility`] |
+//! | the fast CPU frame: per-vertex pass on SIMD lanes in receiver order, a rasteriser with reused buffers, eq. 4.5 on 8-pixel SIMD packets (bit for bit the general path) | [`render`] | [`render::vertex_lighting`], [`render::rasterize`], [`render::shade_lobes_into`], [`render::shade_into`] |
 //! | deforming receivers: 51×51 waving cloth, skinned meshes with cylindrical tiled UVs | [`scenes`] | [`scenes::BiscaleScene`], [`scenes::cloth_mesh`], [`scenes::cylindrical_uvs`] |
 //!
 //! # Choices where the reconstruction (design/methods/biscale.md) marks inference
@@ -37,9 +38,10 @@
 //! # What this crate does not do
 //!
 //! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
-//! path (drafts in `wip/`, never built), no interreflection inside the height field, no
-//! rasteriser (callers rasterise and call [`frame::shade_pixel`] per covered pixel; the
-//! `prt biscale` command of `prt-cli` drives whole frames, error and timing tables).
+//! path (drafts in `wip/`, never built), no interreflection inside the height field. The
+//! rasteriser of [`render`] serves the frame loop only (one sample per pixel, no culling,
+//! `prt_render::rasterize`'s arithmetic); the `prt biscale` command of `prt-cli` drives whole
+//! frames, error and timing tables.
 //!
 //! Tangent frames may be mirrored (det −1, tangent `w < 0`, as on the cloth): the lobe and
 //! normal-map paths rotate local vectors by the frame as it is; the full-RTT path rotates by
@@ -48,6 +50,7 @@
 pub mod btf;
 pub mod frame;
 pub mod lobes;
+pub mod render;
 pub mod rtt;
 pub mod scenes;
 pub mod shade;
