@@ -2,9 +2,12 @@
 //! obvhs and Embree backends of `prt-accel`, on the same rays, in one process, with the
 //! mismatch rate against obvhs; bake time and memory per resolution.
 //!
-//! Ray sets: `box` (uniform origins inside the scene box, uniform directions) and `surface`
-//! (cosine-distributed rays leaving area-sampled surface points, the GI's gather and photon
-//! rays). Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
+//! Ray sets: `box` (uniform origins inside the scene box, uniform directions), `surface`
+//! (cosine-distributed rays leaving area-sampled surface points, like the GI's gather
+//! rays) and, for a scene with lights, `photon` (the rays of the GI's photon tracing,
+//! 20 000 photons, recorded from a ray-cast run). The last column is the share of refined
+//! queries answered by the field's exact fallback (no corner candidate hit although one was
+//! in range). Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
 //! shared edge may name either triangle).
 
 use std::time::Instant;
@@ -155,7 +158,12 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         );
         fields.push((res, f));
     }
-    for (name, rays) in [("box", &box_rays), ("surface", &surface_rays)] {
+    let photon_rays = photon_rays(&a.scene, &obvhs)?;
+    let mut sets = vec![("box", &box_rays), ("surface", &surface_rays)];
+    if !photon_rays.is_empty() {
+        sets.push(("photon", &photon_rays));
+    }
+    for (name, rays) in sets {
         println!(
             "\nray set {name} ({} rays): first hit, Mrays/s (median of {})",
             rays.len(),
@@ -164,7 +172,7 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         let mut truth = vec![None; rays.len()];
         let t_obvhs = time(a.repeats, || obvhs.intersect_batch(rays, &mut truth));
         let mrays = |t: f64| rays.len() as f64 / t / 1e6;
-        println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs %");
+        println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | exact fallback %");
         let t_embree = embree.as_ref().map(|e| {
             let mut out = vec![None; rays.len()];
             let t = time(a.repeats, || e.intersect_batch(rays, &mut out));
@@ -175,13 +183,13 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             (t, mm)
         });
         println!(
-            "obvhs | {:.2} | 1.00 | {} | 0",
+            "obvhs | {:.2} | 1.00 | {} | 0 | -",
             mrays(t_obvhs),
             ratio(t_embree.map(|e| e.0), t_obvhs)
         );
         if let Some((t, mm)) = t_embree {
             println!(
-                "embree | {:.2} | {:.2} | 1.00 | {:.3}",
+                "embree | {:.2} | {:.2} | 1.00 | {:.3} | -",
                 mrays(t),
                 t_obvhs / t,
                 100.0 * mm
@@ -194,8 +202,17 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                     f.first_hit_batch(rays, f32::INFINITY, refine, &mut out)
                 });
                 let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
+                let fallback = if refine == Refine::Corners {
+                    let n = rays
+                        .iter()
+                        .filter(|r| f.falls_back(r, f32::INFINITY))
+                        .count();
+                    format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
+                } else {
+                    "-".into()
+                };
                 println!(
-                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3}",
+                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
                     refine.name(),
                     mrays(t),
                     t_obvhs / t,
@@ -279,6 +296,47 @@ fn bench_dynamic(a: &Args, rays: &[Ray]) -> anyhow::Result<()> {
         100.0 * mismatch(&got, &truth)
     );
     Ok(())
+}
+
+/// The photon rays of the GI on `scene` (20 000 photons, traced by `bvh`, which must hold
+/// the scene's triangles in order): the GI's own first-hit workload. Empty without lights.
+fn photon_rays(scene: &str, bvh: &Bvh) -> anyhow::Result<Vec<Ray>> {
+    let (s, _) = super::ifield::load_scene(scene)?;
+    let gs = prt_ifield::gi::GiScene::from_animated(&s);
+    let lights = gs.lights();
+    if lights.is_empty() {
+        return Ok(Vec::new());
+    }
+    let cfg = prt_ifield::gi::GiConfig {
+        photons: 20_000,
+        ..Default::default()
+    };
+    let rec = std::sync::Mutex::new(Vec::new());
+    let _ = prt_ifield::gi::trace_photons(&gs, &lights, &cfg, &|r: &Ray| {
+        rec.lock().map(|mut v| v.push(*r)).ok();
+        bvh.intersect(r, f32::INFINITY).map(|h| (h.prim_idx, h.t))
+    });
+    let mut rays = rec.into_inner().unwrap_or_default();
+    // Recorded in thread order: a fixed order (sorted), then shuffled by a fixed seed so
+    // that neither method gets a coherent order.
+    rays.sort_by(|a, b| {
+        a.origin
+            .to_array()
+            .partial_cmp(&b.origin.to_array())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(
+                a.dir
+                    .to_array()
+                    .partial_cmp(&b.dir.to_array())
+                    .unwrap_or(std::cmp::Ordering::Equal),
+            )
+    });
+    let mut rng = Rng::for_item(0x5eed, 0);
+    for i in (1..rays.len()).rev() {
+        let j = ((rng.uniform_f64() * (i + 1) as f64) as usize).min(i);
+        rays.swap(i, j);
+    }
+    Ok(rays)
 }
 
 fn ratio(baseline: Option<f64>, t: f64) -> String {
