@@ -3,7 +3,10 @@
 //! normal map = eq. 4.6) on the 51×51 cloth and on a skinned mesh (the armadillo from
 //! `PRT_SHARED_DATA` by default), beside the dissertation's figures (2006 hardware) and this
 //! project's targets. Medians of whole frames: pose + tangents, per-vertex SHEXP `g` and
-//! `f = g ⋆ L`, rasterisation and per-pixel shading (the PNG encoding is not timed).
+//! `f = g ⋆ L`, rasterisation and per-pixel shading (the PNG encoding is not timed). Each
+//! scene also times the RTT-lobes path by the general-purpose reference path it replaced
+//! (`prt_render` rasteriser and shading hook, scalar `shade_pixel`, scalar per-vertex
+//! kernels in mesh order), interleaved with the rest, and checks both give the same bits.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -58,41 +61,79 @@ fn default_material(n_lobes: usize) -> Material {
         .material
 }
 
-/// Median stage times and whole-frame milliseconds of each path in `paths`, frames
-/// interleaved across the paths (frame k of every path before frame k + 1), so that load from
-/// other processes falls on all paths alike; path `i` runs `frames[i]` frames.
+/// One timed row: a shading path, by the fast frame path or by the general-purpose
+/// reference path (`Pipeline::light_frame_with(t, true)` + `Pipeline::render_reference`).
+#[derive(Clone, Copy)]
+struct Row {
+    path: ShadePath,
+    reference: bool,
+}
+
+/// One frame of `row` at time `t`.
+fn frame(
+    pipe: &Pipeline,
+    row: Row,
+    t: f32,
+    camera: &prt_scene::Camera,
+    w: u32,
+    h: u32,
+) -> (StageMs, prt_scene::RgbImage, Vec<f32>) {
+    let mut f = pipe.light_frame_with(t, row.reference);
+    let img = if row.reference {
+        pipe.render_reference(&mut f, row.path, camera, w, h)
+    } else {
+        pipe.render(&mut f, row.path, camera, w, h)
+    };
+    (f.ms, img, f.lighting.f)
+}
+
+/// Median stage times and whole-frame milliseconds of each row, frames interleaved across
+/// the rows (frame k of every row before frame k + 1), so that load from other processes
+/// falls on all rows alike; row `i` runs `frames[i]` frames. Also whether each reference
+/// row's first frame (image and per-vertex lighting) equals the fast row's of its path bit
+/// for bit.
 fn measure(
     pipe: &Pipeline,
-    paths: &[ShadePath],
+    rows: &[Row],
     frames: &[usize],
     w: u32,
     h: u32,
-) -> Vec<(StageMs, f64)> {
+) -> (Vec<(StageMs, f64)>, Vec<bool>) {
     let period = pipe.scene.period();
     let first = pipe.light_frame(0.0);
     let camera = pipe.camera(&first, w, h);
-    let mut warm = first;
-    for &path in paths {
-        pipe.render(&mut warm, path, &camera, w, h);
-    }
+    let warm: Vec<_> = rows
+        .iter()
+        .map(|&r| frame(pipe, r, 0.0, &camera, w, h))
+        .collect();
+    let same = rows
+        .iter()
+        .zip(&warm)
+        .filter(|(r, _)| r.reference)
+        .map(|(r, (_, img, f))| {
+            rows.iter().zip(&warm).any(|(q, (_, qi, qf))| {
+                !q.reference && q.path == r.path && qi.texels == img.texels && qf == f
+            })
+        })
+        .collect();
     let n = frames.iter().copied().max().unwrap_or(0);
-    let mut all = vec![Vec::new(); paths.len()];
-    let mut wall = vec![Vec::new(); paths.len()];
+    let mut all = vec![Vec::new(); rows.len()];
+    let mut wall = vec![Vec::new(); rows.len()];
     for k in 0..n {
-        for (i, &path) in paths.iter().enumerate() {
+        for (i, &row) in rows.iter().enumerate() {
             if k >= frames[i] {
                 continue;
             }
             let t0 = Instant::now();
             let t = period * k as f32 / frames[i] as f32;
-            let mut f = pipe.light_frame(t);
-            let img = pipe.render(&mut f, path, &camera, w, h);
+            let (ms, img, _) = frame(pipe, row, t, &camera, w, h);
             std::hint::black_box(&img);
             wall[i].push(t0.elapsed().as_secs_f64() * 1e3);
-            all[i].push(f.ms);
+            all[i].push(ms);
         }
     }
-    all.iter()
+    let rows = all
+        .iter()
         .zip(wall)
         .map(|(all, wall)| {
             let med = |g: fn(&StageMs) -> f64| median(all.iter().map(g).collect());
@@ -106,7 +147,8 @@ fn measure(
                 median(wall),
             )
         })
-        .collect()
+        .collect();
+    (rows, same)
 }
 
 /// The dissertation's frame rates (640×480, 3.2 GHz CPU + GeForce 7800 GTX, 2006) and our
@@ -169,23 +211,47 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .with_context(|| format!("building the {kind} scene"))?;
         let n_vertices = scene.n_vertices();
         let pipe = Pipeline::new(scene, vec![material.clone()], env.clone(), &env_path)?;
-        let counts: Vec<usize> = ShadePath::ALL
+        let mut rows: Vec<Row> = ShadePath::ALL
             .iter()
-            .map(|&p| {
-                if p == ShadePath::RttRotation {
+            .map(|&path| Row {
+                path,
+                reference: false,
+            })
+            .collect();
+        rows.push(Row {
+            path: ShadePath::Lobes,
+            reference: true,
+        });
+        let counts: Vec<usize> = rows
+            .iter()
+            .map(|r| {
+                if r.path == ShadePath::RttRotation {
                     (args.frames / 3).max(2)
                 } else {
                     args.frames
                 }
             })
             .collect();
-        let results = measure(&pipe, &ShadePath::ALL, &counts, args.width, args.height);
-        for (path, (ms, wall)) in ShadePath::ALL.into_iter().zip(results) {
+        let (results, same) = measure(&pipe, &rows, &counts, args.width, args.height);
+        let fast_lobes = 1e3 / results[0].1.max(1e-9);
+        for (row, (ms, wall)) in rows.iter().zip(results) {
             let fps = 1e3 / wall.max(1e-9);
-            let (paper, target) = published(kind, path);
+            let (paper, target) = if row.reference {
+                ("—", None)
+            } else {
+                published(kind, row.path)
+            };
+            let name = if row.reference {
+                format!(
+                    "{} (reference path: prt_render + scalar; fast path {:.2}x)",
+                    row.path.name(),
+                    fast_lobes / fps
+                )
+            } else {
+                row.path.name().to_string()
+            };
             println!(
-                "| {label} | {n_vertices} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {wall:.2} | {fps:.1} | {paper} | {} | {} |",
-                path.name(),
+                "| {label} | {n_vertices} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {wall:.2} | {fps:.1} | {paper} | {} | {} |",
                 ms.pose,
                 ms.vertex,
                 ms.raster,
@@ -194,6 +260,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 target.map_or("—".into(), |t| format!("{:.2}", fps / t)),
             );
         }
+        println!(
+            "{label}: fast path and reference path give the same bits (image and per-vertex f of frame 0): {}",
+            if same.iter().all(|&s| s) { "yes" } else { "NO" }
+        );
     }
     Ok(())
 }

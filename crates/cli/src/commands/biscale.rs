@@ -431,6 +431,10 @@ pub struct Pipeline {
     pub shexp: Shexp,
     /// The environment seen behind the object, per camera and size (computed once).
     background: std::sync::Mutex<Option<CachedBackground>>,
+    /// The order receivers are lit in ([`prt_shexp::receiver_order`] of the rest pose).
+    order: Vec<u32>,
+    /// The fast rasteriser's buffers, reused from frame to frame.
+    raster: std::sync::Mutex<prt_biscale::render::RasterTarget>,
 }
 
 /// One posed, lit frame.
@@ -485,6 +489,7 @@ impl Pipeline {
                 ((x * k as f32) as usize).min(k - 1) as u8
             })
             .collect();
+        let order = prt_shexp::receiver_order(&rest.positions, &rest.normals);
         Ok(Pipeline {
             scene,
             materials,
@@ -493,11 +498,20 @@ impl Pipeline {
             light,
             shexp: Shexp::new(nb),
             background: std::sync::Mutex::new(None),
+            order,
+            raster: std::sync::Mutex::new(Default::default()),
         })
     }
 
     /// Poses the scene at `t` and computes the per-vertex lighting (SHEXP).
     pub fn light_frame(&self, t: f32) -> LitFrame {
+        self.light_frame_with(t, false)
+    }
+
+    /// [`Pipeline::light_frame`]; with `reference`, the lighting by the general-purpose
+    /// kernels (`shexp_visibility` + `shadowed_lighting`, receivers in mesh order) instead
+    /// of `prt_biscale::render::vertex_lighting` (the same bits, faster).
+    pub fn light_frame_with(&self, t: f32, reference: bool) -> LitFrame {
         let t0 = Instant::now();
         let posed = self.scene.pose(t);
         let mut mesh = posed.receiver.clone();
@@ -521,14 +535,21 @@ impl Pipeline {
         }
         let pose = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
-        let g = shexp_visibility(
-            &self.shexp,
-            EXP_METHOD,
-            &posed.receiver.positions,
-            &posed.receiver.normals,
-            &posed.spheres,
-        );
-        let lighting = shadowed_lighting(&self.shexp.tensor, &self.light, &g);
+        let (p, n) = (&posed.receiver.positions, &posed.receiver.normals);
+        let lighting = if reference {
+            let g = shexp_visibility(&self.shexp, EXP_METHOD, p, n, &posed.spheres);
+            shadowed_lighting(&self.shexp.tensor, &self.light, &g)
+        } else {
+            prt_biscale::render::vertex_lighting(
+                &self.shexp,
+                EXP_METHOD,
+                &self.light,
+                p,
+                n,
+                &posed.spheres,
+                Some(&self.order),
+            )
+        };
         let vertex = t1.elapsed().as_secs_f64() * 1e3;
         LitFrame {
             posed,
@@ -592,8 +613,92 @@ impl Pipeline {
         })
     }
 
-    /// Rasterises and shades `frame` by `path` at `width × height` (linear radiance).
+    /// The environment behind the object for `camera` at `width × height` (looked up once
+    /// per camera: it does not move).
+    fn background(&self, camera: &Camera, width: u32, height: u32) -> Vec<[f32; 3]> {
+        let mut cache = self.background.lock().unwrap_or_else(|e| e.into_inner());
+        if !matches!(&*cache, Some((c, w, h, _)) if *c == *camera && *w == width && *h == height) {
+            let rig = prt_render::CameraRig::new(camera, width, height);
+            let bg = (0..width * height)
+                .into_par_iter()
+                .map(|k| {
+                    let p = glam::Vec2::new((k % width) as f32 + 0.5, (k / width) as f32 + 0.5);
+                    prt_envmap::sample_bilinear(&self.env, rig.ray_dir(p))
+                })
+                .collect();
+            *cache = Some((*camera, width, height, bg));
+        }
+        cache
+            .as_ref()
+            .map(|(_, _, _, bg)| bg.clone())
+            .unwrap_or_default()
+    }
+
+    /// Rasterises and shades `frame` by `path` at `width × height` (linear radiance): the
+    /// fast path of `prt_biscale::render` (its rasteriser; eq. 4.5 on SIMD packets when the
+    /// materials share a lobe count), the same bits as [`Pipeline::render_reference`].
     pub fn render(
+        &self,
+        frame: &mut LitFrame,
+        path: ShadePath,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+    ) -> RgbImage {
+        let t0 = Instant::now();
+        let mut target = self.raster.lock().unwrap_or_else(|e| e.into_inner());
+        prt_biscale::render::rasterize(&frame.mesh, camera, width, height, &mut target);
+        frame.ms.raster = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let mut texels = self.background(camera, width, height);
+        let (l, eye) = (&frame.lighting, camera.eye);
+        let rec = &frame.posed.receiver;
+        let n_rec = rec.triangles.len();
+        let (colors, nv) = (&frame.sphere_colors, rec.positions.len());
+        let mesh = &frame.mesh;
+        let sphere = |tri: usize, bary: [f32; 3]| {
+            let mut c = [0.0f32; 3];
+            for (v, w) in mesh.triangles[tri].iter().zip(bary) {
+                let col = colors[*v as usize - nv];
+                for k in 0..3 {
+                    c[k] += w * col[k];
+                }
+            }
+            c
+        };
+        let n_lobes = self.materials[0].lobes.n_lobes;
+        if path == ShadePath::Lobes && self.materials.iter().all(|m| m.lobes.n_lobes == n_lobes) {
+            prt_biscale::render::shade_lobes_into(
+                &target,
+                &mut texels,
+                &|tri| self.material_of(tri),
+                rec,
+                l,
+                eye,
+                n_rec,
+                &sphere,
+            );
+        } else {
+            prt_biscale::render::shade_into(&target, &mut texels, &|tri, bary| {
+                if tri < n_rec {
+                    shade_pixel(self.material_of(tri), path, rec, l, tri, bary, eye)
+                } else {
+                    sphere(tri, bary)
+                }
+            });
+        }
+        frame.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
+        RgbImage {
+            width,
+            height,
+            texels,
+        }
+    }
+
+    /// [`Pipeline::render`] by the general-purpose path (`prt_render::rasterize` and
+    /// `prt_render::shade` calling `shade_pixel` per pixel): the reference `prt bench
+    /// biscale` times and checks the fast path against.
+    pub fn render_reference(
         &self,
         frame: &mut LitFrame,
         path: ShadePath,
@@ -616,24 +721,10 @@ impl Pipeline {
         let mut image = self.shade_gbuffer(frame, &gbuffer, &config, false, &|tri, bary| {
             shade_pixel(self.material_of(tri), path, rec, l, tri, bary, eye)
         });
-        // The environment behind: looked up once per camera (it does not move).
-        let mut cache = self.background.lock().unwrap_or_else(|e| e.into_inner());
-        if !matches!(&*cache, Some((c, w, h, _)) if *c == *camera && *w == width && *h == height) {
-            let rig = prt_render::CameraRig::new(camera, width, height);
-            let bg = (0..width * height)
-                .into_par_iter()
-                .map(|k| {
-                    let p = glam::Vec2::new((k % width) as f32 + 0.5, (k / width) as f32 + 0.5);
-                    prt_envmap::sample_bilinear(&self.env, rig.ray_dir(p))
-                })
-                .collect();
-            *cache = Some((*camera, width, height, bg));
-        }
-        if let Some((_, _, _, bg)) = &*cache {
-            for ((px, s), b) in image.texels.iter_mut().zip(&gbuffer.samples).zip(bg) {
-                if s.is_none() {
-                    *px = *b;
-                }
+        let bg = self.background(camera, width, height);
+        for ((px, s), b) in image.texels.iter_mut().zip(&gbuffer.samples).zip(&bg) {
+            if s.is_none() {
+                *px = *b;
             }
         }
         frame.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
