@@ -6,6 +6,7 @@
 
 use glam::{Mat4, Vec3};
 
+use crate::device::{storage_entry, uniform_entry};
 use crate::layout::GBufferParams;
 use crate::{GpuContext, GpuError};
 
@@ -14,6 +15,31 @@ pub const GBUFFER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float
 
 /// Largest G-buffer edge in pixels (8192: a 4K frame and more).
 pub const MAX_EDGE: u32 = 8192;
+
+/// A right-handed view from `eye` towards `center` (+Y up) times a perspective projection
+/// with wgpu's depth range 0..1 (near 0.1, far 50): the `view_proj` of [`GBuffer::render`]
+/// for tests and benchmarks that place a camera by hand.
+pub fn look_at_perspective(eye: Vec3, center: Vec3, vfov_deg: f32, aspect: f32) -> Mat4 {
+    let f = (center - eye).normalize();
+    let s = f.cross(Vec3::Y).normalize();
+    let u = s.cross(f);
+    let view = Mat4::from_cols(
+        glam::Vec4::new(s.x, u.x, -f.x, 0.0),
+        glam::Vec4::new(s.y, u.y, -f.y, 0.0),
+        glam::Vec4::new(s.z, u.z, -f.z, 0.0),
+        glam::Vec4::new(-s.dot(eye), -u.dot(eye), f.dot(eye), 1.0),
+    );
+    let (near, far) = (0.1f32, 50.0f32);
+    let h = 1.0 / (0.5 * vfov_deg.to_radians()).tan();
+    let r = far / (near - far);
+    let proj = Mat4::from_cols(
+        glam::Vec4::new(h / aspect, 0.0, 0.0, 0.0),
+        glam::Vec4::new(0.0, h, 0.0, 0.0),
+        glam::Vec4::new(0.0, 0.0, r, -1.0),
+        glam::Vec4::new(0.0, 0.0, r * near, 0.0),
+    );
+    proj * view
+}
 
 /// One G-buffer target read back: RGBA per pixel, row-major from the top.
 pub type PixelTarget = Vec<[f32; 4]>;
@@ -149,14 +175,8 @@ impl GBuffer {
             mapped_at_creation: false,
         });
         let uniform = wgpu::BindGroupLayoutEntry {
-            binding: 0,
             visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
+            ..uniform_entry(0)
         };
         let render_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gbuffer render"),
@@ -174,21 +194,7 @@ impl GBuffer {
         };
         let gather_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gbuffer gather"),
-            entries: &[
-                uniform,
-                texture(1),
-                texture(2),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: false },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-            ],
+            entries: &[uniform, texture(1), texture(2), storage_entry(3, false)],
         });
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {

@@ -15,6 +15,7 @@ use glam::Mat3;
 use prt_sh::{ShLight, n_coeffs};
 use prt_transfer::TransferBake;
 
+use crate::device::{storage_entry, uniform_entry};
 use crate::layout::TransferParams;
 use crate::{GpuContext, GpuError};
 
@@ -63,23 +64,13 @@ impl GpuTransfer {
         }
         let n_vertices = bake.vectors.len() / nc;
         let device = &gpu.device;
-        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("transfer"),
             entries: &[
-                entry(0, wgpu::BufferBindingType::Uniform),
-                entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
-                entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
-                entry(3, wgpu::BufferBindingType::Storage { read_only: false }),
+                uniform_entry(0),
+                storage_entry(1, true),
+                storage_entry(2, true),
+                storage_entry(3, false),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

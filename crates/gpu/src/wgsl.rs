@@ -22,16 +22,17 @@ pub const PREP_WGSL: &str = include_str!("shaders/prep.wgsl");
 pub const GLOSSY_WGSL: &str = include_str!("shaders/glossy.wgsl");
 
 /// The glossy module for `n_bands` (2 to 8): `NB`, `NC`, the shared structs,
-/// `cube_face_st` (from [`SHEXP_WGSL`]) and [`GLOSSY_WGSL`].
+/// `cube_face_st` and `cube_taps` (from [`SHEXP_WGSL`]) and [`GLOSSY_WGSL`].
 ///
 /// # Panics
 /// If `n_bands` is outside 2..=8.
 pub fn glossy_source(n_bands: usize) -> String {
     assert!((2..=MAX_BANDS).contains(&n_bands), "2 to 8 bands");
     format!(
-        "const NB: u32 = {n_bands}u;\nconst NC: u32 = {}u;\n\n{TYPES_WGSL}\n{}\n{GLOSSY_WGSL}",
+        "const NB: u32 = {n_bands}u;\nconst NC: u32 = {}u;\n\n{TYPES_WGSL}\n{}\n{}\n{GLOSSY_WGSL}",
         n_coeffs(n_bands),
-        extract_function(SHEXP_WGSL, "cube_face_st").expect("cube_face_st in shexp.wgsl")
+        extract_function(SHEXP_WGSL, "cube_face_st").expect("cube_face_st in shexp.wgsl"),
+        extract_function(SHEXP_WGSL, "cube_taps").expect("cube_taps in shexp.wgsl")
     )
 }
 
@@ -49,8 +50,8 @@ pub fn prep_source() -> String {
     format!("{TYPES_WGSL}\n{PREP_WGSL}")
 }
 
-/// The text of function `name` in `source`: from its `fn name(` line (and the comment
-/// lines just above it) to the first line that is exactly `}`.
+/// The text of function `name` in `source`: from its `fn name(` line to the first line
+/// that is exactly `}` (the comment lines above it stay behind).
 pub fn extract_function<'a>(source: &'a str, name: &str) -> Option<&'a str> {
     let start = source.find(&format!("fn {name}("))?;
     let end = start + source[start..].find("\n}\n")? + 3;

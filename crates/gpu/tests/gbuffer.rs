@@ -17,30 +17,6 @@ const TOL_RADIANCE: f64 = 1e-3;
 /// 1e-3 of the mean (measured 1.6e-3 on lavapipe at 96×64).
 const TOL_WORST: f64 = 5e-3;
 
-/// Right-handed view (looking from `eye` at `center`) and perspective projection with
-/// wgpu's depth range 0..1.
-fn view_proj(eye: Vec3, center: Vec3, vfov_deg: f32, aspect: f32) -> glam::Mat4 {
-    let f = (center - eye).normalize();
-    let s = f.cross(Vec3::Y).normalize();
-    let u = s.cross(f);
-    let view = glam::Mat4::from_cols(
-        glam::Vec4::new(s.x, u.x, -f.x, 0.0),
-        glam::Vec4::new(s.y, u.y, -f.y, 0.0),
-        glam::Vec4::new(s.z, u.z, -f.z, 0.0),
-        glam::Vec4::new(-s.dot(eye), -u.dot(eye), f.dot(eye), 1.0),
-    );
-    let (near, far) = (0.1f32, 50.0f32);
-    let h = 1.0 / (0.5 * vfov_deg.to_radians()).tan();
-    let r = far / (near - far);
-    let proj = glam::Mat4::from_cols(
-        glam::Vec4::new(h / aspect, 0.0, 0.0, 0.0),
-        glam::Vec4::new(0.0, h, 0.0, 0.0),
-        glam::Vec4::new(0.0, 0.0, r, -1.0),
-        glam::Vec4::new(0.0, 0.0, r * near, 0.0),
-    );
-    proj * view
-}
-
 #[test]
 fn per_pixel_frames_match_the_cpu_on_the_same_pixels() {
     let Some(gpu) = context_or_skip("per_pixel_frames_match_the_cpu_on_the_same_pixels") else {
@@ -59,7 +35,7 @@ fn per_pixel_frames_match_the_cpu_on_the_same_pixels() {
     ];
     let mesh = GBufferMesh::new(&gpu, &quad, &[Vec3::Y; 4], &[[0, 1, 2], [0, 2, 3]]).expect("mesh");
     let (w, h) = (96u32, 64u32);
-    let vp = view_proj(
+    let vp = prt_gpu::gbuffer::look_at_perspective(
         Vec3::new(0.0, 3.0, 4.0),
         Vec3::ZERO,
         50.0,

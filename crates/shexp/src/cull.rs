@@ -37,8 +37,10 @@
 //! cosine on it (small for caps near the horizon). [`cap_weight`] computes `w`. A
 //! blocker is dropped when `w < min_weight`, so the error of one receiver is at most
 //! `L_max · Σ_dropped w_i < L_max · (dropped count) · min_weight` — a bound on the true
-//! (binary) visibility; the SH shading inherits it up to truncation, and the tests and
-//! `prt bench shexp` measure the real change. `w` is evaluated on the *unshrunk*
+//! (binary) visibility; the SH shading inherits it up to truncation and exponentiation
+//! error, and the tests and `prt bench shexp` measure the real change. HYB stayed inside
+//! the bound on the bunny scene; OL, whose table fit is not linear in the summed log,
+//! exceeded it there by 1.17–1.28× (2°: 1.32e-2 against 1.13e-2; 5°: 0.133 against 0.104). `w` is evaluated on the *unshrunk*
 //! sphere, whose cap contains the shrunk and faded one ([`effective_sphere`] keeps the
 //! sphere inside the original), so the test is conservative. With
 //! `min_weight = sin²(α₀)` ([`DistanceCull::from_angle`]) a blocker at the zenith is

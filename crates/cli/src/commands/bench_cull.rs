@@ -38,7 +38,7 @@ pub fn report(
     }
     println!(
         "\nDistance culling (prt_shexp::cull): a blocker is skipped when w = min(sin²α, 2(1−cos α)·max cos⁺ over its cap) \
-         < sin²α₀, which bounds the diffuse radiance change of a receiver by L_max·Σ_dropped w (L_max = {l_max:.3}); \
+         < sin²α₀, which bounds the binary visibility's diffuse radiance change of a receiver by L_max·Σ_dropped w (L_max = {l_max:.3}; the SH methods add their own error: OL can exceed it); \
          timed side by side with the unculled frame, interleaved, median of {frames} frames"
     );
     println!(

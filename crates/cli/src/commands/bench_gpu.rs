@@ -365,30 +365,6 @@ fn bench_row(
     Ok(())
 }
 
-/// Right-handed view (looking from `eye` at `center`) and perspective projection with
-/// wgpu's depth range 0..1.
-fn view_proj(eye: Vec3, center: Vec3, vfov_deg: f32, aspect: f32) -> glam::Mat4 {
-    let f = (center - eye).normalize();
-    let s = f.cross(Vec3::Y).normalize();
-    let u = s.cross(f);
-    let view = glam::Mat4::from_cols(
-        glam::Vec4::new(s.x, u.x, -f.x, 0.0),
-        glam::Vec4::new(s.y, u.y, -f.y, 0.0),
-        glam::Vec4::new(s.z, u.z, -f.z, 0.0),
-        glam::Vec4::new(-s.dot(eye), -u.dot(eye), f.dot(eye), 1.0),
-    );
-    let (near, far) = (0.1f32, 50.0f32);
-    let h = 1.0 / (0.5 * vfov_deg.to_radians()).tan();
-    let r = far / (near - far);
-    let proj = glam::Mat4::from_cols(
-        glam::Vec4::new(h / aspect, 0.0, 0.0, 0.0),
-        glam::Vec4::new(0.0, h, 0.0, 0.0),
-        glam::Vec4::new(0.0, 0.0, r, -1.0),
-        glam::Vec4::new(0.0, 0.0, r * near, 0.0),
-    );
-    proj * view
-}
-
 /// The per-pixel row: the grid's ground as a G-buffer of `width × 9/16 width` pixels seen
 /// from above and in front, every pixel a receiver (background pixels included, culled at
 /// the first test), HYB, beside the CPU on the covered pixels read back once.
@@ -408,7 +384,7 @@ fn per_pixel_row(
         Vec3::new(-2.0, 0.0, 2.0),
     ];
     let mesh = prt_gpu::GBufferMesh::new(gpu, &quad, &[Vec3::Y; 4], &[[0, 1, 2], [0, 2, 3]])?;
-    let vp = view_proj(
+    let vp = prt_gpu::gbuffer::look_at_perspective(
         Vec3::new(0.0, 2.2, 3.0),
         Vec3::new(0.0, 0.0, -0.3),
         55.0,

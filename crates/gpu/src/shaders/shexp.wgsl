@@ -387,15 +387,11 @@ fn cube_face_st(d: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(f32(face), s, t);
 }
 
-@compute @workgroup_size(64)
-fn shade_diffuse(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let r = gid.x;
-    if (r >= params.n_receivers) {
-        return;
-    }
-    let fst = cube_face_st(receivers[r].normal);
+// prt_scene::ShCubeTable::taps: the four bilinear taps of a cube map with `fs`-texel
+// faces (texel centres at (i + 0.5) / fs, clamped at face edges) in direction `d`.
+fn cube_taps(d: vec3<f32>, fs: u32) -> CubeTaps {
+    let fst = cube_face_st(d);
     let face = u32(fst.x);
-    let fs = params.lh_face;
     let x = clamp(fst.y * f32(fs) - 0.5, 0.0, f32(fs - 1u));
     let y = clamp(fst.z * f32(fs) - 0.5, 0.0, f32(fs - 1u));
     let i0 = u32(x);
@@ -404,15 +400,30 @@ fn shade_diffuse(@builtin(global_invocation_id) gid: vec3<u32>) {
     let j1 = min(j0 + 1u, fs - 1u);
     let fx = x - f32(i0);
     let fy = y - f32(j0);
-    let wa = (1.0 - fx) * (1.0 - fy);
-    let wb = fx * (1.0 - fy);
-    let wc = (1.0 - fx) * fy;
-    let wd = fx * fy;
+    let row0 = (face * fs + j0) * fs;
+    let row1 = (face * fs + j1) * fs;
+    return CubeTaps(
+        vec4<u32>(row0 + i0, row0 + i1, row1 + i0, row1 + i1),
+        vec4<f32>((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy),
+    );
+}
+
+@compute @workgroup_size(64)
+fn shade_diffuse(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= params.n_receivers) {
+        return;
+    }
+    let taps = cube_taps(receivers[r].normal, params.lh_face);
+    let wa = taps.weight.x;
+    let wb = taps.weight.y;
+    let wc = taps.weight.z;
+    let wd = taps.weight.w;
     let stride = 3u * NC;
-    let ta = params.lh_offset + ((face * fs + j0) * fs + i0) * stride;
-    let tb = params.lh_offset + ((face * fs + j0) * fs + i1) * stride;
-    let tc = params.lh_offset + ((face * fs + j1) * fs + i0) * stride;
-    let td = params.lh_offset + ((face * fs + j1) * fs + i1) * stride;
+    let ta = params.lh_offset + taps.texel.x * stride;
+    let tb = params.lh_offset + taps.texel.y * stride;
+    let tc = params.lh_offset + taps.texel.z * stride;
+    let td = params.lh_offset + taps.texel.w * stride;
     var rgb = vec3<f32>(0.0, 0.0, 0.0);
     for (var c = 0u; c < 3u; c++) {
         var sum = 0.0;

@@ -64,3 +64,10 @@ struct SphereTransform {
     translation: vec4<f32>,
 }
 
+
+// Shader-internal (no host twin): the bilinear taps of a cube map (`cube_taps`), texel
+// indices face-major then row-major, and their weights.
+struct CubeTaps {
+    texel: vec4<u32>,
+    weight: vec4<f32>,
+}
