@@ -1,7 +1,8 @@
 // Bi-scale shading of eq. 4.5 (dissertation §4.2.3) per pixel: the ZH lobes of the RTT
-// texel, rotated by the deformed tangent frame, dotted with the interpolated per-vertex
+// cell, rotated by the deformed tangent frame, dotted with the interpolated per-vertex
 // shadowed lighting f = g ⋆ L. The WGSL twin of prt_biscale::frame::shade_pixel with
-// ShadePath::Lobes (same interpolation, frame, texel wrap and view bin rules).
+// ShadePath::Lobes (same interpolation, frame, texel wrap and view bin rules; the lobe
+// axes are rotated by the frame as it is, det −1 included).
 // Prepended by crates/gpu/src/biscale.rs: `const NB`, `const NC`, `sh_basis(d)`.
 
 struct BiscaleParams {
@@ -12,7 +13,7 @@ struct BiscaleParams {
     n_theta: u32,
     n_phi: u32,
     n_view: u32,
-    _pad: u32,
+    _pad0: u32,
     eye: vec4<f32>,
 }
 
@@ -25,9 +26,9 @@ struct BiscaleVertex {
 
 struct BiscalePixel {
     tri: u32,
+    b0: f32,
     b1: f32,
     b2: f32,
-    valid: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: BiscaleParams;
@@ -39,17 +40,18 @@ struct BiscalePixel {
 @group(0) @binding(6) var<storage, read> pixels: array<BiscalePixel>;
 @group(0) @binding(7) var<storage, read_write> radiance: array<vec4<f32>>;
 
+// glam's any_orthonormal_vector (Duff et al. 2017).
 fn any_orthonormal(n: vec3<f32>) -> vec3<f32> {
-    // glam's any_orthonormal_vector (Duff et al. 2017).
     let sign = select(-1.0, 1.0, n.z >= 0.0);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;
     return vec3<f32>(b, sign + n.y * n.y * a, -n.y);
 }
 
+// prt_biscale::frame::texel_of, one axis: nearest texel of a wrapped coordinate.
 fn wrap_texel(x: f32, r: u32) -> u32 {
     let f = x - floor(x);
-    return min(u32(f * f32(r)), r - 1u);
+    return min(u32(max(f * f32(r), 0.0)), r - 1u);
 }
 
 @compute @workgroup_size(64)
@@ -59,15 +61,16 @@ fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let px = pixels[i];
-    if (px.valid == 0u) {
+    if (px.tri == 0xffffffffu) {
         radiance[i] = vec4<f32>(0.0);
         return;
     }
-    let b = vec3<f32>(1.0 - px.b1 - px.b2, px.b1, px.b2);
+    let b = vec3<f32>(px.b0, px.b1, px.b2);
     let vi = vec3<u32>(tris[3u * px.tri], tris[3u * px.tri + 1u], tris[3u * px.tri + 2u]);
     let a0 = vertices[vi.x];
     let a1 = vertices[vi.y];
     let a2 = vertices[vi.z];
+    // prt_biscale::frame::surface_point.
     let p = a0.p.xyz * b.x + a1.p.xyz * b.y + a2.p.xyz * b.z;
     var n = a0.n.xyz * b.x + a1.n.xyz * b.y + a2.n.xyz * b.z;
     let nl = length(n);
@@ -88,7 +91,8 @@ fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
     let bt = cross(n, t) * w;
     let uv = a0.uv.xy * b.x + a1.uv.xy * b.y + a2.uv.xy * b.z;
     let texel = wrap_texel(uv.y, params.res_v) * params.res_u + wrap_texel(uv.x, params.res_u);
-    // The view bin (EqualArea) of the local view direction, clamped above the horizon.
+    // prt_biscale::frame::view_bin (EqualArea): the local view direction, clamped just above
+    // the horizon.
     var wo = params.eye.xyz - p;
     let wl = length(wo);
     if (wl > 0.0) {
@@ -100,20 +104,27 @@ fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
     if (l.z < 1e-3) {
         l.z = 1e-3;
     }
-    l = normalize(l);
-    let it = min(u32((1.0 - l.z) * f32(params.n_theta)), params.n_theta - 1u);
+    l = l / length(l);
+    let z = l.z / length(l);
+    let it = min(u32(max((1.0 - z) * f32(params.n_theta), 0.0)), params.n_theta - 1u);
     var phi = atan2(l.y, l.x);
     if (phi < 0.0) {
         phi = phi + 6.2831855;
     }
-    let ip = min(u32(phi / 6.2831855 * f32(params.n_phi)), params.n_phi - 1u);
+    let ip = min(u32(max(phi / 6.2831855 * f32(params.n_phi), 0.0)), params.n_phi - 1u);
     let cell = texel * params.n_view + it * params.n_phi + ip;
-    // Interpolated f, three channels.
-    var f: array<f32, 192>;
-    for (var k = 0u; k < 3u * NC; k = k + 1u) {
-        f[k] = fvals[vi.x * 3u * NC + k] * b.x + fvals[vi.y * 3u * NC + k] * b.y
-            + fvals[vi.z * 3u * NC + k] * b.z;
+    // Interpolated f, the three channels side by side.
+    var f: array<vec3<f32>, NC>;
+    let s0 = vi.x * 3u * NC;
+    let s1 = vi.y * 3u * NC;
+    let s2 = vi.z * 3u * NC;
+    for (var k = 0u; k < NC; k = k + 1u) {
+        for (var c = 0u; c < 3u; c = c + 1u) {
+            let o = c * NC + k;
+            f[k][c] = fvals[s0 + o] * b.x + fvals[s1 + o] * b.y + fvals[s2 + o] * b.z;
+        }
     }
+    // Eq. 4.5: Σ_i Σ_l G_il · (y_l(Q s_i) · f_l), per channel.
     var out = vec3<f32>(0.0);
     for (var j = 0u; j < params.n_lobes; j = j + 1u) {
         let a = axes[cell * params.n_lobes + j].xyz;
@@ -121,7 +132,7 @@ fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
         for (var band = 0u; band < NB; band = band + 1u) {
             var s = vec3<f32>(0.0);
             for (var k = band * band; k < (band + 1u) * (band + 1u); k = k + 1u) {
-                s = s + y[k] * vec3<f32>(f[k], f[NC + k], f[2u * NC + k]);
+                s = s + y[k] * f[k];
             }
             out = out + zh[(cell * params.n_lobes + j) * NB + band].xyz * s;
         }

@@ -1,0 +1,534 @@
+//! Bi-scale shading on the GPU (dissertation §4.2.3, eq. 4.5; Sloan, Liu, Shum and Snyder,
+//! "Bi-scale radiance transfer", SIGGRAPH 2003; Sloan, Luna and Snyder, "Local, deformable
+//! precomputed radiance transfer", SIGGRAPH 2005): per pixel, the ZH lobes of the RTT cell
+//! rotated by the deformed tangent frame and dotted with the interpolated per-vertex shadowed
+//! lighting `f = g ⋆ L`.
+//!
+//! The split: the host rasterises (`prt_biscale::render::rasterize`: one triangle and
+//! perspective-correct barycentrics per pixel, [`GpuPixel`]) and computes `f` per vertex
+//! (`prt_biscale::render::vertex_lighting`); one compute pass (`shaders/biscale.wgsl`) does
+//! the rest of `prt_biscale::frame::shade_pixel` with `ShadePath::Lobes`: the interpolated
+//! position, normal, Gram–Schmidt tangent and handedness (the first vertex's tangent `w`),
+//! the wrapped nearest texel, the equal-area view bin of the local view direction (clamped
+//! above the horizon), the interpolated `f`, and `Σ_i (y(Q s_i) ⊙ G_i) · f` with the lobe
+//! axes rotated by the frame as it is (det −1 included, as the CPU does).
+//!
+//! [`GpuBiscale::new`] uploads the fitted lobes (axes and ZH coefficients per cell) once;
+//! [`GpuBiscale::shade`] uploads one frame's mesh, `f` and pixels, runs the pass in chunks
+//! under the adapter's storage-binding and dispatch limits and reads the radiance back.
+//!
+//! Not here: the UBO-81 view sampling (nearest of 81 directions; only `EqualArea` views),
+//! the full-RTT-rotation and normal-mapped paths, and rasterisation on the GPU.
+
+use glam::{Vec2, Vec3, Vec4};
+use prt_sh::{MAX_BANDS, n_coeffs};
+
+use crate::layout::WgslLayout;
+use crate::{GpuContext, GpuError};
+
+/// Invocations per workgroup (`@workgroup_size(64)` in `biscale.wgsl`).
+const WORKGROUP: u32 = 64;
+
+/// The eq. 4.5 pass (`shade_lobes`), without its SH basis.
+pub const BISCALE_WGSL: &str = include_str!("shaders/biscale.wgsl");
+
+/// The complete bi-scale shader for `n_bands` (1 to 8): `NB`, `NC`, the generated
+/// `sh_basis_N` (the same generator as `prt_sh::eval_basis`) and [`BISCALE_WGSL`].
+///
+/// # Panics
+/// If `n_bands` is outside 1..=8.
+pub fn biscale_source(n_bands: usize) -> String {
+    assert!((1..=MAX_BANDS).contains(&n_bands), "1 to 8 bands");
+    let basis = format!("sh_basis_{n_bands}");
+    format!(
+        "const NB: u32 = {n_bands}u;\nconst NC: u32 = {}u;\n\n{}\n\
+         fn sh_basis(d: vec3<f32>) -> array<f32, NC> {{\n    return {basis}(d.x, d.y, d.z);\n}}\n\n{BISCALE_WGSL}",
+        n_coeffs(n_bands),
+        crate::wgsl::extract_function(crate::wgsl::BASIS_WGSL, &basis)
+            .expect("generated basis function")
+    )
+}
+
+/// One pixel to shade (`struct BiscalePixel` in WGSL): the covering triangle and its
+/// barycentrics, as `prt_biscale::render::RasterTarget` holds them; 16 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuPixel {
+    /// Triangle index, or [`GpuPixel::NONE`] (shaded black).
+    pub tri: u32,
+    /// Barycentric weight of the triangle's first vertex.
+    pub b0: f32,
+    /// Of the second.
+    pub b1: f32,
+    /// Of the third.
+    pub b2: f32,
+}
+
+impl GpuPixel {
+    /// No triangle (`prt_biscale::render::NONE`).
+    pub const NONE: u32 = u32::MAX;
+
+    /// Triangle `tri` at barycentrics `bary`.
+    pub fn new(tri: u32, bary: [f32; 3]) -> Self {
+        GpuPixel {
+            tri,
+            b0: bary[0],
+            b1: bary[1],
+            b2: bary[2],
+        }
+    }
+}
+
+impl Default for GpuPixel {
+    fn default() -> Self {
+        GpuPixel::new(GpuPixel::NONE, [0.0; 3])
+    }
+}
+
+impl WgslLayout for GpuPixel {
+    const WGSL_NAME: &'static str = "BiscalePixel";
+    fn members() -> Vec<(&'static str, usize)> {
+        vec![
+            ("tri", std::mem::offset_of!(GpuPixel, tri)),
+            ("b0", std::mem::offset_of!(GpuPixel, b0)),
+            ("b1", std::mem::offset_of!(GpuPixel, b1)),
+            ("b2", std::mem::offset_of!(GpuPixel, b2)),
+        ]
+    }
+    fn size() -> usize {
+        std::mem::size_of::<GpuPixel>()
+    }
+}
+
+/// One vertex of the deformed mesh (`struct BiscaleVertex` in WGSL): position, normal,
+/// tangent with handedness in `w`, UV; 64 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuBiscaleVertex {
+    /// Position (`w` unused).
+    pub p: [f32; 4],
+    /// Normal (`w` unused).
+    pub n: [f32; 4],
+    /// Tangent, handedness in `w`.
+    pub t: [f32; 4],
+    /// Tiled texture coordinate (`zw` unused).
+    pub uv: [f32; 4],
+}
+
+impl WgslLayout for GpuBiscaleVertex {
+    const WGSL_NAME: &'static str = "BiscaleVertex";
+    fn members() -> Vec<(&'static str, usize)> {
+        vec![
+            ("p", std::mem::offset_of!(GpuBiscaleVertex, p)),
+            ("n", std::mem::offset_of!(GpuBiscaleVertex, n)),
+            ("t", std::mem::offset_of!(GpuBiscaleVertex, t)),
+            ("uv", std::mem::offset_of!(GpuBiscaleVertex, uv)),
+        ]
+    }
+    fn size() -> usize {
+        std::mem::size_of::<GpuBiscaleVertex>()
+    }
+}
+
+/// The uniform block of the pass (`struct BiscaleParams` in WGSL): 48 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BiscaleParams {
+    /// Pixels of this chunk.
+    pub n_pixels: u32,
+    /// Lobes per cell.
+    pub n_lobes: u32,
+    /// Texels in u.
+    pub res_u: u32,
+    /// Texels in v.
+    pub res_v: u32,
+    /// Equal-area view rings.
+    pub n_theta: u32,
+    /// Equal-area view sectors.
+    pub n_phi: u32,
+    /// View bins, `n_theta · n_phi`.
+    pub n_view: u32,
+    /// Padding.
+    pub _pad0: u32,
+    /// The eye, world space (`w` unused).
+    pub eye: [f32; 4],
+}
+
+impl WgslLayout for BiscaleParams {
+    const WGSL_NAME: &'static str = "BiscaleParams";
+    fn members() -> Vec<(&'static str, usize)> {
+        use std::mem::offset_of;
+        vec![
+            ("n_pixels", offset_of!(BiscaleParams, n_pixels)),
+            ("n_lobes", offset_of!(BiscaleParams, n_lobes)),
+            ("res_u", offset_of!(BiscaleParams, res_u)),
+            ("res_v", offset_of!(BiscaleParams, res_v)),
+            ("n_theta", offset_of!(BiscaleParams, n_theta)),
+            ("n_phi", offset_of!(BiscaleParams, n_phi)),
+            ("n_view", offset_of!(BiscaleParams, n_view)),
+            ("_pad0", offset_of!(BiscaleParams, _pad0)),
+            ("eye", offset_of!(BiscaleParams, eye)),
+        ]
+    }
+    fn size() -> usize {
+        std::mem::size_of::<BiscaleParams>()
+    }
+}
+
+/// Fitted lobes to upload, as `prt_biscale::lobes::LobeRtt` holds them with equal-area
+/// views (`DirSampling::EqualArea { n_theta, n_phi }`).
+#[derive(Clone, Copy, Debug)]
+pub struct GpuLobes<'a> {
+    /// Texels in u.
+    pub res_u: u32,
+    /// Texels in v.
+    pub res_v: u32,
+    /// Equal-area view rings.
+    pub n_theta: u32,
+    /// Equal-area view sectors.
+    pub n_phi: u32,
+    /// SH bands (1 to 8).
+    pub n_bands: u32,
+    /// Lobes per cell.
+    pub n_lobes: u32,
+    /// Unit local axes, index `cell * n_lobes + i`, `cell = texel * n_view + view`.
+    pub axes: &'a [[f32; 3]],
+    /// RGB ZH coefficients, index `(cell * n_lobes + i) * n_bands + l`.
+    pub zh: &'a [[f32; 3]],
+}
+
+/// One frame's inputs: the deformed receiver mesh, `f` per vertex and the pixels.
+#[derive(Clone, Copy, Debug)]
+pub struct BiscaleFrame<'a> {
+    /// Vertex positions.
+    pub positions: &'a [Vec3],
+    /// Vertex normals.
+    pub normals: &'a [Vec3],
+    /// Vertex tangents, handedness in `w`.
+    pub tangents: &'a [Vec4],
+    /// Tiled texture coordinates.
+    pub uvs: &'a [Vec2],
+    /// Triangles (vertex indices).
+    pub triangles: &'a [[u32; 3]],
+    /// `f = g ⋆ L`, index `(v * 3 + c) * n² + k` (`prt_biscale::frame::VertexLighting::f`).
+    pub f: &'a [f32],
+    /// The pixels to shade.
+    pub pixels: &'a [GpuPixel],
+    /// The eye, world space.
+    pub eye: Vec3,
+}
+
+/// The fitted lobes on the GPU and the eq. 4.5 pipeline.
+pub struct GpuBiscale {
+    lobes: BiscaleParams,
+    n_bands: usize,
+    n_cells: usize,
+    layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::ComputePipeline,
+    axes: wgpu::Buffer,
+    zh: wgpu::Buffer,
+}
+
+fn check_binding(gpu: &GpuContext, what: &str, bytes: u64) -> Result<(), GpuError> {
+    if bytes > gpu.max_storage_binding() {
+        return Err(GpuError::Limit(format!(
+            "{what} take {bytes} bytes, over the adapter's storage binding limit of {}",
+            gpu.max_storage_binding()
+        )));
+    }
+    Ok(())
+}
+
+/// A storage buffer holding `data` (at least 16 bytes: empty bindings are invalid).
+fn storage_init(gpu: &GpuContext, label: &str, data: &[u8]) -> wgpu::Buffer {
+    use wgpu::util::DeviceExt;
+    let padded;
+    let contents = if data.len() < 16 {
+        padded = {
+            let mut v = data.to_vec();
+            v.resize(16, 0);
+            v
+        };
+        &padded[..]
+    } else {
+        data
+    };
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage: wgpu::BufferUsages::STORAGE,
+        })
+}
+
+impl GpuBiscale {
+    /// Uploads `lobes` and compiles the pass for their band count.
+    ///
+    /// # Errors
+    /// [`GpuError::Invalid`] for bands outside 1..=8, no lobes, an empty texture or view
+    /// sampling, or axis / ZH arrays of the wrong length; [`GpuError::Limit`] when they do
+    /// not fit one storage binding; [`GpuError::Shader`] when the adapter rejects the shader.
+    pub fn new(gpu: &GpuContext, lobes: &GpuLobes<'_>) -> Result<Self, GpuError> {
+        let nb = lobes.n_bands as usize;
+        if !(1..=MAX_BANDS).contains(&nb) {
+            return Err(GpuError::Invalid(format!(
+                "bi-scale lobes on the GPU need 1 to {MAX_BANDS} bands, got {nb}"
+            )));
+        }
+        if lobes.n_lobes == 0 || lobes.res_u == 0 || lobes.res_v == 0 {
+            return Err(GpuError::Invalid(format!(
+                "{} lobes over {}x{} texels: nothing to shade",
+                lobes.n_lobes, lobes.res_u, lobes.res_v
+            )));
+        }
+        if lobes.n_theta == 0 || lobes.n_phi == 0 {
+            return Err(GpuError::Invalid(format!(
+                "view sampling {}x{} is empty",
+                lobes.n_theta, lobes.n_phi
+            )));
+        }
+        let n_view = lobes.n_theta as u64 * lobes.n_phi as u64;
+        let n_cells = lobes.res_u as u64 * lobes.res_v as u64 * n_view;
+        let nl = lobes.n_lobes as u64;
+        if lobes.axes.len() as u64 != n_cells * nl
+            || lobes.zh.len() as u64 != n_cells * nl * nb as u64
+        {
+            return Err(GpuError::Invalid(format!(
+                "{} axes and {} ZH rows for {n_cells} cells of {nl} lobes and {nb} bands",
+                lobes.axes.len(),
+                lobes.zh.len()
+            )));
+        }
+        check_binding(gpu, "the lobe axes", n_cells * nl * 16)?;
+        check_binding(gpu, "the ZH coefficients", n_cells * nl * nb as u64 * 16)?;
+        if n_cells > u32::MAX as u64 / (nl * nb as u64) {
+            return Err(GpuError::Limit(format!(
+                "{n_cells} cells of {nl} lobes overflow 32-bit indices"
+            )));
+        }
+        let device = &gpu.device;
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let ro = wgpu::BufferBindingType::Storage { read_only: true };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("biscale"),
+            entries: &[
+                entry(0, wgpu::BufferBindingType::Uniform),
+                entry(1, ro),
+                entry(2, ro),
+                entry(3, ro),
+                entry(4, ro),
+                entry(5, ro),
+                entry(6, ro),
+                entry(7, wgpu::BufferBindingType::Storage { read_only: false }),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("biscale"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("biscale.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(biscale_source(nb).into()),
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("shade_lobes"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("shade_lobes"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Shader(format!("biscale: {e}")));
+        }
+        let v4 = |a: &[[f32; 3]]| -> Vec<[f32; 4]> {
+            a.iter().map(|x| [x[0], x[1], x[2], 0.0]).collect()
+        };
+        let axes = storage_init(gpu, "biscale axes", bytemuck::cast_slice(&v4(lobes.axes)));
+        let zh = storage_init(gpu, "biscale zh", bytemuck::cast_slice(&v4(lobes.zh)));
+        Ok(GpuBiscale {
+            lobes: BiscaleParams {
+                n_pixels: 0,
+                n_lobes: lobes.n_lobes,
+                res_u: lobes.res_u,
+                res_v: lobes.res_v,
+                n_theta: lobes.n_theta,
+                n_phi: lobes.n_phi,
+                n_view: n_view as u32,
+                _pad0: 0,
+                eye: [0.0; 4],
+            },
+            n_bands: nb,
+            n_cells: n_cells as usize,
+            layout,
+            pipeline,
+            axes,
+            zh,
+        })
+    }
+
+    /// SH bands of the lobes (and of the frame's `f`).
+    pub fn n_bands(&self) -> usize {
+        self.n_bands
+    }
+
+    /// Cells (texels × view bins) uploaded.
+    pub fn n_cells(&self) -> usize {
+        self.n_cells
+    }
+
+    /// Eq. 4.5 at every pixel of `frame`, read back in pixel order (`[0; 3]` where the
+    /// pixel has no triangle).
+    ///
+    /// # Errors
+    /// [`GpuError::Invalid`] when the mesh arrays differ in length, `f` is not `3 n²` per
+    /// vertex, or a triangle or pixel indexes past the mesh; [`GpuError::Limit`] when the
+    /// mesh or `f` do not fit one storage binding; [`GpuError::Readback`] when mapping fails.
+    pub fn shade(
+        &self,
+        gpu: &GpuContext,
+        frame: &BiscaleFrame<'_>,
+    ) -> Result<Vec<[f32; 3]>, GpuError> {
+        let nv = frame.positions.len();
+        let nc = n_coeffs(self.n_bands);
+        if frame.normals.len() != nv || frame.tangents.len() != nv || frame.uvs.len() != nv {
+            return Err(GpuError::Invalid(format!(
+                "{nv} positions, {} normals, {} tangents, {} uvs: one of each per vertex",
+                frame.normals.len(),
+                frame.tangents.len(),
+                frame.uvs.len()
+            )));
+        }
+        if frame.f.len() != nv * 3 * nc {
+            return Err(GpuError::Invalid(format!(
+                "{} lighting coefficients for {nv} vertices of 3 x {nc}",
+                frame.f.len()
+            )));
+        }
+        if let Some(t) = frame
+            .triangles
+            .iter()
+            .find(|t| t.iter().any(|&v| v as usize >= nv))
+        {
+            return Err(GpuError::Invalid(format!(
+                "triangle {t:?} indexes past {nv} vertices"
+            )));
+        }
+        let nt = frame.triangles.len();
+        if let Some(p) = frame
+            .pixels
+            .iter()
+            .find(|p| p.tri != GpuPixel::NONE && p.tri as usize >= nt)
+        {
+            return Err(GpuError::Invalid(format!(
+                "a pixel names triangle {} of {nt}",
+                p.tri
+            )));
+        }
+        if frame.pixels.is_empty() {
+            return Ok(Vec::new());
+        }
+        check_binding(gpu, "the vertices", nv as u64 * 64)?;
+        check_binding(gpu, "the per-vertex lighting", frame.f.len() as u64 * 4)?;
+        check_binding(gpu, "the triangles", nt as u64 * 12)?;
+        let verts: Vec<GpuBiscaleVertex> = (0..nv)
+            .map(|v| {
+                let (p, n, t, uv) = (
+                    frame.positions[v],
+                    frame.normals[v],
+                    frame.tangents[v],
+                    frame.uvs[v],
+                );
+                GpuBiscaleVertex {
+                    p: [p.x, p.y, p.z, 0.0],
+                    n: [n.x, n.y, n.z, 0.0],
+                    t: t.to_array(),
+                    uv: [uv.x, uv.y, 0.0, 0.0],
+                }
+            })
+            .collect();
+        let vertices = storage_init(gpu, "biscale vertices", bytemuck::cast_slice(&verts));
+        let tris = storage_init(
+            gpu,
+            "biscale triangles",
+            bytemuck::cast_slice(frame.triangles),
+        );
+        let fvals = storage_init(gpu, "biscale f", bytemuck::cast_slice(frame.f));
+        // Pixels per chunk: pixels and radiance under the binding limit, the dispatch under
+        // the workgroup-count limit, whole workgroups.
+        let by_binding = (gpu.max_storage_binding() / 16) as usize;
+        let by_dispatch =
+            gpu.limits.max_compute_workgroups_per_dimension as usize * WORKGROUP as usize;
+        let per_chunk =
+            (by_binding.min(by_dispatch) / WORKGROUP as usize).max(1) * WORKGROUP as usize;
+        let n_px = frame.pixels.len();
+        let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("biscale staging"),
+            size: (per_chunk.min(n_px) * 16) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut out = Vec::with_capacity(n_px);
+        for px in frame.pixels.chunks(per_chunk) {
+            use wgpu::util::DeviceExt;
+            let n = px.len();
+            let params = gpu
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("biscale params"),
+                    contents: bytemuck::bytes_of(&BiscaleParams {
+                        n_pixels: n as u32,
+                        eye: [frame.eye.x, frame.eye.y, frame.eye.z, 0.0],
+                        ..self.lobes
+                    }),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let pixels = storage_init(gpu, "biscale pixels", bytemuck::cast_slice(px));
+            let radiance = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("biscale radiance"),
+                size: (n * 16) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let buffers = [
+                &params, &vertices, &tris, &fvals, &self.axes, &self.zh, &pixels, &radiance,
+            ];
+            let entries: Vec<wgpu::BindGroupEntry<'_>> = buffers
+                .iter()
+                .enumerate()
+                .map(|(binding, b)| wgpu::BindGroupEntry {
+                    binding: binding as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+            let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("biscale"),
+                layout: &self.layout,
+                entries: &entries,
+            });
+            let mut enc = gpu.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind_group, &[]);
+                pass.dispatch_workgroups((n as u32).div_ceil(WORKGROUP), 1, 1);
+            }
+            enc.copy_buffer_to_buffer(&radiance, 0, &staging, 0, (n * 16) as u64);
+            gpu.queue.submit([enc.finish()]);
+            let v: Vec<[f32; 4]> = crate::shexp::map_read(gpu, &staging, n * 16)?;
+            out.extend(v.iter().map(|x| [x[0], x[1], x[2]]));
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,340 @@
+//! The GPU bi-scale pass (`prt_gpu::biscale`, eq. 4.5) against the CPU frame
+//! (`prt_biscale::render::shade_lobes_into`, bit for bit `prt_biscale::frame::shade_pixel`
+//! with `ShadePath::Lobes`) on the same rasterised pixels of a waving cloth with a fitted
+//! RTT, on whatever adapter exists (lavapipe in CI; a visible skip without one), plus the
+//! layout of its structs against the WGSL (naga, no GPU needed) and its input checks.
+
+use glam::Vec3;
+use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
+use prt_biscale::frame::Material;
+use prt_biscale::lobes::{FitConfig, fit_lobes};
+use prt_biscale::render::{NONE, RasterTarget, rasterize, shade_lobes_into, vertex_lighting};
+use prt_biscale::rtt::project_rtt;
+use prt_biscale::scenes::{BiscaleScene, ClothConfig};
+use prt_gpu::biscale::{BiscaleParams, GpuBiscaleVertex, biscale_source};
+use prt_gpu::{BiscaleFrame, GpuBiscale, GpuError, GpuLobes, GpuPixel, WgslLayout};
+use prt_scene::{Camera, TriangleMesh};
+use prt_sh::{ExpMethod, ShLight, Shexp};
+
+/// p99 of the per-pixel difference (largest channel) relative to the mean pixel value: f32 on
+/// both sides with the same operation order up to FMA contraction, the GPU's `length`,
+/// `sqrt` and division, and the generated twins of the SH basis. Measured on lavapipe:
+/// p99 3.4e-7 and max 5.3e-7 at 4 bands (a few ulps of the sums); 1e-5 leaves room for
+/// hardware adapters' fused and approximated arithmetic.
+const TOL_P99_REL_MEAN: f32 = 1e-5;
+/// Pixels beyond this may only be those whose texel or view bin flips at a bin border
+/// between the two roundings (another cell, another value; none on lavapipe).
+const TOL_PIXEL_REL_MEAN: f32 = 1e-5;
+/// The fraction of such flipped pixels allowed (under 1 %, so the p99 is a clean pixel).
+const MAX_FLIPPED_FRACTION: f64 = 0.005;
+
+fn material(n_bands: usize, n_lobes: usize) -> Material {
+    let btf = synthesize(&SynthConfig {
+        pattern: Pattern::Weave,
+        brdf: MicroBrdf::Lambertian,
+        res: 4,
+        grid: 16,
+        view: DirSampling::EqualArea {
+            n_theta: 2,
+            n_phi: 4,
+        },
+        spp: 1,
+        ..SynthConfig::default()
+    });
+    let rtt = project_rtt(&btf, n_bands);
+    let (lobes, _) = fit_lobes(
+        &rtt,
+        &FitConfig {
+            n_lobes,
+            coherence: true,
+        },
+    );
+    Material::new(rtt, lobes).expect("matching rtt and lobes")
+}
+
+fn gpu_lobes(m: &Material) -> GpuLobes<'_> {
+    let l = &m.lobes;
+    let DirSampling::EqualArea { n_theta, n_phi } = l.view else {
+        panic!("equal-area views")
+    };
+    GpuLobes {
+        res_u: l.res_u,
+        res_v: l.res_v,
+        n_theta,
+        n_phi,
+        n_bands: l.n_bands,
+        n_lobes: l.n_lobes,
+        axes: &l.axes,
+        zh: &l.zh,
+    }
+}
+
+fn light() -> ShLight {
+    let mut rgb = vec![[0.0f32; 3]; 16];
+    rgb[0] = [3.0, 2.5, 2.0];
+    rgb[1] = [0.4, 0.3, 0.2];
+    rgb[2] = [1.2; 3];
+    rgb[3] = [0.5, 0.2, 0.1];
+    rgb[5] = [0.3; 3];
+    rgb[7] = [-0.2, 0.1, 0.15];
+    ShLight::from_rgb(&rgb)
+}
+
+/// The camera above and to the side of `mesh`.
+fn camera(mesh: &TriangleMesh) -> Camera {
+    let (lo, hi) = mesh.bounding_box().expect("a mesh");
+    let c = (lo + hi) * 0.5;
+    let d = (hi - lo).length();
+    Camera {
+        eye: c + Vec3::new(0.35, 0.8, 0.6) * d,
+        target: c,
+        up: Vec3::Y,
+        vfov_deg: 40.0,
+    }
+}
+
+#[test]
+fn gpu_lobes_pass_matches_the_cpu_frame() {
+    let Some(gpu) = prt_gpu::context_or_skip("gpu_lobes_pass_matches_the_cpu_frame") else {
+        return;
+    };
+    for (n_bands, n_lobes) in [(4, 2), (6, 4)] {
+        lobes_pass_matches(&gpu, n_bands, n_lobes);
+    }
+}
+
+/// One material (`n_bands`, `n_lobes`) on the cloth, frames as built and mirrored.
+fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize) {
+    let material = material(n_bands, n_lobes);
+    let pass = GpuBiscale::new(gpu, &gpu_lobes(&material)).expect("lobes upload");
+    let posed = BiscaleScene::Cloth(ClothConfig {
+        n: 21,
+        ..ClothConfig::default()
+    })
+    .pose(0.4);
+    let shexp = Shexp::new(n_bands);
+    let rec = &posed.receiver;
+    let lighting = vertex_lighting(
+        &shexp,
+        ExpMethod::Hyb { threshold: 0.25 },
+        &light(),
+        &rec.positions,
+        &rec.normals,
+        &posed.spheres,
+        None,
+    );
+    let cam = camera(rec);
+    let (w, h) = (96u32, 72u32);
+    let mut target = RasterTarget::default();
+    rasterize(rec, &cam, w, h, &mut target);
+    let covered = target.tri.iter().filter(|&&t| t != NONE).count();
+    assert!(
+        covered > 2000,
+        "{covered} covered pixels: the camera misses the cloth"
+    );
+    // As the cloth is built (tangent w = +1), then mirrored (w = −1: det Q = −1).
+    for mirrored in [false, true] {
+        let mut mesh = rec.clone();
+        if mirrored {
+            for t in mesh.tangents.as_mut().expect("tangents") {
+                t.w = -t.w;
+            }
+        }
+        let mut cpu = vec![[0.0f32; 3]; (w * h) as usize];
+        shade_lobes_into(
+            &target,
+            &mut cpu,
+            &|_| &material,
+            &mesh,
+            &lighting,
+            cam.eye,
+            mesh.triangles.len(),
+            &|_, _| [0.0; 3],
+        );
+        let pixels: Vec<GpuPixel> = target
+            .tri
+            .iter()
+            .zip(&target.bary)
+            .map(|(&t, &b)| GpuPixel::new(t, b))
+            .collect();
+        let out = pass
+            .shade(
+                gpu,
+                &BiscaleFrame {
+                    positions: &mesh.positions,
+                    normals: &mesh.normals,
+                    tangents: mesh.tangents.as_ref().expect("tangents"),
+                    uvs: mesh.uvs.as_ref().expect("uvs"),
+                    triangles: &mesh.triangles,
+                    f: &lighting.f,
+                    pixels: &pixels,
+                    eye: cam.eye,
+                },
+            )
+            .expect("gpu shading");
+        assert_eq!(out.len(), pixels.len());
+        let mean = cpu
+            .iter()
+            .zip(&target.tri)
+            .filter(|(_, t)| **t != NONE)
+            .map(|(c, _)| (c[0] + c[1] + c[2]) as f64 / 3.0)
+            .sum::<f64>() as f32
+            / covered as f32;
+        assert!(mean > 1e-3, "a lit cloth (mean {mean})");
+        let mut diffs = Vec::with_capacity(covered);
+        for ((c, g), &t) in cpu.iter().zip(&out).zip(&target.tri) {
+            if t == NONE {
+                assert_eq!(*g, [0.0; 3], "pixels without a triangle are black");
+                continue;
+            }
+            let e = (0..3).map(|k| (c[k] - g[k]).abs()).fold(0.0f32, f32::max) / mean;
+            diffs.push(e);
+        }
+        diffs.sort_by(f32::total_cmp);
+        let p50 = diffs[diffs.len() / 2];
+        let p99 = diffs[diffs.len() * 99 / 100];
+        let worst = *diffs.last().unwrap();
+        let flipped = diffs.iter().filter(|&&e| e > TOL_PIXEL_REL_MEAN).count();
+        let frac = flipped as f64 / covered as f64;
+        println!(
+            "{} ({n_bands} bands, {n_lobes} lobes, {}): {covered} pixels, mean {mean:.4}; |gpu - cpu| / mean: p50 {p50:.2e}, p99 \
+             {p99:.2e}, max {worst:.2e}; {flipped} beyond {TOL_PIXEL_REL_MEAN:.0e}",
+            gpu.describe(),
+            if mirrored {
+                "mirrored frames"
+            } else {
+                "frames as built"
+            },
+        );
+        assert!(p99 <= TOL_P99_REL_MEAN, "p99 {p99:.2e}");
+        assert!(
+            frac <= MAX_FLIPPED_FRACTION,
+            "{flipped} pixels differ ({frac:.4})"
+        );
+    }
+}
+
+#[test]
+fn bad_inputs_are_refused() {
+    let Some(gpu) = prt_gpu::context_or_skip("bad_inputs_are_refused") else {
+        return;
+    };
+    let axes = vec![[0.0, 0.0, 1.0]; 8];
+    let zh = vec![[1.0; 3]; 8 * 2];
+    let lobes = GpuLobes {
+        res_u: 1,
+        res_v: 1,
+        n_theta: 2,
+        n_phi: 4,
+        n_bands: 2,
+        n_lobes: 1,
+        axes: &axes,
+        zh: &zh,
+    };
+    let short = GpuLobes {
+        axes: &axes[..7],
+        ..lobes
+    };
+    assert!(matches!(
+        GpuBiscale::new(&gpu, &short),
+        Err(GpuError::Invalid(_))
+    ));
+    let nine = GpuLobes {
+        n_bands: 9,
+        ..lobes
+    };
+    assert!(matches!(
+        GpuBiscale::new(&gpu, &nine),
+        Err(GpuError::Invalid(_))
+    ));
+    let pass = GpuBiscale::new(&gpu, &lobes).expect("valid lobes");
+    let p = [Vec3::ZERO, Vec3::X, Vec3::Y];
+    let n = [Vec3::Z; 3];
+    let t = [glam::Vec4::X; 3];
+    let uv = [glam::Vec2::ZERO; 3];
+    let f = vec![0.1f32; 3 * 3 * 4];
+    let frame = BiscaleFrame {
+        positions: &p,
+        normals: &n,
+        tangents: &t,
+        uvs: &uv,
+        triangles: &[[0, 1, 2]],
+        f: &f,
+        pixels: &[GpuPixel::new(0, [0.2, 0.3, 0.5]), GpuPixel::default()],
+        eye: Vec3::new(0.0, 0.0, 2.0),
+    };
+    let out = pass.shade(&gpu, &frame).expect("a valid frame");
+    assert_eq!(out.len(), 2);
+    assert!(out[0][0] > 0.0, "the lit pixel: {:?}", out[0]);
+    assert_eq!(out[1], [0.0; 3]);
+    let bad_tri = BiscaleFrame {
+        triangles: &[[0, 1, 3]],
+        ..frame
+    };
+    assert!(matches!(
+        pass.shade(&gpu, &bad_tri),
+        Err(GpuError::Invalid(_))
+    ));
+    let bad_px = BiscaleFrame {
+        pixels: &[GpuPixel::new(1, [1.0, 0.0, 0.0])],
+        ..frame
+    };
+    assert!(matches!(
+        pass.shade(&gpu, &bad_px),
+        Err(GpuError::Invalid(_))
+    ));
+    let bad_f = BiscaleFrame {
+        f: &f[1..],
+        ..frame
+    };
+    assert!(matches!(
+        pass.shade(&gpu, &bad_f),
+        Err(GpuError::Invalid(_))
+    ));
+}
+
+/// `(size, [(member, offset)])` of the WGSL struct `name`.
+fn wgsl_struct(m: &naga::Module, name: &str) -> (usize, Vec<(String, usize)>) {
+    for (_, ty) in m.types.iter() {
+        if ty.name.as_deref() == Some(name)
+            && let naga::TypeInner::Struct { members, span } = &ty.inner
+        {
+            let members = members
+                .iter()
+                .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset as usize))
+                .collect();
+            return (*span as usize, members);
+        }
+    }
+    panic!("no struct {name} in the shader");
+}
+
+fn check<T: WgslLayout>(m: &naga::Module) {
+    let (size, members) = wgsl_struct(m, T::WGSL_NAME);
+    assert_eq!(size, T::size(), "size of {}", T::WGSL_NAME);
+    let rust: Vec<(String, usize)> = T::members()
+        .into_iter()
+        .map(|(n, o)| (n.to_string(), o))
+        .collect();
+    assert_eq!(members, rust, "members and offsets of {}", T::WGSL_NAME);
+}
+
+#[test]
+fn biscale_shader_validates_and_matches_its_structs() {
+    for nb in 1..=prt_sh::MAX_BANDS {
+        let src = biscale_source(nb);
+        let m = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{nb} bands: {}", e.emit_to_string(&src)));
+        let mut v = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        );
+        if let Err(e) = v.validate(&m) {
+            panic!("{nb} bands: {}", e.emit_to_string(&src));
+        }
+        assert!(m.entry_points.iter().any(|e| e.name == "shade_lobes"));
+        check::<BiscaleParams>(&m);
+        check::<GpuBiscaleVertex>(&m);
+        check::<GpuPixel>(&m);
+    }
+}
