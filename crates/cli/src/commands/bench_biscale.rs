@@ -7,6 +7,10 @@
 //! scene also times the RTT-lobes path by the general-purpose reference path it replaced
 //! (`prt_render` rasteriser and shading hook, scalar `shade_pixel`, scalar per-vertex
 //! kernels in mesh order), interleaved with the rest, and checks both give the same bits.
+//! Where a GPU adapter exists, a `gpu` row runs the same frame with the per-pixel eq. 4.5 on
+//! the GPU (`prt_gpu::GpuBiscale`: the CPU poses, lights the vertices and rasterises; the
+//! shade time includes the upload of mesh, `f` and pixels and the readback), and its image
+//! is compared with the CPU's; on lavapipe (a software adapter) that row measures the CPU.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -67,24 +71,143 @@ fn default_material(n_lobes: usize) -> Material {
 struct Row {
     path: ShadePath,
     reference: bool,
+    gpu: bool,
+}
+
+/// The GPU side of the `gpu` row: the device, the material's lobes on it, and the row's
+/// own raster target.
+struct GpuRow {
+    gpu: prt_gpu::GpuContext,
+    pass: prt_gpu::GpuBiscale,
+    target: std::sync::Mutex<prt_biscale::render::RasterTarget>,
+}
+
+impl GpuRow {
+    /// A device and the lobes uploaded, or why not (printed as a skip).
+    fn new(material: &Material) -> Result<GpuRow, String> {
+        let gpu = prt_gpu::GpuContext::new_headless().map_err(|e| e.to_string())?;
+        let l = &material.lobes;
+        let prt_biscale::btf::DirSampling::EqualArea { n_theta, n_phi } = l.view else {
+            return Err("the GPU pass takes equal-area view bins only".into());
+        };
+        let pass = prt_gpu::GpuBiscale::new(
+            &gpu,
+            &prt_gpu::GpuLobes {
+                res_u: l.res_u,
+                res_v: l.res_v,
+                n_theta,
+                n_phi,
+                n_bands: l.n_bands,
+                n_lobes: l.n_lobes,
+                axes: &l.axes,
+                zh: &l.zh,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(GpuRow {
+            gpu,
+            pass,
+            target: Default::default(),
+        })
+    }
+
+    /// The receiver's pixels of `f` shaded on the GPU (eq. 4.5), everything else black.
+    fn render(
+        &self,
+        f: &mut super::biscale::LitFrame,
+        camera: &prt_scene::Camera,
+        w: u32,
+        h: u32,
+    ) -> anyhow::Result<prt_scene::RgbImage> {
+        let t0 = Instant::now();
+        let mut target = self.target.lock().unwrap_or_else(|e| e.into_inner());
+        prt_biscale::render::rasterize(&f.mesh, camera, w, h, &mut target);
+        f.ms.raster = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let rec = &f.posed.receiver;
+        let n_rec = rec.triangles.len() as u32;
+        let pixels: Vec<prt_gpu::GpuPixel> = target
+            .tri
+            .iter()
+            .zip(&target.bary)
+            .map(|(&t, &b)| {
+                if t < n_rec {
+                    prt_gpu::GpuPixel::new(t, b)
+                } else {
+                    prt_gpu::GpuPixel::default()
+                }
+            })
+            .collect();
+        let (Some(tangents), Some(uvs)) = (&rec.tangents, &rec.uvs) else {
+            anyhow::bail!("the receiver has no tangents or UVs");
+        };
+        let texels = self.pass.shade(
+            &self.gpu,
+            &prt_gpu::BiscaleFrame {
+                positions: &rec.positions,
+                normals: &rec.normals,
+                tangents,
+                uvs,
+                triangles: &rec.triangles,
+                f: &f.lighting.f,
+                pixels: &pixels,
+                eye: camera.eye,
+            },
+        )?;
+        f.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
+        Ok(prt_scene::RgbImage {
+            width: w,
+            height: h,
+            texels,
+        })
+    }
 }
 
 /// One frame of `row` at time `t`.
 fn frame(
     pipe: &Pipeline,
+    gpu: Option<&GpuRow>,
     row: Row,
     t: f32,
     camera: &prt_scene::Camera,
     w: u32,
     h: u32,
-) -> (StageMs, prt_scene::RgbImage, Vec<f32>) {
+) -> anyhow::Result<(StageMs, prt_scene::RgbImage, Vec<f32>)> {
     let mut f = pipe.light_frame_with(t, row.reference);
-    let img = if row.reference {
+    let img = if row.gpu {
+        gpu.context("a gpu row without a device")?
+            .render(&mut f, camera, w, h)?
+    } else if row.reference {
         pipe.render_reference(&mut f, row.path, camera, w, h)
     } else {
         pipe.render(&mut f, row.path, camera, w, h)
     };
-    (f.ms, img, f.lighting.f)
+    Ok((f.ms, img, f.lighting.f))
+}
+
+/// `|gpu − cpu|` per covered receiver pixel (largest channel) over the mean CPU pixel:
+/// median and maximum; pixels the GPU did not shade (spheres, background) are skipped.
+fn gpu_parity(gpu: &prt_scene::RgbImage, cpu: &prt_scene::RgbImage) -> (f64, f64, usize) {
+    let covered: Vec<usize> = (0..gpu.texels.len())
+        .filter(|&i| gpu.texels[i] != [0.0; 3])
+        .collect();
+    let mean = covered
+        .iter()
+        .map(|&i| cpu.texels[i].iter().map(|&x| x as f64).sum::<f64>() / 3.0)
+        .sum::<f64>()
+        / covered.len().max(1) as f64;
+    let mut d: Vec<f64> = covered
+        .iter()
+        .map(|&i| {
+            (0..3)
+                .map(|k| (gpu.texels[i][k] as f64 - cpu.texels[i][k] as f64).abs())
+                .fold(0.0, f64::max)
+                / mean.max(1e-12)
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let med = d.get(d.len() / 2).copied().unwrap_or(0.0);
+    (med, d.last().copied().unwrap_or(0.0), covered.len())
 }
 
 /// Median stage times and whole-frame milliseconds of each row, frames interleaved across
@@ -92,27 +215,37 @@ fn frame(
 /// falls on all rows alike; row `i` runs `frames[i]` frames. Also whether each reference
 /// row's first frame (image and per-vertex lighting) equals the fast row's of its path bit
 /// for bit.
+type Measured = (Vec<(StageMs, f64)>, Vec<bool>, Option<(f64, f64, usize)>);
+
+/// Also the GPU row's parity with the CPU's RTT-lobes row on frame 0 ([`gpu_parity`]).
 fn measure(
     pipe: &Pipeline,
+    gpu: Option<&GpuRow>,
     rows: &[Row],
     frames: &[usize],
     w: u32,
     h: u32,
-) -> (Vec<(StageMs, f64)>, Vec<bool>) {
+) -> anyhow::Result<Measured> {
     let period = pipe.scene.period();
     let first = pipe.light_frame(0.0);
     let camera = pipe.camera(&first, w, h);
-    let warm: Vec<_> = rows
+    let warm = rows
         .iter()
-        .map(|&r| frame(pipe, r, 0.0, &camera, w, h))
-        .collect();
+        .map(|&r| frame(pipe, gpu, r, 0.0, &camera, w, h))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let parity = rows.iter().position(|r| r.gpu).and_then(|g| {
+        let c = rows
+            .iter()
+            .position(|r| !r.gpu && !r.reference && r.path == ShadePath::Lobes)?;
+        Some(gpu_parity(&warm[g].1, &warm[c].1))
+    });
     let same = rows
         .iter()
         .zip(&warm)
         .filter(|(r, _)| r.reference)
         .map(|(r, (_, img, f))| {
             rows.iter().zip(&warm).any(|(q, (_, qi, qf))| {
-                !q.reference && q.path == r.path && qi.texels == img.texels && qf == f
+                !q.reference && !q.gpu && q.path == r.path && qi.texels == img.texels && qf == f
             })
         })
         .collect();
@@ -126,7 +259,7 @@ fn measure(
             }
             let t0 = Instant::now();
             let t = period * k as f32 / frames[i] as f32;
-            let (ms, img, _) = frame(pipe, row, t, &camera, w, h);
+            let (ms, img, _) = frame(pipe, gpu, row, t, &camera, w, h)?;
             std::hint::black_box(&img);
             wall[i].push(t0.elapsed().as_secs_f64() * 1e3);
             all[i].push(ms);
@@ -148,7 +281,7 @@ fn measure(
             )
         })
         .collect();
-    (rows, same)
+    Ok((rows, same, parity))
 }
 
 /// The dissertation's frame rates (640×480, 3.2 GHz CPU + GeForce 7800 GTX, 2006) and our
@@ -183,6 +316,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .mesh
         .clone()
         .unwrap_or_else(|| shared_data().join("meshes/armadillo.off"));
+    let gpu = match GpuRow::new(&material) {
+        Ok(g) => {
+            println!("gpu row: {}", g.gpu.describe());
+            Some(g)
+        }
+        Err(e) => {
+            println!("skipped: the gpu row ({e})");
+            None
+        }
+    };
     let mut scenes = vec![("cloth", "cloth".to_string())];
     if mesh.exists() {
         scenes.push(("mesh", mesh.display().to_string()));
@@ -216,12 +359,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .map(|&path| Row {
                 path,
                 reference: false,
+                gpu: false,
             })
             .collect();
         rows.push(Row {
             path: ShadePath::Lobes,
             reference: true,
+            gpu: false,
         });
+        if gpu.is_some() {
+            rows.push(Row {
+                path: ShadePath::Lobes,
+                reference: false,
+                gpu: true,
+            });
+        }
         let counts: Vec<usize> = rows
             .iter()
             .map(|r| {
@@ -232,16 +384,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             })
             .collect();
-        let (results, same) = measure(&pipe, &rows, &counts, args.width, args.height);
+        let (results, same, parity) =
+            measure(&pipe, gpu.as_ref(), &rows, &counts, args.width, args.height)?;
         let fast_lobes = 1e3 / results[0].1.max(1e-9);
         for (row, (ms, wall)) in rows.iter().zip(results) {
             let fps = 1e3 / wall.max(1e-9);
-            let (paper, target) = if row.reference {
+            let (paper, target) = if row.reference || row.gpu {
                 ("—", None)
             } else {
                 published(kind, row.path)
             };
-            let name = if row.reference {
+            let name = if row.gpu {
+                format!(
+                    "{} on the GPU ({}; host raster, upload and readback timed as shade)",
+                    row.path.name(),
+                    gpu.as_ref().map_or("", |g| if g.gpu.is_software() {
+                        "software adapter: CPU numbers"
+                    } else {
+                        "hardware adapter"
+                    })
+                )
+            } else if row.reference {
                 format!(
                     "{} (reference path: prt_render + scalar; fast path {:.2}x)",
                     row.path.name(),
@@ -264,6 +427,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             "{label}: fast path and reference path give the same bits (image and per-vertex f of frame 0): {}",
             if same.iter().all(|&s| s) { "yes" } else { "NO" }
         );
+        if let Some((med, max, n)) = parity {
+            println!(
+                "{label}: gpu vs cpu rtt-lobes image of frame 0, {n} receiver pixels: |gpu - cpu| / mean pixel median {med:.2e}, max {max:.2e}"
+            );
+        }
     }
     Ok(())
 }
