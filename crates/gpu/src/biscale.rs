@@ -16,9 +16,14 @@
 //! [`GpuBiscale::new`] uploads the fitted lobes (axes and ZH coefficients per cell) once;
 //! [`GpuBiscale::shade`] uploads one frame's mesh, `f` and pixels, runs the pass in chunks
 //! under the adapter's storage-binding and dispatch limits and reads the radiance back.
+//! [`GpuBiscale::render`] is the raster path: the GPU draws the deformed mesh itself (vertex
+//! pulling from the same buffers, depth test, no culling) and the fragment shader runs the
+//! same eq. 4.5 function at the fragment's perspective-correct barycentrics into an
+//! `Rgba32Float` target, read back with each pixel's triangle and barycentrics.
 //!
 //! Not here: the UBO-81 view sampling (nearest of 81 directions; only `EqualArea` views),
-//! the full-RTT-rotation and normal-mapped paths, and rasterisation on the GPU.
+//! the full-RTT-rotation and normal-mapped paths, and keeping the frame on the GPU for a
+//! window (both paths read back).
 
 use glam::{Vec2, Vec3, Vec4};
 use prt_sh::{MAX_BANDS, n_coeffs};
@@ -130,7 +135,7 @@ impl WgslLayout for GpuBiscaleVertex {
     }
 }
 
-/// The uniform block of the pass (`struct BiscaleParams` in WGSL): 48 bytes.
+/// The uniform block of the passes (`struct BiscaleParams` in WGSL): 112 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct BiscaleParams {
@@ -152,6 +157,8 @@ pub struct BiscaleParams {
     pub _pad0: u32,
     /// The eye, world space (`w` unused).
     pub eye: [f32; 4],
+    /// World to clip space (wgpu's depth 0..1) of the raster path, column-major.
+    pub view_proj: [[f32; 4]; 4],
 }
 
 impl WgslLayout for BiscaleParams {
@@ -168,6 +175,7 @@ impl WgslLayout for BiscaleParams {
             ("n_view", offset_of!(BiscaleParams, n_view)),
             ("_pad0", offset_of!(BiscaleParams, _pad0)),
             ("eye", offset_of!(BiscaleParams, eye)),
+            ("view_proj", offset_of!(BiscaleParams, view_proj)),
         ]
     }
     fn size() -> usize {
@@ -225,6 +233,8 @@ pub struct GpuBiscale {
     n_cells: usize,
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::ComputePipeline,
+    render_layout: wgpu::BindGroupLayout,
+    render_pipeline: wgpu::RenderPipeline,
     axes: wgpu::Buffer,
     zh: wgpu::Buffer,
 }
@@ -336,6 +346,27 @@ impl GpuBiscale {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
+        let raster_entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ..entry(binding, ty)
+        };
+        let render_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("biscale raster"),
+            entries: &[
+                raster_entry(0, wgpu::BufferBindingType::Uniform),
+                raster_entry(1, ro),
+                raster_entry(2, ro),
+                raster_entry(3, ro),
+                raster_entry(4, ro),
+                raster_entry(5, ro),
+            ],
+        });
+        let render_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("biscale raster"),
+                bind_group_layouts: &[Some(&render_layout)],
+                immediate_size: 0,
+            });
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("biscale.wgsl"),
@@ -347,6 +378,46 @@ impl GpuBiscale {
             module: &module,
             entry_point: Some("shade_lobes"),
             compilation_options: Default::default(),
+            cache: None,
+        });
+        let target = |format| {
+            Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })
+        };
+        let render_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("biscale raster"),
+            layout: Some(&render_pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_biscale"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_biscale"),
+                compilation_options: Default::default(),
+                targets: &[
+                    target(wgpu::TextureFormat::Rgba32Float),
+                    target(wgpu::TextureFormat::Rgba32Uint),
+                ],
+            }),
+            multiview_mask: None,
             cache: None,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
@@ -368,11 +439,14 @@ impl GpuBiscale {
                 n_view: n_view as u32,
                 _pad0: 0,
                 eye: [0.0; 4],
+                view_proj: [[0.0; 4]; 4],
             },
             n_bands: nb,
             n_cells: n_cells as usize,
             layout,
             pipeline,
+            render_layout,
+            render_pipeline,
             axes,
             zh,
         })
@@ -388,18 +462,12 @@ impl GpuBiscale {
         self.n_cells
     }
 
-    /// Eq. 4.5 at every pixel of `frame`, read back in pixel order (`[0; 3]` where the
-    /// pixel has no triangle).
-    ///
-    /// # Errors
-    /// [`GpuError::Invalid`] when the mesh arrays differ in length, `f` is not `3 n²` per
-    /// vertex, or a triangle or pixel indexes past the mesh; [`GpuError::Limit`] when the
-    /// mesh or `f` do not fit one storage binding; [`GpuError::Readback`] when mapping fails.
-    pub fn shade(
+    /// Checks one frame's mesh and lighting (and pixels) and uploads them.
+    fn upload_mesh(
         &self,
         gpu: &GpuContext,
         frame: &BiscaleFrame<'_>,
-    ) -> Result<Vec<[f32; 3]>, GpuError> {
+    ) -> Result<[wgpu::Buffer; 3], GpuError> {
         let nv = frame.positions.len();
         let nc = n_coeffs(self.n_bands);
         if frame.normals.len() != nv || frame.tangents.len() != nv || frame.uvs.len() != nv {
@@ -436,9 +504,6 @@ impl GpuBiscale {
                 p.tri
             )));
         }
-        if frame.pixels.is_empty() {
-            return Ok(Vec::new());
-        }
         check_binding(gpu, "the vertices", nv as u64 * 64)?;
         check_binding(gpu, "the per-vertex lighting", frame.f.len() as u64 * 4)?;
         check_binding(gpu, "the triangles", nt as u64 * 12)?;
@@ -465,6 +530,25 @@ impl GpuBiscale {
             bytemuck::cast_slice(frame.triangles),
         );
         let fvals = storage_init(gpu, "biscale f", bytemuck::cast_slice(frame.f));
+        Ok([vertices, tris, fvals])
+    }
+
+    /// Eq. 4.5 at every pixel of `frame`, read back in pixel order (`[0; 3]` where the
+    /// pixel has no triangle).
+    ///
+    /// # Errors
+    /// [`GpuError::Invalid`] when the mesh arrays differ in length, `f` is not `3 n²` per
+    /// vertex, or a triangle or pixel indexes past the mesh; [`GpuError::Limit`] when the
+    /// mesh or `f` do not fit one storage binding; [`GpuError::Readback`] when mapping fails.
+    pub fn shade(
+        &self,
+        gpu: &GpuContext,
+        frame: &BiscaleFrame<'_>,
+    ) -> Result<Vec<[f32; 3]>, GpuError> {
+        let [vertices, tris, fvals] = self.upload_mesh(gpu, frame)?;
+        if frame.pixels.is_empty() {
+            return Ok(Vec::new());
+        }
         // Pixels per chunk: pixels and radiance under the binding limit, the dispatch under
         // the workgroup-count limit, whole workgroups.
         let by_binding = (gpu.max_storage_binding() / 16) as usize;
@@ -531,4 +615,204 @@ impl GpuBiscale {
         }
         Ok(out)
     }
+
+    /// The raster path: draws `frame`'s mesh seen through `view_proj` (world to clip, wgpu's
+    /// depth 0..1; `glam::Mat4::perspective_rh · look_at_rh` gives the image of
+    /// `prt_render::CameraRig` for the same camera) into `width × height` pixels, no culling,
+    /// nearest fragment wins, and shades every fragment by eq. 4.5 in the fragment shader.
+    /// `frame.pixels` is not used. Returns the radiance and each pixel's triangle and
+    /// barycentrics (what the rasteriser produced, for comparisons), rows from the top.
+    ///
+    /// # Errors
+    /// As [`shade`](Self::shade); [`GpuError::Limit`] past the adapter's texture size.
+    pub fn render(
+        &self,
+        gpu: &GpuContext,
+        frame: &BiscaleFrame<'_>,
+        view_proj: glam::Mat4,
+        width: u32,
+        height: u32,
+    ) -> Result<RasterFrame, GpuError> {
+        let max = gpu.limits.max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(GpuError::Limit(format!(
+                "a bi-scale frame of {width}x{height} pixels: each edge must be 1 to {max}"
+            )));
+        }
+        let n_idx = frame.triangles.len() as u64 * 3;
+        if n_idx > u32::MAX as u64 {
+            return Err(GpuError::Limit(format!("{n_idx} triangle corners")));
+        }
+        let [vertices, tris, fvals] = self.upload_mesh(gpu, frame)?;
+        use wgpu::util::DeviceExt;
+        let device = &gpu.device;
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("biscale raster params"),
+            contents: bytemuck::bytes_of(&BiscaleParams {
+                eye: [frame.eye.x, frame.eye.y, frame.eye.z, 0.0],
+                view_proj: view_proj.to_cols_array_2d(),
+                ..self.lobes
+            }),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let buffers = [&params, &vertices, &tris, &fvals, &self.axes, &self.zh];
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = buffers
+            .iter()
+            .enumerate()
+            .map(|(binding, b)| wgpu::BindGroupEntry {
+                binding: binding as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("biscale raster"),
+            layout: &self.render_layout,
+            entries: &entries,
+        });
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let texture = |label, format, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let color = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        let radiance = texture("biscale radiance", wgpu::TextureFormat::Rgba32Float, color);
+        let pixel = texture("biscale pixels", wgpu::TextureFormat::Rgba32Uint, color);
+        let depth = texture(
+            "biscale depth",
+            wgpu::TextureFormat::Depth32Float,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let (rv, pv, dv) = (
+            radiance.create_view(&Default::default()),
+            pixel.create_view(&Default::default()),
+            depth.create_view(&Default::default()),
+        );
+        let attach = |view, clear| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                resolve_target: None,
+                depth_slice: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let none = GpuPixel::NONE as f64;
+        let mut enc = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("biscale raster"),
+                color_attachments: &[
+                    attach(&rv, wgpu::Color::TRANSPARENT),
+                    attach(
+                        &pv,
+                        wgpu::Color {
+                            r: none,
+                            g: 0.0,
+                            b: 0.0,
+                            a: 0.0,
+                        },
+                    ),
+                ],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &dv,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.render_pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.draw(0..n_idx as u32, 0..1);
+        }
+        gpu.queue.submit([enc.finish()]);
+        let rad: Vec<[f32; 4]> = read_texture(gpu, &radiance, width, height)?;
+        let px: Vec<[u32; 4]> = read_texture(gpu, &pixel, width, height)?;
+        Ok(RasterFrame {
+            width,
+            height,
+            radiance: rad.iter().map(|x| [x[0], x[1], x[2]]).collect(),
+            pixels: px
+                .iter()
+                .map(|x| GpuPixel {
+                    tri: x[0],
+                    b0: f32::from_bits(x[1]),
+                    b1: f32::from_bits(x[2]),
+                    b2: f32::from_bits(x[3]),
+                })
+                .collect(),
+        })
+    }
+}
+
+/// One frame of the raster path ([`GpuBiscale::render`]), row-major from the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RasterFrame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Eq. 4.5 per pixel (`[0; 3]` where nothing is drawn).
+    pub radiance: Vec<[f32; 3]>,
+    /// The triangle and barycentrics the GPU rasterised per pixel ([`GpuPixel::NONE`] where
+    /// nothing is drawn).
+    pub pixels: Vec<GpuPixel>,
+}
+
+/// Reads a 16-byte-per-texel texture back (rows padded to 256 bytes for the copy).
+fn read_texture<T: bytemuck::Pod>(
+    gpu: &GpuContext,
+    texture: &wgpu::Texture,
+    width: u32,
+    height: u32,
+) -> Result<Vec<T>, GpuError> {
+    let row = width as usize * 16;
+    let padded = row.div_ceil(256) * 256;
+    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("biscale read"),
+        size: (padded * height as usize) as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    enc.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded as u32),
+                rows_per_image: Some(height),
+            },
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+    gpu.queue.submit([enc.finish()]);
+    let bytes: Vec<u8> = crate::shexp::map_read(gpu, &buffer, padded * height as usize)?;
+    Ok(bytes
+        .chunks(padded)
+        .flat_map(|r| bytemuck::pod_collect_to_vec::<u8, T>(&r[..row]))
+        .collect())
 }

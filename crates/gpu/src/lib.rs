@@ -21,7 +21,7 @@
 //! - [`gbuffer`]: per-pixel SHEXP, the receivers being the pixels of a G-buffer
 //!   ([`GpuShexp::shade_gbuffer`]).
 //! - [`transfer`]: classic PRT relighting ([`GpuTransfer`]), the second pipeline.
-//! - [`biscale`]: bi-scale shading of eq. 4.5 per pixel ([`GpuBiscale`]) over a host raster.
+//! - [`biscale`]: bi-scale shading of eq. 4.5 per pixel ([`GpuBiscale`]), over a host raster or its own.
 //! - [`layout`]: the structs shared with WGSL; `tests/layout.rs` checks their sizes and
 //!   offsets against the shaders parsed by naga.
 //! - [`wgsl`]: shader assembly. The SH basis, product and squaring functions are
@@ -44,7 +44,7 @@ pub mod shexp;
 pub mod transfer;
 pub mod wgsl;
 
-pub use biscale::{BiscaleFrame, GpuBiscale, GpuLobes, GpuPixel};
+pub use biscale::{BiscaleFrame, GpuBiscale, GpuLobes, GpuPixel, RasterFrame};
 pub use device::{GpuContext, REQUIRE_GPU_ENV, context_or_skip};
 pub use gbuffer::{GBuffer, GBufferMesh};
 pub use layout::{

@@ -6,7 +6,7 @@
 
 use glam::Vec3;
 use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
-use prt_biscale::frame::Material;
+use prt_biscale::frame::{Material, ShadePath, shade_pixel};
 use prt_biscale::lobes::{FitConfig, fit_lobes};
 use prt_biscale::render::{NONE, RasterTarget, rasterize, shade_lobes_into, vertex_lighting};
 use prt_biscale::rtt::project_rtt;
@@ -27,6 +27,9 @@ const TOL_P99_REL_MEAN: f32 = 1e-5;
 const TOL_PIXEL_REL_MEAN: f32 = 1e-5;
 /// The fraction of such flipped pixels allowed (under 1 %, so the p99 is a clean pixel).
 const MAX_FLIPPED_FRACTION: f64 = 0.005;
+/// The GPU's rasteriser and the CPU's (`prt_biscale::render::rasterize`) pick the same
+/// triangle except along edges, where their sample rules and projection roundings differ.
+const MIN_SAME_TRIANGLE: f64 = 0.97;
 
 fn material(n_bands: usize, n_lobes: usize) -> Material {
     let btf = synthesize(&SynthConfig {
@@ -78,6 +81,31 @@ fn light() -> ShLight {
     rgb[5] = [0.3; 3];
     rgb[7] = [-0.2, 0.1, 0.15];
     ShLight::from_rgb(&rgb)
+}
+
+/// Right-handed look-at (the basis of `prt_render::CameraRig`: right = forward × up) and
+/// perspective projection with wgpu's depth range 0..1.
+fn view_proj(cam: &Camera, aspect: f32, near: f32, far: f32) -> glam::Mat4 {
+    use glam::Vec4;
+    let f = (cam.target - cam.eye).normalize();
+    let s = f.cross(cam.up).normalize();
+    let u = s.cross(f);
+    let e = cam.eye;
+    let view = glam::Mat4::from_cols(
+        Vec4::new(s.x, u.x, -f.x, 0.0),
+        Vec4::new(s.y, u.y, -f.y, 0.0),
+        Vec4::new(s.z, u.z, -f.z, 0.0),
+        Vec4::new(-s.dot(e), -u.dot(e), f.dot(e), 1.0),
+    );
+    let h = 1.0 / (0.5 * cam.vfov_deg.to_radians()).tan();
+    let r = far / (near - far);
+    let proj = glam::Mat4::from_cols(
+        Vec4::new(h / aspect, 0.0, 0.0, 0.0),
+        Vec4::new(0.0, h, 0.0, 0.0),
+        Vec4::new(0.0, 0.0, r, -1.0),
+        Vec4::new(0.0, 0.0, r * near, 0.0),
+    );
+    proj * view
 }
 
 /// The camera above and to the side of `mesh`.
@@ -212,6 +240,121 @@ fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize)
             "{flipped} pixels differ ({frac:.4})"
         );
     }
+}
+
+/// The raster path (`GpuBiscale::render`: the GPU rasterises the deformed cloth and shades
+/// eq. 4.5 per fragment) against `shade_pixel` at the triangle and barycentrics the GPU
+/// rasterised (the same tolerances as the compute pass), and its coverage against the CPU
+/// rasteriser's.
+#[test]
+fn gpu_raster_path_matches_the_cpu_frame() {
+    let Some(gpu) = prt_gpu::context_or_skip("gpu_raster_path_matches_the_cpu_frame") else {
+        return;
+    };
+    let material = material(4, 2);
+    let pass = GpuBiscale::new(&gpu, &gpu_lobes(&material)).expect("lobes upload");
+    let posed = BiscaleScene::Cloth(ClothConfig {
+        n: 21,
+        ..ClothConfig::default()
+    })
+    .pose(0.4);
+    let shexp = Shexp::new(4);
+    let mesh = &posed.receiver;
+    let lighting = vertex_lighting(
+        &shexp,
+        ExpMethod::Hyb { threshold: 0.25 },
+        &light(),
+        &mesh.positions,
+        &mesh.normals,
+        &posed.spheres,
+        None,
+    );
+    let cam = camera(mesh);
+    let (w, h) = (96u32, 72u32);
+    let d = (cam.target - cam.eye).length();
+    let view_proj = view_proj(&cam, w as f32 / h as f32, 0.01 * d, 10.0 * d);
+    let frame = pass
+        .render(
+            &gpu,
+            &BiscaleFrame {
+                positions: &mesh.positions,
+                normals: &mesh.normals,
+                tangents: mesh.tangents.as_ref().expect("tangents"),
+                uvs: mesh.uvs.as_ref().expect("uvs"),
+                triangles: &mesh.triangles,
+                f: &lighting.f,
+                pixels: &[],
+                eye: cam.eye,
+            },
+            view_proj,
+            w,
+            h,
+        )
+        .expect("gpu raster");
+    assert_eq!(frame.radiance.len(), (w * h) as usize);
+    let mut target = RasterTarget::default();
+    rasterize(mesh, &cam, w, h, &mut target);
+    let (mut either, mut same_tri) = (0usize, 0usize);
+    let mut cpu_at_gpu = Vec::new();
+    for (i, p) in frame.pixels.iter().enumerate() {
+        let cpu_tri = target.tri[i];
+        if p.tri != NONE || cpu_tri != NONE {
+            either += 1;
+            same_tri += usize::from(p.tri == cpu_tri);
+        }
+        if p.tri == NONE {
+            assert_eq!(
+                frame.radiance[i], [0.0; 3],
+                "pixels without a triangle are black"
+            );
+            continue;
+        }
+        let c = shade_pixel(
+            &material,
+            ShadePath::Lobes,
+            mesh,
+            &lighting,
+            p.tri as usize,
+            [p.b0, p.b1, p.b2],
+            cam.eye,
+        );
+        cpu_at_gpu.push((c, frame.radiance[i]));
+    }
+    let covered = cpu_at_gpu.len();
+    assert!(
+        covered > 2000,
+        "{covered} pixels drawn: the camera misses the cloth"
+    );
+    let mean = cpu_at_gpu
+        .iter()
+        .map(|(c, _)| (c[0] + c[1] + c[2]) as f64 / 3.0)
+        .sum::<f64>() as f32
+        / covered as f32;
+    let mut diffs: Vec<f32> = cpu_at_gpu
+        .iter()
+        .map(|(c, g)| (0..3).map(|k| (c[k] - g[k]).abs()).fold(0.0f32, f32::max) / mean)
+        .collect();
+    diffs.sort_by(f32::total_cmp);
+    let p99 = diffs[diffs.len() * 99 / 100];
+    let worst = *diffs.last().unwrap();
+    let flipped = diffs.iter().filter(|&&e| e > TOL_PIXEL_REL_MEAN).count();
+    let agree = same_tri as f64 / either.max(1) as f64;
+    println!(
+        "{}: raster path, {covered} fragments; |gpu - shade_pixel at the gpu's barycentrics| / \
+         mean: p99 {p99:.2e}, max {worst:.2e}, {flipped} beyond {TOL_PIXEL_REL_MEAN:.0e}; same \
+         triangle as the CPU rasteriser at {:.2} % of the {either} pixels either covers",
+        gpu.describe(),
+        100.0 * agree
+    );
+    assert!(p99 <= TOL_P99_REL_MEAN, "p99 {p99:.2e}");
+    assert!(
+        flipped as f64 / covered as f64 <= MAX_FLIPPED_FRACTION,
+        "{flipped} fragments differ"
+    );
+    assert!(
+        agree >= MIN_SAME_TRIANGLE,
+        "the GPU and CPU rasterisers agree on {agree:.4} of the pixels"
+    );
 }
 
 #[test]

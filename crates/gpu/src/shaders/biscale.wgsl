@@ -15,6 +15,7 @@ struct BiscaleParams {
     n_view: u32,
     _pad0: u32,
     eye: vec4<f32>,
+    view_proj: mat4x4<f32>,
 }
 
 struct BiscaleVertex {
@@ -54,19 +55,9 @@ fn wrap_texel(x: f32, r: u32) -> u32 {
     return min(u32(max(f * f32(r), 0.0)), r - 1u);
 }
 
-@compute @workgroup_size(64)
-fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x;
-    if (i >= params.n_pixels) {
-        return;
-    }
-    let px = pixels[i];
-    if (px.tri == 0xffffffffu) {
-        radiance[i] = vec4<f32>(0.0);
-        return;
-    }
-    let b = vec3<f32>(px.b0, px.b1, px.b2);
-    let vi = vec3<u32>(tris[3u * px.tri], tris[3u * px.tri + 1u], tris[3u * px.tri + 2u]);
+// Eq. 4.5 at barycentrics `b` of triangle `tri`.
+fn shade_at(tri: u32, b: vec3<f32>) -> vec3<f32> {
+    let vi = vec3<u32>(tris[3u * tri], tris[3u * tri + 1u], tris[3u * tri + 2u]);
     let a0 = vertices[vi.x];
     let a1 = vertices[vi.y];
     let a2 = vertices[vi.z];
@@ -137,5 +128,54 @@ fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
             out = out + zh[(cell * params.n_lobes + j) * NB + band].xyz * s;
         }
     }
-    radiance[i] = vec4<f32>(out, 1.0);
+    return out;
+}
+
+@compute @workgroup_size(64)
+fn shade_lobes(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= params.n_pixels) {
+        return;
+    }
+    let px = pixels[i];
+    if (px.tri == 0xffffffffu) {
+        radiance[i] = vec4<f32>(0.0);
+        return;
+    }
+    radiance[i] = vec4<f32>(shade_at(px.tri, vec3<f32>(px.b0, px.b1, px.b2)), 1.0);
+}
+
+// The raster path: the deformed mesh drawn by vertex pulling (no culling, depth test),
+// each fragment shaded by `shade_at` at its perspective-correct barycentrics.
+struct RasterOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) bary: vec3<f32>,
+    @location(1) @interpolate(flat) tri: u32,
+}
+
+@vertex
+fn vs_biscale(@builtin(vertex_index) k: u32) -> RasterOut {
+    var o: RasterOut;
+    let tri = k / 3u;
+    let corner = k % 3u;
+    let v = vertices[tris[k]];
+    o.clip = params.view_proj * vec4<f32>(v.p.xyz, 1.0);
+    o.bary = vec3<f32>(select(0.0, 1.0, corner == 0u), select(0.0, 1.0, corner == 1u),
+        select(0.0, 1.0, corner == 2u));
+    o.tri = tri;
+    return o;
+}
+
+struct FragOut {
+    @location(0) radiance: vec4<f32>,
+    @location(1) pixel: vec4<u32>,
+}
+
+@fragment
+fn fs_biscale(i: RasterOut) -> FragOut {
+    var o: FragOut;
+    o.radiance = vec4<f32>(shade_at(i.tri, i.bary), 1.0);
+    o.pixel = vec4<u32>(i.tri, bitcast<u32>(i.bary.x), bitcast<u32>(i.bary.y),
+        bitcast<u32>(i.bary.z));
+    return o;
 }
