@@ -10,7 +10,9 @@
 //! Where a GPU adapter exists, a `gpu` row runs the same frame with the per-pixel eq. 4.5 on
 //! the GPU (`prt_gpu::GpuBiscale`: the CPU poses, lights the vertices and rasterises; the
 //! shade time includes the upload of mesh, `f` and pixels and the readback), and its image
-//! is compared with the CPU's; on lavapipe (a software adapter) that row measures the CPU.
+//! is compared with the CPU's; a `gpu raster` row lets the GPU rasterise the receiver too
+//! (`GpuBiscale::render`: eq. 4.5 in the fragment shader, read back; the drawn spheres are
+//! not drawn there). On lavapipe (a software adapter) both rows measure the CPU.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -72,6 +74,34 @@ struct Row {
     path: ShadePath,
     reference: bool,
     gpu: bool,
+    gpu_raster: bool,
+}
+
+/// Right-handed look-at with `prt_render::CameraRig`'s basis and a perspective projection
+/// with wgpu's depth range 0..1.
+fn view_proj(cam: &prt_scene::Camera, aspect: f32) -> glam::Mat4 {
+    use glam::Vec4;
+    let f = (cam.target - cam.eye).normalize();
+    let s = f.cross(cam.up).normalize();
+    let u = s.cross(f);
+    let e = cam.eye;
+    let view = glam::Mat4::from_cols(
+        Vec4::new(s.x, u.x, -f.x, 0.0),
+        Vec4::new(s.y, u.y, -f.y, 0.0),
+        Vec4::new(s.z, u.z, -f.z, 0.0),
+        Vec4::new(-s.dot(e), -u.dot(e), f.dot(e), 1.0),
+    );
+    let d = (cam.target - cam.eye).length();
+    let (near, far) = (0.01 * d, 20.0 * d);
+    let h = 1.0 / (0.5 * cam.vfov_deg.to_radians()).tan();
+    let r = far / (near - far);
+    let proj = glam::Mat4::from_cols(
+        Vec4::new(h / aspect, 0.0, 0.0, 0.0),
+        Vec4::new(0.0, h, 0.0, 0.0),
+        Vec4::new(0.0, 0.0, r, -1.0),
+        Vec4::new(0.0, 0.0, r * near, 0.0),
+    );
+    proj * view
 }
 
 /// The GPU side of the `gpu` row: the device, the material's lobes on it, and the row's
@@ -108,6 +138,45 @@ impl GpuRow {
             gpu,
             pass,
             target: Default::default(),
+        })
+    }
+
+    /// The receiver rasterised and shaded on the GPU (eq. 4.5 per fragment); the raster
+    /// stage times nothing (it is part of the one render pass, timed as shade).
+    fn render_raster(
+        &self,
+        f: &mut super::biscale::LitFrame,
+        camera: &prt_scene::Camera,
+        w: u32,
+        h: u32,
+    ) -> anyhow::Result<prt_scene::RgbImage> {
+        let t1 = Instant::now();
+        f.ms.raster = 0.0;
+        let rec = &f.posed.receiver;
+        let (Some(tangents), Some(uvs)) = (&rec.tangents, &rec.uvs) else {
+            anyhow::bail!("the receiver has no tangents or UVs");
+        };
+        let out = self.pass.render(
+            &self.gpu,
+            &prt_gpu::BiscaleFrame {
+                positions: &rec.positions,
+                normals: &rec.normals,
+                tangents,
+                uvs,
+                triangles: &rec.triangles,
+                f: &f.lighting.f,
+                pixels: &[],
+                eye: camera.eye,
+            },
+            view_proj(camera, w as f32 / h as f32),
+            w,
+            h,
+        )?;
+        f.ms.shade = t1.elapsed().as_secs_f64() * 1e3;
+        Ok(prt_scene::RgbImage {
+            width: w,
+            height: h,
+            texels: out.radiance,
         })
     }
 
@@ -174,7 +243,10 @@ fn frame(
     h: u32,
 ) -> anyhow::Result<(StageMs, prt_scene::RgbImage, Vec<f32>)> {
     let mut f = pipe.light_frame_with(t, row.reference);
-    let img = if row.gpu {
+    let img = if row.gpu_raster {
+        gpu.context("a gpu row without a device")?
+            .render_raster(&mut f, camera, w, h)?
+    } else if row.gpu {
         gpu.context("a gpu row without a device")?
             .render(&mut f, camera, w, h)?
     } else if row.reference {
@@ -215,7 +287,12 @@ fn gpu_parity(gpu: &prt_scene::RgbImage, cpu: &prt_scene::RgbImage) -> (f64, f64
 /// falls on all rows alike; row `i` runs `frames[i]` frames. Also whether each reference
 /// row's first frame (image and per-vertex lighting) equals the fast row's of its path bit
 /// for bit.
-type Measured = (Vec<(StageMs, f64)>, Vec<bool>, Option<(f64, f64, usize)>);
+type Measured = (
+    Vec<(StageMs, f64)>,
+    Vec<bool>,
+    Option<(f64, f64, usize)>,
+    Option<(f64, f64, usize)>,
+);
 
 /// Also the GPU row's parity with the CPU's RTT-lobes row on frame 0 ([`gpu_parity`]).
 fn measure(
@@ -233,12 +310,16 @@ fn measure(
         .iter()
         .map(|&r| frame(pipe, gpu, r, 0.0, &camera, w, h))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let parity = rows.iter().position(|r| r.gpu).and_then(|g| {
-        let c = rows
-            .iter()
-            .position(|r| !r.gpu && !r.reference && r.path == ShadePath::Lobes)?;
-        Some(gpu_parity(&warm[g].1, &warm[c].1))
-    });
+    let parity_of = |which: fn(&Row) -> bool| {
+        rows.iter().position(which).and_then(|g| {
+            let c = rows
+                .iter()
+                .position(|r| !r.gpu && !r.reference && r.path == ShadePath::Lobes)?;
+            Some(gpu_parity(&warm[g].1, &warm[c].1))
+        })
+    };
+    let parity = parity_of(|r| r.gpu && !r.gpu_raster);
+    let parity_raster = parity_of(|r| r.gpu_raster);
     let same = rows
         .iter()
         .zip(&warm)
@@ -281,7 +362,7 @@ fn measure(
             )
         })
         .collect();
-    Ok((rows, same, parity))
+    Ok((rows, same, parity, parity_raster))
 }
 
 /// The dissertation's frame rates (640×480, 3.2 GHz CPU + GeForce 7800 GTX, 2006) and our
@@ -360,19 +441,24 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 path,
                 reference: false,
                 gpu: false,
+                gpu_raster: false,
             })
             .collect();
         rows.push(Row {
             path: ShadePath::Lobes,
             reference: true,
             gpu: false,
+            gpu_raster: false,
         });
         if gpu.is_some() {
-            rows.push(Row {
-                path: ShadePath::Lobes,
-                reference: false,
-                gpu: true,
-            });
+            for gpu_raster in [false, true] {
+                rows.push(Row {
+                    path: ShadePath::Lobes,
+                    reference: false,
+                    gpu: true,
+                    gpu_raster,
+                });
+            }
         }
         let counts: Vec<usize> = rows
             .iter()
@@ -384,7 +470,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             })
             .collect();
-        let (results, same, parity) =
+        let (results, same, parity, parity_raster) =
             measure(&pipe, gpu.as_ref(), &rows, &counts, args.width, args.height)?;
         let fast_lobes = 1e3 / results[0].1.max(1e-9);
         for (row, (ms, wall)) in rows.iter().zip(results) {
@@ -396,13 +482,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             };
             let name = if row.gpu {
                 format!(
-                    "{} on the GPU ({}; host raster, upload and readback timed as shade)",
+                    "{} on the GPU ({}; {})",
                     row.path.name(),
                     gpu.as_ref().map_or("", |g| if g.gpu.is_software() {
                         "software adapter: CPU numbers"
                     } else {
                         "hardware adapter"
-                    })
+                    }),
+                    if row.gpu_raster {
+                        "GPU raster of the receiver only, upload, render and readback timed as shade"
+                    } else {
+                        "host raster, upload and readback timed as shade"
+                    }
                 )
             } else if row.reference {
                 format!(
@@ -427,10 +518,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             "{label}: fast path and reference path give the same bits (image and per-vertex f of frame 0): {}",
             if same.iter().all(|&s| s) { "yes" } else { "NO" }
         );
-        if let Some((med, max, n)) = parity {
-            println!(
-                "{label}: gpu vs cpu rtt-lobes image of frame 0, {n} receiver pixels: |gpu - cpu| / mean pixel median {med:.2e}, max {max:.2e}"
-            );
+        let raster_note = " (the max includes edge pixels and pixels where the CPU frame shows a sphere or the background: the GPU raster draws the receiver only)";
+        for (what, p, note) in [
+            ("gpu", parity, ""),
+            ("gpu raster", parity_raster, raster_note),
+        ] {
+            if let Some((med, max, n)) = p {
+                println!(
+                    "{label}: {what} vs cpu rtt-lobes image of frame 0, {n} receiver pixels: |gpu - cpu| / mean pixel median {med:.2e}, max {max:.2e}{note}"
+                );
+            }
         }
     }
     Ok(())
