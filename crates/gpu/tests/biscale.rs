@@ -1,8 +1,8 @@
 //! The GPU bi-scale pass (`prt_gpu::biscale`, eq. 4.5) against the CPU frame
 //! (`prt_biscale::render::shade_lobes_into`, bit for bit `prt_biscale::frame::shade_pixel`
 //! with `ShadePath::Lobes`) on the same rasterised pixels of a waving cloth with a fitted
-//! RTT, on whatever adapter exists (lavapipe in CI; a visible skip without one), plus the
-//! layout of its structs against the WGSL (naga, no GPU needed) and its input checks.
+//! RTT, on whatever adapter exists (lavapipe in CI; a visible skip without one), and its
+//! input checks. The layout of its structs against the WGSL is in `layout.rs`.
 
 use glam::Vec3;
 use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
@@ -11,8 +11,7 @@ use prt_biscale::lobes::{FitConfig, fit_lobes};
 use prt_biscale::render::{NONE, RasterTarget, rasterize, shade_lobes_into, vertex_lighting};
 use prt_biscale::rtt::project_rtt;
 use prt_biscale::scenes::{BiscaleScene, ClothConfig};
-use prt_gpu::biscale::{BiscaleParams, GpuBiscaleVertex, biscale_source};
-use prt_gpu::{BiscaleFrame, GpuBiscale, GpuError, GpuLobes, GpuPixel, WgslLayout};
+use prt_gpu::{BiscaleFrame, GpuBiscale, GpuError, GpuLobes, GpuPixel};
 use prt_scene::{Camera, TriangleMesh};
 use prt_sh::{ExpMethod, ShLight, Shexp};
 
@@ -434,50 +433,4 @@ fn bad_inputs_are_refused() {
         pass.shade(&gpu, &bad_f),
         Err(GpuError::Invalid(_))
     ));
-}
-
-/// `(size, [(member, offset)])` of the WGSL struct `name`.
-fn wgsl_struct(m: &naga::Module, name: &str) -> (usize, Vec<(String, usize)>) {
-    for (_, ty) in m.types.iter() {
-        if ty.name.as_deref() == Some(name)
-            && let naga::TypeInner::Struct { members, span } = &ty.inner
-        {
-            let members = members
-                .iter()
-                .map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset as usize))
-                .collect();
-            return (*span as usize, members);
-        }
-    }
-    panic!("no struct {name} in the shader");
-}
-
-fn check<T: WgslLayout>(m: &naga::Module) {
-    let (size, members) = wgsl_struct(m, T::WGSL_NAME);
-    assert_eq!(size, T::size(), "size of {}", T::WGSL_NAME);
-    let rust: Vec<(String, usize)> = T::members()
-        .into_iter()
-        .map(|(n, o)| (n.to_string(), o))
-        .collect();
-    assert_eq!(members, rust, "members and offsets of {}", T::WGSL_NAME);
-}
-
-#[test]
-fn biscale_shader_validates_and_matches_its_structs() {
-    for nb in 1..=prt_sh::MAX_BANDS {
-        let src = biscale_source(nb);
-        let m = naga::front::wgsl::parse_str(&src)
-            .unwrap_or_else(|e| panic!("{nb} bands: {}", e.emit_to_string(&src)));
-        let mut v = naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::empty(),
-        );
-        if let Err(e) = v.validate(&m) {
-            panic!("{nb} bands: {}", e.emit_to_string(&src));
-        }
-        assert!(m.entry_points.iter().any(|e| e.name == "shade_lobes"));
-        check::<BiscaleParams>(&m);
-        check::<GpuBiscaleVertex>(&m);
-        check::<GpuPixel>(&m);
-    }
 }

@@ -129,3 +129,17 @@ fn generated_wgsl_has_every_kernel() {
         }
     }
 }
+
+#[test]
+fn biscale_shader_validates_and_matches_its_structs() {
+    for nb in 1..=prt_sh::MAX_BANDS {
+        let m = validated(
+            &format!("biscale {nb}"),
+            &prt_gpu::biscale::biscale_source(nb),
+            &["shade_lobes"],
+        );
+        check::<prt_gpu::biscale::BiscaleParams>(&m);
+        check::<prt_gpu::biscale::GpuBiscaleVertex>(&m);
+        check::<prt_gpu::GpuPixel>(&m);
+    }
+}
