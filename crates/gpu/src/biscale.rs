@@ -90,20 +90,7 @@ impl Default for GpuPixel {
     }
 }
 
-impl WgslLayout for GpuPixel {
-    const WGSL_NAME: &'static str = "BiscalePixel";
-    fn members() -> Vec<(&'static str, usize)> {
-        vec![
-            ("tri", std::mem::offset_of!(GpuPixel, tri)),
-            ("b0", std::mem::offset_of!(GpuPixel, b0)),
-            ("b1", std::mem::offset_of!(GpuPixel, b1)),
-            ("b2", std::mem::offset_of!(GpuPixel, b2)),
-        ]
-    }
-    fn size() -> usize {
-        std::mem::size_of::<GpuPixel>()
-    }
-}
+crate::layout::layout!(GpuPixel, "BiscalePixel", [tri, b0, b1, b2]);
 
 /// One vertex of the deformed mesh (`struct BiscaleVertex` in WGSL): position, normal,
 /// tangent with handedness in `w`, UV; 64 bytes.
@@ -120,20 +107,7 @@ pub struct GpuBiscaleVertex {
     pub uv: [f32; 4],
 }
 
-impl WgslLayout for GpuBiscaleVertex {
-    const WGSL_NAME: &'static str = "BiscaleVertex";
-    fn members() -> Vec<(&'static str, usize)> {
-        vec![
-            ("p", std::mem::offset_of!(GpuBiscaleVertex, p)),
-            ("n", std::mem::offset_of!(GpuBiscaleVertex, n)),
-            ("t", std::mem::offset_of!(GpuBiscaleVertex, t)),
-            ("uv", std::mem::offset_of!(GpuBiscaleVertex, uv)),
-        ]
-    }
-    fn size() -> usize {
-        std::mem::size_of::<GpuBiscaleVertex>()
-    }
-}
+crate::layout::layout!(GpuBiscaleVertex, "BiscaleVertex", [p, n, t, uv]);
 
 /// The uniform block of the passes (`struct BiscaleParams` in WGSL): 112 bytes.
 #[repr(C)]
@@ -161,27 +135,13 @@ pub struct BiscaleParams {
     pub view_proj: [[f32; 4]; 4],
 }
 
-impl WgslLayout for BiscaleParams {
-    const WGSL_NAME: &'static str = "BiscaleParams";
-    fn members() -> Vec<(&'static str, usize)> {
-        use std::mem::offset_of;
-        vec![
-            ("n_pixels", offset_of!(BiscaleParams, n_pixels)),
-            ("n_lobes", offset_of!(BiscaleParams, n_lobes)),
-            ("res_u", offset_of!(BiscaleParams, res_u)),
-            ("res_v", offset_of!(BiscaleParams, res_v)),
-            ("n_theta", offset_of!(BiscaleParams, n_theta)),
-            ("n_phi", offset_of!(BiscaleParams, n_phi)),
-            ("n_view", offset_of!(BiscaleParams, n_view)),
-            ("_pad0", offset_of!(BiscaleParams, _pad0)),
-            ("eye", offset_of!(BiscaleParams, eye)),
-            ("view_proj", offset_of!(BiscaleParams, view_proj)),
-        ]
-    }
-    fn size() -> usize {
-        std::mem::size_of::<BiscaleParams>()
-    }
-}
+crate::layout::layout!(
+    BiscaleParams,
+    "BiscaleParams",
+    [
+        n_pixels, n_lobes, res_u, res_v, n_theta, n_phi, n_view, _pad0, eye, view_proj
+    ]
+);
 
 /// Fitted lobes to upload, as `prt_biscale::lobes::LobeRtt` holds them with equal-area
 /// views (`DirSampling::EqualArea { n_theta, n_phi }`).

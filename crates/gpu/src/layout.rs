@@ -31,6 +31,8 @@ macro_rules! layout {
         }
     };
 }
+/// For the structs other modules share with their shaders (`biscale`).
+pub(crate) use layout;
 
 /// One blocker sphere (`struct Sphere` in WGSL): 16 bytes.
 #[repr(C)]
