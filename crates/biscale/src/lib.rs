@@ -12,6 +12,7 @@
 //! | the frame: per-vertex SHEXP `g`, `f = g ⋆ L` (eq. 4.4), per-pixel deformed frames, BTF-direct reference | [`frame`] | [`frame::shexp_visibility`], [`frame::shadowed_lighting`], [`frame::shade_pixel`], [`frame::reference_pixel`], [`frame::raytraced_visibility`] |
 //! | the fast CPU frame: per-vertex pass on SIMD lanes in receiver order, a rasteriser with reused buffers, eq. 4.5 on 8-pixel SIMD packets (bit for bit the general path) | [`render`] | [`render::vertex_lighting`], [`render::rasterize`], [`render::shade_lobes_into`], [`render::shade_into`] |
 //! | deforming receivers: 51×51 waving cloth, skinned meshes with cylindrical tiled UVs | [`scenes`] | [`scenes::BiscaleScene`], [`scenes::cloth_mesh`], [`scenes::cylindrical_uvs`] |
+//! | the frame driver shared by `prt biscale`, `prt bench biscale` and the viewer: pose → light → raster → shade, the error table's truth images, the built-in materials, the viewer's switches (macro shadows, material layout, lobe count) | [`pipeline`] | [`pipeline::Pipeline`], [`pipeline::builtin_materials`], [`pipeline::MaterialLayout`] |
 //!
 //! # Choices where the reconstruction (design/methods/biscale.md) marks inference
 //!
@@ -38,10 +39,11 @@
 //! # What this crate does not do
 //!
 //! No file IO (`prt-io` stores BTFs and RTTs as bake archives and reads UBO2003), no GPU
-//! path (drafts in `wip/`, never built), no interreflection inside the height field. The
-//! rasteriser of [`render`] serves the frame loop only (one sample per pixel, no culling,
-//! `prt_render::rasterize`'s arithmetic); the `prt biscale` command of `prt-cli` drives whole
-//! frames, error and timing tables.
+//! code (the GPU path of eq. 4.5 is `prt_gpu::GpuBiscale`, fed by this crate's per-vertex
+//! pass), no interreflection inside the height field. The rasteriser of [`render`] serves
+//! the frame loop only (one sample per pixel, no culling, `prt_render::rasterize`'s
+//! arithmetic); the `prt biscale` command of `prt-cli` writes the frames, error and timing
+//! tables that [`pipeline::Pipeline`] computes.
 //!
 //! Tangent frames may be mirrored (det −1, tangent `w < 0`, as on the cloth): the lobe and
 //! normal-map paths rotate local vectors by the frame as it is; the full-RTT path rotates by
@@ -50,6 +52,7 @@
 pub mod btf;
 pub mod frame;
 pub mod lobes;
+pub mod pipeline;
 pub mod render;
 pub mod rtt;
 pub mod scenes;

@@ -19,8 +19,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use prt_biscale::frame::{Material, ShadePath};
+use prt_biscale::pipeline::{LitFrame, Pipeline, StageMs, builtin_materials};
 
-use super::biscale::{Pipeline, StageMs, build_scene, load_env, load_material, shared_data};
+use super::biscale::{build_scene, load_env, load_material, shared_data};
 use super::common::in_range;
 
 /// Arguments of `prt bench biscale`.
@@ -62,9 +63,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// The default material: the first built-in one (weave / Ashikhmin–Shirley), synthesised
 /// and fitted in memory at 4 bands.
 fn default_material(n_lobes: usize) -> Material {
-    super::biscale::builtin_materials(n_lobes, 4, 1)
-        .swap_remove(0)
-        .material
+    builtin_materials(n_lobes, 4, 1).swap_remove(0).material
 }
 
 /// One timed row: a shading path, by the fast frame path or by the general-purpose
@@ -145,7 +144,7 @@ impl GpuRow {
     /// stage times nothing (it is part of the one render pass, timed as shade).
     fn render_raster(
         &self,
-        f: &mut super::biscale::LitFrame,
+        f: &mut LitFrame,
         camera: &prt_scene::Camera,
         w: u32,
         h: u32,
@@ -183,7 +182,7 @@ impl GpuRow {
     /// The receiver's pixels of `f` shaded on the GPU (eq. 4.5), everything else black.
     fn render(
         &self,
-        f: &mut super::biscale::LitFrame,
+        f: &mut LitFrame,
         camera: &prt_scene::Camera,
         w: u32,
         h: u32,
@@ -434,7 +433,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let (label, scene) = build_scene(&name, args.spheres)
             .with_context(|| format!("building the {kind} scene"))?;
         let n_vertices = scene.n_vertices();
-        let pipe = Pipeline::new(scene, vec![material.clone()], env.clone(), &env_path)?;
+        let pipe = Pipeline::new(scene, vec![material.clone()], env.clone())
+            .with_context(|| format!("lighting from {}", env_path.display()))?;
         let mut rows: Vec<Row> = ShadePath::ALL
             .iter()
             .map(|&path| Row {
