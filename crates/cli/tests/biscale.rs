@@ -5,54 +5,10 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod common;
-use common::{prt, stderr, stdout};
+use common::{ok, prt, stderr, stdout, tiny_rtt};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("biscale", name)
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        stdout(o),
-        stderr(o)
-    );
-}
-
-/// A tiny BTF (4×4 texels, 2×2 views, 8×8 lights) and its 2-lobe, 3-band RTT in `dir`.
-fn tiny_rtt(dir: &Path) -> (PathBuf, PathBuf) {
-    let btf = dir.join("t.btf");
-    let rtt = dir.join("t.rtt");
-    ok(&prt(
-        dir,
-        &[
-            "btf",
-            "synth",
-            "--pattern",
-            "bumps",
-            "--brdf",
-            "lambert",
-            "--res",
-            "4",
-            "--views",
-            "2x2",
-            "--spp",
-            "1",
-            "--grid",
-            "16",
-            "--out",
-            "t.btf",
-        ],
-    ));
-    ok(&prt(
-        dir,
-        &[
-            "btf", "fit", "--btf", "t.btf", "--lobes", "2", "--bands", "3", "--out", "t.rtt",
-        ],
-    ));
-    (btf, rtt)
 }
 
 fn biscale(dir: &Path, extra: &[&str]) -> Output {

@@ -148,3 +148,125 @@ fn view_rejects_bad_flags_before_opening_a_window() {
     );
     assert!(!dir.join("a.png").exists());
 }
+
+#[test]
+fn view_biscale_screenshot_matches_the_reference_path() {
+    if !has_xvfb_run() {
+        skip_or_fail("xvfb-run not found (apt-get install xvfb xauth)");
+        return;
+    }
+    let dir = common::scratch("view", "biscale");
+    let runtime: PathBuf = dir.join("xdg");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).expect("chmod");
+    }
+    // A user's own material: synthesise and fit it, then view it on the cloth.
+    common::tiny_rtt(&dir);
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1024x768x24"])
+        .arg(env!("CARGO_BIN_EXE_prt"))
+        .args([
+            "view",
+            "--biscale",
+            "cloth",
+            "--rtt",
+            "t.rtt",
+            "--frames",
+            "3",
+            "--screenshot",
+            "shot.png",
+            "--reference",
+            "ref.png",
+        ])
+        .current_dir(&dir)
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .output()
+        .expect("cannot run xvfb-run");
+    let (stdout, stderr) = (common::stdout(&out), common::stderr(&out));
+    if !out.status.success() {
+        if stderr.contains("no window or graphics adapter") {
+            skip_or_fail(&stderr);
+            return;
+        }
+        panic!(
+            "prt view --biscale failed: {}\n{stdout}\n{stderr}",
+            out.status
+        );
+    }
+    assert!(stderr.contains("bi-scale"), "{stderr}");
+    let vp: Vec<u32> = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("viewport: "))
+        .expect("viewport line")
+        .split(' ')
+        .map(|x| x.parse().expect("number"))
+        .collect();
+    let (x0, y0, w, h) = (vp[0], vp[1], vp[2], vp[3]);
+    let (ww, _, window) = read_png(&dir.join("shot.png"));
+    let (rw, rh, reference) = read_png(&dir.join("ref.png"));
+    assert_eq!((rw, rh), (w, h));
+    let mut diffs = Vec::with_capacity(reference.len());
+    for y in 0..h {
+        for x in 0..w {
+            let a = (((y0 + y) * ww + x0 + x) * 3) as usize;
+            let b = ((y * w + x) * 3) as usize;
+            for c in 0..3 {
+                diffs.push(window[a + c].abs_diff(reference[b + c]));
+            }
+        }
+    }
+    let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
+    diffs.sort_unstable();
+    let p99 = diffs[diffs.len() * 99 / 100];
+    println!("prt view --biscale viewport {w}×{h} vs reference: mean |Δ| {mean:.4}, p99 {p99}");
+    // The texture shows the reference's bytes up to egui's sRGB round trip (see
+    // crates/viewer/tests/screenshot.rs for the measured figures).
+    assert!(mean <= TOL_MEAN_ABS, "{mean}");
+    assert!(p99 <= TOL_P99, "{p99}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn view_biscale_rejects_bad_input_before_opening_a_window() {
+    let dir = common::scratch("view", "biscale-flags");
+    let o = common::prt(&dir, &["view", "--rtt", "x.rtt", "--screenshot", "a.png"]);
+    assert!(!o.status.success());
+    assert!(
+        common::stderr(&o).contains("--biscale"),
+        "{}",
+        common::stderr(&o)
+    );
+    let o = common::prt(
+        &dir,
+        &["view", "--biscale", "nowhere.obj", "--screenshot", "a.png"],
+    );
+    assert!(!o.status.success());
+    assert!(
+        common::stderr(&o).contains("not cloth, bending, armadillo, or an existing mesh file"),
+        "{}",
+        common::stderr(&o)
+    );
+    std::fs::write(dir.join("bad.rtt"), b"not an archive").expect("write");
+    let o = common::prt(
+        &dir,
+        &[
+            "view",
+            "--biscale",
+            "cloth",
+            "--rtt",
+            "bad.rtt",
+            "--screenshot",
+            "a.png",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(
+        common::stderr(&o).contains("bad.rtt"),
+        "{}",
+        common::stderr(&o)
+    );
+    assert!(!dir.join("a.png").exists());
+}

@@ -7,9 +7,10 @@ use std::time::Instant;
 use eframe::egui;
 use eframe::egui_wgpu;
 
+use crate::biscale::{BiscaleAction, BiscaleState, display_rgba, render_size};
 use crate::gpu::{ColorSource, DrawData, Resources, ViewportCallback};
 use crate::state::{Action, ViewerState, method_names};
-use crate::{RunOptions, Screenshot, ViewerError};
+use crate::{RunOptions, Screenshot, ViewerContent, ViewerError};
 
 /// Width of the control panel in points.
 pub const PANEL_WIDTH: f32 = 270.0;
@@ -35,20 +36,49 @@ type Uploaded = (
 );
 
 pub(crate) struct ViewerApp {
-    state: ViewerState,
+    mode: Box<dyn Mode>,
     frame_index: usize,
-    uploaded: Option<Uploaded>,
     last_instant: Option<Instant>,
     frame_ms: f64,
     fps: f64,
     headless: Option<Headless>,
+}
+
+/// What differs between the SHEXP and the bi-scale mode: their controls, stats, viewport
+/// and screenshot content. The shell ([`ViewerApp`]) keeps the clock and the capture.
+trait Mode {
+    /// The controls of the left panel.
+    fn controls(&mut self, ui: &mut egui::Ui);
+    /// The stats under them.
+    fn stats(&mut self, ui: &mut egui::Ui, frame_ms: f64, fps: f64);
+    /// Draws the central viewport; its pixel rectangle, if it has one.
+    fn viewport(&mut self, ui: &mut egui::Ui) -> Option<egui::epaint::ViewportInPixels>;
+    /// Sets the animation time (headless frames).
+    fn scrub(&mut self, t: f32);
+    /// Moves the clock (interactive frames).
+    fn advance(&mut self, dt: f32);
+    /// The message or error to show, if any.
+    fn message(&self) -> Option<String>;
+    /// The screenshot of the current frame minus its pixels (filled when the capture
+    /// arrives), with the CPU reference of the viewport when `reference` is set.
+    fn pending_screenshot(
+        &mut self,
+        vp: egui::epaint::ViewportInPixels,
+        reference: bool,
+    ) -> Screenshot;
+}
+
+/// The SHEXP mode: per-vertex SHEXP through `prt-gpu` (or the CPU), drawn by [`crate::gpu`].
+struct ShexpMode {
+    state: ViewerState,
+    uploaded: Option<Uploaded>,
     error: Option<String>,
 }
 
 impl ViewerApp {
     pub(crate) fn new(
         cc: &eframe::CreationContext<'_>,
-        state: ViewerState,
+        content: ViewerContent,
         options: &RunOptions,
         result: Arc<Mutex<Option<Screenshot>>>,
     ) -> Result<Self, ViewerError> {
@@ -56,26 +86,40 @@ impl ViewerApp {
             .wgpu_render_state
             .as_ref()
             .ok_or_else(|| ViewerError::NoAdapter("eframe has no wgpu render state".into()))?;
-        let resources = Resources::new(&rs.device, &rs.queue, rs.target_format, &state.scene().env);
-        rs.renderer.write().callback_resources.insert(resources);
         let info = rs.adapter.get_info();
         eprintln!(
             "prt view: adapter {} ({:?}, {:?}), target {:?}",
             info.name, info.device_type, info.backend, rs.target_format
         );
-        let mut state = state;
-        // SHEXP through prt-gpu on the window's own device (same wgpu crate).
-        state.attach_gpu(prt_gpu::GpuContext::from_device(
-            info,
-            rs.device.clone(),
-            rs.queue.clone(),
-        ));
-        // GPU frames stay on the GPU: the raster pipeline draws prt-gpu's radiance buffer.
-        state.set_readback(false);
+        let mode: Box<dyn Mode> = match content {
+            ViewerContent::Shexp(mut state) => {
+                let resources =
+                    Resources::new(&rs.device, &rs.queue, rs.target_format, &state.scene().env);
+                rs.renderer.write().callback_resources.insert(resources);
+                // SHEXP through prt-gpu on the window's own device (same wgpu crate).
+                state.attach_gpu(prt_gpu::GpuContext::from_device(
+                    info,
+                    rs.device.clone(),
+                    rs.queue.clone(),
+                ));
+                // GPU frames stay on the GPU: the raster pipeline draws prt-gpu's radiance
+                // buffer.
+                state.set_readback(false);
+                Box::new(ShexpMode {
+                    state,
+                    uploaded: None,
+                    error: None,
+                })
+            }
+            ViewerContent::Biscale(state) => Box::new(BiscaleMode {
+                state,
+                texture: None,
+                error: None,
+            }),
+        };
         Ok(ViewerApp {
-            state,
+            mode,
             frame_index: 0,
-            uploaded: None,
             last_instant: None,
             frame_ms: 0.0,
             fps: 0.0,
@@ -87,10 +131,11 @@ impl ViewerApp {
                 arrived: Arc::new(Mutex::new(None)),
                 pending: None,
             }),
-            error: None,
         })
     }
+}
 
+impl Mode for ShexpMode {
     fn controls(&mut self, ui: &mut egui::Ui) {
         let mut actions = Vec::new();
         let c = self.state.controls.clone();
@@ -178,17 +223,14 @@ impl ViewerApp {
         }
     }
 
-    fn stats(&mut self, ui: &mut egui::Ui) {
+    fn stats(&mut self, ui: &mut egui::Ui, frame_ms: f64, fps: f64) {
         let options = self.state.options();
         let Ok(frame) = self.state.frame() else {
             return;
         };
         let s = frame.stats;
         ui.separator();
-        ui.label(format!(
-            "frame time {:.1} ms · {:.1} FPS",
-            self.frame_ms, self.fps
-        ));
+        ui.label(format!("frame time {:.1} ms · {:.1} FPS", frame_ms, fps));
         ui.label(format!(
             "shade {:.1} ms · pose {:.1} ms",
             s.shade_s * 1e3,
@@ -281,6 +323,56 @@ impl ViewerApp {
         ));
         Some(vp)
     }
+
+    fn scrub(&mut self, t: f32) {
+        self.state.apply(Action::Scrub(t));
+    }
+
+    fn advance(&mut self, dt: f32) {
+        self.state.advance(dt);
+    }
+
+    fn message(&self) -> Option<String> {
+        self.state.message.clone().or(self.error.clone())
+    }
+
+    fn pending_screenshot(
+        &mut self,
+        vp: egui::epaint::ViewportInPixels,
+        reference: bool,
+    ) -> Screenshot {
+        let (w, hgt) = (vp.width_px as u32, vp.height_px as u32);
+        let camera = self.state.camera();
+        let (rot, exposure) = (
+            self.state.controls.env_rotation_deg,
+            self.state.controls.exposure,
+        );
+        let env = self.state.scene().env.clone();
+        let frame = self.state.frame().ok().cloned();
+        // The reference shades the same frame on the CPU (prt_shexp), the oracle of the
+        // GPU shading the window shows.
+        let cpu_frame = if reference {
+            self.state.frame_on_cpu().ok()
+        } else {
+            None
+        };
+        if let Some(f) = &frame {
+            eprintln!("prt view: {}", f.shaded_on.label());
+        }
+        let reference = cpu_frame.map(|f| {
+            crate::reference::to_srgb8(&crate::reference::render_reference(
+                &f, &env, &camera, w, hgt, rot, exposure,
+            ))
+        });
+        Screenshot {
+            width: 0,
+            height: 0,
+            rgba: Vec::new(),
+            viewport: [vp.left_px as u32, vp.top_px as u32, w, hgt],
+            time: frame.as_ref().map_or(0.0, |f| f.t),
+            reference_rgb: reference,
+        }
+    }
 }
 
 impl eframe::App for ViewerApp {
@@ -295,27 +387,28 @@ impl eframe::App for ViewerApp {
                 0.9 * self.fps + 0.1 / dt.max(1e-6)
             };
             if self.headless.is_none() {
-                self.state.advance(dt as f32);
+                self.mode.advance(dt as f32);
             }
         }
         self.last_instant = Some(now);
         if let Some(h) = &self.headless {
             // Frame k shows time k · HEADLESS_DT; after the last one the state stays put.
             let k = self.frame_index.min(h.frames - 1);
-            self.state.apply(Action::Scrub(k as f32 * HEADLESS_DT));
+            self.mode.scrub(k as f32 * HEADLESS_DT);
         }
+        let (frame_ms, fps) = (self.frame_ms, self.fps);
         egui::Panel::left("controls")
             .exact_size(PANEL_WIDTH)
             .resizable(false)
             .show(ui, |ui| {
-                self.controls(ui);
-                self.stats(ui);
-                if let Some(m) = self.state.message.clone().or(self.error.clone()) {
+                self.mode.controls(ui);
+                self.mode.stats(ui, frame_ms, fps);
+                if let Some(m) = self.mode.message() {
                     ui.colored_label(egui::Color32::LIGHT_RED, m);
                 }
             });
         let vp = egui::CentralPanel::no_frame()
-            .show(ui, |ui| self.viewport(ui))
+            .show(ui, |ui| self.mode.viewport(ui))
             .inner;
         let ctx = ui.ctx().clone();
         self.headless_step(&ctx, vp);
@@ -349,42 +442,12 @@ impl ViewerApp {
             return;
         };
         h.requested = true;
-        let (w, hgt) = (vp.width_px as u32, vp.height_px as u32);
-        let camera = self.state.camera();
-        let (rot, exposure) = (
-            self.state.controls.env_rotation_deg,
-            self.state.controls.exposure,
-        );
         let reference = h.reference;
-        let env = self.state.scene().env.clone();
-        let frame = self.state.frame().ok().cloned();
-        // The reference shades the same frame on the CPU (prt_shexp), the oracle of the
-        // GPU shading the window shows.
-        let cpu_frame = if reference {
-            self.state.frame_on_cpu().ok()
-        } else {
-            None
-        };
+        let shot = self.mode.pending_screenshot(vp, reference);
         let Some(h) = &mut self.headless else {
             return;
         };
-        if let Some(f) = &frame {
-            eprintln!("prt view: {}", f.shaded_on.label());
-        }
-        let reference = match (&cpu_frame, reference) {
-            (Some(f), true) => Some(crate::reference::to_srgb8(
-                &crate::reference::render_reference(f, &env, &camera, w, hgt, rot, exposure),
-            )),
-            _ => None,
-        };
-        h.pending = Some(Screenshot {
-            width: 0,
-            height: 0,
-            rgba: Vec::new(),
-            viewport: [vp.left_px as u32, vp.top_px as u32, w, hgt],
-            time: frame.as_ref().map_or(0.0, |f| f.t),
-            reference_rgb: reference,
-        });
+        h.pending = Some(shot);
         let arrived = h.arrived.clone();
         let ctx2 = ctx.clone();
         ctx.request_screenshot(move |image| {
@@ -394,4 +457,243 @@ impl ViewerApp {
             ctx2.request_repaint();
         });
     }
+}
+
+/// The bi-scale mode: per-pixel bi-scale frames from `prt_biscale` on the CPU, shown as a
+/// texture (nearest filtering when the frame has the viewport's size, as in headless mode).
+struct BiscaleMode {
+    state: BiscaleState,
+    /// The texture shown: (frame generation, exposure it was tone-mapped with, texture).
+    texture: Option<(u64, f32, egui::TextureHandle)>,
+    error: Option<String>,
+}
+
+/// The shading paths in the order the panel offers them, with their labels.
+const PATHS: [(prt_biscale::frame::ShadePath, &str); 3] = [
+    (prt_biscale::frame::ShadePath::Lobes, "ZH lobes (eq. 4.5)"),
+    (
+        prt_biscale::frame::ShadePath::NormalMap,
+        "normal map (eq. 4.6)",
+    ),
+    (
+        prt_biscale::frame::ShadePath::RttRotation,
+        "full RTT rotation (slow)",
+    ),
+];
+
+impl Mode for BiscaleMode {
+    fn controls(&mut self, ui: &mut egui::Ui) {
+        let mut actions = Vec::new();
+        let c = self.state.controls.clone();
+        ui.heading("prt view: bi-scale");
+        ui.label(&self.state.view().label);
+        ui.separator();
+        let mut material = c.material;
+        egui::ComboBox::from_label("material")
+            .selected_text(self.state.material_label(material))
+            .show_ui(ui, |ui| {
+                ui.selectable_value(&mut material, None, self.state.material_label(None));
+                for k in 0..self.state.view().material_labels.len() {
+                    ui.selectable_value(&mut material, Some(k), self.state.material_label(Some(k)));
+                }
+            });
+        if material != c.material {
+            actions.push(BiscaleAction::Material(material));
+        }
+        let mut lobes = c.lobes;
+        ui.add(egui::Slider::new(&mut lobes, 1..=self.state.max_lobes()).text("ZH lobes"));
+        if lobes != c.lobes {
+            actions.push(BiscaleAction::Lobes(lobes));
+        }
+        let mut shadows = c.macro_shadows;
+        ui.checkbox(&mut shadows, "macro shadows (SHEXP)");
+        if shadows != c.macro_shadows {
+            actions.push(BiscaleAction::MacroShadows(shadows));
+        }
+        let mut path = c.path;
+        let label = PATHS
+            .iter()
+            .find(|(p, _)| *p == path)
+            .map_or("", |(_, l)| *l);
+        egui::ComboBox::from_label("shading")
+            .selected_text(label)
+            .show_ui(ui, |ui| {
+                for (p, l) in PATHS {
+                    ui.selectable_value(&mut path, p, l);
+                }
+            });
+        if path != c.path {
+            actions.push(BiscaleAction::Path(path));
+        }
+        let mut exposure = c.exposure;
+        ui.add(egui::Slider::new(&mut exposure, -10.0..=10.0).text("exposure"));
+        if exposure != c.exposure {
+            actions.push(BiscaleAction::Exposure(exposure));
+        }
+        ui.separator();
+        ui.horizontal(|ui| {
+            if ui
+                .button(if c.playing { "pause" } else { "play" })
+                .clicked()
+            {
+                actions.push(if c.playing {
+                    BiscaleAction::Pause
+                } else {
+                    BiscaleAction::Play
+                });
+            }
+            ui.label(format!("t = {:.2} s", c.time));
+        });
+        let period = self.state.period();
+        if period > 0.0 {
+            let mut t = c.time;
+            ui.add(egui::Slider::new(&mut t, 0.0..=period).text("time (s)"));
+            if t != c.time {
+                actions.push(BiscaleAction::Scrub(t));
+            }
+        }
+        ui.separator();
+        ui.label("drag: orbit · scroll: zoom");
+        for a in actions {
+            self.state.apply(a);
+        }
+    }
+
+    fn stats(&mut self, ui: &mut egui::Ui, frame_ms: f64, fps: f64) {
+        let Some((_, _, tex)) = &self.texture else {
+            return;
+        };
+        let size = tex.size();
+        // The frame the texture shows is the cached one (same generation).
+        let ms = self
+            .state
+            .last_frame()
+            .map(|f| (f.ms, f.n_vertices, f.n_spheres));
+        ui.separator();
+        ui.label(format!("frame time {frame_ms:.1} ms · {fps:.1} FPS"));
+        if let Some((ms, nv, ns)) = ms {
+            ui.label(format!(
+                "pose {:.1} · vertex {:.1} · raster {:.1} · shade {:.1} ms",
+                ms.pose, ms.vertex, ms.raster, ms.shade
+            ));
+            ui.label(format!("{nv} vertices · {ns} blocker spheres"));
+        }
+        ui.label(format!("{} × {} pixels", size[0], size[1]));
+        ui.label(format!(
+            "shading on the CPU (prt_biscale::render, {} threads)",
+            cpu_threads()
+        ));
+    }
+
+    fn viewport(&mut self, ui: &mut egui::Ui) -> Option<egui::epaint::ViewportInPixels> {
+        let rect = ui.max_rect();
+        let response = ui.allocate_rect(rect, egui::Sense::drag());
+        let drag = response.drag_delta();
+        if drag != egui::Vec2::ZERO {
+            self.state.apply(BiscaleAction::Orbit(drag.x, drag.y));
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.state.apply(BiscaleAction::Zoom(scroll));
+            }
+        }
+        let ppp = ui.ctx().pixels_per_point();
+        let screen = ui.ctx().content_rect();
+        let screen_px = [
+            (screen.width() * ppp).round() as u32,
+            (screen.height() * ppp).round() as u32,
+        ];
+        let vp = egui::epaint::ViewportInPixels::from_points(&rect, ppp, screen_px);
+        if vp.width_px <= 0 || vp.height_px <= 0 {
+            return None;
+        }
+        let (w, h) = (vp.width_px as u32, vp.height_px as u32);
+        let exposure = self.state.controls.exposure;
+        if let Err(e) = self.state.frame(w, h) {
+            self.error = Some(e.to_string());
+            return None;
+        }
+        let generation = self.state.generation();
+        let frame = self.state.last_frame()?;
+        let stale = self
+            .texture
+            .as_ref()
+            .is_none_or(|(g, e, _)| *g != generation || *e != exposure);
+        if stale {
+            let (fw, fh) = (frame.image.width as usize, frame.image.height as usize);
+            let image = egui::ColorImage::from_rgba_unmultiplied(
+                [fw, fh],
+                &display_rgba(&frame.image, exposure),
+            );
+            let options = if render_size(w, h) == (w, h) {
+                egui::TextureOptions::NEAREST
+            } else {
+                egui::TextureOptions::LINEAR
+            };
+            match &mut self.texture {
+                Some((g, e, tex)) => {
+                    tex.set(image, options);
+                    (*g, *e) = (generation, exposure);
+                }
+                None => {
+                    let tex = ui.ctx().load_texture("biscale-frame", image, options);
+                    self.texture = Some((generation, exposure, tex));
+                }
+            }
+        }
+        let (_, _, tex) = self.texture.as_ref()?;
+        let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+        ui.painter().image(tex.id(), rect, uv, egui::Color32::WHITE);
+        Some(vp)
+    }
+
+    fn scrub(&mut self, t: f32) {
+        self.state.apply(BiscaleAction::Scrub(t));
+    }
+
+    fn advance(&mut self, dt: f32) {
+        self.state.advance(dt);
+    }
+
+    fn message(&self) -> Option<String> {
+        self.state.message.clone().or(self.error.clone())
+    }
+
+    fn pending_screenshot(
+        &mut self,
+        vp: egui::epaint::ViewportInPixels,
+        reference: bool,
+    ) -> Screenshot {
+        let (w, h) = (vp.width_px as u32, vp.height_px as u32);
+        let exposure = self.state.controls.exposure;
+        let t = self.state.controls.time;
+        // The reference renders the same frame by the general-purpose path of
+        // prt_biscale (prt_render's rasterizer, shade_pixel per pixel), at the same size.
+        // Only at the viewport's own size (a larger viewport shows the frame scaled up).
+        let reference_rgb = if reference && render_size(w, h) == (w, h) {
+            self.state.frame_reference(w, h).ok().map(|f| {
+                prt_render::to_srgb8(
+                    &prt_render::tone_map(&f.image, exposure, crate::biscale::WHITE),
+                    0.0,
+                )
+            })
+        } else {
+            None
+        };
+        eprintln!("prt view: bi-scale frame shaded on the CPU (prt_biscale::render)");
+        Screenshot {
+            width: 0,
+            height: 0,
+            rgba: Vec::new(),
+            viewport: [vp.left_px as u32, vp.top_px as u32, w, h],
+            time: t,
+            reference_rgb,
+        }
+    }
+}
+
+/// Hardware threads: the size of rayon's global pool, which the CPU frames run on.
+fn cpu_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }

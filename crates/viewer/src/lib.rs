@@ -30,11 +30,21 @@
 //! The environment rotation rotates the SH light (`ShLight::rotated`, a new
 //! `ShexpScene` with the same spheres) and the background lookup together.
 //!
+//! # Bi-scale mode
+//!
+//! [`biscale::BiscaleState`] (dissertation §4.2, SHEXP + LDPRT) shows a deforming receiver
+//! with BTF materials, rendered per pixel on the CPU by `prt_biscale::pipeline::Pipeline`
+//! (the frame driver of `prt biscale`), with a material switch, the lobe count, macro
+//! shadows on and off and the shading path; [`run`] takes either mode
+//! ([`ViewerContent`]).
+//!
 //! # What it does not do
 //!
-//! No classic PRT relighting, no glossy materials (every surface is diffuse with one
-//! albedo), no per-pixel SHEXP, no file IO (the CLI loads and writes).
+//! No per-pixel SHEXP in the SHEXP mode (per-vertex colours), no GPU path in the bi-scale
+//! mode (`prt_gpu::GpuBiscale` exists but reads every frame back; the CPU path is faster
+//! on lavapipe), no file IO (the CLI loads and writes).
 
+pub mod biscale;
 pub mod gpu;
 pub mod reference;
 pub mod state;
@@ -44,9 +54,30 @@ mod app;
 use std::sync::{Arc, Mutex};
 
 pub use app::{HEADLESS_DT, PANEL_WIDTH};
+pub use biscale::{BiscaleAction, BiscaleState, BiscaleView};
 pub use state::{
     Action, Controls, Frame, FrameStats, ShadedOn, ViewerScene, ViewerState, method_names,
 };
+
+/// What a window shows: the SHEXP viewer or the bi-scale viewer.
+pub enum ViewerContent {
+    /// SHEXP soft shadows on an animated scene ([`ViewerState`]).
+    Shexp(ViewerState),
+    /// Bi-scale radiance transfer on a deforming receiver ([`BiscaleState`]).
+    Biscale(BiscaleState),
+}
+
+impl From<ViewerState> for ViewerContent {
+    fn from(s: ViewerState) -> Self {
+        ViewerContent::Shexp(s)
+    }
+}
+
+impl From<BiscaleState> for ViewerContent {
+    fn from(s: BiscaleState) -> Self {
+        ViewerContent::Biscale(s)
+    }
+}
 
 /// Why the viewer could not run.
 #[derive(Debug, thiserror::Error)]
@@ -146,16 +177,38 @@ pub fn encode_png_rgb8(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, V
     Ok(out)
 }
 
-/// Opens the viewer on `state`; returns when the window closes (with the screenshot in
-/// headless mode).
-pub fn run(state: ViewerState, options: &RunOptions) -> Result<Option<Screenshot>, ViewerError> {
-    let mut state = state;
-    if options.screenshot_frames.is_some() {
-        state.apply(Action::Pause);
-    } else if options.playing {
-        state.apply(Action::Play);
-    }
-    let title = format!("prt view: {}", state.scene().label);
+/// Opens the viewer on `content` (a [`ViewerState`] or a [`BiscaleState`]); returns when
+/// the window closes (with the screenshot in headless mode).
+pub fn run(
+    content: impl Into<ViewerContent>,
+    options: &RunOptions,
+) -> Result<Option<Screenshot>, ViewerError> {
+    let mut content = content.into();
+    // Headless: paused (the frames are scrubbed); interactive: playing if asked.
+    let clock = if options.screenshot_frames.is_some() {
+        Some(false)
+    } else {
+        options.playing.then_some(true)
+    };
+    let label = match &mut content {
+        ViewerContent::Shexp(s) => {
+            if let Some(play) = clock {
+                s.apply(if play { Action::Play } else { Action::Pause });
+            }
+            s.scene().label.clone()
+        }
+        ViewerContent::Biscale(s) => {
+            if let Some(play) = clock {
+                s.apply(if play {
+                    BiscaleAction::Play
+                } else {
+                    BiscaleAction::Pause
+                });
+            }
+            s.view().label.clone()
+        }
+    };
+    let title = format!("prt view: {label}");
     let native = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
             .with_inner_size(options.window_size)
@@ -178,7 +231,7 @@ pub fn run(state: ViewerState, options: &RunOptions) -> Result<Option<Screenshot
     let opts = options.clone();
     let failed: Arc<Mutex<Option<ViewerError>>> = Arc::new(Mutex::new(None));
     let failed2 = failed.clone();
-    let mut state = Some(state);
+    let mut content = Some(content);
     let r = eframe::run_native(
         &title,
         native,
@@ -187,8 +240,8 @@ pub fn run(state: ViewerState, options: &RunOptions) -> Result<Option<Screenshot
             if opts.screenshot_frames.is_some() {
                 cc.egui_ctx.set_pixels_per_point(1.0);
             }
-            let state = state.take().ok_or("the viewer started twice")?;
-            match app::ViewerApp::new(cc, state, &opts, result2) {
+            let content = content.take().ok_or("the viewer started twice")?;
+            match app::ViewerApp::new(cc, content, &opts, result2) {
                 Ok(app) => Ok(Box::new(app) as Box<dyn eframe::App>),
                 Err(e) => {
                     let msg = e.to_string();

@@ -17,6 +17,9 @@ use std::time::{Duration, Instant};
 /// Set in the child: the folder it writes the capture to.
 const CHILD_ENV: &str = "PRT_VIEWER_SCREENSHOT_CHILD";
 
+/// Set in the child: `shexp` (the demo scene) or `biscale` (the bi-scale mode).
+const MODE_ENV: &str = "PRT_VIEWER_SCREENSHOT_MODE";
+
 /// Frames rendered before the capture (frame k at t = k / 30 s).
 const FRAMES: usize = 6;
 
@@ -76,15 +79,23 @@ fn screenshot_child() {
         return;
     };
     let out = PathBuf::from(out);
-    let state =
-        prt_viewer::ViewerState::new(common::demo_scene_fitted(8), false).expect("viewer state");
+    let content: prt_viewer::ViewerContent =
+        if std::env::var(MODE_ENV).is_ok_and(|m| m == "biscale") {
+            prt_viewer::BiscaleState::new(common::biscale_view_quick(), false)
+                .expect("bi-scale state")
+                .into()
+        } else {
+            prt_viewer::ViewerState::new(common::demo_scene_fitted(8), false)
+                .expect("viewer state")
+                .into()
+        };
     let options = prt_viewer::RunOptions {
         window_size: [800.0, 600.0],
         screenshot_frames: Some(FRAMES),
         reference: true,
         playing: false,
     };
-    let shot = match prt_viewer::run(state, &options) {
+    let shot = match prt_viewer::run(content, &options) {
         Ok(Some(s)) => s,
         Ok(None) => panic!("no screenshot"),
         Err(e) => {
@@ -117,7 +128,7 @@ fn screenshot_child() {
     std::fs::write(out.join("window.png"), png).expect("png");
 }
 
-fn run_child(out: &Path) -> Result<(), String> {
+fn run_child(out: &Path, mode: &str) -> Result<(), String> {
     let Some(xvfb) = which("xvfb-run") else {
         return Err("xvfb-run not found (apt-get install xvfb xauth)".into());
     };
@@ -133,6 +144,7 @@ fn run_child(out: &Path) -> Result<(), String> {
             "--test-threads=1",
         ])
         .env(CHILD_ENV, out)
+        .env(MODE_ENV, mode)
         .env("XDG_RUNTIME_DIR", &runtime)
         .spawn()
         .map_err(|e| format!("starting xvfb-run: {e}"))?;
@@ -158,52 +170,102 @@ fn run_child(out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-#[test]
-fn viewport_matches_the_cpu_reference() {
-    if std::env::var_os(CHILD_ENV).is_some() {
-        return;
-    }
-    let out = scratch("shot");
-    if let Err(why) = run_child(&out) {
-        // A crash or a hang is a bug, not a missing display or adapter.
-        if why.contains("child failed") || why.contains("did not finish") {
-            panic!("{why}");
-        }
-        skip_or_fail(&why);
-        return;
-    }
+/// The window's capture in `out` against its reference: (mean |Δ| in 8-bit steps, p99,
+/// max, fraction of bytes beyond `p99_bound`), after the checks every capture must pass.
+fn compare(out: &Path, what: &str, p99_bound: u8) -> (f64, u8, u8, f64) {
     let meta = std::fs::read_to_string(out.join("meta.txt")).expect("meta");
     let m: Vec<f64> = meta
         .split(' ')
         .map(|x| x.parse().expect("number"))
         .collect();
     let (ww, wh, vw, vh, t) = (m[0], m[1], m[4] as usize, m[5] as usize, m[6]);
-    println!("window {ww}×{wh}, viewport {meta} (x y w h t), t = {t:.4} s");
+    println!("{what}: window {ww}×{wh}, viewport {meta} (x y w h t), t = {t:.4} s");
     assert_eq!((ww, wh), (800.0, 600.0), "the fixed window size");
     assert!(
         (t - (FRAMES - 1) as f64 / 30.0).abs() < 1e-4,
         "frame k at t = k/30"
     );
-    let gpu = std::fs::read(out.join("viewport.rgb")).expect("viewport");
+    let window = std::fs::read(out.join("viewport.rgb")).expect("viewport");
     let cpu = std::fs::read(out.join("reference.rgb")).expect("reference");
-    assert_eq!(gpu.len(), vw * vh * 3);
-    assert_eq!(cpu.len(), gpu.len());
-    let mut diffs: Vec<u8> = gpu.iter().zip(&cpu).map(|(a, b)| a.abs_diff(*b)).collect();
+    assert_eq!(window.len(), vw * vh * 3);
+    assert_eq!(cpu.len(), window.len());
+    let mut diffs: Vec<u8> = window
+        .iter()
+        .zip(&cpu)
+        .map(|(a, b)| a.abs_diff(*b))
+        .collect();
     let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
     diffs.sort_unstable();
     let p99 = diffs[diffs.len() * 99 / 100];
     let max = *diffs.last().unwrap_or(&0);
-    let outliers = diffs.iter().filter(|&&d| d > TOL_P99).count() as f64 / diffs.len() as f64;
+    let outliers = diffs.iter().filter(|&&d| d > p99_bound).count() as f64 / diffs.len() as f64;
     println!(
-        "GPU viewport vs CPU reference ({vw}×{vh}): mean |Δ| {mean:.4} steps, p99 {p99}, \
-         max {max}, {:.3} % of bytes beyond {TOL_P99}",
+        "{what} ({vw}×{vh}): mean |Δ| {mean:.4} steps, p99 {p99}, max {max}, {:.3} % of \
+         bytes beyond {p99_bound}",
         100.0 * outliers
     );
     // Not a blank or uniform image: the scene and the sky are both in view.
-    let distinct: std::collections::HashSet<&[u8]> = gpu.chunks_exact(3).collect();
+    let distinct: std::collections::HashSet<&[u8]> = window.chunks_exact(3).collect();
     assert!(distinct.len() > 500, "{} distinct colours", distinct.len());
+    (mean, p99, max, outliers)
+}
+
+/// Runs the child in `mode`; false when the test is skipped.
+fn capture(mode: &str, out: &Path) -> bool {
+    if let Err(why) = run_child(out, mode) {
+        // A crash or a hang is a bug, not a missing display or adapter.
+        if why.contains("child failed") || why.contains("did not finish") {
+            panic!("{why}");
+        }
+        skip_or_fail(&why);
+        return false;
+    }
+    true
+}
+
+#[test]
+fn viewport_matches_the_cpu_reference() {
+    if std::env::var_os(CHILD_ENV).is_some() {
+        return;
+    }
+    let out = scratch("shot");
+    if !capture("shexp", &out) {
+        return;
+    }
+    let (mean, p99, _, outliers) = compare(&out, "GPU viewport vs CPU reference", TOL_P99);
     assert!(mean <= TOL_MEAN_ABS, "{mean}");
     assert!(p99 <= TOL_P99, "{p99}");
     assert!(outliers <= TOL_OUTLIERS, "{outliers}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Bi-scale mode: the frame is rendered on the CPU at the viewport's size and drawn as an
+/// 8-bit sRGB texture with nearest filtering, so the window should show the reference's
+/// bytes (the general-purpose path of `prt_biscale`, bit for bit the fast path) up to
+/// egui's colour pipeline (sRGB texture decode, blend, encode: at most 1 step) and a
+/// half-pixel placement rounding of the texture rectangle. Measured on lavapipe
+/// (llvmpipe, LLVM 15), 530 × 600 viewport: mean 0, p99 0, max 0 (the same bytes); the
+/// bounds leave room for a hardware GPU's rounding.
+const TOL_BISCALE_MEAN_ABS: f64 = 0.25;
+const TOL_BISCALE_P99: u8 = 1;
+const TOL_BISCALE_OUTLIERS: f64 = 0.002;
+
+#[test]
+fn biscale_viewport_matches_the_cpu_reference() {
+    if std::env::var_os(CHILD_ENV).is_some() {
+        return;
+    }
+    let out = scratch("shot-biscale");
+    if !capture("biscale", &out) {
+        return;
+    }
+    let (mean, p99, _, outliers) = compare(
+        &out,
+        "bi-scale viewport vs prt_biscale reference",
+        TOL_BISCALE_P99,
+    );
+    assert!(mean <= TOL_BISCALE_MEAN_ABS, "{mean}");
+    assert!(p99 <= TOL_BISCALE_P99, "{p99}");
+    assert!(outliers <= TOL_BISCALE_OUTLIERS, "{outliers}");
     let _ = std::fs::remove_dir_all(&out);
 }

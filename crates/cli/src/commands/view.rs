@@ -21,8 +21,11 @@ use super::shexp::{SceneName, asset, build_scene};
 shadows from the environment map (also its background, tone-mapped). Drag to orbit, scroll to zoom; \
 the panel switches the method and band count, rotates the environment, plays, pauses and scrubs the \
 animation, toggles the sphere-set overlay, self-visibility and hierarchical culling, and shows frame \
-time, FPS and blockers per receiver. Shading runs on the CPU (prt_shexp), drawing on wgpu. With \
---screenshot it renders --frames frames in a fixed-size window, writes the last one and exits."
+time, FPS and blockers per receiver. Shading runs on the GPU through prt-gpu where the options have \
+a GPU path, else on the CPU (prt_shexp); the panel says which. With --biscale it shows bi-scale \
+radiance transfer instead (prt biscale's deforming receivers and BTF materials, per pixel on the CPU), \
+with a material switch, the lobe count, macro shadows on/off and the shading path. With --screenshot \
+it renders --frames frames in a fixed-size window, writes the last one and exits."
 )]
 pub struct Args {
     /// Scene: `moving-objects`, `bending`, `mvc-deform` (built-in demos), or a glTF file
@@ -66,6 +69,15 @@ pub struct Args {
     /// Window height in points.
     #[arg(long, default_value_t = 600, value_parser = common::in_range(300u32, 8192))]
     pub height: u32,
+    /// Bi-scale mode (SHEXP + LDPRT, `prt biscale`): the deforming receiver `cloth`,
+    /// `bending`, `armadillo` or a mesh file, with BTF materials rendered per pixel; the
+    /// panel switches the material, the lobe count, macro shadows and the shading path.
+    #[arg(long, conflicts_with_all = ["scene", "mesh"])]
+    pub biscale: Option<String>,
+    /// With --biscale: an RTT archive with lobes (`prt btf fit`); repeat for several
+    /// materials (same band count). Default: the three built-in materials of `prt biscale`.
+    #[arg(long, requires = "biscale")]
+    pub rtt: Vec<PathBuf>,
 }
 
 /// Runs `prt view`.
@@ -91,6 +103,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             (path, map)
         }
     };
+    if let Some(name) = &args.biscale {
+        let state = biscale_state(args, name, env, &env_path)?;
+        return show(args, state);
+    }
     let light = common::project_sh(&env, prt_sh::MAX_BANDS, &env_path)?;
     let (scene, label) = load_scene(args)?;
     eprintln!(
@@ -111,13 +127,54 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     state.apply(prt_viewer::Action::Method(args.method.clone()));
     state.apply(prt_viewer::Action::Bands(args.bands));
     state.apply(prt_viewer::Action::EnvRotation(args.env_rotation));
+    show(args, state)
+}
+
+/// The bi-scale view of `--biscale NAME`: the scene and materials of `prt biscale`.
+fn biscale_state(
+    args: &Args,
+    name: &str,
+    env: prt_scene::EnvironmentMap,
+    env_path: &Path,
+) -> anyhow::Result<prt_viewer::BiscaleState> {
+    let (label, scene) = super::biscale::build_scene(name, args.spheres)?;
+    let (materials, labels): (Vec<_>, Vec<_>) = if args.rtt.is_empty() {
+        prt_biscale::pipeline::builtin_materials(4, 4, 3)
+            .into_iter()
+            .map(|e| (e.material, e.label))
+            .unzip()
+    } else {
+        let mut v = Vec::new();
+        for p in &args.rtt {
+            v.push((
+                super::biscale::load_material(p, None)?.0,
+                p.display().to_string(),
+            ));
+        }
+        v.into_iter().unzip()
+    };
+    eprintln!("prt view: bi-scale {label}, {} materials", materials.len());
+    let pipeline = prt_biscale::pipeline::Pipeline::new(scene, materials, env)
+        .with_context(|| format!("bi-scale lighting from {}", env_path.display()))?;
+    Ok(prt_viewer::BiscaleState::new(
+        prt_viewer::BiscaleView {
+            pipeline,
+            material_labels: labels,
+            label: format!("{label} · {}", env_path.display()),
+        },
+        true,
+    )?)
+}
+
+/// Opens the window on `content`; with --screenshot writes the capture (and --reference).
+fn show(args: &Args, content: impl Into<prt_viewer::ViewerContent>) -> anyhow::Result<()> {
     let options = prt_viewer::RunOptions {
         window_size: [args.width as f32, args.height as f32],
         screenshot_frames: args.screenshot.as_ref().map(|_| args.frames),
         reference: args.reference.is_some(),
         playing: true,
     };
-    let shot = prt_viewer::run(state, &options)?;
+    let shot = prt_viewer::run(content, &options)?;
     if let (Some(path), Some(shot)) = (&args.screenshot, shot) {
         let rgb: Vec<u8> = shot
             .rgba

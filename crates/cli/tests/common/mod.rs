@@ -37,3 +37,48 @@ pub fn stderr(o: &Output) -> String {
 pub fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
+
+/// Asserts that `o` succeeded, printing its output otherwise.
+pub fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        stdout(o),
+        stderr(o)
+    );
+}
+
+/// A tiny BTF (4×4 texels, 2×2 views, 8×8 lights) and its 2-lobe, 3-band RTT in `dir`.
+pub fn tiny_rtt(dir: &Path) -> (PathBuf, PathBuf) {
+    let btf = dir.join("t.btf");
+    let rtt = dir.join("t.rtt");
+    ok(&prt(
+        dir,
+        &[
+            "btf",
+            "synth",
+            "--pattern",
+            "bumps",
+            "--brdf",
+            "lambert",
+            "--res",
+            "4",
+            "--views",
+            "2x2",
+            "--spp",
+            "1",
+            "--grid",
+            "16",
+            "--out",
+            "t.btf",
+        ],
+    ));
+    ok(&prt(
+        dir,
+        &[
+            "btf", "fit", "--btf", "t.btf", "--lobes", "2", "--bands", "3", "--out", "t.rtt",
+        ],
+    ));
+    (btf, rtt)
+}
