@@ -9,7 +9,7 @@ use std::time::Instant;
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
 use prt_geom::{Ray, Rng};
-use prt_ifield::{IFieldConfig, IntersectionField, Refine, bake, cornell};
+use prt_ifield::{IFieldConfig, IntersectionField, Refine, Route, bake, cornell};
 
 const N_RAYS: usize = 1 << 18;
 const REPEATS: usize = 7;
@@ -94,7 +94,22 @@ fn main() {
                 &|_, _| {},
             )
             .unwrap();
-            (r, IntersectionField::new(&b, p, t).unwrap())
+            let t0 = Instant::now();
+            let f = IntersectionField::new(&b, p, t).unwrap();
+            let c = f.cell_stats();
+            let m = b.memory();
+            println!(
+                "res {r}: raw {:.2} MB, compressed {:.2} MB, cells {:.2} MB ({} cells, {} dense, {} lists, longest {}), index built in {:.2} s",
+                m.raw_bytes as f64 / 1e6,
+                m.compressed_bytes as f64 / 1e6,
+                c.bytes as f64 / 1e6,
+                c.n_cells,
+                c.n_dense,
+                c.n_lists,
+                c.max_len,
+                t0.elapsed().as_secs_f64()
+            );
+            (r, f)
         })
         .collect();
     println!(
@@ -125,13 +140,37 @@ fn main() {
                 let mut out = vec![None; rays.len()];
                 let t = median(|| f.first_hit_batch(rays, f32::INFINITY, refine, &mut out));
                 let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
+                let share = |route| {
+                    let n = rays
+                        .iter()
+                        .filter(|r| f.route(r, f32::INFINITY, refine) == route)
+                        .count();
+                    100.0 * n as f64 / rays.len() as f64
+                };
+                if refine == Refine::Cells {
+                    let (mut listed, mut tested, mut n) = (0, 0, 0);
+                    for r in rays.iter() {
+                        if let Some((l, t)) = f.cell_work(r, f32::INFINITY) {
+                            listed += l;
+                            tested += t;
+                            n += 1;
+                        }
+                    }
+                    println!(
+                        "cells: {:.1} listed, {:.1} tested exactly per query",
+                        listed as f64 / n.max(1) as f64,
+                        tested as f64 / n.max(1) as f64
+                    );
+                }
                 println!(
-                    "ifield res {r} {:8} {:.2} Mrays/s  {:.2}x obvhs  {}x embree  mismatch {:.3} %",
+                    "ifield res {r} {:8} {:.2} Mrays/s  {:.2}x obvhs  {}x embree  mismatch {:.3} %  corners {:.2} %  bvh fallback {:.2} %",
                     refine.name(),
                     mr(t),
                     t_o / t,
                     t_e.map_or("-".into(), |e| format!("{:.2}", e / t)),
-                    mismatch(&got, &truth)
+                    mismatch(&got, &truth),
+                    share(Route::Corners),
+                    share(Route::Fallback)
                 );
             }
         }

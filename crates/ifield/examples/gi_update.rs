@@ -8,6 +8,8 @@
 //! all, those that hit, the same in a coherent order (how much of a query is cache misses)
 //! and those that miss. `PROFILE_HITS=K` instead runs the hit rays K times, for `perf`.
 //!
+//! `REFINE=corners` (or `none`, `nearest`; default `cells`) picks the query refinement.
+//!
 //! `cargo run --release -p prt-ifield --example gi_update -- [N] [RES] [PHOTONS] [REPEATS]`
 
 use std::time::Instant;
@@ -26,6 +28,15 @@ fn checksum(s: &GiSolution) -> u64 {
         }
     }
     h
+}
+
+/// The refinement named by `REFINE` (default [`Refine::Cells`]).
+fn refine() -> Refine {
+    let name = std::env::var("REFINE").unwrap_or_else(|_| "cells".into());
+    Refine::ALL
+        .into_iter()
+        .find(|r| r.name() == name)
+        .unwrap_or(Refine::Cells)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -54,11 +65,12 @@ fn main() {
     .unwrap();
     let f = IntersectionField::new(&b, &s.positions, &s.triangles).unwrap();
     println!(
-        "cornell:{n}: {} vertices, {} triangles, res {res}, bake + index {:.1} ms, {} threads",
+        "cornell:{n}: {} vertices, {} triangles, res {res}, bake + index {:.1} ms, {} threads, refine {}",
         s.positions.len(),
         s.triangles.len(),
         1e3 * t0.elapsed().as_secs_f64(),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        refine().name()
     );
     let cfg = GiConfig {
         photons: photons as u32,
@@ -73,7 +85,7 @@ fn main() {
         .unwrap();
     let rays = FieldRays {
         field: &f,
-        refine: Refine::Corners,
+        refine: refine(),
     };
     let geo = prt_accel::Geometry {
         positions: &s.positions,
@@ -125,7 +137,56 @@ fn main() {
         sol.flux.emitted.x, sol.flux.first_hit.x, sol.flux.deposited.x, sol.flux.escaped.x
     );
     println!("checksum {:016x}", checksum(&sol));
+    object_moves(&mut s, res as u32, &cfg, repeats as usize);
     photon_rays(&s, &f, &cfg);
+}
+
+/// The object-move update of `prt bench ifield`: the small box moves by ±0.05 in z through
+/// a local field (a [`DynamicField`] of the scene at rest), and the GI is re-solved.
+fn object_moves(s: &mut GiScene, res: u32, cfg: &GiConfig, repeats: usize) {
+    use prt_ifield::{DynamicField, LocalField};
+    let cfg_f = IFieldConfig { res, slices: None };
+    // The Cornell box's objects: floor, ceiling, back, right, left, small box, tall box, light.
+    let movable = 5u32;
+    let first = s.object.iter().position(|&x| x == movable).unwrap() as u32;
+    let n = s.object.iter().filter(|&&x| x == movable).count() as u32;
+    let verts = s.object_vertices(movable);
+    let local_pos = s.positions[verts.clone()].to_vec();
+    let local_tris: Vec<[u32; 3]> = s.triangles[first as usize..(first + n) as usize]
+        .iter()
+        .map(|t| t.map(|v| v - verts.start as u32))
+        .collect();
+    let lb = bake(&local_pos, &local_tris, &cfg_f, &|_, _| {}).unwrap();
+    let mut local = LocalField::new(&lb, &local_pos, &local_tris, first).unwrap();
+    local.refine = refine();
+    let gb = bake(&s.positions, &s.triangles, &cfg_f, &|_, _| {}).unwrap();
+    let mut global = IntersectionField::new(&gb, &s.positions, &s.triangles).unwrap();
+    global.occluder_refine = refine();
+    let mut dynamic = DynamicField::new(global, &s.positions, &s.triangles, vec![local]).unwrap();
+    let mut placed = Affine3A::IDENTITY;
+    let mut times = Vec::new();
+    let mut last = None;
+    for k in 0..repeats + 1 {
+        let d = if k % 2 == 0 { 0.05 } else { -0.05 };
+        let step = Affine3A::from_translation(Vec3::new(0.0, 0.0, d));
+        move_object(s, movable, step);
+        placed = step * placed;
+        let t0 = Instant::now();
+        dynamic.set_transform(0, placed).unwrap();
+        let (sol, _) = solve_timed(s, &dynamic, cfg);
+        if k > 0 {
+            times.push(t0.elapsed().as_secs_f64());
+        }
+        last = Some(sol);
+    }
+    let t = median(times);
+    println!(
+        "object move (local field, refine {}): {:.2} ms median of {repeats}, {:.2} updates/s, checksum {:016x}",
+        refine().name(),
+        1e3 * t,
+        1.0 / t,
+        checksum(&last.unwrap())
+    );
 }
 
 /// The photon rays of one solve, recorded, then timed by kind (hits, misses) through the
@@ -135,7 +196,7 @@ fn photon_rays(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) {
     let rec = std::sync::Mutex::new(Vec::new());
     let _ = prt_ifield::gi::trace_photons(s, &s.lights(), cfg, &|r: &Ray| {
         rec.lock().unwrap().push(*r);
-        f.first_hit(r, f32::INFINITY, Refine::Corners)
+        f.first_hit(r, f32::INFINITY, refine())
             .map(|h| (h.triangle, h.t))
     });
     let rays = rec.into_inner().unwrap();
@@ -192,7 +253,7 @@ fn photon_rays(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) {
     };
     let fallback = rays
         .iter()
-        .filter(|r| f.falls_back(r, f32::INFINITY))
+        .filter(|r| f.route(r, f32::INFINITY, refine()) == prt_ifield::Route::Fallback)
         .count();
     println!(
         "photon rays: {} ({:.1} per photon), {} miss, {:.1} % answered by the exact fallback",
@@ -204,7 +265,7 @@ fn photon_rays(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) {
     if let Ok(n) = std::env::var("PROFILE_HITS") {
         let mut o = vec![None; hit.len()];
         for _ in 0..n.parse::<u32>().unwrap_or(10) {
-            f.first_hit_batch(&hit, f32::INFINITY, Refine::Corners, &mut o);
+            f.first_hit_batch(&hit, f32::INFINITY, refine(), &mut o);
         }
         return;
     }
@@ -217,7 +278,7 @@ fn photon_rays(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) {
         let mut o = vec![None; set.len()];
         let tb = time(&mut || bvh.intersect_batch(set, &mut o));
         let mut o = vec![None; set.len()];
-        let tf = time(&mut || f.first_hit_batch(set, f32::INFINITY, Refine::Corners, &mut o));
+        let tf = time(&mut || f.first_hit_batch(set, f32::INFINITY, refine(), &mut o));
         let mr = |t: f64| set.len() as f64 / t / 1e6;
         let mut t = vec![None; set.len()];
         bvh.intersect_batch(set, &mut t);

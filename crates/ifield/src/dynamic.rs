@@ -22,8 +22,14 @@
 //! - Each moved object answers through its [`LocalField`] (culled by its world box), and the
 //!   closest `t` wins. An object at rest is answered by the global field.
 //!
-//! Filtering the moved objects' ids out of the global lists would be exact as well (the
-//! A-buffer keeps every static record); the fallback is what the method describes.
+//! - With [`crate::Refine::Cells`] (the global field's default), a query whose cell is
+//!   not dense skips all of that: the cell lists are conservative, so the global field's
+//!   search leaving out the moved objects' rest triangles is exact for the static scene,
+//!   and needs neither the invalid lines nor the fallback. Dense cells go the way above.
+//!
+//! Filtering the moved objects' ids out of the global lists is exact for the conservative
+//! cells; for the sampled lines, the invalidation and fallback are what the method
+//! describes.
 
 use std::ops::Range;
 
@@ -250,9 +256,20 @@ impl DynamicField {
             let o = self.owner[h.triangle as usize];
             o != u32::MAX && self.objects[o as usize].moved
         };
-        let mut fell_back = self.n_invalid > 0 && self.global.window_touches(ray, &self.invalid);
-        let mut best = None;
-        if !fell_back {
+        // Cells: the lists are conservative, so leaving the moved objects' rest triangles
+        // out answers the static scene exactly, with no invalidation and no fallback.
+        let cells = (self.global.occluder_refine == crate::Refine::Cells)
+            .then(|| {
+                self.global.cells_first_hit_skipping(ray, t_max, |t| {
+                    let o = self.owner[t as usize];
+                    o != u32::MAX && self.objects[o as usize].moved
+                })
+            })
+            .flatten();
+        let mut fell_back =
+            cells.is_none() && self.n_invalid > 0 && self.global.window_touches(ray, &self.invalid);
+        let mut best = cells.flatten();
+        if !fell_back && cells.is_none() {
             best = self
                 .global
                 .first_hit(ray, t_max, self.global.occluder_refine);

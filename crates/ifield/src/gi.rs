@@ -390,13 +390,13 @@ pub fn direct_at_groups(
 }
 
 /// Solves the GI of `scene` with the field `field` (baked from the same triangles, in order)
-/// and corner refinement.
+/// and cell refinement ([`Refine::Cells`]).
 pub fn solve(scene: &GiScene, field: &IntersectionField, cfg: &GiConfig) -> GiSolution {
     solve_with(
         scene,
         &FieldRays {
             field,
-            refine: Refine::Corners,
+            refine: Refine::Cells,
         },
         cfg,
     )

@@ -29,6 +29,7 @@
 //! rigidly), and T-quantised storage.
 
 pub mod bake;
+pub mod cells;
 pub mod cornell;
 pub mod dynamic;
 pub mod exact;
@@ -40,9 +41,10 @@ pub mod space;
 pub mod store;
 
 pub use bake::{BakeError, IFieldConfig, bake, default_res, quantised_triangles, space_for};
+pub use cells::{CellStats, MAX_CELL_CANDIDATES};
 pub use dynamic::{DynamicField, DynamicStats};
 pub use local::LocalField;
-pub use query::{FieldHit, IntersectionField, Refine};
+pub use query::{FieldHit, IntersectionField, Refine, Route};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};

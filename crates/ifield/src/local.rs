@@ -49,7 +49,7 @@ impl LocalField {
             hi,
             to_world: Affine3A::IDENTITY,
             to_object: Affine3A::IDENTITY,
-            refine: Refine::Corners,
+            refine: Refine::Cells,
         })
     }
 

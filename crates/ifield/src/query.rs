@@ -47,6 +47,7 @@ use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::{Ray, TriangleEdges};
 use rayon::prelude::*;
 
+use crate::cells::{CellIndex, CellStats, DENSE};
 use crate::space::{LineCoord, LineSpace};
 use crate::store::{IFieldBake, StoreError};
 
@@ -56,6 +57,9 @@ const TOL_SAME_T: f32 = 1e-6;
 
 /// Rays per rayon task in the batched calls (as `prt-accel`'s batches).
 const BATCH_CHUNK: usize = 256;
+
+/// Rays of one group of [`IntersectionField::first_hit_batch`] with [`Refine::Cells`].
+const GROUP: usize = 8;
 
 /// Longest walk from a missed candidate across its neighbours (see the module docs): a ray
 /// passes at most a cell beside the corner lines, so the triangle it meets lies a few
@@ -142,13 +146,21 @@ pub enum Refine {
     /// Exact tests against the nearest line's triangles.
     Nearest,
     /// Exact tests against the union of the cell's corner lines' triangles.
-    #[default]
     Corners,
+    /// Exact tests against the conservative list of the ray's cell ([`crate::cells`]):
+    /// exact by construction; a dense cell is answered as [`Refine::Corners`].
+    #[default]
+    Cells,
 }
 
 impl Refine {
     /// Every mode.
-    pub const ALL: [Refine; 3] = [Refine::None, Refine::Nearest, Refine::Corners];
+    pub const ALL: [Refine; 4] = [
+        Refine::None,
+        Refine::Nearest,
+        Refine::Corners,
+        Refine::Cells,
+    ];
 
     /// Lower-case name.
     pub const fn name(self) -> &'static str {
@@ -156,8 +168,20 @@ impl Refine {
             Refine::None => "none",
             Refine::Nearest => "nearest",
             Refine::Corners => "corners",
+            Refine::Cells => "cells",
         }
     }
+}
+
+/// How a query was answered (see [`IntersectionField::route`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Route {
+    /// By the field's lists and exact tests alone.
+    Field,
+    /// By the corner search (a dense cell of [`Refine::Cells`]).
+    Corners,
+    /// By the exact fallback (ray casting).
+    Fallback,
 }
 
 /// A hit found by the field.
@@ -271,6 +295,8 @@ pub struct IntersectionField {
     /// Exact ray casting of the same triangles, for the first-hit queries the corner
     /// search leaves in doubt (see the module docs); `None` without triangles.
     exact: Option<Bvh>,
+    /// The conservative cells of [`Refine::Cells`].
+    cells: CellIndex,
     /// Refinement of [`Occluder`] queries.
     pub occluder_refine: Refine,
 }
@@ -300,12 +326,14 @@ impl IntersectionField {
             )));
         }
         let mut tris = Vec::with_capacity(triangles.len());
+        let mut corners = Vec::with_capacity(triangles.len());
         let mut extent: [Vec<[f32; 2]>; 3] = Default::default();
         for (i, t) in triangles.iter().enumerate() {
             let p = |k: usize| positions.get(t[k] as usize).copied();
             match (p(0), p(1), p(2)) {
                 (Some(a), Some(b), Some(c)) => {
                     tris.push(TriangleEdges::new(a, b, c));
+                    corners.push([a, b, c]);
                     let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
                     for (ax, e) in extent.iter_mut().enumerate() {
                         e.push([lo[ax], hi[ax]]);
@@ -320,6 +348,7 @@ impl IntersectionField {
         }
         let space = bake.space;
         let adj = adjacency(&space, positions, triangles);
+        let cells = CellIndex::build(&space, &corners, &extent);
         let exact = if triangles.is_empty() {
             None
         } else {
@@ -396,7 +425,8 @@ impl IntersectionField {
             extent,
             adj,
             exact,
-            occluder_refine: Refine::Corners,
+            cells,
+            occluder_refine: Refine::Cells,
         })
     }
 
@@ -417,6 +447,210 @@ impl IntersectionField {
             + 4 * self.run_start.len()
             + 4 * self.ids.len()
             + (std::mem::size_of::<TriangleEdges>() + 3 * 8 + 3 * 4) * self.tris.len()
+            + self.cells.stats.bytes as usize
+    }
+
+    /// Sizes of the conservative cells of [`Refine::Cells`] (their bytes are part of
+    /// [`IntersectionField::runtime_bytes`]).
+    pub fn cell_stats(&self) -> CellStats {
+        self.cells.stats
+    }
+
+    /// The conservative list of the located ray's cell, in the ray's direction (see
+    /// [`crate::cells`]); `None` for a dense cell or a cell outside the stored window (then
+    /// the corner search answers).
+    #[inline(always)]
+    fn cell_list(&self, loc: &Loc) -> Option<&[u32]> {
+        let c = &self.cells;
+        let f = &self.fams[loc.fam];
+        // `as u32` saturates a negative value to 0 and truncates (floors) a positive one: the
+        // rounding and clamping of `(x + 0.5).floor().max(0.0)` without a libm `floorf` call.
+        let r = |x: f32, n: u32| ((x + 0.5) as u32).min(n - 1);
+        let (i, j) = (r(loc.g[0], f.n[0]), r(loc.g[1], f.n[1]));
+        let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
+        let w = c.window[loc.fam];
+        if k.abs_diff(i) > w || m.abs_diff(j) > w {
+            return None;
+        }
+        let sl = c.slices[c.slice_base[loc.fam] + j as usize * f.n[0] as usize + i as usize];
+        let (dk, dm) = (k.wrapping_sub(sl.k0.into()), m.wrapping_sub(sl.m0.into()));
+        if dk >= u32::from(sl.kn) || dm >= u32::from(sl.mn) {
+            return Some(&[]);
+        }
+        let e = c.cells[sl.base as usize + (dm * u32::from(sl.kn) + dk) as usize];
+        if e == DENSE {
+            return None;
+        }
+        let len = c.pool[e as usize] as usize;
+        let at = e as usize + 1 + if loc.ascending { 0 } else { len };
+        Some(&c.pool[at..at + len])
+    }
+
+    /// Tests a cell's list (in the ray's direction, sorted by the near end of each
+    /// triangle's extent along the family axis) exactly: stops at the first candidate whose
+    /// extent begins beyond the best hit; `any` stops at the first hit; triangles `skip`
+    /// names are left out.
+    #[inline(always)]
+    fn cell_search(
+        &self,
+        loc: &Loc,
+        ids: &[u32],
+        s: &mut Best,
+        any: bool,
+        skip: impl Fn(u32) -> bool,
+    ) {
+        let ext = &self.extent[loc.fam];
+        for &tri in ids {
+            let [lo, hi] = ext[tri as usize];
+            let (near, far) = if loc.ascending { (lo, hi) } else { (hi, lo) };
+            if (near - loc.o_a) * loc.inv_da > s.best_t {
+                return;
+            }
+            if (far - loc.o_a) * loc.inv_da < 0.0 || skip(tri) {
+                continue;
+            }
+            let c = crossing(&self.tris[tri as usize], s.o, s.d);
+            if c.t > 0.0 && c.t <= s.best_t && c.u >= 0.0 && c.v >= 0.0 && c.u + c.v <= 1.0 {
+                s.best_t = c.t;
+                s.best = Some(tri);
+                if any {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// [`IntersectionField::cell_search`] four candidates at a time (SSE lanes of
+    /// `glam::Vec4`): the same Möller–Trumbore arithmetic, branch-free within a group of
+    /// four, stopping at the first group whose nearest extent lies beyond the best hit.
+    /// The closest lane wins (the last one on a tie in `t`, as in the scalar search). Same
+    /// arithmetic in the same order as `crossing`, so the same `t` bit for bit.
+    #[inline(always)]
+    fn cell_search4(&self, loc: &Loc, ids: &[u32], s: &mut Best) {
+        use glam::{Mat4, Vec4};
+        let ext = &self.extent[loc.fam];
+        let sp = |x: f32| Vec4::splat(x);
+        let (ox, oy, oz) = (sp(s.o.x), sp(s.o.y), sp(s.o.z));
+        let (dx, dy, dz) = (sp(s.d.x), sp(s.d.y), sp(s.d.z));
+        for group in ids.chunks(4) {
+            let first = group[0];
+            let [lo, hi] = ext[first as usize];
+            let near = if loc.ascending { lo } else { hi };
+            if (near - loc.o_a) * loc.inv_da > s.best_t {
+                return;
+            }
+            let id = |q: usize| group.get(q).copied().unwrap_or(first);
+            let ids4 = [id(0), id(1), id(2), id(3)];
+            let t4 = ids4.map(|i| &self.tris[i as usize]);
+            let rows = |f: fn(&TriangleEdges) -> Vec3A| {
+                Mat4::from_cols(
+                    f(t4[0]).extend(0.0),
+                    f(t4[1]).extend(0.0),
+                    f(t4[2]).extend(0.0),
+                    f(t4[3]).extend(0.0),
+                )
+                .transpose()
+            };
+            let p0 = rows(|t| t.p0);
+            let e1 = rows(|t| t.e1);
+            let e2 = rows(|t| t.e2);
+            let (e1x, e1y, e1z) = (e1.x_axis, e1.y_axis, e1.z_axis);
+            let (e2x, e2y, e2z) = (e2.x_axis, e2.y_axis, e2.z_axis);
+            // pvec = d × e2, det = e1 · pvec, s = o − p0, qvec = s × e1.
+            let px = dy * e2z - dz * e2y;
+            let py = dz * e2x - dx * e2z;
+            let pz = dx * e2y - dy * e2x;
+            let det = e1x * px + e1y * py + e1z * pz;
+            let inv = Vec4::ONE / det;
+            let (sx, sy, sz) = (ox - p0.x_axis, oy - p0.y_axis, oz - p0.z_axis);
+            let qx = sy * e1z - sz * e1y;
+            let qy = sz * e1x - sx * e1z;
+            let qz = sx * e1y - sy * e1x;
+            let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
+            let u = (sx * px + sy * py + sz * pz) * inv;
+            let v = (dx * qx + dy * qy + dz * qz) * inv;
+            let hit = t.cmpgt(Vec4::ZERO)
+                & t.cmple(sp(s.best_t))
+                & u.cmpge(Vec4::ZERO)
+                & v.cmpge(Vec4::ZERO)
+                & (u + v).cmple(Vec4::ONE);
+            let mask = hit.bitmask();
+            if mask != 0 {
+                let ts = t.to_array();
+                for q in 0..4 {
+                    if mask & (1 << q) != 0 && ts[q] <= s.best_t {
+                        s.best_t = ts[q];
+                        s.best = Some(ids4[q]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The [`Refine::Cells`] first hit among the triangles `skip` does not name (exact, as
+    /// the cell lists are conservative), or `None` when the ray's cell is dense.
+    pub(crate) fn cells_first_hit_skipping(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        skip: impl Fn(u32) -> bool,
+    ) -> Option<Option<FieldHit>> {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
+            return Some(None);
+        };
+        let ids = self.cell_list(&loc)?;
+        let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+        self.cell_search(&loc, ids, &mut s, false, skip);
+        Some(s.hit())
+    }
+
+    /// The work of a [`Refine::Cells`] first-hit query: `(listed, tested)`, the length of
+    /// the ray's cell list and how many of its triangles were tested exactly; `None` for a
+    /// dense cell or a ray the field cannot locate (for the benches).
+    pub fn cell_work(&self, ray: &Ray, t_max: f32) -> Option<(usize, usize)> {
+        let loc = self.locate(ray.origin, ray.dir)?;
+        let ids = self.cell_list(&loc)?;
+        let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+        let tested = std::cell::Cell::new(0usize);
+        self.cell_search(&loc, ids, &mut s, false, |_| {
+            tested.set(tested.get() + 1);
+            false
+        });
+        Some((ids.len(), tested.get()))
+    }
+
+    /// How a first-hit query with `refine` is answered: by the field alone, by the corner
+    /// search (a dense cell of [`Refine::Cells`]), or by the exact fallback, for the
+    /// benches' shares. [`Route::Field`] for a ray the field cannot locate.
+    pub fn route(&self, ray: &Ray, t_max: f32, refine: Refine) -> Route {
+        let Some(loc) = self.locate(ray.origin, ray.dir) else {
+            return Route::Field;
+        };
+        match refine {
+            Refine::None | Refine::Nearest => Route::Field,
+            Refine::Cells if self.cell_list(&loc).is_some() => Route::Field,
+            Refine::Corners | Refine::Cells => {
+                let corners = if refine == Refine::Cells {
+                    Route::Corners
+                } else {
+                    Route::Field
+                };
+                if self.corners_doubtful(&loc, ray, t_max) {
+                    Route::Fallback
+                } else {
+                    corners
+                }
+            }
+        }
+    }
+
+    /// Whether the corner search leaves the ray in doubt (then the exact fallback answers).
+    fn corners_doubtful(&self, loc: &Loc, ray: &Ray, t_max: f32) -> bool {
+        let mut runs = Runs::<16>::new();
+        self.gather::<1, 16>(loc, &mut runs);
+        let mut s = Search::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+        self.search(loc, &runs, &mut s, false);
+        s.best.is_none() && s.plausible
     }
 
     /// The `[start, end)` ids of the run holding line `k` of global page `p`: O(1).
@@ -479,7 +713,9 @@ impl IntersectionField {
     #[inline(always)]
     fn nearest_run(&self, loc: &Loc) -> (u32, u32) {
         let f = &self.fams[loc.fam];
-        let r = |x: f32, n: u32| ((x + 0.5).floor().max(0.0) as u32).min(n - 1);
+        // `as u32` saturates a negative value to 0 and truncates (floors) a positive one: the
+        // rounding and clamping of `(x + 0.5).floor().max(0.0)` without a libm `floorf` call.
+        let r = |x: f32, n: u32| ((x + 0.5) as u32).min(n - 1);
         let (i, j) = (r(loc.g[0], f.n[0]), r(loc.g[1], f.n[1]));
         let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
         self.run_of(Self::page(f, i, j, m), k)
@@ -660,17 +896,30 @@ impl IntersectionField {
                 self.search(&loc, &runs, &mut s, false);
                 s.hit().or_else(|| self.table_hit(&loc, o, d, t_max))
             }
-            Refine::Corners => {
-                let mut runs = Runs::<16>::new();
-                self.gather::<1, 16>(&loc, &mut runs);
-                let mut s = Search::new(o, d, t_max);
-                self.search(&loc, &runs, &mut s, false);
-                if s.best.is_none() && s.plausible {
-                    return self.exact_hit(ray, t_max);
+            Refine::Cells => {
+                if let Some(ids) = self.cell_list(&loc) {
+                    let mut s = Best::new(o, d, t_max);
+                    self.cell_search4(&loc, ids, &mut s);
+                    s.hit()
+                } else {
+                    self.corners_hit(&loc, ray, t_max)
                 }
-                s.hit()
             }
+            Refine::Corners => self.corners_hit(&loc, ray, t_max),
         }
+    }
+
+    /// The corner search, with the exact fallback when it is in doubt.
+    fn corners_hit(&self, loc: &Loc, ray: &Ray, t_max: f32) -> Option<FieldHit> {
+        let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
+        let mut runs = Runs::<16>::new();
+        self.gather::<1, 16>(loc, &mut runs);
+        let mut s = Search::new(o, d, t_max);
+        self.search(loc, &runs, &mut s, false);
+        if s.best.is_none() && s.plausible {
+            return self.exact_hit(ray, t_max);
+        }
+        s.hit()
     }
 
     /// The exact first hit by ray casting (the fallback of a doubtful corner search).
@@ -693,7 +942,9 @@ impl IntersectionField {
             return u64::MAX;
         };
         let f = &self.fams[loc.fam];
-        let r = |x: f32, n: u32| ((x + 0.5).floor().max(0.0) as u32).min(n - 1);
+        // `as u32` saturates a negative value to 0 and truncates (floors) a positive one: the
+        // rounding and clamping of `(x + 0.5).floor().max(0.0)` without a libm `floorf` call.
+        let r = |x: f32, n: u32| ((x + 0.5) as u32).min(n - 1);
         let (i, j) = (r(loc.g[0], f.n[0]), r(loc.g[1], f.n[1]));
         let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
         ((Self::page(f, i, j, m) as u64) << 16) | u64::from(k)
@@ -703,14 +954,7 @@ impl IntersectionField {
     /// (no corner candidate hit although one's bound overlapped `(0, t_max]`), for the
     /// benches' fallback rates. `false` for a ray the field cannot locate.
     pub fn falls_back(&self, ray: &Ray, t_max: f32) -> bool {
-        let Some(loc) = self.locate(ray.origin, ray.dir) else {
-            return false;
-        };
-        let mut runs = Runs::<16>::new();
-        self.gather::<1, 16>(&loc, &mut runs);
-        let mut s = Search::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
-        self.search(&loc, &runs, &mut s, false);
-        s.best.is_none() && s.plausible
+        self.route(ray, t_max, Refine::Corners) == Route::Fallback
     }
 
     fn table_hit(&self, loc: &Loc, o: Vec3A, d: Vec3A, t_max: f32) -> Option<FieldHit> {
@@ -740,10 +984,41 @@ impl IntersectionField {
         out.par_chunks_mut(BATCH_CHUNK)
             .zip(rays.par_chunks(BATCH_CHUNK))
             .for_each(|(o, r)| {
-                for (h, ray) in o.iter_mut().zip(r) {
-                    *h = self.first_hit(ray, t_max, refine);
+                if refine == Refine::Cells {
+                    self.first_hit_cells_grouped(r, t_max, o);
+                } else {
+                    for (h, ray) in o.iter_mut().zip(r) {
+                        *h = self.first_hit(ray, t_max, refine);
+                    }
                 }
             });
+    }
+
+    /// [`Refine::Cells`] first hits of `rays` in groups of [`GROUP`]: every ray of a group
+    /// is located and its cell list looked up before any is searched, so the group's cache
+    /// misses on the cell table overlap instead of queueing behind each search.
+    fn first_hit_cells_grouped(&self, rays: &[Ray], t_max: f32, out: &mut [Option<FieldHit>]) {
+        for (rs, os) in rays.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
+            let mut locs: [Option<Loc>; GROUP] = [None; GROUP];
+            let mut lists: [Option<&[u32]>; GROUP] = [None; GROUP];
+            for (q, ray) in rs.iter().enumerate() {
+                locs[q] = self.locate(ray.origin, ray.dir);
+                if let Some(loc) = &locs[q] {
+                    lists[q] = self.cell_list(loc);
+                }
+            }
+            for (q, (ray, h)) in rs.iter().zip(os.iter_mut()).enumerate() {
+                *h = match (&locs[q], lists[q]) {
+                    (None, _) => None,
+                    (Some(loc), Some(ids)) => {
+                        let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+                        self.cell_search4(loc, ids, &mut s);
+                        s.hit()
+                    }
+                    (Some(loc), None) => self.corners_hit(loc, ray, t_max),
+                };
+            }
+        }
     }
 
     /// Whether anything is hit at `0 < t ≤ t_max`, refined with `refine` (for
@@ -768,7 +1043,13 @@ impl IntersectionField {
                 self.search(&loc, &runs, &mut s, true);
                 s.best.is_some()
             }
-            Refine::Corners => {
+            Refine::Cells if self.cell_list(&loc).is_some() => {
+                let ids = self.cell_list(&loc).unwrap_or_default();
+                let mut s = Best::new(o, d, t_max);
+                self.cell_search(&loc, ids, &mut s, true, |_| false);
+                s.best.is_some()
+            }
+            Refine::Corners | Refine::Cells => {
                 let mut runs = Runs::<16>::new();
                 self.gather::<1, 16>(&loc, &mut runs);
                 let mut s = Search::new(o, d, t_max);
@@ -825,6 +1106,34 @@ impl IntersectionField {
         // both triangles at the same t. Keep the first (lowest index) of such a pair.
         hits.dedup_by(|b, a| (b.t - a.t).abs() <= TOL_SAME_T * (1.0 + a.t.abs()));
         hits
+    }
+}
+
+/// The search state of a [`Refine::Cells`] query: the ray and its closest hit so far.
+struct Best {
+    o: Vec3A,
+    d: Vec3A,
+    best_t: f32,
+    best: Option<u32>,
+}
+
+impl Best {
+    #[inline(always)]
+    fn new(o: Vec3A, d: Vec3A, t_max: f32) -> Self {
+        Best {
+            o,
+            d,
+            best_t: t_max,
+            best: None,
+        }
+    }
+
+    #[inline(always)]
+    fn hit(&self) -> Option<FieldHit> {
+        self.best.map(|triangle| FieldHit {
+            triangle,
+            t: self.best_t,
+        })
     }
 }
 
@@ -910,6 +1219,87 @@ mod tests {
     use crate::scan::Crossing;
     use crate::space::Slab;
     use crate::store::encode_slice;
+
+    /// The conservative cells are exact: on a soup of random triangles (sizes from a tenth
+    /// of a cell to several cells, so that many triangles fall between the sampled lines),
+    /// every ray answered by a cell gets exactly the closest hit of the same f32 test run
+    /// over all triangles (same triangle, same t), rays starting inside and outside the box,
+    /// at several resolutions, and occlusion agrees too.
+    #[test]
+    fn cells_equal_brute_force_on_a_triangle_soup() {
+        let mut rng = 987u64;
+        let mut next = move || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut p = Vec::new();
+        let mut t = Vec::new();
+        for q in 0..48u32 {
+            let c = Vec3::new(next(), next(), next()) * 2.0 - 1.0;
+            let size = [0.01, 0.1, 0.5, 1.5][q as usize % 4];
+            for _ in 0..3 {
+                p.push(c + (Vec3::new(next(), next(), next()) - 0.5) * size);
+            }
+            t.push([3 * q, 3 * q + 1, 3 * q + 2]);
+        }
+        for res in [4, 8, 16] {
+            let b = crate::bake(
+                &p,
+                &t,
+                &crate::IFieldConfig { res, slices: None },
+                &|_, _| {},
+            )
+            .unwrap();
+            let f = IntersectionField::new(&b, &p, &t).unwrap();
+            let (mut n_cells, mut n_hits) = (0, 0);
+            for q in 0..20_000 {
+                let o = Vec3::new(next(), next(), next()) * 3.0 - 1.5;
+                // Aimed at a random point of the soup's box.
+                let d = Vec3::new(next(), next(), next()) * 2.0 - 1.0 - o;
+                if d.length() < 1e-3 {
+                    continue;
+                }
+                let ray = Ray::new(o, d.normalize());
+                let t_max = if q % 3 == 0 { 0.5 } else { f32::INFINITY };
+                if f.route(&ray, t_max, Refine::Cells) != Route::Field {
+                    continue;
+                }
+                n_cells += 1;
+                let (o3, d3) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
+                let mut truth: Option<FieldHit> = None;
+                for (i, tri) in f.tris.iter().enumerate() {
+                    let c = crossing(tri, o3, d3);
+                    let best = truth.map_or(t_max, |h| h.t);
+                    if c.t > 0.0 && c.t <= best && c.u >= 0.0 && c.v >= 0.0 && c.u + c.v <= 1.0 {
+                        truth = Some(FieldHit {
+                            triangle: i as u32,
+                            t: c.t,
+                        });
+                    }
+                }
+                let got = f.first_hit(&ray, t_max, Refine::Cells);
+                assert_eq!(
+                    got.map(|h| h.t),
+                    truth.map(|h| h.t),
+                    "res {res} ray {ray:?}"
+                );
+                assert_eq!(
+                    f.occluded_with(&ray, t_max, Refine::Cells),
+                    truth.is_some(),
+                    "res {res} ray {ray:?}"
+                );
+                n_hits += usize::from(truth.is_some());
+            }
+            // Most rays are answered by cells, and many of them hit.
+            println!("res {res}: {n_cells} rays by cells, {n_hits} hits");
+            assert!(
+                n_cells > 15_000 && n_hits > 4_000,
+                "res {res}: {n_cells} {n_hits}"
+            );
+        }
+    }
 
     /// Pages wider than 64 lines use several bitmap words: on a hand-made line space with
     /// 150-line pages and random runs, the O(1) decode equals the bake's linear decoder on

@@ -6,8 +6,8 @@ use prt_accel::{Backend, Bvh, Geometry};
 use prt_geom::sampling::sample_uniform_sphere;
 use prt_geom::{Ray, Rng};
 use prt_ifield::{
-    DynamicField, IFieldConfig, IntersectionField, LocalField, bake, cornell, quantised_triangles,
-    reference,
+    DynamicField, IFieldConfig, IntersectionField, LocalField, Refine, bake, cornell,
+    quantised_triangles, reference,
 };
 
 /// The Cornell box with the small box (object 5) as the moving object: positions,
@@ -41,22 +41,35 @@ fn rays(n: usize, seed: u64) -> Vec<Ray> {
 /// Both miss, or both hit at the same t (a ray through a shared edge may name either).
 const TOL_T: f32 = 1e-4;
 
-fn dynamic(res: u32) -> (DynamicField, Vec<Vec3>, Vec<[u32; 3]>, std::ops::Range<u32>) {
+fn dynamic(
+    res: u32,
+    refine: Refine,
+) -> (DynamicField, Vec<Vec3>, Vec<[u32; 3]>, std::ops::Range<u32>) {
     let (p, t, r) = scene();
     let cfg = |res| IFieldConfig { res, slices: None };
     let g = bake(&p, &t, &cfg(res), &|_, _| {}).unwrap();
-    let global = IntersectionField::new(&g, &p, &t).unwrap();
+    let mut global = IntersectionField::new(&g, &p, &t).unwrap();
+    global.occluder_refine = refine;
     // The object's own mesh, in a frame equal to the world at rest.
     let ot: Vec<[u32; 3]> = t[r.start as usize..r.end as usize].to_vec();
     let lb = bake(&p, &ot, &cfg(res), &|_, _| {}).unwrap();
-    let local = LocalField::new(&lb, &p, &ot, r.start).unwrap();
+    let mut local = LocalField::new(&lb, &p, &ot, r.start).unwrap();
+    local.refine = refine;
     let d = DynamicField::new(global, &p, &t, vec![local]).unwrap();
     (d, p, t, r)
 }
 
+/// Both query paths: the corner search (invalid lines and the exact fallback) and the
+/// conservative cells (moved objects' rest triangles skipped, no fallback).
 #[test]
 fn moved_object_queries_equal_ray_casting_the_moved_scene() {
-    let (mut d, p, t, _) = dynamic(24);
+    for refine in [Refine::Corners, Refine::Cells] {
+        moved_object_queries(refine);
+    }
+}
+
+fn moved_object_queries(refine: Refine) {
+    let (mut d, p, t, _) = dynamic(24, refine);
     let rays = rays(20_000, 11);
     let truth_of = |pos: &[Vec3]| {
         let bvh = Bvh::build(
@@ -98,18 +111,27 @@ fn moved_object_queries_equal_ray_casting_the_moved_scene() {
     let moved = d.moved_positions();
     let (after, s1) = disagree(&d, &truth_of(&moved));
     println!(
-        "mismatch at rest {at_rest:.3} %, moved {after:.3} % ({} of {} rays fell back, {} invalid lines)",
+        "{}: mismatch at rest {at_rest:.3} %, moved {after:.3} % ({} of {} rays fell back, {} invalid lines)",
+        refine.name(),
         s1.fallback,
         rays.len(),
         d.n_invalid()
     );
-    assert!(
-        s1.fallback > 0 && s1.fallback < rays.len() as u64 / 2,
-        "{s1:?}"
-    );
-    // The field's own refinement misses (silhouettes, see tests/query.rs) stay below 1 %;
-    // measured 0.3-0.5 % at res 24.
-    assert!(at_rest <= 1.0 && after <= 1.0, "{at_rest} {after}");
+    if refine == Refine::Cells {
+        // No Cornell cell is dense: every ray is answered by the cells, exactly (measured
+        // 0.000 %; the bound leaves room for a ray through a shared edge that f32 tests
+        // decide differently).
+        assert_eq!(s1.fallback, 0, "{s1:?}");
+        assert!(at_rest <= 0.01 && after <= 0.01, "{at_rest} {after}");
+    } else {
+        assert!(
+            s1.fallback > 0 && s1.fallback < rays.len() as u64 / 2,
+            "{s1:?}"
+        );
+        // The field's own refinement misses (silhouettes, see tests/query.rs) stay below
+        // 1 %; measured 0.3-0.5 % at res 24.
+        assert!(at_rest <= 1.0 && after <= 1.0, "{at_rest} {after}");
+    }
     // Moving it back and again: the result depends only on the current transforms.
     d.set_transform(0, Affine3A::IDENTITY).unwrap();
     let (back, _) = disagree(&d, &truth_of(&p));
@@ -122,7 +144,7 @@ fn moved_object_queries_equal_ray_casting_the_moved_scene() {
 
 #[test]
 fn invalid_lines_hold_every_line_crossing_the_moved_object() {
-    let (mut d, p, t, r) = dynamic(8);
+    let (mut d, p, t, r) = dynamic(8, Refine::Corners);
     d.set_transform(0, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0)))
         .unwrap();
     let space = *d.global().space();

@@ -5,7 +5,7 @@ use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::sampling::sample_uniform_sphere;
 use prt_geom::{Ray, Rng};
-use prt_ifield::{IFieldConfig, IntersectionField, Refine, bake, cornell};
+use prt_ifield::{IFieldConfig, IntersectionField, Refine, Route, bake, cornell};
 
 fn cornell_mesh() -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let s = cornell::cornell_box();
@@ -59,16 +59,24 @@ fn mismatch_falls_with_resolution_and_refinement() {
     )
     .unwrap();
     let rays = rays(20_000, 7);
-    println!("res | none % | nearest % | corners %");
+    println!("res | none % | nearest % | corners % | cells % | cells answered by corners %");
     let mut rows = Vec::new();
     for res in [8, 16, 32] {
         let b = bake(&p, &t, &IFieldConfig { res, slices: None }, &|_, _| {}).unwrap();
         let f = IntersectionField::new(&b, &p, &t).unwrap();
-        let row: Vec<f64> = Refine::ALL
+        let mut row: Vec<f64> = Refine::ALL
             .iter()
             .map(|&r| 100.0 * mismatch(&f, &bvh, &rays, r))
             .collect();
-        println!("{res} | {:.2} | {:.2} | {:.2}", row[0], row[1], row[2]);
+        let dense = rays
+            .iter()
+            .filter(|r| f.route(r, f32::INFINITY, Refine::Cells) != Route::Field)
+            .count();
+        row.push(100.0 * dense as f64 / rays.len() as f64);
+        println!(
+            "{res} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2}",
+            row[0], row[1], row[2], row[3], row[4]
+        );
         rows.push(row);
     }
     for row in &rows {
@@ -91,6 +99,15 @@ fn mismatch_falls_with_resolution_and_refinement() {
         rows[2][2] <= TOL_CORNERS_RES32_PERCENT,
         "corners mismatch at res 32: {rows:?}"
     );
+    // Cells are exact by construction (conservative lists, tested against brute force in
+    // the crate's unit tests): measured 0.000 % at every resolution, and no Cornell cell is
+    // dense (no ray goes to the corner search). The bound leaves room for a ray through a
+    // shared edge that f32 Möller–Trumbore and obvhs decide differently.
+    const TOL_CELLS_PERCENT: f64 = 0.01;
+    for row in &rows {
+        assert!(row[3] <= TOL_CELLS_PERCENT, "cells mismatch: {rows:?}");
+        assert!(row[4] == 0.0, "dense Cornell cells: {rows:?}");
+    }
 }
 
 #[test]

@@ -5,9 +5,11 @@
 //! Ray sets: `box` (uniform origins inside the scene box, uniform directions), `surface`
 //! (cosine-distributed rays leaving area-sampled surface points, like the GI's gather
 //! rays) and, for a scene with lights, `photon` (the rays of the GI's photon tracing,
-//! 20 000 photons, recorded from a ray-cast run). The last column is the share of refined
-//! queries answered by the field's exact fallback (no corner candidate hit although one was
-//! in range). Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
+//! 20 000 photons, recorded from a ray-cast run). The last columns are the shares of
+//! queries answered by the corner search (`cells`: a dense cell) and by the field's exact
+//! fallback (ray casting: no corner candidate hit although one was in range). `cells` is
+//! the default query path (exact by construction, see `prt_ifield::cells`); `corners` is the
+//! previous one, kept as a row. Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
 //! shared edge may name either triangle).
 
 use std::time::Instant;
@@ -16,7 +18,7 @@ use anyhow::Context;
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
 use prt_geom::{Ray, Rng};
-use prt_ifield::{IFieldConfig, IntersectionField, Refine};
+use prt_ifield::{IFieldConfig, IntersectionField, Refine, Route};
 
 /// Arguments of `prt bench ifield`.
 #[derive(clap::Args)]
@@ -136,7 +138,9 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         }
     );
     let mut fields = Vec::new();
-    println!("\nres | lines | bake s | raw MB | compressed MB | compressed/raw | runtime MB");
+    println!(
+        "\nres | lines | bake s | raw MB | compressed MB | compressed/raw | index s | cells MB (dense cells, lists, longest) | runtime MB"
+    );
     for &res in &a.res {
         let t0 = Instant::now();
         let b = prt_ifield::bake(
@@ -147,13 +151,20 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         )?;
         let secs = t0.elapsed().as_secs_f64();
         let m = b.memory();
+        let t0 = Instant::now();
         let f = IntersectionField::new(&b, &mesh.positions, &mesh.triangles)?;
+        let index_s = t0.elapsed().as_secs_f64();
+        let c = f.cell_stats();
         println!(
-            "{res} | {} | {secs:.2} | {:.2} | {:.2} | {:.1} % | {:.2}",
+            "{res} | {} | {secs:.2} | {:.2} | {:.2} | {:.1} % | {index_s:.2} | {:.2} ({}, {}, {}) | {:.2}",
             m.n_lines,
             m.raw_bytes as f64 / 1e6,
             m.compressed_bytes as f64 / 1e6,
             100.0 * m.ratio(),
+            c.bytes as f64 / 1e6,
+            c.n_dense,
+            c.n_lists,
+            c.max_len,
             f.runtime_bytes() as f64 / 1e6
         );
         fields.push((res, f));
@@ -172,7 +183,9 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         let mut truth = vec![None; rays.len()];
         let t_obvhs = time(a.repeats, || obvhs.intersect_batch(rays, &mut truth));
         let mrays = |t: f64| rays.len() as f64 / t / 1e6;
-        println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | exact fallback %");
+        println!(
+            "method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | corner search % | exact fallback %"
+        );
         let t_embree = embree.as_ref().map(|e| {
             let mut out = vec![None; rays.len()];
             let t = time(a.repeats, || e.intersect_batch(rays, &mut out));
@@ -183,13 +196,13 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             (t, mm)
         });
         println!(
-            "obvhs | {:.2} | 1.00 | {} | 0 | -",
+            "obvhs | {:.2} | 1.00 | {} | 0 | - | -",
             mrays(t_obvhs),
             ratio(t_embree.map(|e| e.0), t_obvhs)
         );
         if let Some((t, mm)) = t_embree {
             println!(
-                "embree | {:.2} | {:.2} | 1.00 | {:.3} | -",
+                "embree | {:.2} | {:.2} | 1.00 | {:.3} | - | -",
                 mrays(t),
                 t_obvhs / t,
                 100.0 * mm
@@ -202,17 +215,20 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                     f.first_hit_batch(rays, f32::INFINITY, refine, &mut out)
                 });
                 let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
-                let fallback = if refine == Refine::Corners {
-                    let n = rays
-                        .iter()
-                        .filter(|r| f.falls_back(r, f32::INFINITY))
-                        .count();
-                    format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
-                } else {
-                    "-".into()
+                let share = |route| {
+                    if matches!(refine, Refine::Corners | Refine::Cells) {
+                        let n = rays
+                            .iter()
+                            .filter(|r| f.route(r, f32::INFINITY, refine) == route)
+                            .count();
+                        format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
+                    } else {
+                        "-".into()
+                    }
                 };
+                let (corner, fallback) = (share(Route::Corners), share(Route::Fallback));
                 println!(
-                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
+                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {corner} | {fallback}",
                     refine.name(),
                     mrays(t),
                     t_obvhs / t,

@@ -97,9 +97,10 @@ struct QueryArgs {
     /// triangles numbered in the scene file's order).
     #[arg(long)]
     out: PathBuf,
-    /// Refinement: none (table lookup), nearest (exact tests on the nearest line) or corners
-    /// (exact tests on the 16 lines around the ray).
-    #[arg(long, default_value = "corners", value_parser = parse_refine)]
+    /// Refinement: none (table lookup), nearest (exact tests on the nearest line), corners
+    /// (exact tests on the 16 lines around the ray) or cells (exact tests on the
+    /// conservative list of the ray's cell: exact).
+    #[arg(long, default_value = "cells", value_parser = parse_refine)]
     refine: Refine,
 }
 
@@ -107,7 +108,7 @@ fn parse_refine(s: &str) -> Result<Refine, String> {
     Refine::ALL
         .into_iter()
         .find(|r| r.name() == s)
-        .ok_or_else(|| format!("unknown refinement `{s}` (none, nearest or corners)"))
+        .ok_or_else(|| format!("unknown refinement `{s}` (none, nearest, corners or cells)"))
 }
 
 /// Most rays of one `prt ifield query`.

@@ -110,8 +110,8 @@ pub struct GiArgs {
     /// Visibility samples per light (stratified over its area; 1 to 4096).
     #[arg(long, default_value_t = 16, value_parser = super::common::in_range(1u32, 4096))]
     light_samples: u32,
-    /// Query refinement: none, nearest or corners (see `prt ifield query --help`).
-    #[arg(long, default_value = "corners", value_parser = parse_refine)]
+    /// Query refinement: none, nearest, corners or cells (see `prt ifield query --help`).
+    #[arg(long, default_value = "cells", value_parser = parse_refine)]
     refine: Refine,
     /// Seed.
     #[arg(long, default_value_t = 1)]
@@ -157,7 +157,7 @@ fn parse_refine(s: &str) -> Result<Refine, String> {
     Refine::ALL
         .into_iter()
         .find(|r| r.name() == s)
-        .ok_or_else(|| format!("unknown refinement `{s}` (none, nearest or corners)"))
+        .ok_or_else(|| format!("unknown refinement `{s}` (none, nearest, corners or cells)"))
 }
 
 /// Everything the path tracer needs for a scene, owned.
@@ -655,9 +655,15 @@ pub fn bench_gi_updates(
         .unwrap_or(0) as u32;
     let rays = FieldRays {
         field: &field,
+        refine: Refine::Cells,
+    };
+    // The previous query path (corner search), interleaved with the cells as a baseline.
+    let corner_rays = FieldRays {
+        field: &field,
         refine: Refine::Corners,
     };
     let mut light_times = Vec::new();
+    let mut corner_times = Vec::new();
     let (mut direct_s, mut photon_s) = (Vec::new(), Vec::new());
     for k in 0..repeats.max(1) + 1 {
         let d = if k % 2 == 0 { 0.05 } else { -0.05 };
@@ -666,6 +672,11 @@ pub fn bench_gi_updates(
             light,
             glam::Affine3A::from_translation(Vec3::new(d, 0.0, 0.0)),
         );
+        let t0 = Instant::now();
+        let _ = solve_timed(&gs, &corner_rays as &dyn GiRays, &cfg);
+        if k > 0 {
+            corner_times.push(t0.elapsed().as_secs_f64());
+        }
         let t0 = Instant::now();
         let (_, tm) = solve_timed(&gs, &rays as &dyn GiRays, &cfg);
         if k > 0 {
@@ -749,7 +760,7 @@ pub fn bench_gi_updates(
         bake_s.push(t0.elapsed().as_secs_f64());
         let r = FieldRays {
             field: &f,
-            refine: Refine::Corners,
+            refine: Refine::Cells,
         };
         let _ = solve_timed(&gs, &r, &cfg);
         object_times.push(t0.elapsed().as_secs_f64());
@@ -773,6 +784,14 @@ pub fn bench_gi_updates(
         0.1 / tl,
         1e3 * median(direct_s),
         1e3 * median(photon_s)
+    );
+    let tc = median(corner_times);
+    println!(
+        "| light moves (corner search, the previous path; interleaved) | {:.1} | {:.2} | {:.2}x | cells are {:.2}x faster |",
+        1e3 * tc,
+        1.0 / tc,
+        0.1 / tc,
+        tc / tl
     );
     println!(
         "| object moves (local field + solve) | {:.1} | {:.2} | {:.2}x | solve {:.1} ms; first move {:.1} ms (invalid lines {} of {}); photon rays falling back {:.1} % |",
