@@ -53,7 +53,7 @@ pub struct BenchRow {
 /// What [`bench_relight`] measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BenchReport {
-    /// Methods in order (the plan first, `sprs` fourth).
+    /// Methods in order (the plan first, `sprs` fourth, the run-length plan and CSR fifth and sixth).
     pub rows: Vec<BenchRow>,
     /// Median seconds of the `sprs` lighting change (the speed reference).
     pub sprs_s: f64,
@@ -242,6 +242,50 @@ pub fn bench_relight_with(
         rows_error(&sp_rows, &exact),
     ));
     phase("timing row-major Algorithm 4 and both CSR", f64::NAN);
+    // Run-length column sets with per-lighting prefix sums ([`crate::runs`]): Algorithm 4
+    // in the plan's layout, and the same trick on plain rows (the fair comparison).
+    let t0 = Instant::now();
+    let run_plan = crate::RunPlan::new(b).ok_or("the decomposition makes no run plan")?;
+    let run_csr = crate::RunCsr::new(m).ok_or("the matrix has too many runs")?;
+    phase("run-length plan and CSR", t0.elapsed().as_secs_f64());
+    let mut prefix = crate::PrefixTable::default();
+    let mut run_scratch = crate::RunScratch::default();
+    let t_run_plan = time_it(config.repeats, |i| {
+        prefix.build(&scaled[i % n]);
+        run_plan.relight(&prefix, &mut run_scratch, &mut rows);
+        sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
+    });
+    prefix.build(&scaled[0]);
+    run_plan.relight(&prefix, &mut run_scratch, &mut rows);
+    let (cluster_runs, residual_runs) = run_plan.n_runs();
+    table.push((
+        format!(
+            "biclustered, Algorithm 4, run-length ({:.1}M runs for {:.1}M entries)",
+            (cluster_runs + residual_runs) as f64 / 1e6,
+            (s.sum_cols + s.nnz_residual) as f64 / 1e6
+        ),
+        run_plan.bytes(),
+        t_run_plan,
+        rows_error(&to_row_major(&rows, nv), &exact),
+    ));
+    let t_run_csr = time_it(config.repeats, |i| {
+        prefix.build(&scaled[i % n]);
+        run_csr.relight(&prefix, &mut rows);
+        sink += crate::shade(&rows, resp)[0][0];
+    });
+    prefix.build(&scaled[0]);
+    run_csr.relight(&prefix, &mut rows);
+    table.push((
+        format!(
+            "CSR, run-length, ours ({:.1}M runs for {:.1}M nnz)",
+            run_csr.n_runs() as f64 / 1e6,
+            m.nnz() as f64 / 1e6
+        ),
+        run_csr.bytes(),
+        t_run_csr,
+        rows_error(&rows, &exact),
+    ));
+    phase("timing the run-length plan and CSR", f64::NAN);
     // Haar wavelets (Ng et al. 2003).
     let haar_terms: Vec<usize> = config
         .haar_terms

@@ -13,6 +13,7 @@
 //! | lossless biclustering `M = Σ B_i + D` | [`bicluster`] → [`BiclusteredTransfer`], [`reconstruct`] | 4.11–4.16, Alg. 3 |
 //! | relighting `L_p = M_p L` | [`relight_biclustered`] (Alg. 4), [`relight_matrix`], [`CsrBaseline`], [`relight_reference`] | 4.12, 4.13, 4.15 |
 //! | relighting for speed: bin-major, `u16` keys | [`RelightPlan`], [`shade_bin_major`] | 4.12, 4.13 |
+//! | relighting with run-length column sets and f64 prefix sums (ours) | [`RunPlan`] (Alg. 4), [`RunCsr`] (plain rows), [`PrefixTable`] | 4.12, 4.13, 4.15 |
 //! | shading `R = b · L_p` with the 64 local light directions | [`responses`], [`btf_responses`], [`shade`] | 4.8, 4.10 |
 //! | baselines: Haar wavelets (Ng et al. 2003), clustered PCA (Sloan et al. 2003) | [`HaarTransfer`], [`Cpca`] | — |
 //! | accuracy against the path tracer and SH-PRT | [`compare_lambert`] | — |
@@ -64,6 +65,7 @@ pub mod haar;
 pub mod local;
 pub mod material;
 pub mod relight;
+pub mod runs;
 
 pub use bake::{
     AllFreqBake, AllFreqConfig, TransferMatrix, bake_transfer, transfer_matrix, vertex_frame,
@@ -80,3 +82,4 @@ pub use relight::{
     CsrBaseline, RelightPlan, RelightScratch, Responses, Rgb, relight_biclustered, relight_matrix,
     relight_reference, responses, shade, shade_bin_major,
 };
+pub use runs::{PrefixTable, RunCsr, RunKernel, RunPlan, RunScratch};

@@ -150,34 +150,56 @@ pub fn relight_biclustered(
 ///   stored (offsets are running sums inside a bin).
 ///
 /// Built by [`RelightPlan::new`] from a decomposition whose biclusters are bin-contiguous
-/// (what [`crate::bicluster`] produces; others are refused with `None`).
+/// (what [`crate::bicluster`] produces; others are refused with `None`). See also
+/// [`crate::RunPlan`], the same layout with run-length column sets.
 #[derive(Clone, Debug)]
 pub struct RelightPlan {
     /// Vertices `n`.
     pub n_vertices: usize,
     /// Cube-map edge N.
     pub face_size: u32,
-    /// Per bin, the first bicluster (global id), `65` values.
-    bin_clusters: Vec<u32>,
-    /// Bicluster `i` owns `cluster_keys[cluster_ptr[i]..cluster_ptr[i+1]]`.
-    cluster_ptr: Vec<u32>,
-    cluster_keys: Vec<u16>,
-    /// Bin-major per row: number of bicluster ids and of residual keys.
-    row_counts: Vec<[u16; 2]>,
-    /// Per bin, the first entry of `row_ids` / `residual_keys` (`65` values each).
-    bin_ids: Vec<u64>,
-    bin_residual: Vec<u64>,
-    /// Bin-local bicluster ids, bin-major rows.
-    row_ids: LocalIds,
-    /// Residual keys, bin-major rows.
-    residual_keys: Vec<u16>,
+    /// The bin-major layout with one `u16` key per entry.
+    layout: BinMajor<u16>,
 }
 
-/// Bin-local bicluster ids of [`RelightPlan`].
+/// The bin-major layout of a decomposition shared by [`RelightPlan`] (one `u16` key per
+/// entry) and [`crate::RunPlan`] (one run per stretch of consecutive columns): entries `E`
+/// encode the column sets of the biclusters and of the residual rows.
 #[derive(Clone, Debug)]
-enum LocalIds {
+pub(crate) struct BinMajor<E> {
+    /// Vertices `n`.
+    pub n_vertices: usize,
+    /// Per bin, the first bicluster (global id), `65` values.
+    pub bin_clusters: Vec<u32>,
+    /// Bicluster `i` owns `cluster_entries[cluster_ptr[i]..cluster_ptr[i+1]]`.
+    pub cluster_ptr: Vec<u32>,
+    pub cluster_entries: Vec<E>,
+    /// Bin-major per row: number of bicluster ids and of residual entries.
+    pub row_counts: Vec<[u16; 2]>,
+    /// Per bin, the first entry of `row_ids` / `residual` (`65` values each).
+    pub bin_ids: Vec<u64>,
+    pub bin_residual: Vec<u64>,
+    /// Bin-local bicluster ids, bin-major rows.
+    pub row_ids: LocalIds,
+    /// Residual entries, bin-major rows.
+    pub residual: Vec<E>,
+}
+
+/// Bin-local bicluster ids of [`BinMajor`].
+#[derive(Clone, Debug)]
+pub(crate) enum LocalIds {
     U16(Vec<u16>),
     U32(Vec<u32>),
+}
+
+impl LocalIds {
+    /// Bytes at run time.
+    pub(crate) fn bytes(&self) -> usize {
+        match self {
+            LocalIds::U16(v) => 2 * v.len(),
+            LocalIds::U32(v) => 4 * v.len(),
+        }
+    }
 }
 
 /// The key of entry `(k, level)`: `4k + level − 1`.
@@ -186,18 +208,18 @@ fn key(k: u16, level: u8) -> u16 {
     k * 4 + u16::from(level) - 1
 }
 
-impl RelightPlan {
-    /// Reorders `b` (validated); `None` when its biclusters are not bin-contiguous (every
+impl<E> BinMajor<E> {
+    /// Reorders `b` (validated), encoding each column set (columns, levels) with `encode`
+    /// (which appends its entries); `None` when its biclusters are not bin-contiguous (every
     /// bicluster's rows in one bin, bins in increasing order), a row has more than 65,535
     /// entries of a kind, or an index exceeds `u32`.
-    pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
+    pub(crate) fn new(
+        b: &BiclusteredTransfer,
+        encode: impl Fn(&[u16], &[u8], &mut Vec<E>),
+    ) -> Option<Self> {
         let n = b.n_vertices;
         let n_clusters = b.n_clusters();
-        if b.cluster_ptr
-            .last()
-            .is_some_and(|&x| x > u64::from(u32::MAX))
-            || n_clusters >= u32::MAX as usize
-        {
+        if n_clusters >= u32::MAX as usize {
             return None;
         }
         // The bin of every bicluster, from its rows.
@@ -230,7 +252,7 @@ impl RelightPlan {
         let mut ids16 = Vec::new();
         let mut ids32 = Vec::new();
         let mut row_counts = Vec::with_capacity(n * N_LOCAL);
-        let mut residual_keys = Vec::with_capacity(b.residual_cols.len());
+        let mut residual = Vec::with_capacity(b.residual_cols.len());
         let (mut bin_ids, mut bin_residual) = (vec![0u64], vec![0u64]);
         for j in 0..N_LOCAL {
             let base = bin_clusters[j];
@@ -238,10 +260,17 @@ impl RelightPlan {
                 let r = p * N_LOCAL + j;
                 let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
                 let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
-                if ids.len() > usize::from(u16::MAX) || e - a > usize::from(u16::MAX) {
+                let before = residual.len();
+                encode(
+                    &b.residual_cols[a..e],
+                    &b.residual_levels[a..e],
+                    &mut residual,
+                );
+                let n_res = residual.len() - before;
+                if ids.len() > usize::from(u16::MAX) || n_res > usize::from(u16::MAX) {
                     return None;
                 }
-                row_counts.push([ids.len() as u16, (e - a) as u16]);
+                row_counts.push([ids.len() as u16, n_res as u16]);
                 for &c in ids {
                     if small {
                         ids16.push((c - base) as u16);
@@ -249,27 +278,27 @@ impl RelightPlan {
                         ids32.push(c - base);
                     }
                 }
-                residual_keys.extend(
-                    b.residual_cols[a..e]
-                        .iter()
-                        .zip(&b.residual_levels[a..e])
-                        .map(|(&k, &l)| key(k, l)),
-                );
             }
             bin_ids.push((ids16.len() + ids32.len()) as u64);
-            bin_residual.push(residual_keys.len() as u64);
+            bin_residual.push(residual.len() as u64);
         }
-        Some(RelightPlan {
+        let mut cluster_entries = Vec::with_capacity(b.cluster_cols.len());
+        let mut cluster_ptr = Vec::with_capacity(n_clusters + 1);
+        cluster_ptr.push(0u32);
+        for i in 0..n_clusters {
+            let (a, e) = (b.cluster_ptr[i] as usize, b.cluster_ptr[i + 1] as usize);
+            encode(
+                &b.cluster_cols[a..e],
+                &b.cluster_levels[a..e],
+                &mut cluster_entries,
+            );
+            cluster_ptr.push(u32::try_from(cluster_entries.len()).ok()?);
+        }
+        Some(BinMajor {
             n_vertices: n,
-            face_size: b.face_size,
             bin_clusters,
-            cluster_ptr: b.cluster_ptr.iter().map(|&x| x as u32).collect(),
-            cluster_keys: b
-                .cluster_cols
-                .iter()
-                .zip(&b.cluster_levels)
-                .map(|(&k, &l)| key(k, l))
-                .collect(),
+            cluster_ptr,
+            cluster_entries,
             row_counts,
             bin_ids,
             bin_residual,
@@ -278,22 +307,79 @@ impl RelightPlan {
             } else {
                 LocalIds::U32(ids32)
             },
-            residual_keys,
+            residual,
+        })
+    }
+
+    /// Bytes at run time, entries of `entry_bytes` each: the entries, 2 or 4 per row
+    /// membership, 4 per row (two counts), 4 per bicluster offset.
+    pub(crate) fn bytes(&self, entry_bytes: usize) -> usize {
+        entry_bytes * (self.cluster_entries.len() + self.residual.len())
+            + self.row_ids.bytes()
+            + 4 * self.row_counts.len()
+            + 4 * self.cluster_ptr.len()
+    }
+
+    /// `partials` (one per bicluster) split into one slice per bin.
+    pub(crate) fn split_bins<'a, P>(&self, mut rest: &'a mut [P]) -> Vec<&'a mut [P]> {
+        let mut bins = Vec::with_capacity(N_LOCAL);
+        for j in 0..N_LOCAL {
+            let len = (self.bin_clusters[j + 1] - self.bin_clusters[j]) as usize;
+            let (head, tail) = rest.split_at_mut(len);
+            bins.push(head);
+            rest = tail;
+        }
+        bins
+    }
+
+    /// The entries of the `i`-th bicluster of bin `j`.
+    #[inline(always)]
+    pub(crate) fn cluster(&self, j: usize, i: usize) -> &[E] {
+        let c = self.bin_clusters[j] as usize + i;
+        &self.cluster_entries[self.cluster_ptr[c] as usize..self.cluster_ptr[c + 1] as usize]
+    }
+
+    /// Calls `f(bicluster ids, residual entries)` for every row of bin `j` in vertex order,
+    /// writing its result to `out` (`n` values).
+    #[inline(always)]
+    pub(crate) fn for_rows<T: Copy, V>(
+        &self,
+        j: usize,
+        ids: &[T],
+        out: &mut [V],
+        mut f: impl FnMut(&[T], &[E]) -> V,
+    ) {
+        let n = self.n_vertices;
+        let mut ia = self.bin_ids[j] as usize;
+        let mut ra = self.bin_residual[j] as usize;
+        let counts = &self.row_counts[j * n..(j + 1) * n];
+        for (o, &[nc, nr]) in out.iter_mut().zip(counts) {
+            let (ie, re) = (ia + nc as usize, ra + nr as usize);
+            *o = f(&ids[ia..ie], &self.residual[ra..re]);
+            (ia, ra) = (ie, re);
+        }
+    }
+}
+
+impl RelightPlan {
+    /// Reorders `b` (validated); `None` when its biclusters are not bin-contiguous (every
+    /// bicluster's rows in one bin, bins in increasing order), a row has more than 65,535
+    /// entries of a kind, or an index exceeds `u32`.
+    pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
+        let layout = BinMajor::new(b, |cols, levels, out| {
+            out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
+        })?;
+        Some(RelightPlan {
+            n_vertices: b.n_vertices,
+            face_size: b.face_size,
+            layout,
         })
     }
 
     /// Bytes of the plan at run time (what a relight reads): 2 per bicluster key, 2 or 4 per
     /// row membership, 2 per residual key, 4 per row (two counts), 4 per bicluster offset.
     pub fn bytes(&self) -> usize {
-        let ids = match &self.row_ids {
-            LocalIds::U16(v) => 2 * v.len(),
-            LocalIds::U32(v) => 4 * v.len(),
-        };
-        2 * self.cluster_keys.len()
-            + ids
-            + 2 * self.residual_keys.len()
-            + 4 * self.row_counts.len()
-            + 4 * self.cluster_ptr.len()
+        self.layout.bytes(2)
     }
 
     /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`).
@@ -308,63 +394,48 @@ impl RelightPlan {
         let n = self.n_vertices;
         Self::key_table(scaled, &mut scratch.table);
         let table = &scratch.table;
+        let layout = &self.layout;
         scratch
             .partials
-            .resize(self.cluster_ptr.len() - 1, Vec4::ZERO);
+            .resize(layout.cluster_ptr.len() - 1, Vec4::ZERO);
         out.resize(n * N_LOCAL, Vec4::ZERO);
         if n == 0 {
             return;
         }
-        // Per-bin slices of the partials, zipped with per-bin output chunks.
-        let mut bins: Vec<&mut [Vec4]> = Vec::with_capacity(N_LOCAL);
-        let mut rest = scratch.partials.as_mut_slice();
-        for j in 0..N_LOCAL {
-            let len = (self.bin_clusters[j + 1] - self.bin_clusters[j]) as usize;
-            let (head, tail) = rest.split_at_mut(len);
-            bins.push(head);
-            rest = tail;
-        }
-        bins.into_par_iter()
+        layout
+            .split_bins(&mut scratch.partials)
+            .into_par_iter()
             .zip(out.par_chunks_mut(n))
             .enumerate()
             .for_each(|(j, (partials, bin))| {
-                let c0 = self.bin_clusters[j] as usize;
                 for (i, p) in partials.iter_mut().enumerate() {
-                    let (a, e) = (
-                        self.cluster_ptr[c0 + i] as usize,
-                        self.cluster_ptr[c0 + i + 1] as usize,
-                    );
-                    let keys = &self.cluster_keys[a..e];
+                    let keys = layout.cluster(j, i);
                     *p = sum4(keys.len(), |t| table[keys[t] as usize]);
                 }
-                match &self.row_ids {
-                    LocalIds::U16(ids) => self.gather_bin(j, ids, partials, table, bin),
-                    LocalIds::U32(ids) => self.gather_bin(j, ids, partials, table, bin),
+                let partials = &*partials;
+                match &layout.row_ids {
+                    LocalIds::U16(ids) => {
+                        layout.for_rows(j, ids, bin, |a, k| plan_row(a, k, partials, table))
+                    }
+                    LocalIds::U32(ids) => {
+                        layout.for_rows(j, ids, bin, |a, k| plan_row(a, k, partials, table))
+                    }
                 }
             });
     }
+}
 
-    #[inline]
-    fn gather_bin<T: Copy + Into<u64>>(
-        &self,
-        j: usize,
-        ids: &[T],
-        partials: &[Vec4],
-        table: &[Vec4],
-        out: &mut [Vec4],
-    ) {
-        let n = self.n_vertices;
-        let mut ia = self.bin_ids[j] as usize;
-        let mut ra = self.bin_residual[j] as usize;
-        let counts = &self.row_counts[j * n..(j + 1) * n];
-        for (o, &[nc, nr]) in out.iter_mut().zip(counts) {
-            let (ie, re) = (ia + nc as usize, ra + nr as usize);
-            let (row_ids, keys) = (&ids[ia..ie], &self.residual_keys[ra..re]);
-            *o = sum4(row_ids.len(), |t| partials[row_ids[t].into() as usize])
-                + sum4(keys.len(), |t| table[keys[t] as usize]);
-            (ia, ra) = (ie, re);
-        }
-    }
+/// One row of [`RelightPlan::relight`]: its biclusters' partial products (eq. 4.13) plus
+/// its residual keys (eq. 4.15).
+#[inline(always)]
+fn plan_row<T: Copy + Into<u64>>(
+    row_ids: &[T],
+    keys: &[u16],
+    partials: &[Vec4],
+    table: &[Vec4],
+) -> Vec4 {
+    sum4(row_ids.len(), |t| partials[row_ids[t].into() as usize])
+        + sum4(keys.len(), |t| table[keys[t] as usize])
 }
 
 /// [`shade`] of bin-major rows (`rows[j·n + p]`, as [`RelightPlan::relight`] writes them).

@@ -239,6 +239,34 @@ fn fast_paths_match_the_reference_on_a_bake() {
     }
     let resp = responses(&Material::default(), &bake.frames, &p, None, 4);
     assert_eq!(shade(&fast, &resp), shade_bin_major(&bin_major, nv, &resp));
+    // Run-length column sets from f64 prefix sums: M·L up to summation order; the AVX2 and
+    // scalar kernels sum in the same order, so they agree bit for bit.
+    let mut prefix = PrefixTable::default();
+    prefix.build(&scaled);
+    let run_csr = RunCsr::new(&m).expect("runs");
+    assert!(run_csr.n_runs() < m.nnz(), "no runs longer than one column");
+    let run_plan = RunPlan::new(&b).expect("bin-contiguous biclusters");
+    let (mut runs_plain, mut runs_scalar) = (Vec::new(), Vec::new());
+    run_csr.relight(&prefix, &mut runs_plain);
+    run_csr.relight_with(&prefix, RunKernel::Scalar, &mut runs_scalar);
+    assert_eq!(
+        runs_plain, runs_scalar,
+        "run-length CSR: AVX2 against scalar"
+    );
+    let (mut runs_bic, mut runs_bic_scalar) = (Vec::new(), Vec::new());
+    let mut run_scratch = RunScratch::default();
+    run_plan.relight(&prefix, &mut run_scratch, &mut runs_bic);
+    run_plan.relight_with(
+        &prefix,
+        RunKernel::Scalar,
+        &mut run_scratch,
+        &mut runs_bic_scalar,
+    );
+    assert_eq!(
+        runs_bic, runs_bic_scalar,
+        "run-length plan: AVX2 against scalar"
+    );
+    let runs_bic = prt_allfreq::bench::to_row_major(&runs_bic, nv);
     // Haar with every wavelet term is M·L up to rounding (an orthonormal change of basis).
     let haar = HaarTransfer::new(&m).expect("power-of-two face");
     let mut wavelet = Vec::new();
@@ -266,6 +294,8 @@ fn fast_paths_match_the_reference_on_a_bake() {
                 ("bicluster", fast[r][c]),
                 ("matrix", plain[r][c]),
                 ("sprs", sparse[r].0[c]),
+                ("run-length CSR", runs_plain[r][c]),
+                ("run-length Algorithm 4", runs_bic[r][c]),
                 ("haar, all terms", wavelet[r][c]),
                 ("cpca, one row per cluster", pca[r][c]),
             ] {

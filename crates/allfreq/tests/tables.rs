@@ -5,8 +5,8 @@
 //! Here (CI, debug build): the elephant (2,775 vertices) with a Phong material at a 6×16×16
 //! cube, to stay well under a minute. Timings are printed, never asserted; the asserts are
 //! losslessness (inside `table_case`), the plan's bit-identity with Algorithm 4 (inside
-//! `bench_relight`), the exactness of the lossless methods, the cost model's bounds and the
-//! error ordering of the lossy baselines.
+//! `bench_relight`), the exactness of the lossless methods (run-length ones included), the
+//! cost model's bounds and the error ordering of the lossy baselines.
 
 use std::path::PathBuf;
 
@@ -81,7 +81,8 @@ fn tables_on_a_real_mesh() {
         );
     }
     assert_eq!(row.vertices, 2775);
-    for m in &r.rows[..4] {
+    // Rows 0..6: both Algorithm 4 plans, row-major Algorithm 4, both CSR, run-length CSR.
+    for m in &r.rows[..6] {
         assert!(m.error < TOL_LOSSLESS, "{}: {}", m.name, m.error);
     }
     assert!(
@@ -91,7 +92,7 @@ fn tables_on_a_real_mesh() {
     );
     assert!(row.bytes_model < r.bytes_csr);
     // Haar: more terms, less error (64 then 1024 of 1,536).
-    assert!(r.rows[5].error < r.rows[4].error, "Haar errors do not fall");
+    assert!(r.rows[7].error < r.rows[6].error, "Haar errors do not fall");
     // CPCA at the plan's memory is lossy.
-    assert!(r.rows[6].error > TOL_LOSSLESS && r.rows[6].error < 1.0);
+    assert!(r.rows[8].error > TOL_LOSSLESS && r.rows[8].error < 1.0);
 }
