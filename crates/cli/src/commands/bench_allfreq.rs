@@ -1,8 +1,9 @@
-//! `prt bench allfreq --mesh M --env E [--transfer T]`: the dissertation's Table 4.1 row
+//! `prt bench allfreq --mesh M --env E [--transfer T|T.bic]`: the dissertation's Table 4.1 row
 //! (vertices, nnz(M), flops and storage before/after biclustering, bake and biclustering
 //! times) and Table 4.2 row (relights per second for a lighting change and a view change),
 //! with Algorithm 4 (cache-laid-out [`prt_allfreq::RelightPlan`] and the plain row-major
-//! kernel) beside our CSR kernel, `sprs`'s CSR SpMV (both multithreaded), Haar-wavelet
+//! kernel, and with run-length column sets, [`prt_allfreq::RunPlan`]) beside our CSR kernel,
+//! our run-length CSR ([`prt_allfreq::RunCsr`]), `sprs`'s CSR SpMV (all multithreaded), Haar-wavelet
 //! non-linear lighting approximation (Ng et al. 2003) and clustered PCA (Sloan et al. 2003)
 //! at the biclustered plan's memory, each with its error against the exact `M·L`, in one
 //! process.
@@ -53,7 +54,8 @@ pub struct Args {
     /// Output prefix of --tables: PREFIX.md and PREFIX.csv, rewritten after every case.
     #[arg(long, default_value = "allfreq-tables", requires = "tables")]
     out: PathBuf,
-    /// A whole transfer archive of the mesh (`prt allfreq bake`); baked here when absent.
+    /// A whole transfer archive of the mesh: the bake (`prt allfreq bake`, biclustered here)
+    /// or its decomposition (`prt allfreq compress`, which skips Algorithm 3); baked here when absent.
     #[arg(long)]
     transfer: Option<PathBuf>,
     /// Material for the view-change measurement when baking here: `lambert` or `phong:N`.
@@ -103,17 +105,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         MaterialSpec::Btf(p) => Some(p.clone()),
         _ => None,
     };
-    let (bake, bake_s) = match &args.transfer {
+    // The bake (then compressed here), or a decomposition read from a `.bic` archive (then
+    // `M = Σ B_i + D` is rebuilt from it, which skips the slow Algorithm 3).
+    let (loaded, bake_s) = match &args.transfer {
         Some(p) => {
             let t = super::allfreq::read_transfer(p, &mesh)?;
             material = t.material;
             btf_path = btf_path.or(t.btf);
-            match t.data {
-                LoadedTransfer::Matrix(b) => (b, f64::NAN),
-                LoadedTransfer::Biclustered(..) => {
-                    bail!("{}: give the uncompressed bake (T, not T.bic)", p.display())
-                }
-            }
+            (t.data, f64::NAN)
         }
         None => {
             if let MaterialSpec::Phong(n) = args.material {
@@ -130,14 +129,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 mesh.ray_offset(),
                 Shard::WHOLE,
             );
-            (b, t0.elapsed().as_secs_f64())
+            (LoadedTransfer::Matrix(b), t0.elapsed().as_secs_f64())
         }
     };
     let threads = rayon::current_num_threads();
     let t0 = Instant::now();
-    let (m, b, report) = super::allfreq::compress_bake(&bake, &BiclusterConfig::default())?;
+    let (m, b, frames) = match loaded {
+        LoadedTransfer::Matrix(bake) => {
+            let (m, b, report) = super::allfreq::compress_bake(&bake, &BiclusterConfig::default())?;
+            println!("{report}");
+            (m, b, bake.frames)
+        }
+        LoadedTransfer::Biclustered(b, frames) => {
+            let m = prt_allfreq::reconstruct(&b);
+            println!(
+                "decomposition read from the archive; M = sum B_i + D rebuilt from it in {:.2} s",
+                t0.elapsed().as_secs_f64()
+            );
+            (m, *b, frames)
+        }
+    };
     let compress_s = t0.elapsed().as_secs_f64();
-    println!("{report}");
     let s = b.stats();
     let n_cols = 6 * (m.face_size as usize).pow(2);
     let basis = CubeBasis::new(m.face_size);
@@ -171,13 +183,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (None, MaterialKind::Phong { exponent, .. }) => format!("Phong n = {exponent}"),
         (None, _) => "Lambert".to_owned(),
     };
-    let resp = super::allfreq::material_responses(
-        &material,
-        btf.as_ref(),
-        &bake.frames,
-        &mesh.positions,
-        eye,
-    )?;
+    let resp =
+        super::allfreq::material_responses(&material, btf.as_ref(), &frames, &mesh.positions, eye)?;
     let bcfg = prt_allfreq::bench::BenchConfig {
         repeats: args.repeats,
         haar_terms: parse_terms(&args.haar_terms, n_cols)?,
@@ -186,14 +193,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let lights: Vec<Vec<[f32; 3]>> = lightings.iter().map(|l| l.texels.clone()).collect();
     let view = |i: usize| {
         let e = Mat3::from_rotation_y(0.2 * i as f32) * eye;
-        super::allfreq::material_responses(
-            &material,
-            btf.as_ref(),
-            &bake.frames,
-            &mesh.positions,
-            e,
-        )
-        .unwrap_or_else(|_| prt_allfreq::Responses::Shared(Box::new([Vec3::ZERO; 64])))
+        super::allfreq::material_responses(&material, btf.as_ref(), &frames, &mesh.positions, e)
+            .unwrap_or_else(|_| prt_allfreq::Responses::Shared(Box::new([Vec3::ZERO; 64])))
     };
     let r = prt_allfreq::bench::bench_relight(&m, &b, &lights, &scales, &resp, &view, &bcfg)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -205,7 +206,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "Table 4.1 row ({} threads{}):",
         threads,
         if args.transfer.is_some() {
-            ", bake from file"
+            ", read from file (a decomposition read from a .bic: its time is the rebuild of M)"
         } else {
             ""
         }
