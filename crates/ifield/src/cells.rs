@@ -28,6 +28,10 @@
 //! inside the window meets no triangle. A cell with more than [`MAX_CELL_CANDIDATES`]
 //! triangles (a fine mesh under a coarse grid) is *dense* and answered by the corner
 //! refinement instead, as is a ray outside the window (none, short of rounding).
+//!
+//! Storage: a slice table (12 bytes per slice), a cell table of list indices (`u16` while
+//! there are fewer than 2¹⁶ − 1 distinct lists, else `u32`), the lists' pool offsets, and
+//! the pool.
 
 use std::collections::HashMap;
 
@@ -46,6 +50,9 @@ const PAD: f64 = 0.01;
 
 /// A cell entry: a dense cell.
 pub(crate) const DENSE: u32 = u32::MAX;
+
+/// A narrow cell entry: a dense cell.
+pub(crate) const DENSE16: u16 = u16::MAX;
 
 /// The stored cells of one slice: the box `k0..k0 + kn`, `m0..m0 + mn` of its non-empty
 /// cells, at `base` in the cell table, `m` major.
@@ -77,8 +84,13 @@ pub struct CellStats {
 pub(crate) struct CellIndex {
     /// Per global slice (families in order, `j` major, `i` minor).
     pub slices: Vec<SliceCells>,
-    /// Pool offsets of the cells' lists, or [`DENSE`].
+    /// List indices of the cells, or [`DENSE`] (empty when `narrow` holds them).
     pub cells: Vec<u32>,
+    /// The same as `u16` ([`DENSE16`] for a dense cell), when there are fewer than 2¹⁶ − 1
+    /// lists: half the bytes of the largest table, which a query reads at random.
+    pub narrow: Option<Vec<u16>>,
+    /// Pool offset of each list (index 0: the empty list).
+    pub offsets: Vec<u32>,
     /// Lists: `[len, ids ascending, ids descending]`; offset 0 is the empty list.
     pub pool: Vec<u32>,
     /// Half-width of the window of second-plane samples per family.
@@ -108,6 +120,7 @@ impl CellIndex {
         let mut slices = Vec::new();
         let mut cells = Vec::new();
         let mut pool = vec![0u32];
+        let mut list_offsets = vec![0u32];
         let mut window = [0u32; 3];
         let mut slice_base = [0usize; 3];
         let mut stats = CellStats::default();
@@ -164,7 +177,8 @@ impl CellIndex {
                         if let Some(&o) = interned.get(&list) {
                             return o;
                         }
-                        let o = pool.len() as u32;
+                        let o = list_offsets.len() as u32;
+                        list_offsets.push(pool.len() as u32);
                         stats.max_len = stats.max_len.max(list.len() as u32);
                         pool.push(list.len() as u32);
                         let mut asc = list.clone();
@@ -198,12 +212,25 @@ impl CellIndex {
             stats.n_lists += interned.len() as u64;
         }
         stats.n_cells = cells.len() as u64;
+        let narrow = (list_offsets.len() < usize::from(DENSE16)).then(|| {
+            cells
+                .iter()
+                .map(|&e| if e == DENSE { DENSE16 } else { e as u16 })
+                .collect::<Vec<u16>>()
+        });
+        if narrow.is_some() {
+            cells = Vec::new();
+        }
         stats.bytes = (std::mem::size_of::<SliceCells>() * slices.len()
             + 4 * cells.len()
+            + narrow.as_ref().map_or(0, |n| 2 * n.len())
+            + 4 * list_offsets.len()
             + 4 * pool.len()) as u64;
         CellIndex {
             slices,
             cells,
+            narrow,
+            offsets: list_offsets,
             pool,
             window,
             slice_base,

@@ -47,7 +47,7 @@ use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::{Ray, TriangleEdges};
 use rayon::prelude::*;
 
-use crate::cells::{CellIndex, CellStats, DENSE};
+use crate::cells::{CellIndex, CellStats, DENSE, DENSE16};
 use crate::space::{LineCoord, LineSpace};
 use crate::store::{IFieldBake, StoreError};
 
@@ -477,10 +477,14 @@ impl IntersectionField {
         if dk >= u32::from(sl.kn) || dm >= u32::from(sl.mn) {
             return Some(&[]);
         }
-        let e = c.cells[sl.base as usize + (dm * u32::from(sl.kn) + dk) as usize];
-        if e == DENSE {
-            return None;
-        }
+        let at = sl.base as usize + (dm * u32::from(sl.kn) + dk) as usize;
+        let list = match &c.narrow {
+            Some(n) if n[at] == DENSE16 => return None,
+            Some(n) => u32::from(n[at]),
+            None if c.cells[at] == DENSE => return None,
+            None => c.cells[at],
+        };
+        let e = c.offsets[list as usize];
         let len = c.pool[e as usize] as usize;
         let at = e as usize + 1 + if loc.ascending { 0 } else { len };
         Some(&c.pool[at..at + len])
