@@ -96,6 +96,7 @@ fn main() {
     let mut bvh_total = Vec::new();
     let (mut total, mut direct, mut phot) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
+    let mut last_bvh: Option<GiSolution> = None;
     for k in 0..repeats + 1 {
         let d = if k % 2 == 0 { 0.05 } else { -0.05 };
         move_object(
@@ -106,7 +107,8 @@ fn main() {
         // The same solve by ray casting (the light's triangles at rest, as in the field),
         // interleaved, as the in-process baseline.
         let t = Instant::now();
-        let _ = solve_timed(&s, &bvh, &cfg);
+        let (bsol, _) = solve_timed(&s, &bvh, &cfg);
+        last_bvh = Some(bsol);
         if k > 0 {
             bvh_total.push(t.elapsed().as_secs_f64());
         }
@@ -137,6 +139,21 @@ fn main() {
         sol.flux.emitted.x, sol.flux.first_hit.x, sol.flux.deposited.x, sol.flux.escaped.x
     );
     println!("checksum {:016x}", checksum(&sol));
+    // The same estimator by ray casting, same seed: how far the field's answers move it.
+    let b = last_bvh.unwrap();
+    let rel = |x: &[Vec3], y: &[Vec3]| {
+        let (mut num, mut den) = (0f64, 0f64);
+        for (a, b) in x.iter().zip(y) {
+            num += f64::from((*a - *b).length_squared());
+            den += f64::from(b.length_squared());
+        }
+        100.0 * (num / den.max(1e-30)).sqrt()
+    };
+    println!(
+        "field vs ray casting (same estimator and seed): direct {:.4} %, indirect {:.4} % relative RMS",
+        rel(&sol.direct, &b.direct),
+        rel(&sol.indirect, &b.indirect)
+    );
     object_moves(&mut s, res as u32, &cfg, repeats as usize);
     photon_rays(&s, &f, &cfg);
 }

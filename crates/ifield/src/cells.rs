@@ -40,9 +40,12 @@ use rayon::prelude::*;
 
 use crate::space::LineSpace;
 
-/// Most candidates of a cell before it is dense: a list this long costs about what the
-/// corner search costs.
-pub const MAX_CELL_CANDIDATES: usize = 64;
+/// Most candidates of a cell before it is dense. At 64, 1 % of the cells of the Cornell
+/// box split 4× at res 16 were dense, and their corner search let photon paths diverge
+/// (indirect 3.6 % off ray casting); at 256 none is (longest list 102 at res 24), and a long
+/// list still costs less than the corner search, as the search stops at the first
+/// candidate whose extent lies beyond the best hit.
+pub const MAX_CELL_CANDIDATES: usize = 256;
 
 /// Padding of the conservative box in cells: far above the f32 error of a located ray's
 /// grid coordinates (about 1e-4 cells at 1024 samples), far below a cell.

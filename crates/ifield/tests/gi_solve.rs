@@ -30,15 +30,18 @@ fn rel_rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
 }
 
 fn solve_field(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) -> GiSolution {
-    solve_with(
-        s,
-        &FieldRays {
-            field: f,
-            refine: Refine::Corners,
-        },
-        cfg,
-    )
+    solve_refined(s, f, cfg, Refine::Corners)
 }
+
+fn solve_refined(s: &GiScene, f: &IntersectionField, cfg: &GiConfig, refine: Refine) -> GiSolution {
+    solve_with(s, &FieldRays { field: f, refine }, cfg)
+}
+
+/// With [`Refine::Cells`] every query is exact, so no photon path diverges from ray
+/// casting: measured 0.0000 % indirect relative RMSE at res 16 and 24 (every vertex equal
+/// to print precision). The bound leaves room for a ray through a shared edge that f32
+/// tests decide differently.
+const TOL_INDIRECT_CELLS: f64 = 1e-3;
 
 /// Direct light through the field against the same estimator (same light samples, same
 /// seeds) on exact ray casting: the shadow rays' answers agree, so the direct terms do.
@@ -91,6 +94,21 @@ fn gi_through_the_field_matches_the_same_estimator_on_ray_casting() {
         assert!(
             e_ind <= TOL_INDIRECT_VS_SEED_NOISE * noise,
             "res {res}: indirect {e_ind}, seed noise {noise}"
+        );
+        let f = field_of(&s, res);
+        let cells = solve_refined(&s, &f, &cfg, Refine::Cells);
+        let (c_dir, c_ind) = (
+            rel_rmse(&cells.direct, &reference.direct),
+            rel_rmse(&cells.indirect, &reference.indirect),
+        );
+        println!("res {res}, cells: direct rel. RMSE {c_dir:.5}, indirect {c_ind:.5}");
+        assert!(
+            c_dir <= TOL_DIRECT_FIELD_VS_BVH,
+            "res {res}: cells direct {c_dir}"
+        );
+        assert!(
+            c_ind <= TOL_INDIRECT_CELLS,
+            "res {res}: cells indirect {c_ind}"
         );
     }
 }
