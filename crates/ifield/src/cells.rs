@@ -15,7 +15,7 @@
 //! sweeps the interval centred at `x·s + i·(1 − s)` of half-width `(s − 1)/2` along each
 //! axis. The projection of the triangle from one eye is the convex hull of its projected
 //! vertices, so the union over the eye cell lies in the bounding box of the three vertex
-//! intervals. The cells `(k, m)` overlapping that box (padded by [`PAD`] cells against f32
+//! intervals. The cells `(k, m)` overlapping that box (padded by `PAD` cells against f32
 //! rounding in the query's locate) list the triangle. Lists are in triangle order, then
 //! interned (identical lists stored once per family) and stored twice, sorted by the near
 //! end of each triangle's extent along the family axis for either ray direction, so that a
@@ -68,7 +68,7 @@ pub(crate) struct SliceCells {
     pub base: u32,
 }
 
-/// Sizes and shares of a [`CellIndex`].
+/// Sizes of the conservative cells of a field ([`crate::IntersectionField::cell_stats`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CellStats {
     /// Cells stored (inside the slices' boxes).
