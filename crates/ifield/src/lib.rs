@@ -23,12 +23,14 @@
 //! | records | the ordered triangle ids only; `T` recomputed from the triangle | planar triangles give T exactly; the runs then share whole sequences |
 //! | raw size | `u32` per page + `u32` per line + 8 bytes (id, f32 T) per crossing | the uncompressed table the paper's 113 MB most likely counts |
 //! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates and a walk across mesh edges from a missed candidate ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
+//! | default query | [`Refine::Cells`]: the conservative list of the ray's cell (every triangle any line of the bundle around its nearest line may cross, [`cells`]), tested exactly, 4 at a time; a dense cell (over [`MAX_CELL_CANDIDATES`]) takes the corner search | exact by construction, with no mesh walk and no ray-casting fallback; built from the triangles at load, its memory reported beside raw and compressed |
 //! | shards | contiguous slice ranges, arrays concatenated in slice order | merging is concatenation, so shards merge byte for byte |
 //!
 //! What this crate does not do (yet): free deformation of an object (local fields move
 //! rigidly), and T-quantised storage.
 
 pub mod bake;
+pub mod cells;
 pub mod cornell;
 pub mod dynamic;
 pub mod exact;
@@ -40,9 +42,10 @@ pub mod space;
 pub mod store;
 
 pub use bake::{BakeError, IFieldConfig, bake, default_res, quantised_triangles, space_for};
+pub use cells::{CellStats, MAX_CELL_CANDIDATES};
 pub use dynamic::{DynamicField, DynamicStats};
 pub use local::LocalField;
-pub use query::{FieldHit, IntersectionField, Refine};
+pub use query::{FieldHit, IntersectionField, Refine, Route};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
