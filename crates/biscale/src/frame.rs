@@ -119,6 +119,43 @@ impl Material {
     pub fn n_bands(&self) -> usize {
         self.rtt.n_bands as usize
     }
+
+    /// Eq. 4.6 written as eq. 4.5: one ZH lobe per cell, its axis the texel's normal-map
+    /// normal and its coefficients `albedo/π · √(4π/(2l+1)) · ẑ_l` (`ẑ` the clamped
+    /// cosine), the same in every view bin. Shading these lobes by the lobe kernel is the
+    /// normal-map path (up to rounding, and as long as the deformed frame is orthonormal:
+    /// the normal-map kernel renormalises the rotated normal, the lobe kernel does not).
+    /// This is how the GPU runs the normal-map path with the lobe shader.
+    pub fn normal_map_lobes(&self) -> LobeRtt {
+        let nb = self.n_bands();
+        let nv = self.rtt.view.len();
+        let nm = &self.normal_map;
+        let scale: Vec<f32> = (0..nb)
+            .map(|l| {
+                (4.0 * std::f32::consts::PI / (2 * l + 1) as f32).sqrt() * self.cosine_zh[l]
+                    / std::f32::consts::PI
+            })
+            .collect();
+        let n_cells = nm.normals.len() * nv;
+        let mut axes = Vec::with_capacity(n_cells);
+        let mut zh = Vec::with_capacity(n_cells * nb);
+        for (n, a) in nm.normals.iter().zip(&nm.albedo) {
+            for _ in 0..nv {
+                axes.push(*n);
+                zh.extend(scale.iter().map(|&k| a.map(|c| c * k)));
+            }
+        }
+        LobeRtt {
+            res_u: self.rtt.res_u,
+            res_v: self.rtt.res_v,
+            view: self.rtt.view,
+            n_bands: nb as u32,
+            n_lobes: 1,
+            axes,
+            zh,
+            error: vec![0.0; n_cells],
+        }
+    }
 }
 
 /// The normal map of eq. 4.6 from an RTT: per texel, in the view bin nearest head-on, the

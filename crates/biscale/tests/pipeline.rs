@@ -141,3 +141,66 @@ fn bad_materials_are_errors() {
         Err(PipelineError::LightNotFinite)
     ));
 }
+
+/// Single precision of a sum of 16–36 products of order-one terms.
+const TOL_NORMAL_MAP_LOBES: f32 = 1e-5;
+
+#[test]
+fn normal_map_as_one_lobe_equals_the_normal_map_kernel() {
+    use glam::{Mat3, Vec3};
+    use prt_biscale::shade::{shade_lobes, shade_normal_mapped};
+    for nb in [3usize, 4, 6] {
+        let m = common::material(nb, 2, 40 + nb as u64);
+        let lobes = m.normal_map_lobes();
+        assert_eq!(lobes.n_lobes, 1);
+        assert_eq!(
+            lobes.axes.len(),
+            m.normal_map.normals.len() * m.rtt.view.len()
+        );
+        let nc = nb * nb;
+        let mut scratch = vec![0.0f32; 64];
+        for k in 0..40u64 {
+            let axis = Vec3::new(
+                common::hash(k) - 0.5,
+                common::hash(k + 99) - 0.5,
+                common::hash(k + 7) - 0.5,
+            )
+            .normalize();
+            let frame = Mat3::from_axis_angle(axis, 3.0 * common::hash(k + 3));
+            let f: Vec<Vec<f32>> = (0..3)
+                .map(|c| {
+                    (0..nc)
+                        .map(|i| common::hash(1000 * k + 10 * i as u64 + c) - 0.3)
+                        .collect()
+                })
+                .collect();
+            let fc = [&f[0][..], &f[1][..], &f[2][..]];
+            let texel = (k as usize * 7) % m.normal_map.normals.len();
+            let view = k as usize % m.rtt.view.len();
+            let a = shade_lobes(
+                &lobes,
+                texel * m.rtt.view.len() + view,
+                &frame,
+                fc,
+                &mut scratch,
+            );
+            let n_world = (frame * Vec3::from(m.normal_map.normals[texel])).normalize();
+            let b = shade_normal_mapped(
+                m.normal_map.albedo[texel],
+                n_world,
+                &m.cosine_zh,
+                fc,
+                &mut scratch,
+            );
+            let scale = b.iter().map(|x| x.abs()).fold(1e-3f32, f32::max);
+            for c in 0..3 {
+                assert!(
+                    (a[c] - b[c]).abs() <= TOL_NORMAL_MAP_LOBES * scale,
+                    "{nb} bands, case {k}, channel {c}: lobe {} vs normal map {}",
+                    a[c],
+                    b[c]
+                );
+            }
+        }
+    }
+}

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod common;
-use common::{ok, prt, stderr, stdout, tiny_rtt};
+use common::{ok, prt, stderr, tiny_rtt};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("biscale", name)

@@ -1,14 +1,17 @@
 //! The GPU bi-scale pass (`prt_gpu::biscale`, eq. 4.5) against the CPU frame
 //! (`prt_biscale::render::shade_lobes_into`, bit for bit `prt_biscale::frame::shade_pixel`
 //! with `ShadePath::Lobes`) on the same rasterised pixels of a waving cloth with a fitted
-//! RTT, on whatever adapter exists (lavapipe in CI; a visible skip without one), and its
+//! RTT, the normal-map path (eq. 4.6, the same pass over `Material::normal_map_lobes`)
+//! against the CPU's normal-map kernel, on whatever adapter exists (lavapipe in CI; a visible skip without one), and its
 //! input checks. The layout of its structs against the WGSL is in `layout.rs`.
 
 use glam::Vec3;
 use prt_biscale::btf::{DirSampling, MicroBrdf, Pattern, SynthConfig, synthesize};
 use prt_biscale::frame::{Material, ShadePath, shade_pixel};
-use prt_biscale::lobes::{FitConfig, fit_lobes};
-use prt_biscale::render::{NONE, RasterTarget, rasterize, shade_lobes_into, vertex_lighting};
+use prt_biscale::lobes::{FitConfig, LobeRtt, fit_lobes};
+use prt_biscale::render::{
+    NONE, RasterTarget, rasterize, shade_into, shade_lobes_into, vertex_lighting,
+};
 use prt_biscale::rtt::project_rtt;
 use prt_biscale::scenes::{BiscaleScene, ClothConfig};
 use prt_gpu::{BiscaleFrame, GpuBiscale, GpuError, GpuLobes, GpuPixel};
@@ -54,8 +57,7 @@ fn material(n_bands: usize, n_lobes: usize) -> Material {
     Material::new(rtt, lobes).expect("matching rtt and lobes")
 }
 
-fn gpu_lobes(m: &Material) -> GpuLobes<'_> {
-    let l = &m.lobes;
+fn gpu_lobes(l: &LobeRtt) -> GpuLobes<'_> {
     let DirSampling::EqualArea { n_theta, n_phi } = l.view else {
         panic!("equal-area views")
     };
@@ -126,14 +128,33 @@ fn gpu_lobes_pass_matches_the_cpu_frame() {
         return;
     };
     for (n_bands, n_lobes) in [(4, 2), (6, 4)] {
-        lobes_pass_matches(&gpu, n_bands, n_lobes);
+        lobes_pass_matches(&gpu, n_bands, n_lobes, ShadePath::Lobes);
     }
 }
 
-/// One material (`n_bands`, `n_lobes`) on the cloth, frames as built and mirrored.
-fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize) {
+/// The normal-map path (eq. 4.6) on the GPU: the lobe pass over
+/// `Material::normal_map_lobes` (one ZH lobe per texel about its normal-map normal)
+/// against the CPU's normal-map kernel (`shade_pixel` with `ShadePath::NormalMap`), with
+/// the lobe path's tolerances.
+#[test]
+fn gpu_normal_map_pass_matches_the_cpu_frame() {
+    let Some(gpu) = prt_gpu::context_or_skip("gpu_normal_map_pass_matches_the_cpu_frame") else {
+        return;
+    };
+    for n_bands in [4, 6] {
+        lobes_pass_matches(&gpu, n_bands, 2, ShadePath::NormalMap);
+    }
+}
+
+/// One material (`n_bands`, `n_lobes`) on the cloth by `path` (the lobes, or the normal
+/// map as one lobe per texel), frames as built and mirrored.
+fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize, path: ShadePath) {
     let material = material(n_bands, n_lobes);
-    let pass = GpuBiscale::new(gpu, &gpu_lobes(&material)).expect("lobes upload");
+    let lobes = match path {
+        ShadePath::NormalMap => material.normal_map_lobes(),
+        _ => material.lobes.clone(),
+    };
+    let pass = GpuBiscale::new(gpu, &gpu_lobes(&lobes)).expect("lobes upload");
     let posed = BiscaleScene::Cloth(ClothConfig {
         n: 21,
         ..ClothConfig::default()
@@ -168,16 +189,22 @@ fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize)
             }
         }
         let mut cpu = vec![[0.0f32; 3]; (w * h) as usize];
-        shade_lobes_into(
-            &target,
-            &mut cpu,
-            &|_| &material,
-            &mesh,
-            &lighting,
-            cam.eye,
-            mesh.triangles.len(),
-            &|_, _| [0.0; 3],
-        );
+        if path == ShadePath::NormalMap {
+            shade_into(&target, &mut cpu, &|tri, bary| {
+                shade_pixel(&material, path, &mesh, &lighting, tri, bary, cam.eye)
+            });
+        } else {
+            shade_lobes_into(
+                &target,
+                &mut cpu,
+                &|_| &material,
+                &mesh,
+                &lighting,
+                cam.eye,
+                mesh.triangles.len(),
+                &|_, _| [0.0; 3],
+            );
+        }
         let pixels: Vec<GpuPixel> = target
             .tri
             .iter()
@@ -224,9 +251,10 @@ fn lobes_pass_matches(gpu: &prt_gpu::GpuContext, n_bands: usize, n_lobes: usize)
         let flipped = diffs.iter().filter(|&&e| e > TOL_PIXEL_REL_MEAN).count();
         let frac = flipped as f64 / covered as f64;
         println!(
-            "{} ({n_bands} bands, {n_lobes} lobes, {}): {covered} pixels, mean {mean:.4}; |gpu - cpu| / mean: p50 {p50:.2e}, p99 \
+            "{} ({}, {n_bands} bands, {n_lobes} lobes, {}): {covered} pixels, mean {mean:.4}; |gpu - cpu| / mean: p50 {p50:.2e}, p99 \
              {p99:.2e}, max {worst:.2e}; {flipped} beyond {TOL_PIXEL_REL_MEAN:.0e}",
             gpu.describe(),
+            path.name(),
             if mirrored {
                 "mirrored frames"
             } else {
@@ -251,7 +279,7 @@ fn gpu_raster_path_matches_the_cpu_frame() {
         return;
     };
     let material = material(4, 2);
-    let pass = GpuBiscale::new(&gpu, &gpu_lobes(&material)).expect("lobes upload");
+    let pass = GpuBiscale::new(&gpu, &gpu_lobes(&material.lobes)).expect("lobes upload");
     let posed = BiscaleScene::Cloth(ClothConfig {
         n: 21,
         ..ClothConfig::default()

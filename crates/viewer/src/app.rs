@@ -92,7 +92,8 @@ impl ViewerApp {
             info.name, info.device_type, info.backend, rs.target_format
         );
         let mode: Box<dyn Mode> = match content {
-            ViewerContent::Shexp(mut state) => {
+            ViewerContent::Shexp(state) => {
+                let mut state = *state;
                 let resources =
                     Resources::new(&rs.device, &rs.queue, rs.target_format, &state.scene().env);
                 rs.renderer.write().callback_resources.insert(resources);
@@ -112,7 +113,7 @@ impl ViewerApp {
                 })
             }
             ViewerContent::Biscale(state) => Box::new(BiscaleMode {
-                state,
+                state: *state,
                 texture: None,
                 error: None,
             }),

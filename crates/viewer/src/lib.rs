@@ -62,20 +62,20 @@ pub use state::{
 /// What a window shows: the SHEXP viewer or the bi-scale viewer.
 pub enum ViewerContent {
     /// SHEXP soft shadows on an animated scene ([`ViewerState`]).
-    Shexp(ViewerState),
+    Shexp(Box<ViewerState>),
     /// Bi-scale radiance transfer on a deforming receiver ([`BiscaleState`]).
-    Biscale(BiscaleState),
+    Biscale(Box<BiscaleState>),
 }
 
 impl From<ViewerState> for ViewerContent {
     fn from(s: ViewerState) -> Self {
-        ViewerContent::Shexp(s)
+        ViewerContent::Shexp(Box::new(s))
     }
 }
 
 impl From<BiscaleState> for ViewerContent {
     fn from(s: BiscaleState) -> Self {
-        ViewerContent::Biscale(s)
+        ViewerContent::Biscale(Box::new(s))
     }
 }
 

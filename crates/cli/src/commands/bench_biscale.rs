@@ -103,47 +103,65 @@ fn view_proj(cam: &prt_scene::Camera, aspect: f32) -> glam::Mat4 {
     proj * view
 }
 
-/// The GPU side of the `gpu` row: the device, the material's lobes on it, and the row's
-/// own raster target.
+/// The GPU side of the `gpu` rows: the device, the material's lobes on it, its normal map
+/// as one lobe per texel (`Material::normal_map_lobes`, eq. 4.6 through the same pass),
+/// and the rows' own raster target.
 struct GpuRow {
     gpu: prt_gpu::GpuContext,
     pass: prt_gpu::GpuBiscale,
+    normal_map: prt_gpu::GpuBiscale,
     target: std::sync::Mutex<prt_biscale::render::RasterTarget>,
+}
+
+/// The lobes of `l` as the GPU pass takes them.
+fn gpu_lobes(l: &prt_biscale::lobes::LobeRtt) -> Result<prt_gpu::GpuLobes<'_>, String> {
+    let prt_biscale::btf::DirSampling::EqualArea { n_theta, n_phi } = l.view else {
+        return Err("the GPU pass takes equal-area view bins only".into());
+    };
+    Ok(prt_gpu::GpuLobes {
+        res_u: l.res_u,
+        res_v: l.res_v,
+        n_theta,
+        n_phi,
+        n_bands: l.n_bands,
+        n_lobes: l.n_lobes,
+        axes: &l.axes,
+        zh: &l.zh,
+    })
 }
 
 impl GpuRow {
     /// A device and the lobes uploaded, or why not (printed as a skip).
     fn new(material: &Material) -> Result<GpuRow, String> {
         let gpu = prt_gpu::GpuContext::new_headless().map_err(|e| e.to_string())?;
-        let l = &material.lobes;
-        let prt_biscale::btf::DirSampling::EqualArea { n_theta, n_phi } = l.view else {
-            return Err("the GPU pass takes equal-area view bins only".into());
-        };
-        let pass = prt_gpu::GpuBiscale::new(
-            &gpu,
-            &prt_gpu::GpuLobes {
-                res_u: l.res_u,
-                res_v: l.res_v,
-                n_theta,
-                n_phi,
-                n_bands: l.n_bands,
-                n_lobes: l.n_lobes,
-                axes: &l.axes,
-                zh: &l.zh,
-            },
-        )
-        .map_err(|e| e.to_string())?;
+        let pass = prt_gpu::GpuBiscale::new(&gpu, &gpu_lobes(&material.lobes)?)
+            .map_err(|e| e.to_string())?;
+        let nm = material.normal_map_lobes();
+        let normal_map =
+            prt_gpu::GpuBiscale::new(&gpu, &gpu_lobes(&nm)?).map_err(|e| e.to_string())?;
         Ok(GpuRow {
             gpu,
             pass,
+            normal_map,
             target: Default::default(),
         })
     }
 
-    /// The receiver rasterised and shaded on the GPU (eq. 4.5 per fragment); the raster
-    /// stage times nothing (it is part of the one render pass, timed as shade).
+    /// The pass of `path` (lobes or normal map; the full-RTT rotation has none).
+    fn pass(&self, path: ShadePath) -> anyhow::Result<&prt_gpu::GpuBiscale> {
+        match path {
+            ShadePath::Lobes => Ok(&self.pass),
+            ShadePath::NormalMap => Ok(&self.normal_map),
+            ShadePath::RttRotation => anyhow::bail!("the full-RTT rotation has no GPU pass"),
+        }
+    }
+
+    /// The receiver rasterised and shaded on the GPU (eq. 4.5 per fragment, with the lobes
+    /// of `path`); the raster stage times nothing (it is part of the one render pass, timed
+    /// as shade).
     fn render_raster(
         &self,
+        path: ShadePath,
         f: &mut LitFrame,
         camera: &prt_scene::Camera,
         w: u32,
@@ -155,7 +173,7 @@ impl GpuRow {
         let (Some(tangents), Some(uvs)) = (&rec.tangents, &rec.uvs) else {
             anyhow::bail!("the receiver has no tangents or UVs");
         };
-        let out = self.pass.render(
+        let out = self.pass(path)?.render(
             &self.gpu,
             &prt_gpu::BiscaleFrame {
                 positions: &rec.positions,
@@ -179,9 +197,11 @@ impl GpuRow {
         })
     }
 
-    /// The receiver's pixels of `f` shaded on the GPU (eq. 4.5), everything else black.
+    /// The receiver's pixels of `f` shaded on the GPU (eq. 4.5 with the lobes of `path`),
+    /// everything else black.
     fn render(
         &self,
+        path: ShadePath,
         f: &mut LitFrame,
         camera: &prt_scene::Camera,
         w: u32,
@@ -209,7 +229,7 @@ impl GpuRow {
         let (Some(tangents), Some(uvs)) = (&rec.tangents, &rec.uvs) else {
             anyhow::bail!("the receiver has no tangents or UVs");
         };
-        let texels = self.pass.shade(
+        let texels = self.pass(path)?.shade(
             &self.gpu,
             &prt_gpu::BiscaleFrame {
                 positions: &rec.positions,
@@ -244,10 +264,10 @@ fn frame(
     let mut f = pipe.light_frame_with(t, row.reference);
     let img = if row.gpu_raster {
         gpu.context("a gpu row without a device")?
-            .render_raster(&mut f, camera, w, h)?
+            .render_raster(row.path, &mut f, camera, w, h)?
     } else if row.gpu {
         gpu.context("a gpu row without a device")?
-            .render(&mut f, camera, w, h)?
+            .render(row.path, &mut f, camera, w, h)?
     } else if row.reference {
         pipe.render_reference(&mut f, row.path, camera, w, h)
     } else {
@@ -285,15 +305,14 @@ fn gpu_parity(gpu: &prt_scene::RgbImage, cpu: &prt_scene::RgbImage) -> (f64, f64
 /// the rows (frame k of every row before frame k + 1), so that load from other processes
 /// falls on all rows alike; row `i` runs `frames[i]` frames. Also whether each reference
 /// row's first frame (image and per-vertex lighting) equals the fast row's of its path bit
-/// for bit.
+/// for bit, and each GPU row's parity with the CPU row of its path on frame 0
+/// ([`gpu_parity`]; `None` for CPU rows).
 type Measured = (
     Vec<(StageMs, f64)>,
     Vec<bool>,
-    Option<(f64, f64, usize)>,
-    Option<(f64, f64, usize)>,
+    Vec<Option<(f64, f64, usize)>>,
 );
 
-/// Also the GPU row's parity with the CPU's RTT-lobes row on frame 0 ([`gpu_parity`]).
 fn measure(
     pipe: &Pipeline,
     gpu: Option<&GpuRow>,
@@ -309,16 +328,19 @@ fn measure(
         .iter()
         .map(|&r| frame(pipe, gpu, r, 0.0, &camera, w, h))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let parity_of = |which: fn(&Row) -> bool| {
-        rows.iter().position(which).and_then(|g| {
+    let parity = rows
+        .iter()
+        .enumerate()
+        .map(|(g, row)| {
+            if !row.gpu {
+                return None;
+            }
             let c = rows
                 .iter()
-                .position(|r| !r.gpu && !r.reference && r.path == ShadePath::Lobes)?;
+                .position(|r| !r.gpu && !r.reference && r.path == row.path)?;
             Some(gpu_parity(&warm[g].1, &warm[c].1))
         })
-    };
-    let parity = parity_of(|r| r.gpu && !r.gpu_raster);
-    let parity_raster = parity_of(|r| r.gpu_raster);
+        .collect();
     let same = rows
         .iter()
         .zip(&warm)
@@ -361,7 +383,7 @@ fn measure(
             )
         })
         .collect();
-    Ok((rows, same, parity, parity_raster))
+    Ok((rows, same, parity))
 }
 
 /// The dissertation's frame rates (640×480, 3.2 GHz CPU + GeForce 7800 GTX, 2006) and our
@@ -451,13 +473,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             gpu_raster: false,
         });
         if gpu.is_some() {
-            for gpu_raster in [false, true] {
-                rows.push(Row {
-                    path: ShadePath::Lobes,
-                    reference: false,
-                    gpu: true,
-                    gpu_raster,
-                });
+            for path in [ShadePath::Lobes, ShadePath::NormalMap] {
+                for gpu_raster in [false, true] {
+                    rows.push(Row {
+                        path,
+                        reference: false,
+                        gpu: true,
+                        gpu_raster,
+                    });
+                }
             }
         }
         let counts: Vec<usize> = rows
@@ -470,7 +494,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             })
             .collect();
-        let (results, same, parity, parity_raster) =
+        let (results, same, parity) =
             measure(&pipe, gpu.as_ref(), &rows, &counts, args.width, args.height)?;
         let fast_lobes = 1e3 / results[0].1.max(1e-9);
         for (row, (ms, wall)) in rows.iter().zip(results) {
@@ -519,13 +543,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             if same.iter().all(|&s| s) { "yes" } else { "NO" }
         );
         let raster_note = " (the max includes edge pixels and pixels where the CPU frame shows a sphere or the background: the GPU raster draws the receiver only)";
-        for (what, p, note) in [
-            ("gpu", parity, ""),
-            ("gpu raster", parity_raster, raster_note),
-        ] {
+        for (row, p) in rows.iter().zip(&parity) {
             if let Some((med, max, n)) = p {
+                let (what, note) = if row.gpu_raster {
+                    ("gpu raster", raster_note)
+                } else {
+                    ("gpu", "")
+                };
+                let path = row.path.name();
                 println!(
-                    "{label}: {what} vs cpu rtt-lobes image of frame 0, {n} receiver pixels: |gpu - cpu| / mean pixel median {med:.2e}, max {max:.2e}{note}"
+                    "{label}: {path} {what} vs cpu {path} image of frame 0, {n} receiver pixels: |gpu - cpu| / mean pixel median {med:.2e}, max {max:.2e}{note}"
                 );
             }
         }
