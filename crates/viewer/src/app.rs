@@ -176,27 +176,9 @@ impl Mode for ShexpMode {
             actions.push(Action::Exposure(exposure));
         }
         ui.separator();
-        ui.horizontal(|ui| {
-            if ui
-                .button(if c.playing { "pause" } else { "play" })
-                .clicked()
-            {
-                actions.push(if c.playing {
-                    Action::Pause
-                } else {
-                    Action::Play
-                });
-            }
-            ui.label(format!("t = {:.2} s", c.time));
-        });
-        let period = self.state.period();
-        if period > 0.0 {
-            let mut t = c.time;
-            ui.add(egui::Slider::new(&mut t, 0.0..=period).text("time (s)"));
-            if t != c.time {
-                actions.push(Action::Scrub(t));
-            }
-        }
+        let (play, scrub) = clock_controls(ui, c.playing, c.time, self.state.period());
+        actions.extend(play.map(|on| if on { Action::Play } else { Action::Pause }));
+        actions.extend(scrub.map(Action::Scrub));
         ui.separator();
         for (label, value, make) in [
             (
@@ -255,28 +237,14 @@ impl Mode for ShexpMode {
     }
 
     fn viewport(&mut self, ui: &mut egui::Ui) -> Option<egui::epaint::ViewportInPixels> {
-        let rect = ui.max_rect();
-        let response = ui.allocate_rect(rect, egui::Sense::drag());
-        let drag = response.drag_delta();
-        if drag != egui::Vec2::ZERO {
-            self.state.apply(Action::Orbit(drag.x, drag.y));
+        let (rect, input) = viewport_input(ui);
+        if let Some((dx, dy)) = input.drag {
+            self.state.apply(Action::Orbit(dx, dy));
         }
-        if response.hovered() {
-            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-            if scroll != 0.0 {
-                self.state.apply(Action::Zoom(scroll));
-            }
+        if let Some(scroll) = input.scroll {
+            self.state.apply(Action::Zoom(scroll));
         }
-        let ppp = ui.ctx().pixels_per_point();
-        let screen = ui.ctx().content_rect();
-        let screen_px = [
-            (screen.width() * ppp).round() as u32,
-            (screen.height() * ppp).round() as u32,
-        ];
-        let vp = egui::epaint::ViewportInPixels::from_points(&rect, ppp, screen_px);
-        if vp.width_px <= 0 || vp.height_px <= 0 {
-            return None;
-        }
+        let vp = input.pixels?;
         let aspect = vp.width_px as f32 / vp.height_px as f32;
         let camera = self.state.camera();
         let (rot, exposure) = (
@@ -532,27 +500,15 @@ impl Mode for BiscaleMode {
             actions.push(BiscaleAction::Exposure(exposure));
         }
         ui.separator();
-        ui.horizontal(|ui| {
-            if ui
-                .button(if c.playing { "pause" } else { "play" })
-                .clicked()
-            {
-                actions.push(if c.playing {
-                    BiscaleAction::Pause
-                } else {
-                    BiscaleAction::Play
-                });
+        let (play, scrub) = clock_controls(ui, c.playing, c.time, self.state.period());
+        actions.extend(play.map(|on| {
+            if on {
+                BiscaleAction::Play
+            } else {
+                BiscaleAction::Pause
             }
-            ui.label(format!("t = {:.2} s", c.time));
-        });
-        let period = self.state.period();
-        if period > 0.0 {
-            let mut t = c.time;
-            ui.add(egui::Slider::new(&mut t, 0.0..=period).text("time (s)"));
-            if t != c.time {
-                actions.push(BiscaleAction::Scrub(t));
-            }
-        }
+        }));
+        actions.extend(scrub.map(BiscaleAction::Scrub));
         ui.separator();
         ui.label("drag: orbit · scroll: zoom");
         for a in actions {
@@ -587,28 +543,14 @@ impl Mode for BiscaleMode {
     }
 
     fn viewport(&mut self, ui: &mut egui::Ui) -> Option<egui::epaint::ViewportInPixels> {
-        let rect = ui.max_rect();
-        let response = ui.allocate_rect(rect, egui::Sense::drag());
-        let drag = response.drag_delta();
-        if drag != egui::Vec2::ZERO {
-            self.state.apply(BiscaleAction::Orbit(drag.x, drag.y));
+        let (rect, input) = viewport_input(ui);
+        if let Some((dx, dy)) = input.drag {
+            self.state.apply(BiscaleAction::Orbit(dx, dy));
         }
-        if response.hovered() {
-            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-            if scroll != 0.0 {
-                self.state.apply(BiscaleAction::Zoom(scroll));
-            }
+        if let Some(scroll) = input.scroll {
+            self.state.apply(BiscaleAction::Zoom(scroll));
         }
-        let ppp = ui.ctx().pixels_per_point();
-        let screen = ui.ctx().content_rect();
-        let screen_px = [
-            (screen.width() * ppp).round() as u32,
-            (screen.height() * ppp).round() as u32,
-        ];
-        let vp = egui::epaint::ViewportInPixels::from_points(&rect, ppp, screen_px);
-        if vp.width_px <= 0 || vp.height_px <= 0 {
-            return None;
-        }
+        let vp = input.pixels?;
         let (w, h) = (vp.width_px as u32, vp.height_px as u32);
         let exposure = self.state.controls.exposure;
         if let Err(e) = self.state.frame(w, h) {
@@ -697,4 +639,68 @@ impl Mode for BiscaleMode {
 /// Hardware threads: the size of rayon's global pool, which the CPU frames run on.
 fn cpu_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The panel's clock row: play / pause and, for an animated scene, the time slider.
+/// Returns the new playing state if the button was pressed, the new time if scrubbed.
+fn clock_controls(
+    ui: &mut egui::Ui,
+    playing: bool,
+    time: f32,
+    period: f32,
+) -> (Option<bool>, Option<f32>) {
+    let mut play = None;
+    ui.horizontal(|ui| {
+        if ui.button(if playing { "pause" } else { "play" }).clicked() {
+            play = Some(!playing);
+        }
+        ui.label(format!("t = {time:.2} s"));
+    });
+    let mut scrub = None;
+    if period > 0.0 {
+        let mut t = time;
+        ui.add(egui::Slider::new(&mut t, 0.0..=period).text("time (s)"));
+        if t != time {
+            scrub = Some(t);
+        }
+    }
+    (play, scrub)
+}
+
+/// What the mouse did over the viewport this frame, and where it lies in pixels.
+struct ViewportInput {
+    /// A drag of `(dx, dy)` points (orbit).
+    drag: Option<(f32, f32)>,
+    /// A scroll while hovered (zoom).
+    scroll: Option<f32>,
+    /// The viewport in pixels; `None` when it is empty.
+    pixels: Option<egui::epaint::ViewportInPixels>,
+}
+
+/// Claims the whole central area for the 3D viewport and reads its mouse input.
+fn viewport_input(ui: &mut egui::Ui) -> (egui::Rect, ViewportInput) {
+    let rect = ui.max_rect();
+    let response = ui.allocate_rect(rect, egui::Sense::drag());
+    let d = response.drag_delta();
+    let drag = (d != egui::Vec2::ZERO).then_some((d.x, d.y));
+    let scroll = response
+        .hovered()
+        .then(|| ui.input(|i| i.smooth_scroll_delta.y))
+        .filter(|s| *s != 0.0);
+    let ppp = ui.ctx().pixels_per_point();
+    let screen = ui.ctx().content_rect();
+    let screen_px = [
+        (screen.width() * ppp).round() as u32,
+        (screen.height() * ppp).round() as u32,
+    ];
+    let vp = egui::epaint::ViewportInPixels::from_points(&rect, ppp, screen_px);
+    let pixels = (vp.width_px > 0 && vp.height_px > 0).then_some(vp);
+    (
+        rect,
+        ViewportInput {
+            drag,
+            scroll,
+            pixels,
+        },
+    )
 }

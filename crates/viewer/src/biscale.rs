@@ -20,7 +20,7 @@ use prt_biscale::pipeline::{MaterialLayout, Pipeline, StageMs, auto_exposure};
 use prt_scene::{Camera, RgbImage};
 
 use crate::ViewerError;
-use crate::state::ZOOM_RANGE;
+use crate::state::{orbit, orbit_camera, wrap_time, zoomed};
 
 /// The largest frame rendered, in pixels (800 × 600: 1.6 times the 640 × 480 of the
 /// dissertation's frame rates, so the default window's viewport is rendered at its own
@@ -55,7 +55,8 @@ pub struct BiscaleControls {
     pub yaw: f32,
     /// Camera elevation, radians, within ±85°.
     pub pitch: f32,
-    /// Camera distance relative to the initial framing distance ([`ZOOM_RANGE`]).
+    /// Camera distance relative to the initial framing distance
+    /// ([`crate::state::ZOOM_RANGE`]).
     pub zoom: f32,
     /// Whether the animation clock runs.
     pub playing: bool,
@@ -139,15 +140,6 @@ impl std::fmt::Debug for BiscaleState {
             .field("label", &self.view.label)
             .field("controls", &self.controls)
             .finish_non_exhaustive()
-    }
-}
-
-/// `t` wrapped into `[0, period)` (0 for a still scene or a non-finite time).
-fn wrap_time(t: f32, period: f32) -> f32 {
-    if !t.is_finite() || period <= 0.0 {
-        0.0
-    } else {
-        t.rem_euclid(period)
     }
 }
 
@@ -254,13 +246,8 @@ impl BiscaleState {
             BiscaleAction::Lobes(n) => c.lobes = n.clamp(1, max_lobes),
             BiscaleAction::MacroShadows(on) => c.macro_shadows = on,
             BiscaleAction::Path(p) => c.path = p,
-            BiscaleAction::Orbit(dx, dy) => {
-                c.yaw -= 0.01 * dx;
-                c.pitch = (c.pitch + 0.01 * dy).clamp(-85f32.to_radians(), 85f32.to_radians());
-            }
-            BiscaleAction::Zoom(delta) => {
-                c.zoom = (c.zoom * (-0.002 * delta).exp()).clamp(ZOOM_RANGE.0, ZOOM_RANGE.1)
-            }
+            BiscaleAction::Orbit(dx, dy) => orbit(&mut c.yaw, &mut c.pitch, dx, dy),
+            BiscaleAction::Zoom(delta) => c.zoom = zoomed(c.zoom, delta),
             BiscaleAction::Play => c.playing = true,
             BiscaleAction::Pause => c.playing = false,
             BiscaleAction::Scrub(t) => c.time = wrap_time(t, period),
@@ -282,17 +269,13 @@ impl BiscaleState {
     /// The orbit camera.
     pub fn camera(&self) -> Camera {
         let c = &self.controls;
-        let dir = Vec3::new(
-            c.pitch.cos() * c.yaw.sin(),
-            c.pitch.sin(),
-            c.pitch.cos() * c.yaw.cos(),
-        );
-        Camera {
-            eye: self.target + dir * self.base_distance * c.zoom,
-            target: self.target,
-            up: Vec3::Y,
-            vfov_deg: self.vfov_deg,
-        }
+        orbit_camera(
+            self.target,
+            self.base_distance * c.zoom,
+            self.vfov_deg,
+            c.yaw,
+            c.pitch,
+        )
     }
 
     /// Counts the frames rendered so far: changes exactly when [`BiscaleState::frame`]

@@ -464,13 +464,8 @@ impl ViewerState {
                     0.0
                 }
             }
-            Action::Orbit(dx, dy) => {
-                c.yaw -= 0.01 * dx;
-                c.pitch = (c.pitch + 0.01 * dy).clamp(-85f32.to_radians(), 85f32.to_radians());
-            }
-            Action::Zoom(delta) => {
-                c.zoom = (c.zoom * (-0.002 * delta).exp()).clamp(ZOOM_RANGE.0, ZOOM_RANGE.1)
-            }
+            Action::Orbit(dx, dy) => orbit(&mut c.yaw, &mut c.pitch, dx, dy),
+            Action::Zoom(delta) => c.zoom = zoomed(c.zoom, delta),
             Action::Play => c.playing = true,
             Action::Pause => c.playing = false,
             Action::Scrub(t) => c.time = wrap_time(t, self.setup.scene.period),
@@ -513,17 +508,13 @@ impl ViewerState {
     /// the horizontal one).
     pub fn camera(&self) -> Camera {
         let c = &self.controls;
-        let dir = Vec3::new(
-            c.pitch.cos() * c.yaw.sin(),
-            c.pitch.sin(),
-            c.pitch.cos() * c.yaw.cos(),
-        );
-        Camera {
-            eye: self.target + dir * self.base_distance * c.zoom,
-            target: self.target,
-            up: Vec3::Y,
-            vfov_deg: VFOV_DEG,
-        }
+        orbit_camera(
+            self.target,
+            self.base_distance * c.zoom,
+            VFOV_DEG,
+            c.yaw,
+            c.pitch,
+        )
     }
 
     /// The shading options the controls select (self-visibility and hierarchy only with a
@@ -1042,7 +1033,41 @@ fn shexp_frame_triangles(scene: &AnimatedScene) -> Option<Vec<[u32; 3]>> {
     Some(out)
 }
 
-fn wrap_time(t: f32, period: f32) -> f32 {
+/// Turns the orbit by a mouse drag of `(dx, dy)` pixels (elevation kept within ±85°).
+pub(crate) fn orbit(yaw: &mut f32, pitch: &mut f32, dx: f32, dy: f32) {
+    *yaw -= 0.01 * dx;
+    *pitch = (*pitch + 0.01 * dy).clamp(-85f32.to_radians(), 85f32.to_radians());
+}
+
+/// The zoom after a scroll of `delta` (positive: closer), within [`ZOOM_RANGE`].
+pub(crate) fn zoomed(zoom: f32, delta: f32) -> f32 {
+    (zoom * (-0.002 * delta).exp()).clamp(ZOOM_RANGE.0, ZOOM_RANGE.1)
+}
+
+/// The camera `distance` from `target` at azimuth `yaw` (0: looking along −Z) and
+/// elevation `pitch`, +Y up.
+pub(crate) fn orbit_camera(
+    target: Vec3,
+    distance: f32,
+    vfov_deg: f32,
+    yaw: f32,
+    pitch: f32,
+) -> Camera {
+    let dir = Vec3::new(
+        pitch.cos() * yaw.sin(),
+        pitch.sin(),
+        pitch.cos() * yaw.cos(),
+    );
+    Camera {
+        eye: target + dir * distance,
+        target,
+        up: Vec3::Y,
+        vfov_deg,
+    }
+}
+
+/// `t` wrapped into `[0, period)` (0 for a still scene or a non-finite time).
+pub(crate) fn wrap_time(t: f32, period: f32) -> f32 {
     if !t.is_finite() {
         return 0.0;
     }
