@@ -49,36 +49,33 @@ fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
     (info.width, info.height, buf)
 }
 
-#[test]
-fn view_screenshot_matches_the_cpu_reference() {
-    if !has_xvfb_run() {
-        skip_or_fail("xvfb-run not found (apt-get install xvfb xauth)");
-        return;
-    }
-    let dir = common::scratch("view", "screenshot");
-    let runtime: PathBuf = dir.join("xdg");
+/// A folder for `XDG_RUNTIME_DIR` inside `dir` (mode 0700, as the spec asks).
+fn runtime_dir(dir: &Path) -> PathBuf {
+    let runtime = dir.join("xdg");
     std::fs::create_dir_all(&runtime).expect("runtime dir");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
         std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).expect("chmod");
     }
+    runtime
+}
+
+/// Runs `prt view ARGS --screenshot shot.png --reference ref.png` under `xvfb-run` in
+/// `dir`; its stdout and stderr, or `None` when the test is skipped (no Xvfb, no adapter).
+fn view_under_xvfb(dir: &Path, args: &[&str]) -> Option<(String, String)> {
+    if !has_xvfb_run() {
+        skip_or_fail("xvfb-run not found (apt-get install xvfb xauth)");
+        return None;
+    }
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1024x768x24"])
         .arg(env!("CARGO_BIN_EXE_prt"))
-        .args([
-            "view",
-            "--spheres",
-            "8",
-            "--frames",
-            "6",
-            "--screenshot",
-            "shot.png",
-            "--reference",
-            "ref.png",
-        ])
-        .current_dir(&dir)
-        .env("XDG_RUNTIME_DIR", &runtime)
+        .arg("view")
+        .args(args)
+        .args(["--screenshot", "shot.png", "--reference", "ref.png"])
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", runtime_dir(dir))
         .env_remove("PRT_ASSETS")
         .output()
         .expect("cannot run xvfb-run");
@@ -86,10 +83,20 @@ fn view_screenshot_matches_the_cpu_reference() {
     if !out.status.success() {
         if stderr.contains("no window or graphics adapter") {
             skip_or_fail(&stderr);
-            return;
+            return None;
         }
-        panic!("prt view failed: {}\n{stdout}\n{stderr}", out.status);
+        panic!(
+            "prt view {args:?} failed: {}\n{stdout}\n{stderr}",
+            out.status
+        );
     }
+    Some((stdout, stderr))
+}
+
+/// The window's viewport (`shot.png`, at the `viewport:` line of `stdout`) against
+/// `ref.png` in `dir`: the window size, the viewport size, and the mean and 99th
+/// percentile of the per-byte absolute difference in 8-bit steps.
+fn viewport_diff(dir: &Path, stdout: &str) -> ((u32, u32), (u32, u32), f64, u8) {
     let vp: Vec<u32> = stdout
         .lines()
         .find_map(|l| l.strip_prefix("viewport: "))
@@ -99,7 +106,6 @@ fn view_screenshot_matches_the_cpu_reference() {
         .collect();
     let (x0, y0, w, h) = (vp[0], vp[1], vp[2], vp[3]);
     let (ww, wh, window) = read_png(&dir.join("shot.png"));
-    assert_eq!((ww, wh), (800, 600), "the default fixed window size");
     let (rw, rh, reference) = read_png(&dir.join("ref.png"));
     assert_eq!((rw, rh), (w, h));
     let mut diffs = Vec::with_capacity(reference.len());
@@ -115,6 +121,17 @@ fn view_screenshot_matches_the_cpu_reference() {
     let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
     diffs.sort_unstable();
     let p99 = diffs[diffs.len() * 99 / 100];
+    ((ww, wh), (w, h), mean, p99)
+}
+
+#[test]
+fn view_screenshot_matches_the_cpu_reference() {
+    let dir = common::scratch("view", "screenshot");
+    let Some((stdout, _)) = view_under_xvfb(&dir, &["--spheres", "8", "--frames", "6"]) else {
+        return;
+    };
+    let (window, (w, h), mean, p99) = viewport_diff(&dir, &stdout);
+    assert_eq!(window, (800, 600), "the default fixed window size");
     println!("prt view viewport {w}×{h} vs CPU reference: mean |Δ| {mean:.4} steps, p99 {p99}");
     assert!(mean <= TOL_MEAN_ABS, "{mean}");
     assert!(p99 <= TOL_P99, "{p99}");
@@ -151,76 +168,15 @@ fn view_rejects_bad_flags_before_opening_a_window() {
 
 #[test]
 fn view_biscale_screenshot_matches_the_reference_path() {
-    if !has_xvfb_run() {
-        skip_or_fail("xvfb-run not found (apt-get install xvfb xauth)");
-        return;
-    }
     let dir = common::scratch("view", "biscale");
-    let runtime: PathBuf = dir.join("xdg");
-    std::fs::create_dir_all(&runtime).expect("runtime dir");
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).expect("chmod");
-    }
     // A user's own material: synthesise and fit it, then view it on the cloth.
     common::tiny_rtt(&dir);
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 1024x768x24"])
-        .arg(env!("CARGO_BIN_EXE_prt"))
-        .args([
-            "view",
-            "--biscale",
-            "cloth",
-            "--rtt",
-            "t.rtt",
-            "--frames",
-            "3",
-            "--screenshot",
-            "shot.png",
-            "--reference",
-            "ref.png",
-        ])
-        .current_dir(&dir)
-        .env("XDG_RUNTIME_DIR", &runtime)
-        .output()
-        .expect("cannot run xvfb-run");
-    let (stdout, stderr) = (common::stdout(&out), common::stderr(&out));
-    if !out.status.success() {
-        if stderr.contains("no window or graphics adapter") {
-            skip_or_fail(&stderr);
-            return;
-        }
-        panic!(
-            "prt view --biscale failed: {}\n{stdout}\n{stderr}",
-            out.status
-        );
-    }
+    let args = ["--biscale", "cloth", "--rtt", "t.rtt", "--frames", "3"];
+    let Some((stdout, stderr)) = view_under_xvfb(&dir, &args) else {
+        return;
+    };
     assert!(stderr.contains("bi-scale"), "{stderr}");
-    let vp: Vec<u32> = stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("viewport: "))
-        .expect("viewport line")
-        .split(' ')
-        .map(|x| x.parse().expect("number"))
-        .collect();
-    let (x0, y0, w, h) = (vp[0], vp[1], vp[2], vp[3]);
-    let (ww, _, window) = read_png(&dir.join("shot.png"));
-    let (rw, rh, reference) = read_png(&dir.join("ref.png"));
-    assert_eq!((rw, rh), (w, h));
-    let mut diffs = Vec::with_capacity(reference.len());
-    for y in 0..h {
-        for x in 0..w {
-            let a = (((y0 + y) * ww + x0 + x) * 3) as usize;
-            let b = ((y * w + x) * 3) as usize;
-            for c in 0..3 {
-                diffs.push(window[a + c].abs_diff(reference[b + c]));
-            }
-        }
-    }
-    let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
-    diffs.sort_unstable();
-    let p99 = diffs[diffs.len() * 99 / 100];
+    let (_, (w, h), mean, p99) = viewport_diff(&dir, &stdout);
     println!("prt view --biscale viewport {w}×{h} vs reference: mean |Δ| {mean:.4}, p99 {p99}");
     // The texture shows the reference's bytes up to egui's sRGB round trip (see
     // crates/viewer/tests/screenshot.rs for the measured figures).
