@@ -7,7 +7,7 @@ use std::time::Instant;
 use eframe::egui;
 use eframe::egui_wgpu;
 
-use crate::biscale::{BiscaleAction, BiscaleState, display_rgba, render_size};
+use crate::biscale::{BiscaleAction, BiscaleState, display_rgb, display_rgba, render_size};
 use crate::gpu::{ColorSource, DrawData, Resources, ViewportCallback};
 use crate::state::{Action, ViewerState, method_names};
 use crate::{RunOptions, Screenshot, ViewerContent, ViewerError};
@@ -615,12 +615,10 @@ impl Mode for BiscaleMode {
         // prt_biscale (prt_render's rasterizer, shade_pixel per pixel), at the same size.
         // Only at the viewport's own size (a larger viewport shows the frame scaled up).
         let reference_rgb = if reference && render_size(w, h) == (w, h) {
-            self.state.frame_reference(w, h).ok().map(|f| {
-                prt_render::to_srgb8(
-                    &prt_render::tone_map(&f.image, exposure, crate::biscale::WHITE),
-                    0.0,
-                )
-            })
+            self.state
+                .frame_reference(w, h)
+                .ok()
+                .map(|f| display_rgb(&f.image, exposure))
         } else {
             None
         };

@@ -158,9 +158,15 @@ pub fn render_size(width: u32, height: u32) -> (u32, u32) {
     )
 }
 
-/// The tone-mapped 8-bit sRGB RGBA bytes of a linear image (what the window shows).
+/// The tone-mapped 8-bit sRGB RGB bytes of a linear image, as `prt biscale` writes its
+/// PNGs.
+pub fn display_rgb(image: &RgbImage, exposure: f32) -> Vec<u8> {
+    prt_render::to_srgb8(&prt_render::tone_map(image, exposure, WHITE), 0.0)
+}
+
+/// [`display_rgb`] with an opaque alpha channel (what the window's texture holds).
 pub fn display_rgba(image: &RgbImage, exposure: f32) -> Vec<u8> {
-    let rgb = prt_render::to_srgb8(&prt_render::tone_map(image, exposure, WHITE), 0.0);
+    let rgb = display_rgb(image, exposure);
     let mut out = Vec::with_capacity(rgb.len() / 3 * 4);
     for p in rgb.chunks_exact(3) {
         out.extend_from_slice(&[p[0], p[1], p[2], 255]);
