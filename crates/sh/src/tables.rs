@@ -352,6 +352,7 @@ impl OlTable {
     }
 
     /// The largest `‖f̂‖` the table covers; larger norms clamp to it.
+    #[inline]
     pub fn norm_max(&self) -> f32 {
         self.norm_max
     }
@@ -364,6 +365,13 @@ impl OlTable {
     /// The fit before re-indexing, one `(α, ‖f̂‖, a, b)` per log-table row.
     pub fn by_alpha(&self) -> &[(f64, f64, f64, f64)] {
         &self.by_alpha
+    }
+
+    /// The tabulated `a` and `b`, one row per uniform step of `‖f̂‖` in `[0, norm_max]`
+    /// (what [`Self::lookup`] interpolates).
+    #[inline]
+    pub fn rows(&self) -> (&[f32], &[f32]) {
+        (&self.a, &self.b)
     }
 
     /// `(a, b)` at `norm = ‖f̂‖` by linear interpolation, clamped to `[0, norm_max]`.

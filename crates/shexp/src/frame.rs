@@ -6,6 +6,12 @@
 //! the sphere's direction with the 8-lane basis, and accumulates. Then each receiver
 //! is exponentiated and shaded through the `LH` cube map. Blocks run in parallel with
 //! rayon. Nothing is precomputed per pose: blockers and receivers may all move.
+//!
+//! The `LH` map (4.7 MB at 4 bands) does not fit the cache: a block computes its lanes'
+//! bilinear taps first and prefetches their texels a few cache lines per sphere during the
+//! log sum; on AVX-512 the 16 lanes are then shaded at once (each lane's texels blended as
+//! vectors and transposed to lanes in registers), with the scalar path's operations in its
+//! order, so the radiance is the same bits on every path.
 
 pub use crate::simd::Isa;
 use crate::simd::{BlockKernel, Lane, LaneMask, MAX_LANES};
@@ -271,6 +277,11 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
         let range = b * L::N..b * L::N + k;
         let (pb, nb) = (&p[range.clone()], &n[range]);
         let spheres = crate::cull::block_spheres(ctx.cull.as_ref(), pb, nb, spheres, &mut kept);
+        // The `LH` taps of every lane (padding lanes repeat the last receiver).
+        let taps: [crate::lighting::Taps; MAX_LANES] =
+            std::array::from_fn(|lane| ctx.lh.taps(nb[lane.min(k - 1)]));
+        let mut lines = [std::ptr::null::<f32>(); 4 * 4 * MAX_LANES];
+        let n_lines = texel_lines(ctx.lh.data(), &taps[..k], 3 * NC, &mut lines);
         let g = match method {
             ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
                 let caps = ctx.overlap.map(|merge| {
@@ -285,7 +296,8 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
                     );
                     &merged
                 });
-                let mut acc = block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None, caps);
+                let mut acc =
+                    block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None, caps, &lines[..n_lines]);
                 if let Some(logs) = base_logs {
                     let logs = &logs[b * L::N * NC..(b * L::N + k) * NC];
                     let mut t = [0.0f32; MAX_LANES];
@@ -301,11 +313,50 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
             }
             _ => product_block::<L, N, NC>(&ctx.shexp, pb, nb, spheres),
         };
-        let g = transpose::<L, NC>(&g);
-        for lane in 0..k {
-            out[lane] = ctx.lh.shade_n::<NC>(nb[lane], &g[lane]);
+        if !L::shade_taps::<NC>(ctx.lh.data(), &taps, &g, out) {
+            let g = transpose::<L, NC>(&g);
+            for lane in 0..k {
+                out[lane] = ctx.lh.shade_at::<NC>(&taps[lane], &g[lane]);
+            }
         }
     }
+}
+
+/// Cache lines prefetched per sphere of a block's log sum ([`texel_lines`]).
+const PREFETCH_PER_SPHERE: usize = 6;
+
+/// The cache lines of the `LH` texels at `taps` (`len` floats each in `data`), written to
+/// `out`; a tap equal to one of the previous lane's is skipped. Returns how many. The log
+/// sum of the block prefetches them a few per sphere, so that the shading after it finds
+/// them in the cache (the map does not fit) without a burst of misses.
+#[inline(always)]
+fn texel_lines(
+    data: &[f32],
+    taps: &[crate::lighting::Taps],
+    len: usize,
+    out: &mut [*const f32],
+) -> usize {
+    let mut n = 0;
+    let mut prev = [usize::MAX; 4];
+    for (starts, _) in taps {
+        for &at in starts {
+            if prev.contains(&at) || at + len > data.len() {
+                continue;
+            }
+            let first = data[at..].as_ptr();
+            let lines = ((first as usize + len * 4 - 1) / 64) - (first as usize / 64) + 1;
+            for l in 0..lines {
+                if n < out.len() {
+                    // The line's first float inside the texel (the texel's first for l = 0).
+                    let skip = (64 * l).saturating_sub(first as usize % 64) / 4;
+                    out[n] = first.wrapping_add(skip.min(len - 1));
+                    n += 1;
+                }
+            }
+        }
+        prev = *starts;
+    }
+    n
 }
 
 /// Lanes to receiver-major coefficient vectors (all `L::N` lanes).
@@ -348,7 +399,8 @@ pub(crate) fn exp_lanes<L: Lane, const N: usize, const NC: usize>(
             let mut k_max = 0;
             for lane in 0..L::N {
                 let kl = prt_sh::hyb_squarings(nn[lane], threshold);
-                scale[lane] = 0.5f32.powi(kl as i32);
+                // 2^−k exactly (what 0.5.powi(k) computes), without the libcall.
+                scale[lane] = f32::from_bits((127 - kl) << 23);
                 kf[lane] = kl as f32;
                 if lane < k {
                     k_max = k_max.max(kl);
@@ -413,7 +465,7 @@ fn dc_and_norm<L: Lane, const NC: usize>(f: &[L; NC]) -> ([f32; MAX_LANES], L) {
 }
 
 /// OL on lanes: `a(‖x‖)·dc·√4π` and `b(‖x‖)·dc·x_i` per lane (the arithmetic of
-/// [`prt_sh::exp_ol`]).
+/// [`prt_sh::exp_ol`]; the table interpolation of [`prt_sh::OlTable::lookup`] on lanes).
 #[inline(always)]
 fn ol_lanes<L: Lane, const NC: usize>(
     shexp: &Shexp,
@@ -421,17 +473,34 @@ fn ol_lanes<L: Lane, const NC: usize>(
     norm: L,
     dc: &[f32; MAX_LANES],
 ) -> [L; NC] {
-    let mut nn = [0.0f32; MAX_LANES];
-    norm.store(&mut nn);
-    let (mut a, mut b) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
-    for lane in 0..L::N {
-        let (al, bl) = shexp.ol_table.lookup(nn[lane]);
-        a[lane] = al * dc[lane] * SQRT_4PI as f32;
-        b[lane] = bl * dc[lane];
-    }
-    let bv = L::load(&b);
+    let table = &shexp.ol_table;
+    let (ta, tb) = table.rows();
+    let (av, bv) = if table.norm_max() > 0.0 && ta.len() >= 2 {
+        // OlTable::lookup per lane: x = clamp(‖f̂‖ / norm_max, 0, 1)·(n − 1), rows
+        // ⌊x⌋ (at most n − 2) and the next, the same unfused interpolation.
+        let n = ta.len();
+        let xi = (norm / L::splat(table.norm_max()))
+            .max(L::splat(0.0))
+            .min(L::splat(1.0))
+            * L::splat((n - 1) as f32);
+        let all = (1u32 << L::N) - 1;
+        let [al] = L::table_lerp::<1>(ta, xi, n - 2, all);
+        let [bl] = L::table_lerp::<1>(tb, xi, n - 2, all);
+        let dcv = L::load(dc);
+        (al * dcv * L::splat(SQRT_4PI as f32), bl * dcv)
+    } else {
+        let mut nn = [0.0f32; MAX_LANES];
+        norm.store(&mut nn);
+        let (mut a, mut b) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+        for lane in 0..L::N {
+            let (al, bl) = table.lookup(nn[lane]);
+            a[lane] = al * dc[lane] * SQRT_4PI as f32;
+            b[lane] = bl * dc[lane];
+        }
+        (L::load(&a), L::load(&b))
+    };
     let mut out = [L::splat(0.0); NC];
-    out[0] = L::load(&a);
+    out[0] = av;
     for i in 1..NC {
         out[i] = bv * x[i];
     }
@@ -455,7 +524,7 @@ pub(crate) fn block_dyn<L: Lane>(
             match shexp.n_bands() {
                 $($n => {
                     let acc = match kernel {
-                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w, None),
+                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w, None, &[]),
                         BlockKernel::Products => product_block::<L, $n, $nc>(shexp, positions, normals, spheres),
                     };
                     let t = transpose::<L, $nc>(&acc);
@@ -746,7 +815,9 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     spheres: &[Sphere],
     band_weights: Option<&[f32]>,
     merged: Option<&crate::overlap::BlockCaps>,
+    prefetch: &[*const f32],
 ) -> [L; NC] {
+    let mut pf = prefetch.iter();
     let rec = LaneReceivers::<L>::new(positions, normals);
     let zero = L::splat(0.0);
     let one = L::splat(1.0);
@@ -762,9 +833,11 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     // latency chains (two square roots and a division, then the five-step segment search
     // and Horner's rule), which one fused iteration of about 200 instructions could not:
     // the fused loop was latency-bound. Same arithmetic, same accumulation order.
+    // Per group, only the first `kept` entries are written and read: zeroed once per block.
+    let mut caps = [None; FISSION];
+    let mut index = [0usize; FISSION];
+    let mut zls = [[zero; N]; FISSION];
     for (group, chunk) in spheres.chunks(FISSION).enumerate() {
-        let mut caps = [None; FISSION];
-        let mut index = [0usize; FISSION];
         let mut kept = 0;
         for (j, s) in chunk.iter().enumerate() {
             let si = group * FISSION + j;
@@ -795,7 +868,6 @@ fn block<L: Lane, const N: usize, const NC: usize>(
         // polynomials in x = 1 − cos α by register permutes; elsewhere by a gather from the
         // α table, linear in α (see prt_sh::LogCapPoly for why, and the error of each).
         // (No closure here: closures do not inherit the caller's target features.)
-        let mut zls = [[zero; N]; FISSION];
         for (zl, &(_, sin_a, keep)) in zls.iter_mut().zip(caps[..kept].iter().flatten()) {
             let poly = match shexp.log_poly.as_ref() {
                 Some(poly) => {
@@ -815,6 +887,9 @@ fn block<L: Lane, const N: usize, const NC: usize>(
         for ((zl, &([dx, dy, dz], _, _)), &si) in
             zls.iter().zip(caps[..kept].iter().flatten()).zip(&index)
         {
+            for &line in pf.by_ref().take(PREFETCH_PER_SPHERE) {
+                crate::simd::prefetch_line(line);
+            }
             eval_basis_lanes(N, dx, dy, dz, &mut y);
             for l in 0..N {
                 let mut w = zl[l];

@@ -17,13 +17,49 @@ use glam::Vec3;
 use prt_scene::{CubeFace, cube_direction, cube_face_st};
 use prt_sh::{MAX_COEFFS, ShLight, TripleProduct, clamped_cosine_zh, n_coeffs, rotate_zonal};
 
+/// The four bilinear taps of a direction on a [`ShCubeTable`]: the start of each texel's
+/// `3 × n²` floats in the table's data, and its weight ([`LhCubeMap::taps`]).
+pub(crate) type Taps = ([usize; 4], [f32; 4]);
+
 /// `3 × n²` floats per direction on a cube map (channel-major per texel), bilinear
 /// within a face: the storage of [`LhCubeMap`] and [`GlossyCubeMap`].
-#[derive(Clone, Debug)]
+///
+/// The texels start at a 64-byte boundary of `data` (`start` floats in), so that a texel
+/// of 4 bands (192 bytes) spans three cache lines, not four: the map does not fit the
+/// cache, and the frame kernels' lookups are mostly misses.
+#[derive(Debug)]
 struct ShCubeTable {
     n_bands: usize,
     face_size: usize,
+    /// Index in `data` of texel 0's first float (below 16).
+    start: usize,
     data: Vec<f32>,
+}
+
+/// Floats per 64-byte cache line.
+const LINE_FLOATS: usize = 16;
+
+/// A zeroed buffer of `len` floats after up to `LINE_FLOATS − 1` of padding, and where
+/// the first float at a 64-byte boundary lies.
+fn line_aligned(len: usize) -> (Vec<f32>, usize) {
+    let data = vec![0.0f32; len + LINE_FLOATS];
+    let misalign = (data.as_ptr() as usize / std::mem::size_of::<f32>()) % LINE_FLOATS;
+    (data, (LINE_FLOATS - misalign) % LINE_FLOATS)
+}
+
+impl Clone for ShCubeTable {
+    /// A copy whose texels start at a 64-byte boundary of its own buffer.
+    fn clone(&self) -> Self {
+        let len = self.data.len() - LINE_FLOATS;
+        let (mut data, start) = line_aligned(len);
+        data[start..start + len].copy_from_slice(&self.data[self.start..self.start + len]);
+        ShCubeTable {
+            n_bands: self.n_bands,
+            face_size: self.face_size,
+            start,
+            data,
+        }
+    }
 }
 
 impl ShCubeTable {
@@ -34,14 +70,14 @@ impl ShCubeTable {
             "a cube map needs at least one texel per face"
         );
         let nc = n_coeffs(n_bands);
-        let mut data = vec![0.0f32; 6 * face_size * face_size * 3 * nc];
+        let (mut data, start) = line_aligned(6 * face_size * face_size * 3 * nc);
         for face in 0..6 {
             for j in 0..face_size {
                 for i in 0..face_size {
                     let s = (i as f32 + 0.5) / face_size as f32;
                     let t = (j as f32 + 0.5) / face_size as f32;
                     let dir = cube_direction(CubeFace::from_index(face), s, t);
-                    let at = ((face * face_size + j) * face_size + i) * 3 * nc;
+                    let at = start + ((face * face_size + j) * face_size + i) * 3 * nc;
                     texel(dir, &mut data[at..at + 3 * nc]);
                 }
             }
@@ -49,6 +85,7 @@ impl ShCubeTable {
         ShCubeTable {
             n_bands,
             face_size,
+            start,
             data,
         }
     }
@@ -56,7 +93,7 @@ impl ShCubeTable {
     /// The four bilinear taps of `dir` within its face (clamped at face edges): the start
     /// of each texel's `3 × nc` floats in `data`, and its weight.
     #[inline(always)]
-    fn taps(&self, dir: Vec3, nc: usize) -> ([usize; 4], [f32; 4]) {
+    fn taps(&self, dir: Vec3, nc: usize) -> Taps {
         let (face, s, t) = cube_face_st(dir);
         let fs = self.face_size;
         let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
@@ -65,13 +102,9 @@ impl ShCubeTable {
         let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
         let row = |j: usize| (face as usize * fs + j) * fs;
+        let at = |j: usize, i: usize| self.start + (row(j) + i) * 3 * nc;
         (
-            [
-                (row(j0) + i0) * 3 * nc,
-                (row(j0) + i1) * 3 * nc,
-                (row(j1) + i0) * 3 * nc,
-                (row(j1) + i1) * 3 * nc,
-            ],
+            [at(j0, i0), at(j0, i1), at(j1, i0), at(j1, i1)],
             [
                 (1.0 - fx) * (1.0 - fy),
                 fx * (1.0 - fy),
@@ -98,7 +131,13 @@ impl ShCubeTable {
     #[inline(always)]
     fn shade_n<const NC: usize>(&self, dir: Vec3, g: &[f32; NC]) -> [f32; 3] {
         debug_assert_eq!(n_coeffs(self.n_bands), NC);
-        let ([a, b, c, d], [wa, wb, wc, wd]) = self.taps(dir, NC);
+        self.shade_at::<NC>(&self.taps(dir, NC), g)
+    }
+
+    /// [`Self::shade_n`] at taps computed beforehand by [`Self::taps`] (same result).
+    #[inline(always)]
+    fn shade_at<const NC: usize>(&self, taps: &Taps, g: &[f32; NC]) -> [f32; 3] {
+        let ([a, b, c, d], [wa, wb, wc, wd]) = *taps;
         let mut out = [0.0f32; 3];
         for (ch, o) in out.iter_mut().enumerate() {
             let at = ch * NC;
@@ -189,6 +228,25 @@ impl LhCubeMap {
     #[inline(always)]
     pub fn shade_n<const NC: usize>(&self, normal: Vec3, g: &[f32; NC]) -> [f32; 3] {
         self.table.shade_n(normal, g)
+    }
+
+    /// The bilinear taps of `normal` (what [`Self::shade_n`] computes first), for the
+    /// frame kernels, which shade a block's lanes at once ([`Self::data`] holds them).
+    #[inline(always)]
+    pub(crate) fn taps(&self, normal: Vec3) -> Taps {
+        self.table.taps(normal, n_coeffs(self.table.n_bands))
+    }
+
+    /// The texels: `3 × n²` floats each, channel-major, at the offsets [`Self::taps`] returns.
+    #[inline(always)]
+    pub(crate) fn data(&self) -> &[f32] {
+        &self.table.data
+    }
+
+    /// [`Self::shade_n`] at taps from [`Self::taps`] (the same result, bit for bit).
+    #[inline(always)]
+    pub(crate) fn shade_at<const NC: usize>(&self, taps: &Taps, g: &[f32; NC]) -> [f32; 3] {
+        self.table.shade_at(taps, g)
     }
 }
 

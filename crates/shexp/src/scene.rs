@@ -314,6 +314,9 @@ pub struct ShexpScene {
     contexts: Vec<OnceLock<FrameContext>>,
     spheres: Vec<Option<Bound>>,
     selfvis: Vec<Option<SelfVisibilityBake>>,
+    /// [`crate::receiver_order`] of every object's vertices (concatenated, as the first
+    /// frame shaded posed them), the order [`Self::shade`] runs them in.
+    order: OnceLock<Vec<u32>>,
 }
 
 impl ShexpScene {
@@ -328,6 +331,7 @@ impl ShexpScene {
             contexts: (0..=MAX_BANDS).map(|_| OnceLock::new()).collect(),
             spheres: vec![None; n],
             selfvis: vec![None; n],
+            order: OnceLock::new(),
         }
     }
 
@@ -548,9 +552,35 @@ impl ShexpScene {
             let positions: Vec<Vec3> = meshes.iter().flat_map(|m| m.positions.clone()).collect();
             let normals: Vec<Vec3> = meshes.iter().flat_map(|m| m.normals.clone()).collect();
             let mut all = vec![[0.0f32; 3]; positions.len()];
-            shade(
-                ctx, &shading, &positions, &normals, &spheres, None, &mut all,
-            );
+            // In the spatial order of `receiver_order` (computed on the first frame: any pose
+            // keeps neighbours together), 1.3–1.5× faster on a mesh, and written back in
+            // vertex order. The values are the same bits in any order (SIMD lanes are
+            // independent), except where a block-level decision depends on the block's
+            // receivers: hierarchical and distance culling, and the overlap remedy keep the
+            // vertex order.
+            let order =
+                (shading.hierarchy.is_none() && ctx.cull.is_none() && ctx.overlap.is_none())
+                    .then(|| {
+                        self.order
+                            .get_or_init(|| crate::receiver_order(&positions, &normals))
+                    })
+                    .filter(|o| o.len() == positions.len());
+            match order {
+                Some(order) => {
+                    let p: Vec<Vec3> = order.iter().map(|&i| positions[i as usize]).collect();
+                    let n: Vec<Vec3> = order.iter().map(|&i| normals[i as usize]).collect();
+                    let mut shaded = vec![[0.0f32; 3]; positions.len()];
+                    shade(ctx, &shading, &p, &n, &spheres, None, &mut shaded);
+                    for (&i, v) in order.iter().zip(&shaded) {
+                        all[i as usize] = *v;
+                    }
+                }
+                None => {
+                    shade(
+                        ctx, &shading, &positions, &normals, &spheres, None, &mut all,
+                    );
+                }
+            }
             let mut rest = all.as_slice();
             meshes
                 .iter()

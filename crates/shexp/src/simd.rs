@@ -184,6 +184,24 @@ pub(crate) trait Lane: prt_sh::lanes::ShLane + Div<Output = Self> {
         None
     }
 
+    /// Diffuse shading of one block at precomputed `LH` cube-map taps (`data`: the map's
+    /// texels, [`crate::lighting::LhCubeMap::data`]; `taps`: one per lane, padding lanes
+    /// repeating a real one; `g`: the visibility on lanes): writes `out[lane][ch] =
+    /// Σ_k v_ch[k]·g[k]`, `v_ch = wa·ta + wb·tb + wc·tc + wd·td` at the lane's taps, for
+    /// `lane < out.len()`, with the arithmetic of `LhCubeMap::shade_n` per lane (the same
+    /// operations in the same order, so the same bits). Returns `false` where the lane type
+    /// has no such path (the caller then shades lane by lane); `true` on AVX-512, which
+    /// blends each lane's texels as vectors and transposes them to lanes in registers.
+    #[inline(always)]
+    fn shade_taps<const NC: usize>(
+        _data: &[f32],
+        _taps: &[crate::lighting::Taps; MAX_LANES],
+        _g: &[Self; NC],
+        _out: &mut [[f32; 3]],
+    ) -> bool {
+        false
+    }
+
     /// Linear interpolation in a table of rows of `B` floats (`table.len() ≥ (j_max + 2)·B`)
     /// at fractional row `x ≥ 0` per lane: `j = min(⌊x⌋, j_max)`, `t = x − j`,
     /// `out[l] = r₀[l] + (r₁[l] − r₀[l])·t` with `r₀, r₁` rows `j, j + 1`. Lanes outside
@@ -212,6 +230,19 @@ pub(crate) trait Lane: prt_sh::lanes::ShLane + Div<Output = Self> {
         }
         out
     }
+}
+
+/// Asks the cache to load the line holding `at` (a hint: no effect on results, and a
+/// prefetch never faults, whatever the address).
+#[inline(always)]
+pub(crate) fn prefetch_line(at: *const f32) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing the program sees and never faults.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at as *const i8)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = at;
 }
 
 // ---------------------------------------------------------------- SSE (`wide`)
@@ -317,7 +348,7 @@ pub(crate) use x86::{Avx2, Avx512};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{Lane, LaneMask, asin_generic};
+    use super::{Lane, LaneMask, MAX_LANES, asin_generic};
     use std::arch::x86_64::*;
     use std::ops::{Add, BitAnd, BitOr, Div, Mul, Sub};
 
@@ -481,6 +512,51 @@ mod x86 {
 
     // ------------------------------------------------------------ AVX-512F
 
+    /// The transpose of a 16 × 16 matrix of floats held as 16 row registers: column `j`
+    /// of the result holds element `j` of every row (64 shuffles; data movement only).
+    ///
+    /// # Safety
+    /// AVX-512F must be available (the module invariant).
+    #[inline(always)]
+    unsafe fn transpose16(r: [__m512; 16]) -> [__m512; 16] {
+        // SAFETY: AVX-512F available (the caller's contract); register shuffles only.
+        unsafe {
+            // Within each 128-bit lane: pairs of rows interleaved by 32 bits, then quads
+            // by 64 bits, so that b[4i + j] holds, in 128-bit lane L, element 4L + j of
+            // rows 4i .. 4i + 4.
+            let mut a = [_mm512_setzero_ps(); 16];
+            for i in 0..8 {
+                a[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+                a[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+            }
+            let mut b = [_mm512_setzero_ps(); 16];
+            for i in 0..4 {
+                let a0 = _mm512_castps_pd(a[4 * i]);
+                let a1 = _mm512_castps_pd(a[4 * i + 1]);
+                let a2 = _mm512_castps_pd(a[4 * i + 2]);
+                let a3 = _mm512_castps_pd(a[4 * i + 3]);
+                b[4 * i] = _mm512_castpd_ps(_mm512_unpacklo_pd(a0, a2));
+                b[4 * i + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(a0, a2));
+                b[4 * i + 2] = _mm512_castpd_ps(_mm512_unpacklo_pd(a1, a3));
+                b[4 * i + 3] = _mm512_castpd_ps(_mm512_unpackhi_pd(a1, a3));
+            }
+            // Then the 128-bit lanes: column 4L + j is lane L of b[j], b[4 + j], b[8 + j],
+            // b[12 + j].
+            let mut out = [_mm512_setzero_ps(); 16];
+            for j in 0..4 {
+                let c0 = _mm512_shuffle_f32x4::<0x88>(b[j], b[4 + j]); // L0 L2 | L0 L2
+                let c1 = _mm512_shuffle_f32x4::<0xDD>(b[j], b[4 + j]); // L1 L3 | L1 L3
+                let d0 = _mm512_shuffle_f32x4::<0x88>(b[8 + j], b[12 + j]);
+                let d1 = _mm512_shuffle_f32x4::<0xDD>(b[8 + j], b[12 + j]);
+                out[j] = _mm512_shuffle_f32x4::<0x88>(c0, d0);
+                out[8 + j] = _mm512_shuffle_f32x4::<0xDD>(c0, d0);
+                out[4 + j] = _mm512_shuffle_f32x4::<0x88>(c1, d1);
+                out[12 + j] = _mm512_shuffle_f32x4::<0xDD>(c1, d1);
+            }
+            out
+        }
+    }
+
     /// 16 f32 lanes in one `__m512` (AVX-512F). See the module's safety invariant.
     #[derive(Clone, Copy)]
     #[repr(transparent)]
@@ -593,6 +669,69 @@ mod x86 {
                 }
                 Some(out)
             }
+        }
+        #[inline(always)]
+        fn shade_taps<const NC: usize>(
+            data: &[f32],
+            taps: &[crate::lighting::Taps; MAX_LANES],
+            g: &[Self; NC],
+            out: &mut [[f32; 3]],
+        ) -> bool {
+            assert!(out.len() <= 16);
+            for (starts, _) in taps {
+                for &at in starts {
+                    assert!(at + 3 * NC <= data.len(), "a tap past the cube map");
+                }
+            }
+            // The identity `Iterator::sum` starts from (−0.0 on current Rust): the scalar
+            // path's first addition, repeated here so that both give the same bits.
+            let identity: f32 = std::iter::empty::<f32>().sum();
+            // SAFETY: AVX-512F detected (module invariant). Every load is a masked load of
+            // `data[at + ch·NC + k0 ..][..m]` with `m = min(16, NC − k0)` lanes enabled and
+            // `at + 3·NC ≤ data.len()` (asserted above): masked-off lanes are not read. The
+            // stores write 16 floats into 16-float stack arrays.
+            unsafe {
+                let mut sums = [_mm512_set1_ps(identity); 3];
+                for (ch, sum) in sums.iter_mut().enumerate() {
+                    for k0 in (0..NC).step_by(16) {
+                        let m = (NC - k0).min(16);
+                        let mask: __mmask16 = if m == 16 { 0xffff } else { (1u16 << m) - 1 };
+                        let mut rows = [_mm512_setzero_ps(); 16];
+                        for (row, &([a, b, c, d], [wa, wb, wc, wd])) in rows.iter_mut().zip(taps) {
+                            let at = ch * NC + k0;
+                            let p = data.as_ptr();
+                            let ta = _mm512_maskz_loadu_ps(mask, p.add(a + at));
+                            let tb = _mm512_maskz_loadu_ps(mask, p.add(b + at));
+                            let tc = _mm512_maskz_loadu_ps(mask, p.add(c + at));
+                            let td = _mm512_maskz_loadu_ps(mask, p.add(d + at));
+                            // ((wa·ta + wb·tb) + wc·tc) + wd·td, unfused, as the scalar blend.
+                            let v = _mm512_add_ps(
+                                _mm512_add_ps(
+                                    _mm512_add_ps(
+                                        _mm512_mul_ps(_mm512_set1_ps(wa), ta),
+                                        _mm512_mul_ps(_mm512_set1_ps(wb), tb),
+                                    ),
+                                    _mm512_mul_ps(_mm512_set1_ps(wc), tc),
+                                ),
+                                _mm512_mul_ps(_mm512_set1_ps(wd), td),
+                            );
+                            *row = v;
+                        }
+                        let cols = transpose16(rows);
+                        for (col, gk) in cols.iter().zip(&g[k0..k0 + m]) {
+                            *sum = _mm512_add_ps(*sum, _mm512_mul_ps(*col, gk.0));
+                        }
+                    }
+                }
+                let mut s = [[0.0f32; 16]; 3];
+                for (s, v) in s.iter_mut().zip(&sums) {
+                    _mm512_storeu_ps(s.as_mut_ptr(), *v);
+                }
+                for (lane, o) in out.iter_mut().enumerate() {
+                    *o = [s[0][lane], s[1][lane], s[2][lane]];
+                }
+            }
+            true
         }
         #[inline(always)]
         fn load(v: &[f32]) -> Self {
