@@ -78,6 +78,24 @@ fn load(path: &str) -> Option<BiclusteredTransfer> {
     Some(b)
 }
 
+/// CPU seconds of all of this process's threads so far (`/proc/self/task/*/schedstat`, ns):
+/// on a shared, loaded machine a kernel's CPU time moves less than its wall time.
+fn cpu_seconds() -> f64 {
+    let mut ns = 0u64;
+    if let Ok(tasks) = std::fs::read_dir("/proc/self/task") {
+        for t in tasks.flatten() {
+            if let Ok(s) = std::fs::read_to_string(t.path().join("schedstat")) {
+                ns += s
+                    .split_whitespace()
+                    .next()
+                    .and_then(|x| x.parse().ok())
+                    .unwrap_or(0);
+            }
+        }
+    }
+    ns as f64 * 1e-9
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -157,7 +175,10 @@ fn main() {
         (bench::rows_error(rows, &exact), worst)
     };
     let nv = m.n_vertices;
-    let reps = 9;
+    let reps: usize = std::env::var("REPS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(9);
     println!(
         "{} vertices, nnz {:.2}M, threads {}, avx2 {}",
         nv,
@@ -176,29 +197,11 @@ fn main() {
         );
     };
     let plan = RelightPlan::new(&b).expect("plan");
-    let mut scratch = RelightScratch::default();
-    let s = time(reps, |i| {
-        plan.relight(&lights[i % 4], &mut scratch, &mut rows)
-    });
-    plan.relight(&lights[0], &mut scratch, &mut rows);
-    report(
-        "plan (u16 keys)",
-        s,
-        &bench::to_row_major(&rows, nv),
-        plan.bytes(),
-    );
     let csr = CsrBaseline::new(&m, &scales);
     let unscaled: Vec<Vec<Rgb>> = lights
         .iter()
         .map(|l| l.iter().zip(&scales).map(|(v, &c)| Rgb(*v / c)).collect())
         .collect();
-    let mut sp = Vec::new();
-    let s = time(reps, |i| csr.relight(&unscaled[i % 4], &mut sp));
-    println!("{:44} {:8.2} ms {:7.1}/s", "sprs CSR", s * 1e3, 1.0 / s);
-    let s = time(reps, |i| relight_matrix(&m, &lights[i % 4], &mut rows));
-    relight_matrix(&m, &lights[0], &mut rows);
-    report("our u16 CSR", s, &rows, 3 * m.nnz());
-    let mut prefix = PrefixTable::default();
     let t = Instant::now();
     let run_csr = RunCsr::new(&m).expect("runs");
     let run_plan = RunPlan::new(&b).expect("run plan");
@@ -213,31 +216,117 @@ fn main() {
         b.cluster_cols.len() as f64 / 1e6,
         b.residual_cols.len() as f64 / 1e6
     );
-    let mut rs = RunScratch::default();
+    let mut scratch = RelightScratch::default();
+    let mut prefix = PrefixTable::default();
+    let rs = RunScratch::default();
+    let mut sp = Vec::new();
+    // Every kernel: (name, bytes, whether its rows are bin-major, run it on lighting i).
+    type Kernel<'a> = (
+        &'static str,
+        usize,
+        bool,
+        Box<dyn FnMut(usize, &mut Vec<Vec4>) + 'a>,
+    );
+    let mut kernels: Vec<Kernel> = vec![
+        (
+            "plan (u16 keys)",
+            plan.bytes(),
+            true,
+            Box::new(|i, rows| plan.relight(&lights[i % 4], &mut scratch, rows)),
+        ),
+        (
+            "sprs CSR",
+            8 * m.nnz(),
+            false,
+            Box::new(|i, rows| {
+                csr.relight(&unscaled[i % 4], &mut sp);
+                if i == 0 {
+                    // Converted for the error check only, outside the timed calls.
+                    rows.clear();
+                    rows.extend(sp.iter().map(|r| r.0));
+                }
+            }),
+        ),
+        (
+            "our u16 CSR",
+            3 * m.nnz(),
+            false,
+            Box::new(|i, rows| relight_matrix(&m, &lights[i % 4], rows)),
+        ),
+    ];
     for kernel in [RunKernel::Auto, RunKernel::Scalar] {
-        let s = time(reps, |i| {
-            prefix.build(&lights[i % 4]);
-            run_csr.relight_with(&prefix, kernel, &mut rows)
-        });
-        prefix.build(&lights[0]);
-        run_csr.relight_with(&prefix, kernel, &mut rows);
-        report(
-            &format!("run-length CSR {kernel:?}"),
-            s,
-            &rows,
+        let (run_csr, run_plan, lights) = (&run_csr, &run_plan, &lights);
+        let mut prefix = prefix.clone();
+        let mut rs = rs.clone();
+        kernels.push((
+            if kernel == RunKernel::Auto {
+                "run-length CSR Auto"
+            } else {
+                "run-length CSR Scalar"
+            },
             run_csr.bytes(),
-        );
-        let s = time(reps, |i| {
-            prefix.build(&lights[i % 4]);
-            run_plan.relight_with(&prefix, kernel, &mut rs, &mut rows)
-        });
-        prefix.build(&lights[0]);
-        run_plan.relight_with(&prefix, kernel, &mut rs, &mut rows);
-        report(
-            &format!("run-length plan {kernel:?}"),
-            s,
-            &bench::to_row_major(&rows, nv),
+            false,
+            Box::new(move |i, rows| {
+                prefix.build(&lights[i % 4]);
+                run_csr.relight_with(&prefix, kernel, rows)
+            }),
+        ));
+        let mut prefix = PrefixTable::default();
+        kernels.push((
+            if kernel == RunKernel::Auto {
+                "run-length plan Auto"
+            } else {
+                "run-length plan Scalar"
+            },
             run_plan.bytes(),
+            true,
+            Box::new(move |i, rows| {
+                prefix.build(&lights[i % 4]);
+                run_plan.relight_with(&prefix, kernel, &mut rs, rows)
+            }),
+        ));
+    }
+    // `ONLY=name` keeps the kernels whose name starts with it (for profiling), and sprs.
+    if let Ok(only) = std::env::var("ONLY") {
+        let mut i = 0;
+        kernels.retain(|k| {
+            i += 1;
+            i == 2 || k.0.starts_with(only.as_str())
+        });
+    }
+    // Interleaved rounds (each kernel once per round, the order rotating), so that a
+    // change of load on this shared machine hits every kernel alike.
+    let mut times = vec![Vec::new(); kernels.len()];
+    let mut cpu_times = vec![Vec::new(); kernels.len()];
+    for k in &mut kernels {
+        (k.3)(0, &mut rows);
+    }
+    for round in 0..reps {
+        for o in 0..kernels.len() {
+            let k = (o + round) % kernels.len();
+            let (t, c) = (Instant::now(), cpu_seconds());
+            (kernels[k].3)(round + 1, &mut rows);
+            times[k].push(t.elapsed().as_secs_f64());
+            cpu_times[k].push(cpu_seconds() - c);
+        }
+    }
+    let sprs_s = median(times[1].clone());
+    let sprs_cpu = median(cpu_times[1].clone());
+    for ((k, ts), cs) in kernels.iter_mut().zip(times).zip(cpu_times) {
+        (k.3)(0, &mut rows);
+        let (s, c) = (median(ts), median(cs));
+        let rows = if k.2 {
+            bench::to_row_major(&rows, nv)
+        } else {
+            rows.clone()
+        };
+        report(k.0, s, &rows, k.1);
+        println!(
+            "{:44} {:.2}x sprs (wall); CPU {:.1} ms, {:.2}x sprs (CPU time)",
+            "",
+            sprs_s / s,
+            c * 1e3,
+            sprs_cpu / c
         );
     }
     let s = time(reps, |i| prefix.build(&lights[i % 4]));

@@ -88,8 +88,66 @@ pub fn relight_matrix(m: &TransferMatrix, scaled: &[Vec4], out: &mut Vec<Vec4>) 
 #[derive(Clone, Debug, Default)]
 pub struct RelightScratch {
     partials: Vec<Vec4>,
-    table: Vec<Vec4>,
+    /// [`RelightPlan`]'s key table, `2^16` entries so that a `u16` key needs no bounds check.
+    keys: Option<U16Table>,
+    /// [`RelightPlan`]'s partial products, one `2^16` table per group of bins (a bin's
+    /// bin-local `u16` ids index it without a bounds check).
+    groups: Vec<U16Table>,
 }
+
+/// Entries of a table indexed by any `u16`.
+const U16_SPAN: usize = 1 << 16;
+
+/// A table that every `u16` indexes in bounds (the compiler drops the check), 1 MB; only
+/// the entries a plan uses are written or read.
+type U16Table = Box<[Vec4; U16_SPAN]>;
+
+fn u16_table() -> U16Table {
+    vec![Vec4::ZERO; U16_SPAN]
+        .into_boxed_slice()
+        .try_into()
+        .expect("a slice of U16_SPAN values")
+}
+
+/// The `u16` index that pads key and id lists to a multiple of 4: its entry of a
+/// [`U16Table`] is always zero (keys end below `2^16 / 4 · 4 − 1`, a bin's partial products
+/// below 65,535), and `x + 0 = x`, so padding changes no sum.
+const ZERO_INDEX: u16 = u16::MAX;
+
+/// `Σ table[i]` over a list padded to a multiple of 4 ([`ZERO_INDEX`]), in the order of
+/// [`sum4`] (lanes `i mod 4`, joined as `(a0 + a1) + (a2 + a3)`): the same bits as `sum4` of
+/// the unpadded list, without its tail branches (most bicluster column sets have 1–3
+/// entries, so those branches were mispredicted on every bicluster).
+#[inline(always)]
+fn sum_padded(idx: &[u16], table: &[Vec4; U16_SPAN]) -> Vec4 {
+    let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
+    for g in idx.chunks_exact(4) {
+        a0 += table[usize::from(g[0])];
+        a1 += table[usize::from(g[1])];
+        a2 += table[usize::from(g[2])];
+        a3 += table[usize::from(g[3])];
+    }
+    (a0 + a1) + (a2 + a3)
+}
+
+/// [`sum_padded`] of indices `base + key` (or [`ZERO_INDEX`]) into `keys`, the part of a
+/// [`U16Table`] from `base` on (`keys[i − base]`; `ZERO_INDEX − base` is its last, zero entry).
+#[inline(always)]
+fn sum_padded_shifted(idx: &[u16], keys: &[Vec4], base: u16) -> Vec4 {
+    let at = |i: u16| keys[usize::from(i - base)];
+    let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
+    for g in idx.chunks_exact(4) {
+        a0 += at(g[0]);
+        a1 += at(g[1]);
+        a2 += at(g[2]);
+        a3 += at(g[3]);
+    }
+    (a0 + a1) + (a2 + a3)
+}
+
+/// Bins per rayon task of [`RelightPlan::relight`] (64 / 8 = 8 tasks, each with one table
+/// of partial products).
+const BINS_PER_GROUP: usize = 8;
 
 /// Algorithm 4: `P_i = a_i · L_{K_i}` per bicluster (eq. 4.12), then per row the sum of its
 /// biclusters' `P_i` (eq. 4.13) plus its residual row (eq. 4.15), into `out` (one `Vec4` per row).
@@ -138,16 +196,31 @@ pub fn relight_biclustered(
 /// [`relight_biclustered`], in the same order, so the results are bit-identical to it):
 ///
 /// - **Bin-major.** Rows are visited bin by bin (all vertices of local bin 0, then bin 1,
-///   …), one rayon task per bin. Our [`crate::bicluster`] emits biclusters bin by bin, so a
-///   task computes the partial products of its own biclusters (eq. 4.12) and gathers only
-///   from them (≈ 0.1–0.5 MB, resident in L2). Output is bin-major (`out[j·n + p]`), read
-///   by [`shade_bin_major`].
-/// - **Keys.** A column and its level are one `u16` key `4k + level − 1` (`6N² · 4 ≤ 24,576`
-///   for N ≤ 32... ≤ 65,536 for N ≤ 64), indexing a table `level · c_k L_k` built once per
-///   relight (6N²·4 values): one load and one add per entry, no conversion or multiply.
+///   …), one rayon task per group of 8 bins. Our [`crate::bicluster`] emits biclusters bin
+///   by bin, so a task computes the partial products of its own biclusters (eq. 4.12) and
+///   gathers only from them (≈ 0.1–0.7 MB, resident in L2). Output is bin-major
+///   (`out[j·n + p]`), read by [`shade_bin_major`].
+/// - **Keys.** A column and its level are one `u16` key `4k + level − 1` (`6N² · 4 = 24,576`
+///   for N = 32; plans need N ≤ 52), indexing a table `level · c_k L_k` built once per
+///   relight: one load and one add per entry, no conversion or multiply.
+/// - **No bounds checks, no tail branches.** Tables have `2^16` entries, so any `u16`
+///   indexes them in bounds, and every list (a bicluster's keys, a row's ids, a residual
+///   row) is padded with [`ZERO_INDEX`], whose entry is zero, to a multiple of 4, so the
+///   sums run whole groups of 4 ([`sum_padded`]). Most biclusters have 1–3 columns: the
+///   branches of an unpadded tail were mispredicted on nearly every one.
+/// - **Single-column biclusters read the key table.** Their `P_i` is a key-table entry bit
+///   for bit, so [`RelightPlan::fold_single_columns`] points their rows at it and drops
+///   them from the partial products (the armadillo: 36 % of its biclusters, 70 % of its row
+///   memberships).
 /// - **Small row lists.** Bicluster ids are local to their bin (`u16` when every bin has
-///   fewer than 65,536 biclusters, else `u32`), and per row only two `u16` counts are
+///   fewer than 65,535 biclusters, else `u32`), and per row only two `u16` counts are
 ///   stored (offsets are running sums inside a bin).
+///
+/// On the armadillo (26,002 vertices, 76.4M non-zeros; `examples/relight_kernels.rs`) the
+/// last three changes together took the plan from 1.3× to 2.5× the speed of `sprs`'s CSR
+/// in the same run, and from below our own CSR kernels to 1.6× them. Visiting vertices in
+/// order of their normal direction, and numbering biclusters in order of first use, were
+/// measured too and changed nothing.
 ///
 /// Built by [`RelightPlan::new`] from a decomposition whose biclusters are bin-contiguous
 /// (what [`crate::bicluster`] produces; others are refused with `None`). See also
@@ -160,6 +233,10 @@ pub struct RelightPlan {
     pub face_size: u32,
     /// The bin-major layout with one `u16` key per entry.
     layout: BinMajor<u16>,
+    /// With `Some(base)`, the layout is in one index space per bin (see
+    /// [`RelightPlan::fold_single_columns`]): indices below `base` are the bin's
+    /// multi-column biclusters, `base + key` is entry `key` of the key table.
+    key_base: Option<u16>,
 }
 
 /// The bin-major layout of a decomposition shared by [`RelightPlan`] (one `u16` key per
@@ -213,8 +290,12 @@ impl<E> BinMajor<E> {
     /// (which appends its entries); `None` when its biclusters are not bin-contiguous (every
     /// bicluster's rows in one bin, bins in increasing order), a row has more than 65,535
     /// entries of a kind, or an index exceeds `u32`.
+    ///
+    /// With `pad_ids`, every row's `u16` id list is padded with [`ZERO_INDEX`] to a multiple
+    /// of 4 entries (for [`sum_padded`]), and a bin may hold at most 65,535 biclusters.
     pub(crate) fn new(
         b: &BiclusteredTransfer,
+        pad_ids: bool,
         encode: impl Fn(&[u16], &[u8], &mut Vec<E>),
     ) -> Option<Self> {
         let n = b.n_vertices;
@@ -248,7 +329,7 @@ impl<E> BinMajor<E> {
             .map(|j| bin_clusters[j + 1] - bin_clusters[j])
             .max()
             .unwrap_or(0);
-        let small = max_bin <= u32::from(u16::MAX) + 1;
+        let small = max_bin <= u32::from(u16::MAX) + u32::from(!pad_ids);
         let mut ids16 = Vec::new();
         let mut ids32 = Vec::new();
         let mut row_counts = Vec::with_capacity(n * N_LOCAL);
@@ -267,16 +348,24 @@ impl<E> BinMajor<E> {
                     &mut residual,
                 );
                 let n_res = residual.len() - before;
-                if ids.len() > usize::from(u16::MAX) || n_res > usize::from(u16::MAX) {
+                let n_ids = if pad_ids && small {
+                    ids.len().next_multiple_of(4)
+                } else {
+                    ids.len()
+                };
+                if n_ids > usize::from(u16::MAX) || n_res > usize::from(u16::MAX) {
                     return None;
                 }
-                row_counts.push([ids.len() as u16, n_res as u16]);
+                row_counts.push([n_ids as u16, n_res as u16]);
                 for &c in ids {
                     if small {
                         ids16.push((c - base) as u16);
                     } else {
                         ids32.push(c - base);
                     }
+                }
+                if small {
+                    ids16.resize(ids16.len() + n_ids - ids.len(), ZERO_INDEX);
                 }
             }
             bin_ids.push((ids16.len() + ids32.len()) as u64);
@@ -366,14 +455,99 @@ impl RelightPlan {
     /// bicluster's rows in one bin, bins in increasing order), a row has more than 65,535
     /// entries of a kind, or an index exceeds `u32`.
     pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
-        let layout = BinMajor::new(b, |cols, levels, out| {
+        // Keys `4k + level − 1` of every column must fit a `u16` below [`ZERO_INDEX`] (N ≤ 52).
+        if 4 * 6 * (b.face_size as usize).pow(2) > usize::from(ZERO_INDEX) {
+            return None;
+        }
+        let mut layout = BinMajor::new(b, true, |cols, levels, out| {
             out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
+            out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
         })?;
+        let n_keys = 4 * 6 * (b.face_size as usize).pow(2);
+        let key_base = Self::fold_single_columns(&mut layout, n_keys);
         Some(RelightPlan {
             n_vertices: b.n_vertices,
             face_size: b.face_size,
             layout,
+            key_base,
         })
+    }
+
+    /// Single-column biclusters (a third of the armadillo's, holding 70 % of its row
+    /// memberships) have the partial product `P_i = a · L_k` (eq. 4.12), which is entry
+    /// `key` of the key table, bit for bit. When every bin's other biclusters number at most
+    /// `ZERO_INDEX − n_keys`, this rewrites the layout into one `u16` index space per bin:
+    /// multi-column biclusters keep ids `0..` (in first-use order), a single-column one and
+    /// every residual or bicluster key become `base + key` with `base = ZERO_INDEX − n_keys`.
+    /// A relight then reads those `P_i` from the key table instead of copying them first;
+    /// every row still sums the same values in the same order. Returns `Some(base)`, or
+    /// `None` (layout unchanged) when a bin has too many biclusters or ids are not `u16`.
+    fn fold_single_columns(layout: &mut BinMajor<u16>, n_keys: usize) -> Option<u16> {
+        if !matches!(layout.row_ids, LocalIds::U16(_)) {
+            return None;
+        }
+        let base = usize::from(ZERO_INDEX).checked_sub(n_keys)?;
+        let single = |e: &[u16]| e.len() == 4 && e[1..].iter().all(|&x| x == ZERO_INDEX);
+        // New index of every bicluster (bin-local), and the multi-column count per bin.
+        let mut new_index = Vec::with_capacity(layout.cluster_ptr.len() - 1);
+        for j in 0..N_LOCAL {
+            let mut multi = 0usize;
+            for i in 0..(layout.bin_clusters[j + 1] - layout.bin_clusters[j]) as usize {
+                let e = layout.cluster(j, i);
+                if single(e) {
+                    new_index.push(base + usize::from(e[0]));
+                } else {
+                    new_index.push(multi);
+                    multi += 1;
+                }
+            }
+            if multi > base {
+                return None;
+            }
+        }
+        let shift = |k: u16| {
+            if k == ZERO_INDEX {
+                k
+            } else {
+                (base + usize::from(k)) as u16
+            }
+        };
+        // Row ids, bin by bin.
+        let LocalIds::U16(ids) = &mut layout.row_ids else {
+            return None;
+        };
+        for j in 0..N_LOCAL {
+            let first = layout.bin_clusters[j] as usize;
+            let range = layout.bin_ids[j] as usize..layout.bin_ids[j + 1] as usize;
+            for id in &mut ids[range] {
+                if *id != ZERO_INDEX {
+                    *id = new_index[first + usize::from(*id)] as u16;
+                }
+            }
+        }
+        for k in &mut layout.residual {
+            *k = shift(*k);
+        }
+        // Keep the multi-column biclusters' entries only, in the new index space.
+        let mut entries = Vec::new();
+        let mut ptr = vec![0u32];
+        let mut bin_clusters = vec![0u32];
+        for j in 0..N_LOCAL {
+            let mut kept = 0u32;
+            for i in 0..(layout.bin_clusters[j + 1] - layout.bin_clusters[j]) as usize {
+                let e = layout.cluster(j, i);
+                if !single(e) {
+                    entries.extend(e.iter().map(|&k| shift(k)));
+                    ptr.push(u32::try_from(entries.len()).ok()?);
+                    kept += 1;
+                }
+            }
+            bin_clusters.push(bin_clusters[j] + kept);
+        }
+        layout.cluster_entries = entries;
+        layout.cluster_ptr = ptr;
+        layout.bin_clusters = bin_clusters;
+        Some(base as u16)
     }
 
     /// Bytes of the plan at run time (what a relight reads): 2 per bicluster key, 2 or 4 per
@@ -382,46 +556,97 @@ impl RelightPlan {
         self.layout.bytes(2)
     }
 
-    /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`).
-    fn key_table(scaled: &[Vec4], table: &mut Vec<Vec4>) {
-        table.clear();
-        table.extend(scaled.iter().flat_map(|&v| [v, 2.0 * v, 3.0 * v, 4.0 * v]));
+    /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`, at most
+    /// `2^16 / 4` columns, checked by [`RelightPlan::new`]).
+    fn key_table(scaled: &[Vec4], table: &mut [Vec4; U16_SPAN]) {
+        for (t, &v) in table.chunks_exact_mut(4).zip(scaled) {
+            t.copy_from_slice(&[v, 2.0 * v, 3.0 * v, 4.0 * v]);
+        }
     }
 
     /// `L_p` of every vertex, bin-major: `out[j·n + p]` is row `64p + j` of
     /// [`relight_biclustered`] (bit-identical: `f32::from(l) · x` is the same product).
     pub fn relight(&self, scaled: &[Vec4], scratch: &mut RelightScratch, out: &mut Vec<Vec4>) {
         let n = self.n_vertices;
-        Self::key_table(scaled, &mut scratch.table);
-        let table = &scratch.table;
+        assert!(
+            4 * scaled.len() <= usize::from(ZERO_INDEX),
+            "lighting of more columns than a plan has"
+        );
+        let table = &mut **scratch.keys.get_or_insert_with(u16_table);
+        Self::key_table(scaled, table);
+        let table = &*table;
         let layout = &self.layout;
-        scratch
-            .partials
-            .resize(layout.cluster_ptr.len() - 1, Vec4::ZERO);
         out.resize(n * N_LOCAL, Vec4::ZERO);
         if n == 0 {
             return;
         }
-        layout
-            .split_bins(&mut scratch.partials)
-            .into_par_iter()
-            .zip(out.par_chunks_mut(n))
-            .enumerate()
-            .for_each(|(j, (partials, bin))| {
-                for (i, p) in partials.iter_mut().enumerate() {
-                    let keys = layout.cluster(j, i);
-                    *p = sum4(keys.len(), |t| table[keys[t] as usize]);
-                }
-                let partials = &*partials;
-                match &layout.row_ids {
-                    LocalIds::U16(ids) => {
-                        layout.for_rows(j, ids, bin, |a, k| plan_row(a, k, partials, table))
-                    }
-                    LocalIds::U32(ids) => {
-                        layout.for_rows(j, ids, bin, |a, k| plan_row(a, k, partials, table))
-                    }
-                }
-            });
+        match &layout.row_ids {
+            LocalIds::U16(ids) => {
+                // One task per group of bins, each with its own table of partial products.
+                let n_groups = N_LOCAL / BINS_PER_GROUP;
+                scratch.groups.resize_with(n_groups, u16_table);
+                scratch
+                    .groups
+                    .par_iter_mut()
+                    .zip(out.par_chunks_mut(n * BINS_PER_GROUP))
+                    .enumerate()
+                    .for_each(|(g, (partials, bins))| {
+                        if let Some(base) = self.key_base {
+                            // One table: the partial products below `base`, the key table
+                            // above it (written once per group), zero at ZERO_INDEX.
+                            let base = usize::from(base);
+                            let n_keys = 4 * scaled.len();
+                            partials[base..base + n_keys].copy_from_slice(&table[..n_keys]);
+                            partials[usize::from(ZERO_INDEX)] = Vec4::ZERO;
+                        }
+                        for (jg, bin) in bins.chunks_mut(n).enumerate() {
+                            let j = g * BINS_PER_GROUP + jg;
+                            let n_bin =
+                                (layout.bin_clusters[j + 1] - layout.bin_clusters[j]) as usize;
+                            match self.key_base {
+                                Some(base) => {
+                                    let (low, keys) = partials.split_at_mut(usize::from(base));
+                                    for (i, p) in low[..n_bin].iter_mut().enumerate() {
+                                        *p = sum_padded_shifted(layout.cluster(j, i), keys, base);
+                                    }
+                                    let all = &**partials;
+                                    layout.for_rows(j, ids, bin, |a, k| {
+                                        sum_padded(a, all) + sum_padded(k, all)
+                                    });
+                                }
+                                None => {
+                                    for (i, p) in partials[..n_bin].iter_mut().enumerate() {
+                                        *p = sum_padded(layout.cluster(j, i), table);
+                                    }
+                                    partials[usize::from(ZERO_INDEX)] = Vec4::ZERO;
+                                    let partials = &**partials;
+                                    layout.for_rows(j, ids, bin, |a, k| {
+                                        sum_padded(a, partials) + sum_padded(k, table)
+                                    });
+                                }
+                            }
+                        }
+                    });
+            }
+            LocalIds::U32(ids) => {
+                scratch
+                    .partials
+                    .resize(layout.cluster_ptr.len() - 1, Vec4::ZERO);
+                layout
+                    .split_bins(&mut scratch.partials)
+                    .into_par_iter()
+                    .zip(out.par_chunks_mut(n))
+                    .enumerate()
+                    .for_each(|(j, (partials, bin))| {
+                        for (i, p) in partials.iter_mut().enumerate() {
+                            let keys = layout.cluster(j, i);
+                            *p = sum4(keys.len(), |t| table[usize::from(keys[t])]);
+                        }
+                        let partials = &*partials;
+                        layout.for_rows(j, ids, bin, |a, k| plan_row(a, k, partials, table));
+                    });
+            }
+        }
     }
 }
 
@@ -595,5 +820,81 @@ impl CsrBaseline {
             let view = self.matrix.slice_outer(r0..r0 + o.len());
             sprs::prod::mul_acc_mat_vec_csr(view, light, o);
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{BiclusterConfig, bicluster};
+
+    /// `n` vertices on a 6×4×4 cube (96 columns): row `(p, j)` keeps the columns of a
+    /// prototype of `(p mod 3, j)` that vertex `p`'s pattern does not drop, so rows share
+    /// column sets of every width, down to single columns.
+    fn matrix(n: usize) -> TransferMatrix {
+        let (mut row_ptr, mut cols, mut levels) = (vec![0u64], Vec::new(), Vec::new());
+        for p in 0..n {
+            for j in 0..N_LOCAL {
+                for k in 0..96u16 {
+                    let proto = (usize::from(k) * 7 + j * 3 + p % 3) % 5 < 2;
+                    let dropped = (usize::from(k) + p * 11) % 13 == 0;
+                    if proto && !dropped {
+                        cols.push(k);
+                        levels.push(1 + ((usize::from(k) + j) % 4) as u8);
+                    }
+                }
+                row_ptr.push(cols.len() as u64);
+            }
+        }
+        TransferMatrix {
+            n_vertices: n,
+            face_size: 4,
+            row_ptr,
+            cols,
+            levels,
+        }
+    }
+
+    #[test]
+    fn plan_layouts_are_bit_identical_to_algorithm_4() {
+        let m = matrix(40);
+        let b = bicluster(&m, &BiclusterConfig::default());
+        let scaled: Vec<Vec4> = (0..96)
+            .map(|k| Vec4::new(0.1 + k as f32 * 0.37, 1.0 / (1.0 + k as f32), 0.5, 0.0))
+            .collect();
+        let mut reference = Vec::new();
+        relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut reference);
+        let folded = RelightPlan::new(&b).expect("plan");
+        assert!(folded.key_base.is_some(), "small bins fold");
+        let singles = (0..b.n_clusters())
+            .filter(|&i| b.cluster_ptr[i + 1] - b.cluster_ptr[i] == 1)
+            .count();
+        assert!(singles > 0, "the case has single-column biclusters");
+        // The same plan without the fold: every bicluster's partial product computed.
+        let unfolded = RelightPlan {
+            layout: BinMajor::new(&b, true, |cols, levels, out| {
+                out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
+                out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
+            })
+            .expect("layout"),
+            key_base: None,
+            ..folded.clone()
+        };
+        // One scratch for both, in both orders: a table left by one plan must not leak.
+        let mut scratch = RelightScratch::default();
+        for plan in [&folded, &unfolded, &folded] {
+            let mut rows = Vec::new();
+            plan.relight(&scaled, &mut scratch, &mut rows);
+            for p in 0..m.n_vertices {
+                for j in 0..N_LOCAL {
+                    assert_eq!(
+                        rows[j * m.n_vertices + p].to_array().map(f32::to_bits),
+                        reference[p * N_LOCAL + j].to_array().map(f32::to_bits),
+                        "row ({p}, {j}), folded {}",
+                        plan.key_base.is_some()
+                    );
+                }
+            }
+        }
     }
 }

@@ -480,7 +480,7 @@ impl RunPlan {
         Some(RunPlan {
             n_vertices: b.n_vertices,
             n_cols: 6 * (b.face_size as usize).pow(2),
-            layout: BinMajor::new(b, push_runs)?,
+            layout: BinMajor::new(b, false, push_runs)?,
         })
     }
 
