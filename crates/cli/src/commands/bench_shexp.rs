@@ -223,6 +223,12 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         args.frames,
         main_isa.or_fallback().name()
     );
+    if moving_mesh {
+        println!(
+            "receivers shaded in the order of `prt_shexp::receiver_order` (computed once per mesh), \
+             radiance written back in the file's vertex order inside each timed frame; file-order rows below"
+        );
+    }
     let methods = [
         (
             ShadeMethod::Visibility(VisibilityMethod::Shexp(ExpMethod::Ol)),
@@ -262,37 +268,67 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             args.product_frames.max(1),
         ),
     ];
-    // On a mesh, OL and HYB also run with the receivers in the spatially coherent order of
-    // `prt_shexp::receiver_order` (computed once, as a renderer reorders a vertex buffer
-    // once per mesh; outside the timing), interleaved with the rows in file order.
-    let ordered: Option<(Vec<Vec3>, Vec<Vec3>)> = moving_mesh.then(|| {
+    // On a mesh, every row of the main table shades the receivers in the spatially coherent
+    // order of `prt_shexp::receiver_order` (computed once, as a renderer reorders a vertex
+    // buffer once per mesh; outside the timing) and writes each receiver's radiance back to
+    // its place in the file's vertex order inside the timed frame, so callers see the same
+    // array either way (the values are the same bits: lanes are independent). OL and HYB
+    // also run in the file's own order, interleaved with the main rows, for comparison.
+    let file_order = Receivers {
+        positions: &positions,
+        normals: &normals,
+        order: None,
+    };
+    let ordered: Option<(Vec<Vec3>, Vec<Vec3>, Vec<u32>)> = moving_mesh.then(|| {
         let order = prt_shexp::receiver_order(&positions, &normals);
         (
             order.iter().map(|&i| positions[i as usize]).collect(),
             order.iter().map(|&i| normals[i as usize]).collect(),
+            order,
         )
     });
-    let ordered_methods: Vec<ShadeMethod> = if ordered.is_some() {
+    let main_receivers = match &ordered {
+        Some((p, n, order)) => Receivers {
+            positions: p,
+            normals: n,
+            order: Some(order),
+        },
+        None => file_order,
+    };
+    let file_methods: Vec<ShadeMethod> = if ordered.is_some() {
         vec![methods[0].0, methods[1].0]
     } else {
         Vec::new()
     };
-    let mut ordered_times: Vec<Vec<f64>> = vec![Vec::new(); ordered_methods.len()];
+    let mut file_times: Vec<Vec<f64>> = vec![Vec::new(); file_methods.len()];
     let mut out = vec![[0.0f32; 3]; n];
-    // One timed frame: pose the blockers and (on a mesh) the receivers, then shade;
-    // `receivers` replaces the file-order receivers (the spatially ordered rows).
-    let time_frame = |ctx: &FrameContext,
-                      method: ShadeMethod,
-                      frame: usize,
-                      receivers: Option<&(Vec<Vec3>, Vec<Vec3>)>,
-                      out: &mut [[f32; 3]]|
+    let mut shaded = vec![[0.0f32; 3]; n];
+    // One timed frame: pose the blockers and the receivers (on a mesh), shade, and write
+    // the radiance back in file order where the receivers were reordered.
+    let mut time_frame = |ctx: &FrameContext,
+                          method: ShadeMethod,
+                          frame: usize,
+                          receivers: &Receivers<'_>,
+                          out: &mut [[f32; 3]]|
      -> f64 {
         let t = Instant::now();
         let spheres = pose(frame);
-        let (rp, rn) = receivers.map_or((&positions, &normals), |(p, n)| (p, n));
-        let posed = posed_receivers(rp, rn, moving_mesh, frame);
-        let (p, nrm) = posed.as_ref().map_or((rp, rn), |(p, n)| (p, n));
-        prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
+        let (rp, rn) = (receivers.positions, receivers.normals);
+        let posed = posed_receivers_par(rp, rn, moving_mesh, frame);
+        let (p, nrm) = posed
+            .as_ref()
+            .map_or((rp, rn), |(p, n)| (p.as_slice(), n.as_slice()));
+        match receivers.order {
+            Some(order) => {
+                prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, &mut shaded);
+                for (&i, v) in order.iter().zip(&shaded) {
+                    out[i as usize] = *v;
+                }
+            }
+            None => {
+                prt_shexp::shade(ctx, &method.into(), p, nrm, &spheres, None, out);
+            }
+        }
         t.elapsed().as_secs_f64()
     };
     // Methods are interleaved frame by frame (round robin, after one untimed warm-up
@@ -305,17 +341,23 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             if round > frames {
                 continue;
             }
-            let t = time_frame(&ctx, method, round.saturating_sub(1), None, &mut out);
+            let t = time_frame(
+                &ctx,
+                method,
+                round.saturating_sub(1),
+                &main_receivers,
+                &mut out,
+            );
             if round > 0 {
                 times[m].push(t);
             }
         }
-        if ordered.is_some() && round <= args.frames {
-            for (m, &method) in ordered_methods.iter().enumerate() {
+        if round <= args.frames {
+            for (m, &method) in file_methods.iter().enumerate() {
                 let frame = round.saturating_sub(1);
-                let t = time_frame(&ctx, method, frame, ordered.as_ref(), &mut out);
+                let t = time_frame(&ctx, method, frame, &file_order, &mut out);
                 if round > 0 {
-                    ordered_times[m].push(t);
+                    file_times[m].push(t);
                 }
             }
         }
@@ -443,17 +485,18 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
             products / t
         );
     }
-    if !ordered_methods.is_empty() {
+    if !file_methods.is_empty() {
         println!(
-            "\nReceivers in spatial order (`prt_shexp::receiver_order`: normal's cube face, then Morton code; \
-             interleaved with the rows above, same frames):\n"
+            "\nReceivers in the mesh's file order (the rows above shade them in the order of \
+             `prt_shexp::receiver_order`, a 6D Morton code of position and normal, and write the \
+             radiance back in file order; interleaved with them, same frames):\n"
         );
         println!(
-            "| method | ms / frame | frames / s | speed-up vs file order | speed-up vs SIMD products |"
+            "| method | ms / frame | frames / s | speed-up of the spatial order (row above ÷ this) | speed-up vs SIMD products |"
         );
         println!("|---|---|---|---|---|");
-        for (m, method) in ordered_methods.iter().enumerate() {
-            let t = &mut ordered_times[m];
+        for (m, method) in file_methods.iter().enumerate() {
+            let t = &mut file_times[m];
             t.sort_by(f64::total_cmp);
             let med = t[t.len() / 2];
             println!(
@@ -461,7 +504,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 method.label(),
                 med * 1e3,
                 1.0 / med,
-                results[m].1 / med,
+                med / results[m].1,
                 products / med
             );
         }
@@ -525,7 +568,13 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                     if round > frames {
                         continue;
                     }
-                    let t = time_frame(ctx, method, round.saturating_sub(1), None, &mut out);
+                    let t = time_frame(
+                        ctx,
+                        method,
+                        round.saturating_sub(1),
+                        &main_receivers,
+                        &mut out,
+                    );
                     if round > 0 {
                         isa_times[c][m].push(t);
                     }
@@ -583,6 +632,33 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         &pose_receivers,
     );
     Ok(())
+}
+
+/// [`posed_receivers`] on every thread of the pool (the same values), so that the other
+/// cores do not idle while a mesh's vertices are posed inside the timed frame.
+fn posed_receivers_par(
+    positions: &[Vec3],
+    normals: &[Vec3],
+    moving_mesh: bool,
+    frame: usize,
+) -> Option<(Vec<Vec3>, Vec<Vec3>)> {
+    use rayon::prelude::*;
+    moving_mesh.then(|| {
+        let q = super::bench_scene::turn(frame);
+        (
+            positions.par_iter().map(|&p| q * p).collect(),
+            normals.par_iter().map(|&n| q * n).collect(),
+        )
+    })
+}
+
+/// Receivers of a timed frame at rest: positions and normals in shading order, and where
+/// each one's radiance goes in the file's vertex order (`None`: the same order).
+#[derive(Clone, Copy)]
+struct Receivers<'a> {
+    positions: &'a [Vec3],
+    normals: &'a [Vec3],
+    order: Option<&'a [u32]>,
 }
 
 /// The CPU clock from /proc/cpuinfo (first core), or 3 GHz when it cannot be read.
