@@ -114,27 +114,13 @@ fn u16_table() -> U16Table {
 /// below 65,535), and `x + 0 = x`, so padding changes no sum.
 const ZERO_INDEX: u16 = u16::MAX;
 
-/// `Σ table[i]` over a list padded to a multiple of 4 ([`ZERO_INDEX`]), in the order of
-/// [`sum4`] (lanes `i mod 4`, joined as `(a0 + a1) + (a2 + a3)`): the same bits as `sum4` of
-/// the unpadded list, without its tail branches (most bicluster column sets have 1–3
-/// entries, so those branches were mispredicted on every bicluster).
+/// `Σ at(i)` over a list of indices padded to a multiple of 4 ([`ZERO_INDEX`], whose entry
+/// is zero), in the order of [`sum4`] (lanes `i mod 4`, joined as `(a0 + a1) + (a2 + a3)`):
+/// the same bits as `sum4` of the unpadded list, without its tail branches (most
+/// bicluster column sets have 1–3 entries, so those branches were mispredicted on every
+/// bicluster). `at` reads a [`U16Table`] (no bounds check) or a part of one.
 #[inline(always)]
-fn sum_padded(idx: &[u16], table: &[Vec4; U16_SPAN]) -> Vec4 {
-    let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
-    for g in idx.chunks_exact(4) {
-        a0 += table[usize::from(g[0])];
-        a1 += table[usize::from(g[1])];
-        a2 += table[usize::from(g[2])];
-        a3 += table[usize::from(g[3])];
-    }
-    (a0 + a1) + (a2 + a3)
-}
-
-/// [`sum_padded`] of indices `base + key` (or [`ZERO_INDEX`]) into `keys`, the part of a
-/// [`U16Table`] from `base` on (`keys[i − base]`; `ZERO_INDEX − base` is its last, zero entry).
-#[inline(always)]
-fn sum_padded_shifted(idx: &[u16], keys: &[Vec4], base: u16) -> Vec4 {
-    let at = |i: u16| keys[usize::from(i - base)];
+fn sum_padded(idx: &[u16], at: impl Fn(u16) -> Vec4) -> Vec4 {
     let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
     for g in idx.chunks_exact(4) {
         a0 += at(g[0]);
@@ -456,14 +442,14 @@ impl RelightPlan {
     /// entries of a kind, or an index exceeds `u32`.
     pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
         // Keys `4k + level − 1` of every column must fit a `u16` below [`ZERO_INDEX`] (N ≤ 52).
-        if 4 * 6 * (b.face_size as usize).pow(2) > usize::from(ZERO_INDEX) {
+        let n_keys = 4 * 6 * (b.face_size as usize).pow(2);
+        if n_keys > usize::from(ZERO_INDEX) {
             return None;
         }
         let mut layout = BinMajor::new(b, true, |cols, levels, out| {
             out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
             out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
         })?;
-        let n_keys = 4 * 6 * (b.face_size as usize).pow(2);
         let key_base = Self::fold_single_columns(&mut layout, n_keys);
         Some(RelightPlan {
             n_vertices: b.n_vertices,
@@ -477,7 +463,7 @@ impl RelightPlan {
     /// memberships) have the partial product `P_i = a · L_k` (eq. 4.12), which is entry
     /// `key` of the key table, bit for bit. When every bin's other biclusters number at most
     /// `ZERO_INDEX − n_keys`, this rewrites the layout into one `u16` index space per bin:
-    /// multi-column biclusters keep ids `0..` (in first-use order), a single-column one and
+    /// multi-column biclusters keep ids `0..` in their order, a single-column one and
     /// every residual or bicluster key become `base + key` with `base = ZERO_INDEX − n_keys`.
     /// A relight then reads those `P_i` from the key table instead of copying them first;
     /// every row still sums the same values in the same order. Returns `Some(base)`, or
@@ -606,22 +592,27 @@ impl RelightPlan {
                             match self.key_base {
                                 Some(base) => {
                                     let (low, keys) = partials.split_at_mut(usize::from(base));
+                                    // `keys[i − base]`; `ZERO_INDEX − base` is its last, zero entry.
+                                    let at = |i: u16| keys[usize::from(i - base)];
                                     for (i, p) in low[..n_bin].iter_mut().enumerate() {
-                                        *p = sum_padded_shifted(layout.cluster(j, i), keys, base);
+                                        *p = sum_padded(layout.cluster(j, i), at);
                                     }
                                     let all = &**partials;
+                                    let at = |i: u16| all[usize::from(i)];
                                     layout.for_rows(j, ids, bin, |a, k| {
-                                        sum_padded(a, all) + sum_padded(k, all)
+                                        sum_padded(a, at) + sum_padded(k, at)
                                     });
                                 }
                                 None => {
+                                    let key = |i: u16| table[usize::from(i)];
                                     for (i, p) in partials[..n_bin].iter_mut().enumerate() {
-                                        *p = sum_padded(layout.cluster(j, i), table);
+                                        *p = sum_padded(layout.cluster(j, i), key);
                                     }
                                     partials[usize::from(ZERO_INDEX)] = Vec4::ZERO;
                                     let partials = &**partials;
                                     layout.for_rows(j, ids, bin, |a, k| {
-                                        sum_padded(a, partials) + sum_padded(k, table)
+                                        sum_padded(a, |i| partials[usize::from(i)])
+                                            + sum_padded(k, key)
                                     });
                                 }
                             }
