@@ -119,18 +119,21 @@ pub fn posed_spheres(rest: &[RestSphere], moving_mesh: bool, frame: usize) -> Ve
         .collect()
 }
 
-/// Receivers at `frame`: a mesh's turn ([`turn`]); `None` for the grid (at rest).
+/// Receivers at `frame`: a mesh's turn ([`turn`]); `None` for the grid (at rest). Posed on
+/// every thread of the pool (the same values as one thread), so that the other cores do not
+/// idle while a mesh's vertices are posed inside a timed frame; every bench row poses alike.
 pub fn posed_receivers(
     positions: &[Vec3],
     normals: &[Vec3],
     moving_mesh: bool,
     frame: usize,
 ) -> Option<(Vec<Vec3>, Vec<Vec3>)> {
+    use rayon::prelude::*;
     moving_mesh.then(|| {
         let q = turn(frame);
         (
-            positions.iter().map(|&p| q * p).collect(),
-            normals.iter().map(|&n| q * n).collect(),
+            positions.par_iter().map(|&p| q * p).collect(),
+            normals.par_iter().map(|&n| q * n).collect(),
         )
     })
 }

@@ -314,7 +314,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let t = Instant::now();
         let spheres = pose(frame);
         let (rp, rn) = (receivers.positions, receivers.normals);
-        let posed = posed_receivers_par(rp, rn, moving_mesh, frame);
+        let posed = posed_receivers(rp, rn, moving_mesh, frame);
         let (p, nrm) = posed
             .as_ref()
             .map_or((rp, rn), |(p, n)| (p.as_slice(), n.as_slice()));
@@ -632,24 +632,6 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         &pose_receivers,
     );
     Ok(())
-}
-
-/// [`posed_receivers`] on every thread of the pool (the same values), so that the other
-/// cores do not idle while a mesh's vertices are posed inside the timed frame.
-fn posed_receivers_par(
-    positions: &[Vec3],
-    normals: &[Vec3],
-    moving_mesh: bool,
-    frame: usize,
-) -> Option<(Vec<Vec3>, Vec<Vec3>)> {
-    use rayon::prelude::*;
-    moving_mesh.then(|| {
-        let q = super::bench_scene::turn(frame);
-        (
-            positions.par_iter().map(|&p| q * p).collect(),
-            normals.par_iter().map(|&n| q * n).collect(),
-        )
-    })
 }
 
 /// Receivers of a timed frame at rest: positions and normals in shading order, and where
