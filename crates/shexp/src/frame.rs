@@ -272,15 +272,17 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
     let mut kept = Vec::new();
     let mut merged = crate::overlap::BlockCaps::default();
     let mut scratch = crate::overlap::Scratch::default();
+    let mut block_scratch = BlockScratch::<L, N>::new();
+    // Written before read per block (`texel_lines` returns how many it wrote).
+    let mut lines = [std::ptr::null::<f32>(); 4 * 4 * MAX_LANES];
+    let mut taps: [crate::lighting::Taps; MAX_LANES] = [([0; 4], [0.0; 4]); MAX_LANES];
     for (b, out) in out.chunks_mut(L::N).enumerate() {
         let k = out.len();
         let range = b * L::N..b * L::N + k;
         let (pb, nb) = (&p[range.clone()], &n[range]);
         let spheres = crate::cull::block_spheres(ctx.cull.as_ref(), pb, nb, spheres, &mut kept);
         // The `LH` taps of every lane (padding lanes repeat the last receiver).
-        let taps: [crate::lighting::Taps; MAX_LANES] =
-            std::array::from_fn(|lane| ctx.lh.taps(nb[lane.min(k - 1)]));
-        let mut lines = [std::ptr::null::<f32>(); 4 * 4 * MAX_LANES];
+        ctx.lh.taps_block::<L>(nb, &mut taps);
         let n_lines = texel_lines(ctx.lh.data(), &taps[..k], 3 * NC, &mut lines);
         let g = match method {
             ShadeMethod::Visibility(VisibilityMethod::Shexp(exp)) => {
@@ -296,8 +298,16 @@ fn lane_task<L: Lane, const N: usize, const NC: usize>(
                     );
                     &merged
                 });
-                let mut acc =
-                    block::<L, N, NC>(&ctx.shexp, pb, nb, spheres, None, caps, &lines[..n_lines]);
+                let mut acc = block::<L, N, NC>(
+                    &ctx.shexp,
+                    pb,
+                    nb,
+                    spheres,
+                    None,
+                    caps,
+                    &lines[..n_lines],
+                    &mut block_scratch,
+                );
                 if let Some(logs) = base_logs {
                     let logs = &logs[b * L::N * NC..(b * L::N + k) * NC];
                     let mut t = [0.0f32; MAX_LANES];
@@ -524,7 +534,7 @@ pub(crate) fn block_dyn<L: Lane>(
             match shexp.n_bands() {
                 $($n => {
                     let acc = match kernel {
-                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w, None, &[]),
+                        BlockKernel::Logs(w) => block::<L, $n, $nc>(shexp, positions, normals, spheres, w, None, &[], &mut BlockScratch::new()),
                         BlockKernel::Products => product_block::<L, $n, $nc>(shexp, positions, normals, spheres),
                     };
                     let t = transpose::<L, $nc>(&acc);
@@ -807,6 +817,31 @@ fn lane_cap<L: Lane>(rec: &LaneReceivers<L>, s: &Sphere) -> Option<([L; 3], L, L
 /// Spheres per group of [`block`]'s three passes (a few KB of caps and logs on the stack).
 const FISSION: usize = 16;
 
+/// [`block`]'s per-group arrays (about 8 KB on AVX-512), made once per task and reused by
+/// every block: zeroing them per block of 16 receivers cost about 5 % of a frame. The kept
+/// caps are plain arrays (direction, sin α, lanes) read by counted loops.
+pub(crate) struct BlockScratch<L: Lane, const N: usize> {
+    dirs: [[L; 3]; FISSION],
+    sins: [L; FISSION],
+    keeps: [L::Mask; FISSION],
+    index: [usize; FISSION],
+    zls: [[L; N]; FISSION],
+}
+
+impl<L: Lane, const N: usize> BlockScratch<L, N> {
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        let zero = L::splat(0.0);
+        BlockScratch {
+            dirs: [[zero; 3]; FISSION],
+            sins: [zero; FISSION],
+            keeps: [zero.gt(zero); FISSION],
+            index: [0; FISSION],
+            zls: [[zero; N]; FISSION],
+        }
+    }
+}
+
 #[inline(always)]
 fn block<L: Lane, const N: usize, const NC: usize>(
     shexp: &Shexp,
@@ -816,6 +851,7 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     band_weights: Option<&[f32]>,
     merged: Option<&crate::overlap::BlockCaps>,
     prefetch: &[*const f32],
+    scratch: &mut BlockScratch<L, N>,
 ) -> [L; NC] {
     let mut pf = prefetch.iter();
     let rec = LaneReceivers::<L>::new(positions, normals);
@@ -833,10 +869,14 @@ fn block<L: Lane, const N: usize, const NC: usize>(
     // latency chains (two square roots and a division, then the five-step segment search
     // and Horner's rule), which one fused iteration of about 200 instructions could not:
     // the fused loop was latency-bound. Same arithmetic, same accumulation order.
-    // Per group, only the first `kept` entries are written and read: zeroed once per block.
-    let mut caps = [None; FISSION];
-    let mut index = [0usize; FISSION];
-    let mut zls = [[zero; N]; FISSION];
+    // Per group, only the first `kept` entries of the scratch are written and read.
+    let BlockScratch {
+        dirs,
+        sins,
+        keeps,
+        index,
+        zls,
+    } = scratch;
     for (group, chunk) in spheres.chunks(FISSION).enumerate() {
         let mut kept = 0;
         for (j, s) in chunk.iter().enumerate() {
@@ -858,17 +898,20 @@ fn block<L: Lane, const N: usize, const NC: usize>(
                 }
                 None => lane_cap(&rec, s),
             };
-            if cap.is_some() {
-                caps[kept] = cap;
+            if let Some((d, sin_a, keep)) = cap {
+                dirs[kept] = d;
+                sins[kept] = sin_a;
+                keeps[kept] = keep;
                 index[kept] = si;
                 kept += 1;
             }
         }
+        let kept = kept.min(FISSION);
         // The zonal log per lane, culled lanes zero: on AVX-512 from the piecewise
         // polynomials in x = 1 − cos α by register permutes; elsewhere by a gather from the
         // α table, linear in α (see prt_sh::LogCapPoly for why, and the error of each).
         // (No closure here: closures do not inherit the caller's target features.)
-        for (zl, &(_, sin_a, keep)) in zls.iter_mut().zip(caps[..kept].iter().flatten()) {
+        for ((zl, &sin_a), &keep) in zls[..kept].iter_mut().zip(sins.iter()).zip(keeps.iter()) {
             let poly = match shexp.log_poly.as_ref() {
                 Some(poly) => {
                     let x = one - (one - sin_a * sin_a).max(zero).sqrt();
@@ -884,9 +927,8 @@ fn block<L: Lane, const N: usize, const NC: usize>(
                 }
             };
         }
-        for ((zl, &([dx, dy, dz], _, _)), &si) in
-            zls.iter().zip(caps[..kept].iter().flatten()).zip(&index)
-        {
+        for j in 0..kept {
+            let ([dx, dy, dz], zl, si) = (dirs[j], &zls[j], index[j]);
             for &line in pf.by_ref().take(PREFETCH_PER_SPHERE) {
                 crate::simd::prefetch_line(line);
             }

@@ -18,7 +18,7 @@ use prt_scene::{CubeFace, cube_direction, cube_face_st};
 use prt_sh::{MAX_COEFFS, ShLight, TripleProduct, clamped_cosine_zh, n_coeffs, rotate_zonal};
 
 /// The four bilinear taps of a direction on a [`ShCubeTable`]: the start of each texel's
-/// `3 × n²` floats in the table's data, and its weight ([`LhCubeMap::taps`]).
+/// `3 × n²` floats in the table's data, and its weight ([`LhCubeMap::taps_block`]).
 pub(crate) type Taps = ([usize; 4], [f32; 4]);
 
 /// `3 × n²` floats per direction on a cube map (channel-major per texel), bilinear
@@ -112,6 +112,91 @@ impl ShCubeTable {
                 fx * fy,
             ],
         )
+    }
+
+    /// [`Self::taps`] of up to `L::N` unit directions at once (lane `i` of `out` for
+    /// `dirs[i.min(len − 1)]`: padding lanes repeat the last), with the same operations
+    /// as the scalar path (so the same bits): the cube face, `s`, `t` and the clamped
+    /// texel coordinates on lanes, the integer part and the weights per lane. Returns
+    /// `false`, writing nothing, when a lane's major axis is not a positive finite number
+    /// (a zero or non-finite direction), where the caller falls back to [`Self::taps`].
+    #[inline(always)]
+    fn taps_lanes<L: crate::simd::Lane>(
+        &self,
+        dirs: &[Vec3],
+        nc: usize,
+        out: &mut [Taps; crate::simd::MAX_LANES],
+    ) -> bool {
+        use crate::simd::{LaneMask, MAX_LANES};
+        debug_assert!((1..=L::N).contains(&dirs.len()));
+        let mut c = [[0.0f32; MAX_LANES]; 3];
+        for lane in 0..L::N {
+            let d = dirs[lane.min(dirs.len() - 1)];
+            (c[0][lane], c[1][lane], c[2][lane]) = (d.x, d.y, d.z);
+        }
+        let (dx, dy, dz) = (L::load(&c[0]), L::load(&c[1]), L::load(&c[2]));
+        let zero = L::splat(0.0);
+        let one = L::splat(1.0);
+        // |v| as max(v, −v) and −v as 0 − v: they differ from the scalar abs and negation
+        // only in the sign of a zero, which neither the comparisons below nor `sc/ma + 1`
+        // (ma > 0 is checked) can see.
+        let (ax, ay, az) = (dx.max(zero - dx), dy.max(zero - dy), dz.max(zero - dz));
+        // cube_face_st's branches as selects: x if it is the largest, else y over z.
+        let is_x = ax.ge(ay) & ax.ge(az);
+        let is_y = ay.ge(az);
+        let (xpos, ypos, zpos) = (dx.ge(zero), dy.ge(zero), dz.ge(zero));
+        // (No closures: they would not inherit the caller's target features.)
+        let sc_y_z = L::select(is_y, dx, L::select(zpos, dx, zero - dx));
+        let tc_y_z = L::select(is_y, L::select(ypos, dz, zero - dz), zero - dy);
+        let sc = L::select(is_x, L::select(xpos, zero - dz, dz), sc_y_z);
+        let tc = L::select(is_x, zero - dy, tc_y_z);
+        let ma = L::select(is_x, ax, L::select(is_y, ay, az));
+        let face = L::select(
+            is_x,
+            L::select(xpos, L::splat(0.0), L::splat(1.0)),
+            L::select(
+                is_y,
+                L::select(ypos, L::splat(2.0), L::splat(3.0)),
+                L::select(zpos, L::splat(4.0), L::splat(5.0)),
+            ),
+        );
+        if (ma.gt(zero) & ma.lt(L::splat(f32::INFINITY))).bits() != (1u32 << L::N) - 1 {
+            return false;
+        }
+        let half = L::splat(0.5);
+        let fs = self.face_size;
+        let (fsv, hi) = (L::splat(fs as f32), L::splat((fs - 1) as f32));
+        let s = (half * (sc / ma + one)).max(zero).min(one);
+        let t = (half * (tc / ma + one)).max(zero).min(one);
+        let x = (s * fsv - half).max(zero).min(hi);
+        let y = (t * fsv - half).max(zero).min(hi);
+        let (mut xa, mut ya, mut fa) = (
+            [0.0f32; MAX_LANES],
+            [0.0f32; MAX_LANES],
+            [0.0f32; MAX_LANES],
+        );
+        x.store(&mut xa);
+        y.store(&mut ya);
+        face.store(&mut fa);
+        for lane in 0..L::N {
+            let (x, y) = (xa[lane], ya[lane]);
+            let (i0, j0) = (x as usize, y as usize);
+            let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
+            let (fx, fy) = (x - i0 as f32, y - j0 as f32);
+            let face = fa[lane] as usize;
+            let row = |j: usize| (face * fs + j) * fs;
+            let at = |j: usize, i: usize| self.start + (row(j) + i) * 3 * nc;
+            out[lane] = (
+                [at(j0, i0), at(j0, i1), at(j1, i0), at(j1, i1)],
+                [
+                    (1.0 - fx) * (1.0 - fy),
+                    fx * (1.0 - fy),
+                    (1.0 - fx) * fy,
+                    fx * fy,
+                ],
+            );
+        }
+        true
     }
 
     fn lookup(&self, dir: Vec3, out: &mut [f32]) {
@@ -230,20 +315,38 @@ impl LhCubeMap {
         self.table.shade_n(normal, g)
     }
 
-    /// The bilinear taps of `normal` (what [`Self::shade_n`] computes first), for the
-    /// frame kernels, which shade a block's lanes at once ([`Self::data`] holds them).
+    /// The bilinear taps (what [`Self::shade_n`] computes first) of a block of up to
+    /// `L::N` normals, padding lanes repeating the last, for the frame kernels, which shade
+    /// a block's lanes at once ([`Self::data`] holds the texels): on lanes, the same taps
+    /// as the scalar lookup, bit for bit.
     #[inline(always)]
-    pub(crate) fn taps(&self, normal: Vec3) -> Taps {
+    pub(crate) fn taps_block<L: crate::simd::Lane>(
+        &self,
+        normals: &[Vec3],
+        out: &mut [Taps; crate::simd::MAX_LANES],
+    ) {
+        let nc = n_coeffs(self.table.n_bands);
+        if !self.table.taps_lanes::<L>(normals, nc, out) {
+            let k = normals.len();
+            for (lane, t) in out.iter_mut().enumerate() {
+                *t = self.table.taps(normals[lane.min(k - 1)], nc);
+            }
+        }
+    }
+
+    /// The scalar taps of one normal, which [`Self::taps_block`] must reproduce.
+    #[cfg(test)]
+    pub(crate) fn taps_scalar(&self, normal: Vec3) -> Taps {
         self.table.taps(normal, n_coeffs(self.table.n_bands))
     }
 
-    /// The texels: `3 × n²` floats each, channel-major, at the offsets [`Self::taps`] returns.
+    /// The texels: `3 × n²` floats each, channel-major, at the offsets [`Self::taps_block`] returns.
     #[inline(always)]
     pub(crate) fn data(&self) -> &[f32] {
         &self.table.data
     }
 
-    /// [`Self::shade_n`] at taps from [`Self::taps`] (the same result, bit for bit).
+    /// [`Self::shade_n`] at taps from [`Self::taps_block`] (the same result, bit for bit).
     #[inline(always)]
     pub(crate) fn shade_at<const NC: usize>(&self, taps: &Taps, g: &[f32; NC]) -> [f32; 3] {
         self.table.shade_at(taps, g)

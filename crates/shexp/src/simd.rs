@@ -1289,6 +1289,73 @@ mod tests {
         }
     }
 
+    /// `LhCubeMap::taps_block` on every ISA against the scalar taps, bit for bit: random
+    /// normals, the axes, ties between axes (where the face choice is decided by `≥`),
+    /// signed zeros, and a zero normal (the scalar fallback).
+    #[test]
+    fn block_taps_match_the_scalar_ones_bitwise() {
+        let lh = FrameContext::new(
+            ShLight::from_rgb(&[[1.0; 3]; 16]).windowed(Window::shexp_default(4)),
+        )
+        .lh;
+        let mut rng = Rng::new(11);
+        let mut normals: Vec<Vec3> = (0..400)
+            .map(|_| {
+                Vec3::new(
+                    rng.uniform_f32() * 2.0 - 1.0,
+                    rng.uniform_f32() * 2.0 - 1.0,
+                    rng.uniform_f32() * 2.0 - 1.0,
+                )
+                .normalize_or(Vec3::Y)
+            })
+            .collect();
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        for v in [
+            Vec3::X,
+            -Vec3::X,
+            Vec3::Y,
+            -Vec3::Y,
+            Vec3::Z,
+            -Vec3::Z,
+            Vec3::new(s, s, 0.0),
+            Vec3::new(-s, 0.0, s),
+            Vec3::new(0.0, -s, -s),
+            Vec3::new(-0.0, 1.0, -0.0),
+            Vec3::new(1.0, -0.0, 0.0),
+            Vec3::splat(1.0 / 3f32.sqrt()),
+            Vec3::splat(-1.0 / 3f32.sqrt()),
+            Vec3::ZERO,
+        ] {
+            normals.push(v);
+        }
+        let check = |isa: Isa, got: &[crate::lighting::Taps], block: &[Vec3]| {
+            for (lane, t) in got.iter().enumerate() {
+                let want = lh.taps_scalar(block[lane.min(block.len() - 1)]);
+                assert_eq!(t.0, want.0, "{} lane {lane}: texels", isa.name());
+                let (a, b) = (t.1.map(f32::to_bits), want.1.map(f32::to_bits));
+                assert_eq!(a, b, "{} lane {lane}: weights", isa.name());
+            }
+        };
+        for isa in available() {
+            for block in normals
+                .chunks(isa.lanes())
+                .chain([&normals[normals.len() - 3..]])
+            {
+                let mut got = [([0usize; 4], [0.0f32; 4]); MAX_LANES];
+                match isa {
+                    Isa::Sse => lh.taps_block::<wide::f32x8>(block, &mut got),
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2 => lh.taps_block::<x86::Avx2>(block, &mut got),
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx512 => lh.taps_block::<x86::Avx512>(block, &mut got),
+                    #[cfg(not(target_arch = "x86_64"))]
+                    _ => continue,
+                }
+                check(isa, &got[..isa.lanes()], block);
+            }
+        }
+    }
+
     #[test]
     fn frames_agree_across_isas_within_tolerance() {
         for n_bands in [3usize, 4, 6] {
