@@ -49,7 +49,8 @@ pub struct Args {
     /// Instruction set of the kernels: `sse` (the x86-64 baseline fallback), `avx2` (AVX2 +
     /// FMA), `avx512`, `auto` (the widest this CPU has), or `all`: the main table on `auto`,
     /// then OL, HYB and the SIMD product baseline on every ISA this CPU has, side by side,
-    /// with each ISA's peak measured by a multiply-add loop on all threads.
+    /// with each ISA's peak measured by a multiply-add loop on all threads, sampled once per
+    /// round between the frames (the main table's fraction of peak likewise).
     #[arg(long, default_value = "all", value_parser = ["sse", "avx2", "avx512", "auto", "all"])]
     isa: String,
     /// Distance-culling threshold angles α₀ in degrees (comma-separated): for each, HYB and OL
@@ -335,8 +336,16 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     // round), so that a change of load or clock on this shared machine hits every row alike
     // and the ratios stay fair; a method with fewer frames drops out of later rounds.
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); methods.len()];
+    // The arithmetic peak is sampled in every round as well (a multiply-add loop of about
+    // 6 ms on all threads), so that it is measured under the same clock and load as the
+    // frames it is compared with: on this shared machine one peak measurement before the
+    // table moved between 270 and 420 GFLOP/s from run to run.
+    let mut peak_samples: Vec<f64> = Vec::new();
     let rounds = methods.iter().map(|m| m.1).max().unwrap_or(1);
     for round in 0..=rounds {
+        if round > 0 && round <= args.frames {
+            peak_samples.push(prt_shexp::measure_peak_gflops(main_isa, 0.006));
+        }
         for (m, &(method, frames)) in methods.iter().enumerate() {
             if round > frames {
                 continue;
@@ -511,14 +520,22 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     }
     let ol = results[0].1;
     let gflops = n as f64 * rest.len() as f64 * flops_per_pair(args.bands) / ol / 1e9;
+    peak_samples.sort_by(f64::total_cmp);
+    let peak_median = peak_samples[peak_samples.len() / 2];
+    let peak_best = peak_samples.last().copied().unwrap_or(peak_median);
     println!(
-        "\nSHEXP-OL frame: at most {gflops:.1} GFLOP/s by an operation-count model ({:.0} flops per receiver–sphere pair, \
-         counted from the kernel's source as if every pair were kept and straddling, so an upper bound): {:.0}% of the \
-         nominal {} peak of {peak_isa:.0} GFLOP/s ({}-wide multiply-add on 2 ports, {threads} cores × {ghz:.2} GHz from \
-         /proc/cpuinfo, which turbo exceeds)",
+        "\nSHEXP-OL frame: {gflops:.1} GFLOP/s by an operation-count model ({:.0} flops per receiver–sphere pair, \
+         counted from the kernel's source as if every pair were kept and straddling: an upper bound of the flops done)\n\
+         - {:.1}% of the measured {} peak, {peak_median:.0} GFLOP/s (median of {} multiply-add samples on {threads} thread(s), \
+         one per round, interleaved with the frames above; best sample {peak_best:.0} GFLOP/s: {:.1}%)\n\
+         - {:.0}% of the nominal peak of {peak_isa:.0} GFLOP/s ({}-wide multiply-add on 2 ports, {threads} cores × {ghz:.2} GHz \
+         from /proc/cpuinfo, which turbo exceeds)",
         flops_per_pair(args.bands),
-        100.0 * gflops / peak_isa,
+        100.0 * gflops / peak_median,
         run_isa.name(),
+        peak_samples.len(),
+        100.0 * gflops / peak_best,
+        100.0 * gflops / peak_isa,
         isa_lanes as u32
     );
     if args.isa == "all" {
@@ -538,32 +555,34 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 args.product_frames.max(1),
             ),
         ];
-        let mut peaks = Vec::new();
+        let mut isas = Vec::new();
         for isa in prt_shexp::Isa::ALL {
             if isa.available() {
-                peaks.push((isa, prt_shexp::measure_peak_gflops(isa, 0.6)));
+                isas.push(isa);
             } else {
                 println!("\nISA {}: skipped (this CPU lacks it)", isa.name());
             }
         }
-        let top_peak = peaks.iter().map(|p| p.1).fold(0.0, f64::max);
         println!(
-            "\nPer ISA (same process, same scene; peak = multiply-add loop on {threads} thread(s); \
-             GFLOP/s by the operation-count model above, SHEXP rows only):\n"
+            "\nPer ISA (same process, same scene; peak = median of multiply-add samples on {threads} thread(s), \
+             one per ISA and round, interleaved with the frames; GFLOP/s by the operation-count model above, \
+             SHEXP rows only):\n"
         );
         println!(
             "| ISA | measured peak GFLOP/s | method | ms / frame | frames / s | GFLOP/s (model) | % of this ISA's peak | % of the best peak | speed-up vs products, same ISA |"
         );
         println!("|---|---|---|---|---|---|---|---|---|");
         // Every (ISA, method) pair interleaved frame by frame, as in the main table.
-        let contexts: Vec<FrameContext> = peaks
-            .iter()
-            .map(|&(isa, _)| ctx.clone().with_isa(isa))
-            .collect();
-        let mut isa_times = vec![vec![Vec::new(); isa_methods.len()]; peaks.len()];
+        let contexts: Vec<FrameContext> =
+            isas.iter().map(|&isa| ctx.clone().with_isa(isa)).collect();
+        let mut isa_times = vec![vec![Vec::new(); isa_methods.len()]; isas.len()];
+        let mut isa_peaks = vec![Vec::new(); isas.len()];
         let rounds = isa_methods.iter().map(|m| m.1).max().unwrap_or(1);
         for round in 0..=rounds {
             for (c, ctx) in contexts.iter().enumerate() {
+                if round > 0 && round <= args.frames {
+                    isa_peaks[c].push(prt_shexp::measure_peak_gflops(isas[c], 0.006));
+                }
                 for (m, &(method, frames)) in isa_methods.iter().enumerate() {
                     if round > frames {
                         continue;
@@ -581,6 +600,15 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
                 }
             }
         }
+        let peaks: Vec<(prt_shexp::Isa, f64)> = isas
+            .iter()
+            .zip(&mut isa_peaks)
+            .map(|(&isa, p)| {
+                p.sort_by(f64::total_cmp);
+                (isa, p[p.len() / 2])
+            })
+            .collect();
+        let top_peak = peaks.iter().map(|p| p.1).fold(0.0, f64::max);
         for (c, &(isa, peak)) in peaks.iter().enumerate() {
             let rows: Vec<(ShadeMethod, f64)> = isa_methods
                 .iter()
