@@ -223,6 +223,10 @@ pub struct RelightPlan {
     /// [`RelightPlan::fold_single_columns`]): indices below `base` are the bin's
     /// multi-column biclusters, `base + key` is entry `key` of the key table.
     key_base: Option<u16>,
+    /// With `u16` ids, the rows of each bin are stored in order of their list lengths
+    /// ([`RelightPlan::sort_rows_by_length`]): `row_vertex[j·n + r]` is the vertex of the
+    /// bin's `r`-th stored row.
+    row_vertex: Option<Vec<u32>>,
 }
 
 /// The bin-major layout of a decomposition shared by [`RelightPlan`] (one `u16` key per
@@ -414,6 +418,28 @@ impl<E> BinMajor<E> {
         &self.cluster_entries[self.cluster_ptr[c] as usize..self.cluster_ptr[c + 1] as usize]
     }
 
+    /// [`Self::for_rows`] for a bin whose rows are stored in the order `order` (the vertex
+    /// of each stored row): row `r`'s result goes to `out[order[r]]`.
+    #[inline(always)]
+    pub(crate) fn for_rows_in<T: Copy, V>(
+        &self,
+        j: usize,
+        ids: &[T],
+        order: &[u32],
+        out: &mut [V],
+        mut f: impl FnMut(&[T], &[E]) -> V,
+    ) {
+        let n = self.n_vertices;
+        let mut ia = self.bin_ids[j] as usize;
+        let mut ra = self.bin_residual[j] as usize;
+        let counts = &self.row_counts[j * n..(j + 1) * n];
+        for (&p, &[nc, nr]) in order.iter().zip(counts) {
+            let (ie, re) = (ia + nc as usize, ra + nr as usize);
+            out[p as usize] = f(&ids[ia..ie], &self.residual[ra..re]);
+            (ia, ra) = (ie, re);
+        }
+    }
+
     /// Calls `f(bicluster ids, residual entries)` for every row of bin `j` in vertex order,
     /// writing its result to `out` (`n` values).
     #[inline(always)]
@@ -451,12 +477,54 @@ impl RelightPlan {
             out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
         })?;
         let key_base = Self::fold_single_columns(&mut layout, n_keys);
+        let row_vertex = Self::sort_rows_by_length(&mut layout);
         Some(RelightPlan {
             n_vertices: b.n_vertices,
             face_size: b.face_size,
             layout,
             key_base,
+            row_vertex,
         })
+    }
+
+    /// Stores the rows of every bin in order of (padded id count, padded residual count),
+    /// vertex order among equals, and returns the vertex of each stored row (`None`, layout
+    /// unchanged, for `u32` ids). In vertex order the two inner loops of a row ran a
+    /// different number of groups from one row to the next, so their exits were
+    /// mispredicted about once per row; sorted, the counts repeat in long runs. Each row
+    /// keeps its own lists in their order, so every sum is unchanged, bit for bit.
+    fn sort_rows_by_length(layout: &mut BinMajor<u16>) -> Option<Vec<u32>> {
+        let LocalIds::U16(ids) = &layout.row_ids else {
+            return None;
+        };
+        let n = layout.n_vertices;
+        let mut new_ids = Vec::with_capacity(ids.len());
+        let mut new_residual = Vec::with_capacity(layout.residual.len());
+        let mut new_counts = Vec::with_capacity(layout.row_counts.len());
+        let mut row_vertex = Vec::with_capacity(layout.row_counts.len());
+        let mut starts = vec![[0usize; 2]; n];
+        for j in 0..N_LOCAL {
+            let counts = &layout.row_counts[j * n..(j + 1) * n];
+            let (mut ia, mut ra) = (layout.bin_ids[j] as usize, layout.bin_residual[j] as usize);
+            for (start, &[nc, nr]) in starts.iter_mut().zip(counts) {
+                *start = [ia, ra];
+                ia += usize::from(nc);
+                ra += usize::from(nr);
+            }
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            order.sort_by_key(|&p| counts[p as usize]);
+            for &p in &order {
+                let ([ia, ra], [nc, nr]) = (starts[p as usize], counts[p as usize]);
+                new_ids.extend_from_slice(&ids[ia..ia + usize::from(nc)]);
+                new_residual.extend_from_slice(&layout.residual[ra..ra + usize::from(nr)]);
+                new_counts.push([nc, nr]);
+            }
+            row_vertex.extend(order);
+        }
+        layout.row_ids = LocalIds::U16(new_ids);
+        layout.residual = new_residual;
+        layout.row_counts = new_counts;
+        Some(row_vertex)
     }
 
     /// Single-column biclusters (a third of the armadillo's, holding 70 % of its row
@@ -537,9 +605,10 @@ impl RelightPlan {
     }
 
     /// Bytes of the plan at run time (what a relight reads): 2 per bicluster key, 2 or 4 per
-    /// row membership, 2 per residual key, 4 per row (two counts), 4 per bicluster offset.
+    /// row membership, 2 per residual key, 4 per row (two counts), 4 per bicluster offset,
+    /// and 4 per row for its vertex where rows are sorted.
     pub fn bytes(&self) -> usize {
-        self.layout.bytes(2)
+        self.layout.bytes(2) + self.row_vertex.as_ref().map_or(0, |v| 4 * v.len())
     }
 
     /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`, at most
@@ -568,6 +637,11 @@ impl RelightPlan {
         }
         match &layout.row_ids {
             LocalIds::U16(ids) => {
+                let row_vertex = self
+                    .row_vertex
+                    .as_deref()
+                    .expect("u16 plans sort their rows");
+                let order = |j: usize| &row_vertex[j * n..(j + 1) * n];
                 // One task per group of bins, each with its own table of partial products.
                 let n_groups = N_LOCAL / BINS_PER_GROUP;
                 scratch.groups.resize_with(n_groups, u16_table);
@@ -599,7 +673,7 @@ impl RelightPlan {
                                     }
                                     let all = &**partials;
                                     let at = |i: u16| all[usize::from(i)];
-                                    layout.for_rows(j, ids, bin, |a, k| {
+                                    layout.for_rows_in(j, ids, order(j), bin, |a, k| {
                                         sum_padded(a, at) + sum_padded(k, at)
                                     });
                                 }
@@ -610,7 +684,7 @@ impl RelightPlan {
                                     }
                                     partials[usize::from(ZERO_INDEX)] = Vec4::ZERO;
                                     let partials = &**partials;
-                                    layout.for_rows(j, ids, bin, |a, k| {
+                                    layout.for_rows_in(j, ids, order(j), bin, |a, k| {
                                         sum_padded(a, |i| partials[usize::from(i)])
                                             + sum_padded(k, key)
                                     });
@@ -862,15 +936,24 @@ mod tests {
             .count();
         assert!(singles > 0, "the case has single-column biclusters");
         // The same plan without the fold: every bicluster's partial product computed.
+        let mut layout = BinMajor::new(&b, true, |cols, levels, out| {
+            out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
+            out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
+        })
+        .expect("layout");
+        let row_vertex = RelightPlan::sort_rows_by_length(&mut layout);
         let unfolded = RelightPlan {
-            layout: BinMajor::new(&b, true, |cols, levels, out| {
-                out.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
-                out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
-            })
-            .expect("layout"),
+            layout,
             key_base: None,
+            row_vertex,
             ..folded.clone()
         };
+        // Sorting reorders rows: this case has rows of several lengths in one bin.
+        let order = folded.row_vertex.as_ref().expect("u16 rows are sorted");
+        assert!(
+            order[..m.n_vertices].windows(2).any(|w| w[0] > w[1]),
+            "the sort moves rows"
+        );
         // One scratch for both, in both orders: a table left by one plan must not leak.
         let mut scratch = RelightScratch::default();
         for plan in [&folded, &unfolded, &folded] {
