@@ -531,7 +531,7 @@ impl RelightPlan {
     /// memberships) have the partial product `P_i = a · L_k` (eq. 4.12), which is entry
     /// `key` of the key table, bit for bit. When every bin's other biclusters number at most
     /// `ZERO_INDEX − n_keys`, this rewrites the layout into one `u16` index space per bin:
-    /// multi-column biclusters keep ids `0..` in their order, a single-column one and
+    /// multi-column biclusters get ids `0..` in order of their length, a single-column one and
     /// every residual or bicluster key become `base + key` with `base = ZERO_INDEX − n_keys`.
     /// A relight then reads those `P_i` from the key table instead of copying them first;
     /// every row still sums the same values in the same order. Returns `Some(base)`, or
@@ -542,22 +542,32 @@ impl RelightPlan {
         }
         let base = usize::from(ZERO_INDEX).checked_sub(n_keys)?;
         let single = |e: &[u16]| e.len() == 4 && e[1..].iter().all(|&x| x == ZERO_INDEX);
-        // New index of every bicluster (bin-local), and the multi-column count per bin.
+        // New index of every bicluster (bin-local), and per bin the multi-column ones in
+        // their new order: by padded length, old order among equals, so that the loop of
+        // partial products runs the same number of groups for long stretches (its exit was
+        // mispredicted whenever the length changed).
         let mut new_index = Vec::with_capacity(layout.cluster_ptr.len() - 1);
+        let mut multi_order: Vec<Vec<usize>> = Vec::with_capacity(N_LOCAL);
         for j in 0..N_LOCAL {
-            let mut multi = 0usize;
+            let first = new_index.len();
+            let mut multi = Vec::new();
             for i in 0..(layout.bin_clusters[j + 1] - layout.bin_clusters[j]) as usize {
                 let e = layout.cluster(j, i);
                 if single(e) {
                     new_index.push(base + usize::from(e[0]));
                 } else {
-                    new_index.push(multi);
-                    multi += 1;
+                    new_index.push(usize::MAX);
+                    multi.push(i);
                 }
             }
-            if multi > base {
+            if multi.len() > base {
                 return None;
             }
+            multi.sort_by_key(|&i| layout.cluster(j, i).len());
+            for (rank, &i) in multi.iter().enumerate() {
+                new_index[first + i] = rank;
+            }
+            multi_order.push(multi);
         }
         let shift = |k: u16| {
             if k == ZERO_INDEX {
@@ -586,17 +596,12 @@ impl RelightPlan {
         let mut entries = Vec::new();
         let mut ptr = vec![0u32];
         let mut bin_clusters = vec![0u32];
-        for j in 0..N_LOCAL {
-            let mut kept = 0u32;
-            for i in 0..(layout.bin_clusters[j + 1] - layout.bin_clusters[j]) as usize {
-                let e = layout.cluster(j, i);
-                if !single(e) {
-                    entries.extend(e.iter().map(|&k| shift(k)));
-                    ptr.push(u32::try_from(entries.len()).ok()?);
-                    kept += 1;
-                }
+        for (j, multi) in multi_order.iter().enumerate() {
+            for &i in multi {
+                entries.extend(layout.cluster(j, i).iter().map(|&k| shift(k)));
+                ptr.push(u32::try_from(entries.len()).ok()?);
             }
-            bin_clusters.push(bin_clusters[j] + kept);
+            bin_clusters.push(bin_clusters[j] + multi.len() as u32);
         }
         layout.cluster_entries = entries;
         layout.cluster_ptr = ptr;
