@@ -401,7 +401,10 @@ pub(crate) fn exp_lanes<L: Lane, const N: usize, const NC: usize>(
             let (dc, norm) = dc_and_norm(f);
             ol_lanes(shexp, f, norm, &dc)
         }
-        ExpMethod::Hyb { threshold } if N <= 6 => {
+        // HYB (OL of f̂/2^k, then k squarings) and PS*-2 (1 + f̂/2^k, then k squarings) with
+        // k per lane: the scalar `exp_hyb` / `exp_ps2` operations in the same order, so the
+        // same bits (tested below and in crate::simd).
+        ExpMethod::Hyb { threshold } | ExpMethod::Ps2 { threshold } if N <= 6 => {
             let (dc, norm) = dc_and_norm(f);
             let mut nn = [0.0f32; MAX_LANES];
             norm.store(&mut nn);
@@ -421,9 +424,14 @@ pub(crate) fn exp_lanes<L: Lane, const N: usize, const NC: usize>(
             for i in 1..NC {
                 x[i] = f[i] * scale;
             }
-            let (_, norm_x) = dc_and_norm(&x);
-            let ones = [1.0f32; MAX_LANES];
-            let mut g = ol_lanes(shexp, &x, norm_x, &ones);
+            let mut g = if matches!(method, ExpMethod::Hyb { .. }) {
+                let (_, norm_x) = dc_and_norm(&x);
+                let ones = [1.0f32; MAX_LANES];
+                ol_lanes(shexp, &x, norm_x, &ones)
+            } else {
+                x[0] = L::splat(SQRT_4PI as f32);
+                x
+            };
             let kv = L::load(&kf);
             let mut t = [L::splat(0.0); NC];
             for s in 0..k_max {

@@ -1269,6 +1269,10 @@ mod tests {
             ExpMethod::Ol,
             ExpMethod::Hyb { threshold: 0.25 },
             ExpMethod::Hyb { threshold: 1.5 },
+            ExpMethod::Ps2 {
+                threshold: prt_sh::PS2_THRESHOLD,
+            },
+            ExpMethod::Ps2 { threshold: 0.5 },
             ExpMethod::PsStar {
                 terms: 4,
                 squarings: 2,
