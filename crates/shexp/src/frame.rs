@@ -826,8 +826,11 @@ fn lane_cap<L: Lane>(rec: &LaneReceivers<L>, s: &Sphere) -> Option<([L; 3], L, L
 const FISSION: usize = 16;
 
 /// [`block`]'s per-group arrays (about 8 KB on AVX-512), made once per task and reused by
-/// every block: zeroing them per block of 16 receivers cost about 5 % of a frame. The kept
-/// caps are plain arrays (direction, sin α, lanes) read by counted loops.
+/// every block (zeroing them per block of 16 receivers was a `memset` of 5 % of the time
+/// spent outside the sphere loop, under 1 % of a grid frame). The kept caps are plain
+/// arrays (direction, sin α, lanes) read by counted loops: iterating `Option`s through
+/// `flatten` and `zip` gave the accumulation loop several exits, and the compiler stored
+/// all `NC` sums after every sphere.
 pub(crate) struct BlockScratch<L: Lane, const N: usize> {
     dirs: [[L; 3]; FISSION],
     sins: [L; FISSION],
