@@ -403,7 +403,7 @@ pub(crate) fn exp_lanes<L: Lane, const N: usize, const NC: usize>(
         }
         // HYB (OL of f̂/2^k, then k squarings) and PS*-2 (1 + f̂/2^k, then k squarings) with
         // k per lane: the scalar `exp_hyb` / `exp_ps2` operations in the same order, so the
-        // same bits (tested below and in crate::simd).
+        // same bits (`lane_exponentiation_matches_the_scalar_one_bitwise` in crate::simd).
         ExpMethod::Hyb { threshold } | ExpMethod::Ps2 { threshold } if N <= 6 => {
             let (dc, norm) = dc_and_norm(f);
             let mut nn = [0.0f32; MAX_LANES];
