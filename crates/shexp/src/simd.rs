@@ -633,6 +633,25 @@ mod x86 {
             unsafe {
                 let xv =
                     _mm512_min_ps(_mm512_max_ps(x.0, _mm512_setzero_ps()), _mm512_set1_ps(1.0));
+                let mut out = [Avx512(_mm512_setzero_ps()); B];
+                // Every kept lane in the first segment (small caps: α below about 24° at 4
+                // bands, most of a frame's blockers): the search would return 0 in every
+                // lane and the permutes would broadcast segment 0's coefficients, so
+                // broadcast them directly (the same values, so the same bits), which
+                // frees the shuffle port for the multiply-adds.
+                let first = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(xv, _mm512_set1_ps(starts[1]));
+                if first | !keep.0 == 0xffff {
+                    let d = _mm512_sub_ps(xv, _mm512_set1_ps(starts[0]));
+                    for (l, o) in out.iter_mut().enumerate() {
+                        let mut v = _mm512_set1_ps(poly.coefficients(l, DEGREE)[0]);
+                        for k in (0..DEGREE).rev() {
+                            let ck = _mm512_set1_ps(poly.coefficients(l, k)[0]);
+                            v = _mm512_fmadd_ps(v, d, ck);
+                        }
+                        *o = Avx512(_mm512_maskz_mov_ps(keep.0, v));
+                    }
+                    return Some(out);
+                }
                 let s_lo = _mm512_loadu_ps(starts.as_ptr());
                 let s_hi = _mm512_loadu_ps(starts.as_ptr().add(16));
                 // Branch-free binary search: the segment whose start is the last ≤ x
@@ -645,7 +664,6 @@ mod x86 {
                     idx = _mm512_mask_mov_epi32(idx, ge, cand);
                 }
                 let d = _mm512_sub_ps(xv, _mm512_permutex2var_ps(s_lo, idx, s_hi));
-                let mut out = [Avx512(_mm512_setzero_ps()); B];
                 for (l, o) in out.iter_mut().enumerate() {
                     // Horner with fused multiply-adds, as LogCapPoly::eval (no closure: a
                     // closure would not inherit the target features, and the intrinsics
