@@ -94,7 +94,8 @@ fn main() {
     };
     let bvh = prt_accel::Bvh::build(&geo, prt_accel::Backend::Obvhs).unwrap();
     let mut bvh_total = Vec::new();
-    let (mut total, mut direct, mut phot) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut total, mut direct, mut phot, mut gath) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     let mut last_bvh: Option<GiSolution> = None;
     for k in 0..repeats + 1 {
@@ -118,6 +119,7 @@ fn main() {
             total.push(t.elapsed().as_secs_f64());
             direct.push(tm.direct_s);
             phot.push(tm.photons_s);
+            gath.push(tm.gather_s);
         }
         last = Some(sol);
     }
@@ -128,10 +130,11 @@ fn main() {
         median(total.clone()) / median(bvh_total)
     );
     println!(
-        "light move: {:.2} ms median of {repeats} (direct {:.2} ms, photons {:.2} ms), {:.2} updates/s",
+        "light move: {:.2} ms median of {repeats} (direct {:.2} ms, photons {:.2} ms, gather {:.2} ms), {:.2} updates/s",
         1e3 * median(total.clone()),
         1e3 * median(direct),
         1e3 * median(phot),
+        1e3 * median(gath),
         1.0 / median(total)
     );
     println!(

@@ -14,7 +14,18 @@
 //!   later hit deposits its flux onto the hit triangle's vertices by barycentric weight
 //!   (a hat kernel; vertex area = a third of the adjacent triangles' area) [I: the paper
 //!   deposits into texels], and photons continue by Russian roulette with probability
-//!   `max(ρ)` and flux `Φ·ρ / max(ρ)`.
+//!   `max(ρ)` and flux `Φ·ρ / max(ρ)`. A deposit is unbiased for the hat-weighted average
+//!   of the irradiance over a vertex's triangles, not for its value at the vertex: on a
+//!   coarse mesh that average is far off wherever the indirect light varies across a
+//!   triangle (the Cornell box split 4×: mean ratio 1.24, relative RMSE 56 % against the
+//!   path tracer's per-vertex irradiance). So by default `G` is **final-gathered**
+//!   : `GiConfig::gather` cosine rays per vertex through the
+//!   field, each reading `ρ/π (E_direct + G_photon)` interpolated at its first hit
+//!   (`final_gather`; the final gather of photon mapping [K], not in the paper's slides,
+//!   which deposit into texels [I]). `gather = 0` keeps the deposits as `G`.
+//! - A vertex on its surface's boundary is evaluated just inside its own triangles
+//!   ([`GiScene::eval_points`]), not on the line where its surface meets another, where the
+//!   irradiance is not defined to within the ray offset.
 //! - Synthesis per vertex: outgoing radiance `B = L_e + ρ/π · (E_direct + G)`.
 //!
 //! Lights are grouped by scene object ([`GiScene::light_groups`]): `H` is summed over the
@@ -197,6 +208,73 @@ impl GiScene {
         v
     }
 
+    /// Where each vertex is evaluated (direct term, final gather, and the CLI's per-vertex
+    /// reference). A vertex on the boundary of its surface (an edge used by one triangle)
+    /// usually lies on the line where that surface meets another: a floor vertex at the foot
+    /// of a wall, the rim of a box standing on the floor. Half of its hemisphere's horizon
+    /// then lies in the other surface's plane, and a ray offset by `eps` meets that surface
+    /// at t ≈ 0 or slips past it, by rounding: its irradiance there is not defined to within
+    /// the offset. Such a vertex is moved towards the area-weighted centroid of its
+    /// triangles, within its tangent plane, by [`NUDGE_REL`] of the scene's bounding-box
+    /// diagonal (at most half the way): a point just inside its own surface, which is what
+    /// Gouraud shading shows next to the vertex. Interior vertices stay where they are (on a
+    /// curved surface the centroid lies under it).
+    pub fn eval_points(&self) -> Vec<Vec3> {
+        let nv = self.positions.len();
+        let (lo, hi) = self.positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        );
+        let step = if nv == 0 {
+            0.0
+        } else {
+            NUDGE_REL * (hi - lo).length()
+        };
+        let mut uses: std::collections::HashMap<(u32, u32), u32> =
+            std::collections::HashMap::with_capacity(self.triangles.len() * 3);
+        for t in &self.triangles {
+            for q in 0..3 {
+                let (a, b) = (t[q], t[(q + 1) % 3]);
+                *uses.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+        let mut boundary = vec![false; nv];
+        for (&(a, b), &n) in &uses {
+            if n == 1 {
+                boundary[a as usize] = true;
+                boundary[b as usize] = true;
+            }
+        }
+        let mut sum = vec![DVec3::ZERO; nv];
+        let mut weight = vec![0.0f64; nv];
+        for t in 0..self.triangles.len() {
+            let q = self.tri(t);
+            let a = f64::from(self.area_normal(t).0);
+            let c = ((q[0] + q[1] + q[2]) / 3.0).as_dvec3();
+            for &v in &self.triangles[t] {
+                sum[v as usize] += c * a;
+                weight[v as usize] += a;
+            }
+        }
+        (0..nv)
+            .map(|v| {
+                let p = self.positions[v];
+                if !boundary[v] || weight[v] <= 0.0 {
+                    return p;
+                }
+                let n = self.normals.get(v).copied().unwrap_or(Vec3::ZERO);
+                let d = (sum[v] / weight[v]).as_vec3() - p;
+                let d = d - n * n.dot(d);
+                let len = d.length();
+                if len > 0.0 && len.is_finite() {
+                    p + d * (step.min(0.5 * len) / len)
+                } else {
+                    p
+                }
+            })
+            .collect()
+    }
+
     /// Triangles that emit.
     pub fn lights(&self) -> Vec<usize> {
         (0..self.triangles.len())
@@ -204,6 +282,11 @@ impl GiScene {
             .collect()
     }
 }
+
+/// How far [`GiScene::eval_points`] moves a vertex into its triangles, relative to the
+/// scene's bounding-box diagonal: 30× the default ray offset on the Cornell box, far below
+/// its triangles (edge 0.5 at 4 subdivisions, diagonal 3.5).
+pub const NUDGE_REL: f32 = 1e-3;
 
 /// Settings of [`solve`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -218,6 +301,9 @@ pub struct GiConfig {
     pub seed: u64,
     /// Offset off surfaces for visibility and photon rays (world units).
     pub eps: f32,
+    /// Final-gather rays per vertex (stratified over a square of cosine-distributed
+    /// directions; 0: the photon deposits are the indirect term, see [`solve_timed`]).
+    pub gather: u32,
 }
 
 impl Default for GiConfig {
@@ -228,6 +314,7 @@ impl Default for GiConfig {
             max_bounces: 32,
             seed: 1,
             eps: 1e-4,
+            gather: 64,
         }
     }
 }
@@ -409,6 +496,15 @@ pub struct GiTimings {
     pub direct_s: f64,
     /// Photon tracing and deposits.
     pub photons_s: f64,
+    /// Final gathering (0 without it).
+    pub gather_s: f64,
+}
+
+impl GiTimings {
+    /// The whole solve.
+    pub fn total_s(&self) -> f64 {
+        self.direct_s + self.photons_s + self.gather_s
+    }
 }
 
 /// [`solve`] with any [`GiRays`] (the field, or a BVH for the ray-cast reference of the same
@@ -437,20 +533,22 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
         let dir = d / len;
         !rays.occluded(&Ray::new(x + dir * eps, dir), len - 2.0 * eps)
     };
+    let points = scene.eval_points();
+    let normal = |v: usize| scene.normals.get(v).copied().unwrap_or(Vec3::Y);
     let direct: Vec<(Vec3, Vec3)> = (0..nv)
         .into_par_iter()
         .with_min_len(16)
         .map(|v| {
             let mut rng = Rng::for_item(cfg.seed, v as u64);
-            let n = scene.normals.get(v).copied().unwrap_or(Vec3::Y);
-            let p = scene.positions[v] + n * eps;
+            let n = normal(v);
+            let p = points[v] + n * eps;
             direct_at_groups(scene, &groups, p, n, cfg, &mut rng, &vis)
         })
         .collect();
     let t1 = std::time::Instant::now();
     let probe = Ray::new(Vec3::ZERO, Vec3::Y);
     let key = |r: &Ray| rays.order_key(r).unwrap_or(0);
-    let (indirect, flux) = trace_photons_ordered(
+    let (deposits, flux) = trace_photons_sided(
         scene,
         &lights,
         cfg,
@@ -459,6 +557,12 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
             .map(|_| &key as &(dyn Fn(&Ray) -> u64 + Sync)),
     );
     let t2 = std::time::Instant::now();
+    let indirect = if cfg.gather == 0 {
+        deposits.front
+    } else {
+        final_gather(scene, rays, cfg, &groups, &points, &deposits, &vis)
+    };
+    let t3 = std::time::Instant::now();
     let albedo = scene.vertex_albedo();
     let emission = scene.vertex_emission();
     let radiance = (0..nv)
@@ -475,8 +579,80 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
         GiTimings {
             direct_s: (t1 - t0).as_secs_f64(),
             photons_s: (t2 - t1).as_secs_f64(),
+            gather_s: (t3 - t2).as_secs_f64(),
         },
     )
+}
+
+/// Final gathering: the indirect irradiance of each vertex as `π · mean L` over
+/// `cfg.gather` cosine-distributed rays (stratified over a square), `L = ρ/π · E` the
+/// radiance the first hit reflects, with `E` interpolated (barycentric) from the hit
+/// triangle's vertices: direct + photon irradiance on the side its vertex normals face, the
+/// photons that arrived from the other side there (a box's rim seen from under the floor).
+/// Emission is left out (the direct term has it). The photon deposits spread flux over
+/// each vertex's triangles, which biases the indirect term wherever it varies across a
+/// triangle (the corners of a room, under an object); one gathering bounce moves that bias
+/// to the second bounce. Ray `k` of vertex `v` uses `Rng::for_item(seed ^ GATHER_STREAM, v)`.
+fn final_gather(
+    scene: &GiScene,
+    rays: &dyn GiRays,
+    cfg: &GiConfig,
+    groups: &[Vec<usize>],
+    points: &[Vec3],
+    dep: &SidedIrradiance,
+    vis: &(dyn Fn(Vec3, Vec3) -> bool + Sync),
+) -> Vec<Vec3> {
+    let one_sample = GiConfig {
+        light_samples: 1,
+        ..*cfg
+    };
+    const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
+    let side = (cfg.gather as f32).sqrt().ceil().max(1.0) as u32;
+    let n_rays = side * side;
+    let normal = |v: usize| scene.normals.get(v).copied().unwrap_or(Vec3::Y);
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(4)
+        .map(|v| {
+            let mut rng = Rng::for_item(cfg.seed ^ GATHER_STREAM, v as u64);
+            let n = normal(v);
+            let frame = Frame::from_normal(n);
+            let o = points[v] + n * cfg.eps;
+            let mut sum = DVec3::ZERO;
+            for k in 0..n_rays {
+                let j = rng.uniform_vec2();
+                let u = glam::Vec2::new(
+                    ((k % side) as f32 + j.x) / side as f32,
+                    ((k / side) as f32 + j.y) / side as f32,
+                );
+                let d = frame.to_world(prt_geom::sampling::sample_cosine_hemisphere(u));
+                let ray = Ray::new(o, d);
+                let Some((tri, t)) = rays.first_hit(&ray, f32::INFINITY) else {
+                    continue;
+                };
+                let tri = tri as usize;
+                let w = barycentrics(scene.tri(tri), ray.at(t));
+                let (_, ng) = scene.area_normal(tri);
+                let facing = ng.dot(d);
+                let mut e = DVec3::ZERO;
+                for (&k, wk) in scene.triangles[tri].iter().zip(w) {
+                    let k = k as usize;
+                    let ek = if facing * ng.dot(normal(k)) < 0.0 {
+                        dep.front[k].as_dvec3()
+                    } else {
+                        dep.back[k].as_dvec3()
+                    };
+                    e += ek * f64::from(wk);
+                }
+                let nh = if facing > 0.0 { -ng } else { ng };
+                let x = ray.at(t) + nh * cfg.eps;
+                let (_, direct) =
+                    direct_at_groups(scene, groups, x, nh, &one_sample, &mut rng, vis);
+                sum += scene.albedo[tri].as_dvec3() * (e + direct.as_dvec3());
+            }
+            (sum / f64::from(n_rays)).as_vec3()
+        })
+        .collect()
 }
 
 /// Moves the vertices of `object` by `world_from_old` in place (positions and normals).
@@ -489,7 +665,8 @@ pub fn move_object(scene: &mut GiScene, object: u32, world_from_old: glam::Affin
     }
 }
 
-/// Photon tracing: per-vertex indirect irradiance and the flux balance. `hit(ray)` returns
+/// Photon tracing: per-vertex indirect irradiance (on the side each vertex's normal faces,
+/// see [`SidedIrradiance`]) and the flux balance. `hit(ray)` returns
 /// the first `(triangle, t)`. Photon `i` uses `Rng::for_item(seed ^ PHOTON_STREAM, i)`;
 /// photons are traced in waves (see [`trace_photons_ordered`]) and their events summed in
 /// photon order (deterministic, independent of the thread count).
@@ -524,10 +701,43 @@ pub fn trace_photons_ordered(
     hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
     key: Option<&(dyn Fn(&Ray) -> u64 + Sync)>,
 ) -> (Vec<Vec3>, FluxBalance) {
+    let (e, bal) = trace_photons_sided(scene, lights, cfg, hit, key);
+    (e.front, bal)
+}
+
+/// Photon irradiance per vertex, split by the side a photon arrived from: `front` when it
+/// came from the side the vertex normal faces (judged against the hit triangle's plane:
+/// `(n_g·d)(n_g·n_v) < 0`, so a vertex normal averaged over a box corner still picks the
+/// right side), `back` otherwise. The direct term is computed on the front side only, so
+/// `front` is the indirect term that goes with it; `back` is seen only by gather rays
+/// arriving from behind (the rim of a box under the floor's plane).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SidedIrradiance {
+    /// Irradiance on the side of the vertex normal.
+    pub front: Vec<Vec3>,
+    /// Irradiance on the other side.
+    pub back: Vec<Vec3>,
+}
+
+/// [`trace_photons_ordered`] with both sides' deposits.
+pub fn trace_photons_sided(
+    scene: &GiScene,
+    lights: &[usize],
+    cfg: &GiConfig,
+    hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
+    key: Option<&(dyn Fn(&Ray) -> u64 + Sync)>,
+) -> (SidedIrradiance, FluxBalance) {
     let nv = scene.positions.len();
     let mut bal = FluxBalance::default();
     if lights.is_empty() || cfg.photons == 0 {
-        return (vec![Vec3::ZERO; nv], bal);
+        let zero = vec![Vec3::ZERO; nv];
+        return (
+            SidedIrradiance {
+                front: zero.clone(),
+                back: zero,
+            },
+            bal,
+        );
     }
     // Light selection by power luminance.
     let power: Vec<DVec3> = lights
@@ -605,7 +815,16 @@ pub fn trace_photons_ordered(
                 let ev = if ph.bounce == 0 {
                     Event::FirstHit(ph.flux)
                 } else {
-                    Event::Deposited(ph.flux, tri as u32, barycentrics(scene.tri(tri), p))
+                    let (_, ng) = scene.area_normal(tri);
+                    let facing = ng.dot(ph.ray.dir);
+                    let mut front = 0u8;
+                    for (q, &v) in scene.triangles[tri].iter().enumerate() {
+                        let nv = scene.normals.get(v as usize).copied().unwrap_or(ng);
+                        if facing * ng.dot(nv) < 0.0 {
+                            front |= 1 << q;
+                        }
+                    }
+                    Event::Deposited(ph.flux, tri as u32, barycentrics(scene.tri(tri), p), front)
                 };
                 let rho = scene.albedo[tri].as_dvec3();
                 let q_surv = rho.max_element().min(1.0);
@@ -634,25 +853,28 @@ pub fn trace_photons_ordered(
         }
     }
     let tasks = events;
-    let mut dep = vec![DVec3::ZERO; nv];
+    // Per vertex: [front, back].
+    let mut dep = vec![[DVec3::ZERO; 2]; nv];
     for chunk in tasks.chunks(CHUNK as usize) {
-        let mut d = vec![DVec3::ZERO; nv];
+        let mut d = vec![[DVec3::ZERO; 2]; nv];
         let mut b = FluxBalance::default();
         for e in chunk.iter().flatten() {
             match *e {
                 Event::Emitted(f) => b.emitted += f,
                 Event::FirstHit(f) => b.first_hit += f,
                 Event::Escaped(f) => b.escaped += f,
-                Event::Deposited(f, tri, w) => {
+                Event::Deposited(f, tri, w, front) => {
                     b.deposited += f;
-                    for (v, wv) in scene.triangles[tri as usize].iter().zip(w) {
-                        d[*v as usize] += f * f64::from(wv);
+                    for (q, (v, wv)) in scene.triangles[tri as usize].iter().zip(w).enumerate() {
+                        let side = usize::from(front & (1 << q) == 0);
+                        d[*v as usize][side] += f * f64::from(wv);
                     }
                 }
             }
         }
         for (a, x) in dep.iter_mut().zip(d) {
-            *a += x;
+            a[0] += x[0];
+            a[1] += x[1];
         }
         bal.emitted += b.emitted;
         bal.first_hit += b.first_hit;
@@ -666,18 +888,25 @@ pub fn trace_photons_ordered(
             area[v as usize] += a;
         }
     }
-    let e = dep
-        .iter()
-        .zip(&area)
-        .map(|(d, &a)| {
-            if a > 0.0 {
-                (*d / a).as_vec3()
-            } else {
-                Vec3::ZERO
-            }
-        })
-        .collect();
-    (e, bal)
+    let side = |s: usize| -> Vec<Vec3> {
+        dep.iter()
+            .zip(&area)
+            .map(|(d, &a)| {
+                if a > 0.0 {
+                    (d[s] / a).as_vec3()
+                } else {
+                    Vec3::ZERO
+                }
+            })
+            .collect()
+    };
+    (
+        SidedIrradiance {
+            front: side(0),
+            back: side(1),
+        },
+        bal,
+    )
 }
 
 /// What one photon did, in order (see [`trace_photons`]).
@@ -687,8 +916,9 @@ enum Event {
     Emitted(DVec3),
     /// Arrived at its first hit (direct light, not deposited).
     FirstHit(DVec3),
-    /// Deposited onto the vertices of a triangle with these weights.
-    Deposited(DVec3, u32, [f32; 3]),
+    /// Deposited onto the vertices of a triangle with these weights, on the front side of
+    /// the vertices whose bit is set ([`SidedIrradiance`]).
+    Deposited(DVec3, u32, [f32; 3], u8),
     /// Left the scene.
     Escaped(DVec3),
 }

@@ -24,6 +24,7 @@
 //! | raw size | `u32` per page + `u32` per line + 8 bytes (id, f32 T) per crossing | the uncompressed table the paper's 113 MB most likely counts |
 //! | query | nearest line by rounding, or the 16 corner lines of the cell; exact Möller–Trumbore on the candidates and a walk across mesh edges from a missed candidate ([`Refine`]) | the stored lists are exact for the grid lines; refinement makes a ray's answer exact whenever its triangle is a candidate |
 //! | default query | [`Refine::Cells`]: the conservative list of the ray's cell (every triangle any line of the bundle around its nearest line may cross, [`cells`]), tested exactly, 4 at a time; a dense cell (over [`MAX_CELL_CANDIDATES`]) takes the corner search | exact by construction, with no mesh walk and no ray-casting fallback; built from the triangles at load, its memory reported beside raw and compressed |
+//! | indirect term | photon deposits onto the hit triangle's vertices by barycentric weight, then a final gather of 64 cosine rays per vertex through the field ([`gi`]) | the deposits alone estimate a triangle-wide average, 56 % off the per-vertex truth on the Cornell box split 4×; the gather reads them one bounce later, where that smoothing matters less |
 //! | shards | contiguous slice ranges, arrays concatenated in slice order | merging is concatenation, so shards merge byte for byte |
 //!
 //! What this crate does not do (yet): free deformation of an object (local fields move

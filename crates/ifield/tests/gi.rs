@@ -268,3 +268,32 @@ fn photon_tracing_does_not_depend_on_ray_order_or_thread_count() {
     assert_eq!(plain, ordered);
     assert_eq!(plain, one);
 }
+
+#[test]
+fn boundary_vertices_are_evaluated_just_inside_their_own_face() {
+    // The floor of the box split 2×: a 3×3 grid of vertices on the plane y = −1, x and z in
+    // [−1, 1]; the centre vertex is interior, the other eight lie on the floor's boundary.
+    let s = GiScene::from_animated(&cornell::cornell_box_subdivided(2));
+    let points = s.eval_points();
+    let (lo, hi) = s.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
+    let step = prt_ifield::gi::NUDGE_REL * (hi - lo).length();
+    let floor = s.object_vertices(0);
+    assert_eq!(floor.len(), 9);
+    for v in floor {
+        let (p, q) = (s.positions[v], points[v]);
+        if p.x.abs() < 1e-6 && p.z.abs() < 1e-6 {
+            assert_eq!(q, p, "the interior vertex stays");
+            continue;
+        }
+        let moved = q - p;
+        assert!((moved.length() - step).abs() <= 1e-3 * step, "{p} → {q}");
+        assert!(moved.y.abs() <= 1e-6, "within the floor's plane: {p} → {q}");
+        // Strictly inside the floor: off every edge the vertex lies on.
+        for c in [q.x, q.z] {
+            assert!(c.abs() < 1.0 - 0.5 * step, "{p} → {q}");
+        }
+    }
+}

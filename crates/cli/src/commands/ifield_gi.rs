@@ -110,6 +110,10 @@ pub struct GiArgs {
     /// Visibility samples per light (stratified over its area; 1 to 4096).
     #[arg(long, default_value_t = 16, value_parser = super::common::in_range(1u32, 4096))]
     light_samples: u32,
+    /// Final-gather rays per vertex (a square is used; 0: the photon deposits are the
+    /// indirect term, which on a coarse mesh is a triangle-wide average; at most 65536).
+    #[arg(long, default_value_t = 64, value_parser = super::common::in_range(0u32, 65536))]
+    gather: u32,
     /// Query refinement: none, nearest, corners or cells (see `prt ifield query --help`).
     #[arg(long, default_value = "cells", value_parser = parse_refine)]
     refine: Refine,
@@ -291,6 +295,7 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     let cfg = GiConfig {
         light_samples: a.light_samples,
         photons: a.photons,
+        gather: a.gather,
         seed: a.seed,
         ..GiConfig::default()
     };
@@ -301,13 +306,15 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     let (sol, tm) = solve_timed(&gs, &rays, &cfg);
     write_vertex_csv(&a.out, &sol.radiance)?;
     println!(
-        "{} vertices, {} photons, {} light samples (refine {}): direct {:.3} s, photons {:.3} s; flux escaped {:.3} %; wrote {}",
+        "{} vertices, {} photons, {} light samples, {} gather rays (refine {}): direct {:.3} s, photons {:.3} s, gather {:.3} s; flux escaped {:.3} %; wrote {}",
         gs.positions.len(),
         a.photons,
         a.light_samples,
+        a.gather,
         a.refine.name(),
         tm.direct_s,
         tm.photons_s,
+        tm.gather_s,
         100.0 * sol.flux.escaped.element_sum() / sol.flux.emitted.element_sum().max(1e-300),
         a.out.display()
     );
@@ -395,7 +402,7 @@ fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> Vertex
         point_irradiance_area(
             &t.inputs(),
             &t.area,
-            &gs.positions,
+            &gs.eval_points(),
             &gs.normals,
             &AreaIrradianceConfig {
                 direct_samples: half,
@@ -523,7 +530,9 @@ fn error_table(
     }
     if !a.convergence.is_empty() {
         println!("\nconvergence of the indirect term with photon count (i-field queries)");
-        println!("| photons | indirect mean ratio | indirect rel. RMSE | photon time (s) |");
+        println!(
+            "| photons | indirect mean ratio | indirect rel. RMSE | photon + gather time (s) |"
+        );
         println!("|---|---|---|---|");
         let rays = FieldRays {
             field,
@@ -537,7 +546,7 @@ fn error_table(
                 "| {p} | {:.4} | {:.2} % | {:.3} |",
                 e.mean_ratio,
                 100.0 * e.rel_rmse,
-                tm.photons_s
+                tm.photons_s + tm.gather_s
             );
         }
     }
@@ -664,7 +673,7 @@ pub fn bench_gi_updates(
     };
     let mut light_times = Vec::new();
     let mut corner_times = Vec::new();
-    let (mut direct_s, mut photon_s) = (Vec::new(), Vec::new());
+    let (mut direct_s, mut photon_s, mut gather_s) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..repeats.max(1) + 1 {
         let d = if k % 2 == 0 { 0.05 } else { -0.05 };
         prt_ifield::gi::move_object(
@@ -683,6 +692,7 @@ pub fn bench_gi_updates(
             light_times.push(t0.elapsed().as_secs_f64());
             direct_s.push(tm.direct_s);
             photon_s.push(tm.photons_s);
+            gather_s.push(tm.gather_s);
         }
     }
     // Object moves through local fields: the global field of the scene at rest (the light
@@ -743,7 +753,7 @@ pub fn bench_gi_updates(
             fallback = fb.into_inner() as f64 / n.into_inner().max(1) as f64;
         } else {
             local_times.push(t0.elapsed().as_secs_f64());
-            local_solve_s.push(tm.direct_s + tm.photons_s);
+            local_solve_s.push(tm.total_s());
         }
     }
     let mut object_times = Vec::new();
@@ -771,19 +781,21 @@ pub fn bench_gi_updates(
         median(local_times),
     );
     println!(
-        "\nGI updates on {scene_name} ({} vertices, {photons} photons, {} light samples, field res {res}; medians of {repeats}; target >= 10 updates/s)",
+        "\nGI updates on {scene_name} ({} vertices, {photons} photons, {} light samples, {} gather rays per vertex, field res {res}; medians of {repeats}; target >= 10 updates/s)",
         gs.positions.len(),
-        cfg.light_samples
+        cfg.light_samples,
+        cfg.gather
     );
     println!("| update | time (ms) | updates/s | ratio to target | parts |");
     println!("|---|---|---|---|---|");
     println!(
-        "| light moves | {:.1} | {:.2} | {:.2}x | direct {:.1} ms, photons {:.1} ms |",
+        "| light moves | {:.1} | {:.2} | {:.2}x | direct {:.1} ms, photons {:.1} ms, gather {:.1} ms |",
         1e3 * tl,
         1.0 / tl,
         0.1 / tl,
         1e3 * median(direct_s),
-        1e3 * median(photon_s)
+        1e3 * median(photon_s),
+        1e3 * median(gather_s)
     );
     let tc = median(corner_times);
     println!(
