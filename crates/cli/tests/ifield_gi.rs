@@ -75,19 +75,7 @@ fn gi_on_the_cornell_box_writes_vertices_and_the_comparison_image() {
     let png = std::fs::read(dir.join("gi.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let out = stdout(&o);
-    // Columns: term | i-field ratio | i-field rel. RMSE | ray-cast ratio | ray-cast rel.
-    // RMSE | reference noise (percent signs dropped, "–" as NaN).
-    let row = |term: &str| -> Vec<f64> {
-        let l = out
-            .lines()
-            .find(|l| l.starts_with(&format!("| {term} |")))
-            .unwrap_or_else(|| panic!("no `{term}` row in the error table:\n{out}"));
-        l.split('|')
-            .skip(2)
-            .filter(|c| !c.trim().is_empty())
-            .map(|c| c.trim().trim_end_matches(" %").parse().unwrap_or(f64::NAN))
-            .collect()
-    };
+    let row = |term: &str| error_row(&out, term);
     let (direct, total) = (row("direct"), row("total radiance"));
     // Measured (cornell:3, res 16, 2,000 photons, 32 reference samples): direct 14.51 % for
     // both the field and the same estimator on ray casting (mean ratio 1.0180 for both), the
@@ -107,6 +95,83 @@ fn gi_on_the_cornell_box_writes_vertices_and_the_comparison_image() {
         "direct {direct:?}"
     );
     assert!(total[1] <= total[3] + TOL_TOTAL_POINTS, "total {total:?}");
+}
+
+/// The error table's row `term` of `prt ifield gi --reference-samples` output: i-field
+/// ratio, i-field rel. RMSE, ray-cast ratio, ray-cast rel. RMSE, reference noise (percent
+/// signs dropped, "–" as NaN).
+fn error_row(out: &str, term: &str) -> Vec<f64> {
+    let l = out
+        .lines()
+        .find(|l| l.starts_with(&format!("| {term} |")))
+        .unwrap_or_else(|| panic!("no `{term}` row in the error table:\n{out}"));
+    l.split('|')
+        .skip(2)
+        .filter(|c| !c.trim().is_empty())
+        .map(|c| c.trim().trim_end_matches(" %").parse().unwrap_or(f64::NAN))
+        .collect()
+}
+
+#[test]
+fn gi_on_the_cornell_box_agrees_with_the_path_traced_reference() {
+    let dir = scratch("ifield_gi", "accuracy");
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield",
+                "bake",
+                "--scene",
+                "cornell:4",
+                "--res",
+                "24",
+                "--out",
+                "c.ifield",
+            ],
+        ),
+        "bake",
+    );
+    let o = prt(
+        &dir,
+        &[
+            "ifield",
+            "gi",
+            "--scene",
+            "cornell:4",
+            "--field",
+            "c.ifield",
+            "--out",
+            "v.csv",
+            "--photons",
+            "50000",
+            "--reference-samples",
+            "2048",
+        ],
+    );
+    ok(&o, "gi");
+    let out = stdout(&o);
+    let (direct, indirect, total) = (
+        error_row(&out, "direct"),
+        error_row(&out, "indirect"),
+        error_row(&out, "total radiance"),
+    );
+    // Relative RMSE per vertex against the independent path tracer (prt-render's area-light
+    // estimator, 2,048 samples per vertex, its own noise 1.1-1.4 % direct and 3.1-3.4 %
+    // indirect). Measured at seeds 1-4 (release build, the CLI's defaults: 16 light samples,
+    // 64 final-gather rays): direct 1.77-2.27 %, indirect 10.2-11.0 % (mean ratio
+    // 0.982-0.991), total 4.56-4.76 %. Without the final gather and the boundary nudge the
+    // indirect term was 55.8 % off (mean ratio 1.245) and the direct 8.8 %.
+    const TOL_DIRECT: f64 = 3.0;
+    const TOL_INDIRECT: f64 = 14.0;
+    const TOL_TOTAL: f64 = 6.0;
+    const TOL_INDIRECT_MEAN: f64 = 0.05;
+    assert!(direct[1] <= TOL_DIRECT, "direct {direct:?}");
+    assert!(indirect[1] <= TOL_INDIRECT, "indirect {indirect:?}");
+    assert!(
+        (indirect[0] - 1.0).abs() <= TOL_INDIRECT_MEAN,
+        "indirect {indirect:?}"
+    );
+    assert!(total[1] <= TOL_TOTAL, "total {total:?}");
 }
 
 #[test]
