@@ -7,6 +7,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use super::common::median;
+
 use anyhow::{Context, bail};
 use prt_accel::{Backend, Bvh, Geometry, workload};
 
@@ -94,11 +96,6 @@ struct Measured {
     closest_mrays: f64,
     occluded: Vec<bool>,
     hits: Vec<Option<prt_accel::Hit>>,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn run_rays(a: &RaysArgs) -> anyhow::Result<()> {

@@ -22,7 +22,7 @@ use prt_biscale::frame::{Material, ShadePath};
 use prt_biscale::pipeline::{LitFrame, Pipeline, StageMs, builtin_materials};
 
 use super::biscale::{build_scene, load_env, load_material, shared_data};
-use super::common::in_range;
+use super::common::{in_range, median};
 
 /// Arguments of `prt bench biscale`.
 #[derive(clap::Args)]
@@ -53,11 +53,6 @@ pub struct Args {
     /// Blocker spheres fitted to the mesh (1..=256).
     #[arg(long, default_value_t = 32, value_parser = in_range(1usize, 256))]
     spheres: usize,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// The default material: the first built-in one (weave / Ashikhmin–Shirley), synthesised

@@ -8,6 +8,8 @@ use prt_sh::ExpMethod;
 use prt_shexp::{FrameContext, ShadeMethod, VisibilityMethod, cull::DistanceCull};
 use std::time::Instant;
 
+use super::common::sort_median;
+
 /// Posed spheres of a frame.
 pub type PoseSpheres<'a> = &'a dyn Fn(usize) -> Vec<Sphere>;
 /// Posed receivers of a frame (`None`: the rest positions).
@@ -88,9 +90,7 @@ pub fn report(
                     mean_rel /= sum_full.max(1e-30);
                 }
             }
-            t_full.sort_by(f64::total_cmp);
-            t_cull.sort_by(f64::total_cmp);
-            let (tf, tc) = (t_full[t_full.len() / 2], t_cull[t_cull.len() / 2]);
+            let (tf, tc) = (sort_median(&mut t_full), sort_median(&mut t_cull));
             println!(
                 "| {} | {deg}° | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2}× | {:.2e} | {:.2e} | {:.2e} |",
                 method.label(),

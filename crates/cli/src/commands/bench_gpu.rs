@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use super::common::median;
+
 use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_geom::Sphere;
@@ -73,11 +75,6 @@ struct Row {
     gpu_posed: bool,
     /// The untiled accumulation (what the tiling buys).
     flat: bool,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// The default mesh scene: bunny00 of the shared data, if present.

@@ -14,6 +14,8 @@
 
 use std::time::Instant;
 
+use super::common::median;
+
 use anyhow::Context;
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
@@ -66,11 +68,6 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     }
     let pool = pool.build().context("building the thread pool")?;
     pool.install(|| run_in_pool(a))
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {

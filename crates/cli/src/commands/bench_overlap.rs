@@ -5,6 +5,7 @@
 //! `prt shexp`'s accuracy table and in `crates/shexp/tests/overlap_remedy.rs`.
 
 use super::bench_cull::{PoseReceivers, PoseSpheres};
+use super::common::sort_median;
 use glam::Vec3;
 use prt_sh::ExpMethod;
 use prt_shexp::{
@@ -70,9 +71,7 @@ pub fn report(
         diff += (lum(*a) - lum(*b)).abs();
         sum += lum(*a).abs();
     }
-    t_plain.sort_by(f64::total_cmp);
-    t_merged.sort_by(f64::total_cmp);
-    let (tp, tm) = (t_plain[frames / 2], t_merged[frames / 2]);
+    let (tp, tm) = (sort_median(&mut t_plain), sort_median(&mut t_merged));
     println!(
         "\nOverlap remedy (prt_shexp::overlap, ours): per receiver, seen caps sharing more than τ = {} \
          of the smaller one merge into one cap of their union's solid angle before the log sum; \

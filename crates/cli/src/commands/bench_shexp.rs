@@ -8,6 +8,8 @@ use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 use std::time::Instant;
 
+use super::common::sort_median;
+
 use super::bench_scene::{BenchScene, posed_receivers, posed_spheres};
 
 /// Arguments of `prt bench shexp`.
@@ -374,8 +376,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     let mut results: Vec<(String, f64)> = Vec::new();
     for (m, (method, _)) in methods.iter().enumerate() {
         let t = &mut times[m];
-        t.sort_by(f64::total_cmp);
-        results.push((method.label(), t[t.len() / 2]));
+        results.push((method.label(), sort_median(t)));
     }
     // The product baseline one receiver at a time (scalar), as CPU shadow-field
     // implementations and the paper's CPU timings run it; the `products` row above runs
@@ -403,10 +404,9 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         });
         times.push(t.elapsed().as_secs_f64());
     }
-    times.sort_by(f64::total_cmp);
     let scalar_products = (
         "products (scalar, one receiver at a time)".to_string(),
-        times[times.len() / 2],
+        sort_median(&mut times),
     );
     // Squarings per receiver at frame 0 (the dissertation's fig. 3.11 counts them: HYB
     // 30,784 and PS*-2 45,518 on 16,384 bunny receivers, 1.88 and 2.78 per receiver).
@@ -464,10 +464,9 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         );
         times.push(t.elapsed().as_secs_f64());
     }
-    times.sort_by(f64::total_cmp);
     let tree_row = (
         format!("shexp-hyb(t=0.25)+tree ({per_receiver:.0} blockers/receiver)"),
-        times[times.len() / 2],
+        sort_median(&mut times),
     );
     results.insert(results.len() - 1, tree_row);
     results.last_mut().expect("the product row").0 = "products (8 receivers per SIMD step)".into();
@@ -506,8 +505,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         println!("|---|---|---|---|---|");
         for (m, method) in file_methods.iter().enumerate() {
             let t = &mut file_times[m];
-            t.sort_by(f64::total_cmp);
-            let med = t[t.len() / 2];
+            let med = sort_median(t);
             println!(
                 "| {} | {:.2} | {:.1} | {:.2}× | {:.1}× |",
                 method.label(),
@@ -520,8 +518,7 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
     }
     let ol = results[0].1;
     let gflops = n as f64 * rest.len() as f64 * flops_per_pair(args.bands) / ol / 1e9;
-    peak_samples.sort_by(f64::total_cmp);
-    let peak_median = peak_samples[peak_samples.len() / 2];
+    let peak_median = sort_median(&mut peak_samples);
     let peak_best = peak_samples.last().copied().unwrap_or(peak_median);
     println!(
         "\nSHEXP-OL frame: {gflops:.1} GFLOP/s by an operation-count model ({:.0} flops per receiver–sphere pair, \
@@ -603,20 +600,14 @@ fn bench(args: &Args, threads: usize) -> anyhow::Result<()> {
         let peaks: Vec<(prt_shexp::Isa, f64)> = isas
             .iter()
             .zip(&mut isa_peaks)
-            .map(|(&isa, p)| {
-                p.sort_by(f64::total_cmp);
-                (isa, p[p.len() / 2])
-            })
+            .map(|(&isa, p)| (isa, sort_median(p)))
             .collect();
         let top_peak = peaks.iter().map(|p| p.1).fold(0.0, f64::max);
         for (c, &(isa, peak)) in peaks.iter().enumerate() {
             let rows: Vec<(ShadeMethod, f64)> = isa_methods
                 .iter()
                 .zip(&mut isa_times[c])
-                .map(|(&(m, _), t)| {
-                    t.sort_by(f64::total_cmp);
-                    (m, t[t.len() / 2])
-                })
+                .map(|(&(m, _), t)| (m, sort_median(t)))
                 .collect();
             let products = rows.last().expect("the product row").1;
             for (m, t) in &rows {

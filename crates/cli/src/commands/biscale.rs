@@ -16,6 +16,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::common::median;
+
 use anyhow::{Context, bail};
 use prt_biscale::btf::Btf;
 use prt_biscale::frame::{Material, ShadePath};
@@ -525,14 +527,6 @@ fn frames(
     out.write_text("summary.md", &md)?;
     println!("{md}");
     Ok(())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -123,6 +123,22 @@ pub fn progress_bar(label: &str, total: u64) -> ProgressBar {
     bar
 }
 
+/// The median of timings (the upper of the two middle values of an even count), or 0 for
+/// none (a stage that never ran). Every bench table reports medians through this.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    sort_median(&mut v)
+}
+
+/// Medians of timings that are also needed sorted (best sample, spread): sorts `v` in
+/// place and returns its median as [`median`] does.
+pub fn sort_median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// `value` if it is finite, else an error naming `flag`.
 pub fn check_finite(flag: &str, value: f32) -> anyhow::Result<f32> {
     if value.is_finite() {

@@ -12,6 +12,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::common::median;
+
 use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry};
@@ -648,10 +650,6 @@ pub fn bench_gi_updates(
         Ok(IntersectionField::new(&b, &gs.positions, &gs.triangles)?)
     };
     let field = bake(&gs)?;
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
     let light = scene
         .objects
         .iter()
