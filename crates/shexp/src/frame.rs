@@ -731,7 +731,7 @@ fn product_block<L: Lane, const N: usize, const NC: usize>(
 
 /// Lane `k` of each component of `v` (padding lanes repeat the last receiver).
 #[inline(always)]
-fn gather3<L: Lane>(v: &[Vec3]) -> [L; 3] {
+pub(crate) fn gather3<L: Lane>(v: &[Vec3]) -> [L; 3] {
     let mut t = [[0.0f32; MAX_LANES]; 3];
     for i in 0..L::N {
         let p = v[i.min(v.len() - 1)];

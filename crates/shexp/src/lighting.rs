@@ -98,10 +98,18 @@ impl ShCubeTable {
         let fs = self.face_size;
         let x = (s * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
         let y = (t * fs as f32 - 0.5).clamp(0.0, (fs - 1) as f32);
+        self.texel_taps(face as usize, x, y, nc)
+    }
+
+    /// The taps around the clamped texel coordinates `(x, y)` of face `face` (the tail of
+    /// [`Self::taps`], shared with [`Self::taps_lanes`] so both compute the same bits).
+    #[inline(always)]
+    fn texel_taps(&self, face: usize, x: f32, y: f32, nc: usize) -> Taps {
+        let fs = self.face_size;
         let (i0, j0) = (x as usize, y as usize);
         let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
-        let row = |j: usize| (face as usize * fs + j) * fs;
+        let row = |j: usize| (face * fs + j) * fs;
         let at = |j: usize, i: usize| self.start + (row(j) + i) * 3 * nc;
         (
             [at(j0, i0), at(j0, i1), at(j1, i0), at(j1, i1)],
@@ -129,12 +137,7 @@ impl ShCubeTable {
     ) -> bool {
         use crate::simd::{LaneMask, MAX_LANES};
         debug_assert!((1..=L::N).contains(&dirs.len()));
-        let mut c = [[0.0f32; MAX_LANES]; 3];
-        for lane in 0..L::N {
-            let d = dirs[lane.min(dirs.len() - 1)];
-            (c[0][lane], c[1][lane], c[2][lane]) = (d.x, d.y, d.z);
-        }
-        let (dx, dy, dz) = (L::load(&c[0]), L::load(&c[1]), L::load(&c[2]));
+        let [dx, dy, dz] = crate::frame::gather3::<L>(dirs);
         let zero = L::splat(0.0);
         let one = L::splat(1.0);
         // |v| as max(v, −v) and −v as 0 − v: they differ from the scalar abs and negation
@@ -179,22 +182,7 @@ impl ShCubeTable {
         y.store(&mut ya);
         face.store(&mut fa);
         for lane in 0..L::N {
-            let (x, y) = (xa[lane], ya[lane]);
-            let (i0, j0) = (x as usize, y as usize);
-            let (i1, j1) = ((i0 + 1).min(fs - 1), (j0 + 1).min(fs - 1));
-            let (fx, fy) = (x - i0 as f32, y - j0 as f32);
-            let face = fa[lane] as usize;
-            let row = |j: usize| (face * fs + j) * fs;
-            let at = |j: usize, i: usize| self.start + (row(j) + i) * 3 * nc;
-            out[lane] = (
-                [at(j0, i0), at(j0, i1), at(j1, i0), at(j1, i1)],
-                [
-                    (1.0 - fx) * (1.0 - fy),
-                    fx * (1.0 - fy),
-                    (1.0 - fx) * fy,
-                    fx * fy,
-                ],
-            );
+            out[lane] = self.texel_taps(fa[lane] as usize, xa[lane], ya[lane], nc);
         }
         true
     }
