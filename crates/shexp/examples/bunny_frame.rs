@@ -7,9 +7,10 @@
 //! (METHOD: `ol`, `hyb`, or `both`, the default). The fitted spheres are cached in
 //! `$TMPDIR/prt-shexp-spheres-<SPHERES>-<mesh file name>.txt`.
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use prt_geom::Sphere;
 use prt_sh::{ExpMethod, Window, n_coeffs};
+use prt_shexp::bench_scene::{RestSphere, posed_receivers, posed_spheres};
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 use std::time::Instant;
 
@@ -66,6 +67,7 @@ fn main() {
     let which = args.get(4).map_or("both".to_string(), |s| s.clone());
     let mesh = prt_io::load_mesh(&path).expect("mesh");
     let spheres = spheres_for(&path, n_spheres, &mesh);
+    let rest: Vec<RestSphere> = spheres.iter().map(|s| (s.center, s.radius, 0.0)).collect();
     let positions = mesh.positions.clone();
     let normals: Vec<Vec3> = mesh
         .normals
@@ -114,17 +116,9 @@ fn main() {
         // The orders interleaved frame by frame, so that a change of load hits both alike.
         for frame in 0..=frames {
             for (o, (_, order, p0, n0)) in orders.iter().enumerate() {
-                let q = Quat::from_rotation_y(0.3 * (frame as f32 * 0.05).sin());
                 let t = Instant::now();
-                let s: Vec<Sphere> = spheres
-                    .iter()
-                    .map(|s| Sphere {
-                        center: q * s.center,
-                        radius: s.radius,
-                    })
-                    .collect();
-                let p: Vec<Vec3> = p0.iter().map(|&p| q * p).collect();
-                let n: Vec<Vec3> = n0.iter().map(|&n| q * n).collect();
+                let s = posed_spheres(&rest, true, frame);
+                let (p, n) = posed_receivers(p0, n0, true, frame).expect("a turning mesh");
                 prt_shexp::shade(&ctx, &method.into(), &p, &n, &s, None, &mut out);
                 let dt = t.elapsed().as_secs_f64();
                 if frame > 0 {

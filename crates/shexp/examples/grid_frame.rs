@@ -6,9 +6,8 @@
 //! `cargo run --release -p prt-shexp --example grid_frame -- [RECEIVERS] [SPHERES] [FRAMES] [METHOD]`
 //! (METHOD: `ol` or `hyb`; default 40000 100 30 ol).
 
-use glam::Vec3;
-use prt_geom::{Rng, Sphere};
 use prt_sh::{ExpMethod, Window, n_coeffs};
+use prt_shexp::bench_scene::BenchScene;
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 use std::time::Instant;
 
@@ -23,33 +22,9 @@ fn main() {
         "hyb" => ExpMethod::Hyb { threshold: 0.25 },
         _ => ExpMethod::Ol,
     };
-    // The grid of prt-cli's bench_scene::BenchScene::grid (seed 1, its default).
-    let side = (receivers as f64).sqrt().ceil() as usize;
-    let positions: Vec<Vec3> = (0..side * side)
-        .map(|i| {
-            Vec3::new(
-                (i % side) as f32 / side as f32 * 4.0 - 2.0,
-                0.0,
-                (i / side) as f32 / side as f32 * 4.0 - 2.0,
-            )
-        })
-        .collect();
-    let normals = vec![Vec3::Y; positions.len()];
-    let mut rng = Rng::new(1);
-    let rest: Vec<(Vec3, f32, f32)> = (0..blockers)
-        .map(|_| {
-            let c = Vec3::new(
-                rng.uniform_f32() * 4.0 - 2.0,
-                0.1 + rng.uniform_f32() * 0.8,
-                rng.uniform_f32() * 4.0 - 2.0,
-            );
-            (
-                c,
-                0.05 + 0.15 * rng.uniform_f32(),
-                rng.uniform_f32() * std::f32::consts::TAU,
-            )
-        })
-        .collect();
+    // The grid of `prt bench shexp` (seed 1, its default).
+    let scene = BenchScene::grid(receivers, blockers, 1);
+    let (positions, normals) = (&scene.positions, &scene.normals);
     let bands = 4;
     let mut rgb = vec![[0.0f32; 3]; n_coeffs(bands)];
     rgb[0] = [3.5, 3.3, 3.0];
@@ -61,27 +36,8 @@ fn main() {
     let mut sum = 0u64;
     for frame in 0..=frames {
         let t = Instant::now();
-        let tt = frame.saturating_sub(1) as f32 * 0.05;
-        let s: Vec<Sphere> = rest
-            .iter()
-            .map(|&(c, r, ph)| Sphere {
-                center: c + Vec3::new(
-                    0.2 * (tt + ph).sin(),
-                    0.1 * (2.0 * tt + ph).cos(),
-                    0.2 * (tt + ph).cos(),
-                ),
-                radius: r,
-            })
-            .collect();
-        prt_shexp::shade(
-            &ctx,
-            &method.into(),
-            &positions,
-            &normals,
-            &s,
-            None,
-            &mut out,
-        );
+        let s = scene.spheres(frame.saturating_sub(1));
+        prt_shexp::shade(&ctx, &method.into(), positions, normals, &s, None, &mut out);
         let dt = t.elapsed().as_secs_f64();
         if frame > 0 {
             times.push(dt);

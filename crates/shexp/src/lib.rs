@@ -34,6 +34,7 @@
 //!
 //! Sphere-set fitting lives in `prt-sphereset`, mesh deformation in `prt-deform`.
 
+pub mod bench_scene;
 pub mod cull;
 pub mod demo;
 pub mod frame;

@@ -18,7 +18,7 @@ use prt_sh::{ExpMethod, Window, n_coeffs};
 use prt_shexp::cull::DistanceCull;
 use prt_shexp::{FrameContext, ShLight, ShadeMethod, VisibilityMethod};
 
-use super::bench_scene::{BenchScene, drift, turn};
+use prt_shexp::bench_scene::{BenchScene, drift, turn};
 
 /// Arguments of `prt bench gpu`.
 #[derive(clap::Args, Debug)]

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use super::common::sort_median;
 
-use super::bench_scene::{BenchScene, posed_receivers, posed_spheres};
+use prt_shexp::bench_scene::{BenchScene, posed_receivers, posed_spheres};
 
 /// Arguments of `prt bench shexp`.
 #[derive(clap::Args, Debug)]

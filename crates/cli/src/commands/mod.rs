@@ -9,7 +9,6 @@ pub mod bench_cull;
 pub mod bench_gpu;
 pub mod bench_ifield;
 pub mod bench_overlap;
-pub mod bench_scene;
 pub mod bench_shexp;
 pub mod biscale;
 pub mod btf;

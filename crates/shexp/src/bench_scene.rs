@@ -1,6 +1,7 @@
-//! The scenes of `prt bench shexp` and `prt bench gpu`, in one place: a grid of receivers
-//! under spheres that bob and drift every frame, or a mesh whose fitted spheres turn with
-//! it about the vertical. Both benchmarks pose the same scene the same way per frame.
+//! The scenes of `prt bench shexp`, `prt bench gpu` and this crate's `grid_frame` and
+//! `bunny_frame` examples, in one place: a grid of receivers under spheres that bob and
+//! drift every frame, or a mesh whose fitted spheres turn with it about the vertical. Every
+//! benchmark poses the same scene the same way per frame.
 
 use glam::{Quat, Vec3};
 use prt_geom::{Rng, Sphere};
