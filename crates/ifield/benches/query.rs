@@ -9,7 +9,7 @@ use std::time::Instant;
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
 use prt_geom::{Ray, Rng};
-use prt_ifield::{IFieldConfig, IntersectionField, Refine, Route, bake, cornell};
+use prt_ifield::{IFieldConfig, IntersectionField, QueryStage, Refine, Route, bake, cornell};
 
 const N_RAYS: usize = 1 << 18;
 const REPEATS: usize = 7;
@@ -148,6 +148,19 @@ fn main() {
                     100.0 * n as f64 / rays.len() as f64
                 };
                 if refine == Refine::Cells {
+                    // Where the time of a cells query goes: its first stages alone.
+                    let mut stage_out = vec![0u32; rays.len()];
+                    for (stage, label) in [
+                        (QueryStage::Locate, "locate only"),
+                        (QueryStage::CellList, "locate + cell list"),
+                    ] {
+                        let ts = median(|| f.stage_batch(rays, stage, &mut stage_out));
+                        println!(
+                            "ifield res {r} stage {label:18} {:.2} Mrays/s  {:.2}x obvhs",
+                            mr(ts),
+                            t_o / ts
+                        );
+                    }
                     let (mut listed, mut tested, mut n) = (0, 0, 0);
                     for r in rays.iter() {
                         if let Some((l, t)) = f.cell_work(r, f32::INFINITY) {

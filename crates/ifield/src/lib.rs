@@ -46,7 +46,7 @@ pub use bake::{BakeError, IFieldConfig, bake, default_res, quantised_triangles, 
 pub use cells::{CellStats, MAX_CELL_CANDIDATES};
 pub use dynamic::{DynamicField, DynamicStats};
 pub use local::LocalField;
-pub use query::{FieldHit, IntersectionField, Refine, Route};
+pub use query::{FieldHit, IntersectionField, QueryStage, Refine, Route};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};

@@ -9,8 +9,10 @@
 //! queries answered by the corner search (`cells`: a dense cell) and by the field's exact
 //! fallback (ray casting: no corner candidate hit although one was in range). `cells` is
 //! the default query path (exact by construction, see `prt_ifield::cells`); `corners` is the
-//! previous one, kept as a row. Hits agree when both miss or both hit at the same t (relative 1e-4; a ray through a
-//! shared edge may name either triangle).
+//! previous one, kept as a row. Hits agree when both miss or both hit at the same t
+//! (relative 1e-4; a ray through a shared edge may name either triangle). Below each
+//! `cells` row, its first stages alone (finding the ray's line; also reading its cell's
+//! list), with no triangle test and no answer: how fast the field could be at best.
 
 use std::time::Instant;
 
@@ -20,7 +22,7 @@ use anyhow::Context;
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry, workload};
 use prt_geom::{Ray, Rng};
-use prt_ifield::{IFieldConfig, IntersectionField, Refine, Route};
+use prt_ifield::{IFieldConfig, IntersectionField, QueryStage, Refine, Route};
 
 /// Arguments of `prt bench ifield`.
 #[derive(clap::Args)]
@@ -232,6 +234,22 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                     ratio(t_embree.map(|e| e.0), t),
                     100.0 * mismatch(&got, &truth)
                 );
+                if refine == Refine::Cells {
+                    // Where a cells query's time goes: its first stages alone (no answer).
+                    let mut stage_out = vec![0u32; rays.len()];
+                    for (stage, label) in [
+                        (QueryStage::Locate, "locate only"),
+                        (QueryStage::CellList, "locate + cell list"),
+                    ] {
+                        let ts = time(a.repeats, || f.stage_batch(rays, stage, &mut stage_out));
+                        println!(
+                            "ifield res {res} cells, stage: {label} | {:.2} | {:.2} | {} | - | - | -",
+                            mrays(ts),
+                            t_obvhs / ts,
+                            ratio(t_embree.map(|e| e.0), ts)
+                        );
+                    }
+                }
             }
         }
     }
