@@ -180,3 +180,37 @@ fn all_hits_list_every_crossing_in_order() {
     assert!((ts[2] - 1.96).abs() < 1e-4, "{ts:?}");
     assert!(ts.windows(2).all(|w| w[0] <= w[1]));
 }
+
+#[test]
+fn query_stages_report_the_family_and_the_cell_list() {
+    let (p, t) = cornell_mesh();
+    let b = bake(
+        &p,
+        &t,
+        &IFieldConfig {
+            res: 16,
+            slices: None,
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    let f = IntersectionField::new(&b, &p, &t).unwrap();
+    let rays = rays(2_000, 3);
+    let (mut fam, mut len) = (vec![0u32; rays.len()], vec![0u32; rays.len()]);
+    f.stage_batch(&rays, prt_ifield::QueryStage::Locate, &mut fam);
+    f.stage_batch(&rays, prt_ifield::QueryStage::CellList, &mut len);
+    for (i, r) in rays.iter().enumerate() {
+        // The family is the direction's major axis (ties go to the lower axis).
+        let d = r.dir.abs();
+        let axis = if d.x >= d.y && d.x >= d.z {
+            0
+        } else if d.y >= d.z {
+            1
+        } else {
+            2
+        };
+        assert_eq!(fam[i], axis, "{r:?}");
+        let listed = f.cell_work(r, f32::INFINITY).map(|w| w.0 as u32);
+        assert_eq!(Some(len[i]), listed, "{r:?}");
+    }
+}
