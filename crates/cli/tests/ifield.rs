@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{prt, scratch, stderr, stdout};
+use common::{bake_ifield, prt, scratch, stderr, stdout};
 
 fn ok(o: &std::process::Output, what: &str) {
     assert!(
@@ -24,15 +24,7 @@ fn refused(o: &std::process::Output, what: &str, needle: &str) {
 #[test]
 fn query_answers_in_the_scene_triangle_order() {
     let dir = scratch("ifield", "query");
-    ok(
-        &prt(
-            &dir,
-            &[
-                "ifield", "bake", "--scene", "cornell", "--res", "12", "--out", "c.ifield",
-            ],
-        ),
-        "bake",
-    );
+    bake_ifield(&dir, "cornell", 12);
     let s = prt(&dir, &["ifield", "stats", "c.ifield"]);
     ok(&s, "stats");
     assert!(stdout(&s).contains("compressed"), "{}", stdout(&s));
@@ -83,15 +75,7 @@ fn query_answers_in_the_scene_triangle_order() {
 #[test]
 fn corrupted_or_mismatched_fields_are_refused() {
     let dir = scratch("ifield", "refuse");
-    ok(
-        &prt(
-            &dir,
-            &[
-                "ifield", "bake", "--scene", "cornell", "--res", "8", "--out", "c.ifield",
-            ],
-        ),
-        "bake",
-    );
+    bake_ifield(&dir, "cornell", 8);
     ok(
         &prt(
             &dir,

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{prt, scratch, stderr, stdout};
+use common::{bake_ifield, prt, scratch, stderr, stdout};
 
 fn ok(o: &std::process::Output, what: &str) {
     assert!(
@@ -18,22 +18,7 @@ fn ok(o: &std::process::Output, what: &str) {
 #[test]
 fn gi_on_the_cornell_box_writes_vertices_and_the_comparison_image() {
     let dir = scratch("ifield_gi", "cornell");
-    ok(
-        &prt(
-            &dir,
-            &[
-                "ifield",
-                "bake",
-                "--scene",
-                "cornell:3",
-                "--res",
-                "16",
-                "--out",
-                "c.ifield",
-            ],
-        ),
-        "bake",
-    );
+    bake_ifield(&dir, "cornell:3", 16);
     let o = prt(
         &dir,
         &[
@@ -115,22 +100,7 @@ fn error_row(out: &str, term: &str) -> Vec<f64> {
 #[test]
 fn gi_on_the_cornell_box_agrees_with_the_path_traced_reference() {
     let dir = scratch("ifield_gi", "accuracy");
-    ok(
-        &prt(
-            &dir,
-            &[
-                "ifield",
-                "bake",
-                "--scene",
-                "cornell:4",
-                "--res",
-                "24",
-                "--out",
-                "c.ifield",
-            ],
-        ),
-        "bake",
-    );
+    bake_ifield(&dir, "cornell:4", 24);
     let o = prt(
         &dir,
         &[
@@ -177,15 +147,7 @@ fn gi_on_the_cornell_box_agrees_with_the_path_traced_reference() {
 #[test]
 fn gi_refuses_a_field_of_another_scene_and_a_scene_without_light() {
     let dir = scratch("ifield_gi", "refuse");
-    ok(
-        &prt(
-            &dir,
-            &[
-                "ifield", "bake", "--scene", "cornell", "--res", "8", "--out", "c.ifield",
-            ],
-        ),
-        "bake",
-    );
+    bake_ifield(&dir, "cornell", 8);
     let o = prt(
         &dir,
         &[

@@ -49,6 +49,17 @@ pub fn ok(o: &Output) {
     );
 }
 
+/// Bakes the intersection field of `scene` at `res` into `dir/c.ifield`, asserting success.
+pub fn bake_ifield(dir: &Path, scene: &str, res: u32) {
+    let res = res.to_string();
+    ok(&prt(
+        dir,
+        &[
+            "ifield", "bake", "--scene", scene, "--res", &res, "--out", "c.ifield",
+        ],
+    ));
+}
+
 /// A tiny BTF (4×4 texels, 2×2 views, 8×8 lights) and its 2-lobe, 3-band RTT in `dir`.
 pub fn tiny_rtt(dir: &Path) -> (PathBuf, PathBuf) {
     let btf = dir.join("t.btf");
