@@ -93,7 +93,10 @@ pub struct GiArgs {
     #[arg(long)]
     field: PathBuf,
     /// Output CSV: `index,r,g,b`, the outgoing radiance of every vertex in the scene file's
-    /// order (glTF: nodes depth first, primitives in order, their vertices in order).
+    /// order (glTF: nodes depth first, primitives in order, their vertices in order). A
+    /// vertex on its surface's boundary (a floor vertex at the foot of a wall) is evaluated
+    /// 1e-3 of the scene's diagonal inside its own face, where its irradiance is defined;
+    /// so is the reference of --reference-samples.
     #[arg(long)]
     out: PathBuf,
     /// Also write the GI rasterised beside the path-traced reference and the error image
