@@ -208,6 +208,30 @@ impl GiScene {
         v
     }
 
+    /// Vertex `v`'s normal (+Y where the scene has none for it), the side its direct and
+    /// front-side indirect terms are computed for.
+    fn normal(&self, v: usize) -> Vec3 {
+        self.normals.get(v).copied().unwrap_or(Vec3::Y)
+    }
+
+    /// Which of triangle `tri`'s vertices a ray along `dir` meets on their front: bit `q`
+    /// is set when it arrives from the side vertex `q`'s normal faces, judged against the
+    /// triangle's plane (`(n_g·d)(n_g·n_v) < 0`, so a normal averaged over a box corner
+    /// still picks the right side; a vertex without a normal takes `n_g`). The photon
+    /// deposits and the final gather both split by this ([`SidedIrradiance`]).
+    fn front_sides(&self, tri: usize, dir: Vec3) -> u8 {
+        let (_, ng) = self.area_normal(tri);
+        let facing = ng.dot(dir);
+        let mut front = 0u8;
+        for (q, &v) in self.triangles[tri].iter().enumerate() {
+            let nv = self.normals.get(v as usize).copied().unwrap_or(ng);
+            if facing * ng.dot(nv) < 0.0 {
+                front |= 1 << q;
+            }
+        }
+        front
+    }
+
     /// Where each vertex is evaluated (direct term, final gather, and the CLI's per-vertex
     /// reference). A vertex on the boundary of its surface (an edge used by one triangle)
     /// usually lies on the line where that surface meets another: a floor vertex at the foot
@@ -534,13 +558,12 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
         !rays.occluded(&Ray::new(x + dir * eps, dir), len - 2.0 * eps)
     };
     let points = scene.eval_points();
-    let normal = |v: usize| scene.normals.get(v).copied().unwrap_or(Vec3::Y);
     let direct: Vec<(Vec3, Vec3)> = (0..nv)
         .into_par_iter()
         .with_min_len(16)
         .map(|v| {
             let mut rng = Rng::for_item(cfg.seed, v as u64);
-            let n = normal(v);
+            let n = scene.normal(v);
             let p = points[v] + n * eps;
             direct_at_groups(scene, &groups, p, n, cfg, &mut rng, &vis)
         })
@@ -609,13 +632,12 @@ fn final_gather(
     const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
     let side = (cfg.gather as f32).sqrt().ceil().max(1.0) as u32;
     let n_rays = side * side;
-    let normal = |v: usize| scene.normals.get(v).copied().unwrap_or(Vec3::Y);
     (0..points.len())
         .into_par_iter()
         .with_min_len(4)
         .map(|v| {
             let mut rng = Rng::for_item(cfg.seed ^ GATHER_STREAM, v as u64);
-            let n = normal(v);
+            let n = scene.normal(v);
             let frame = Frame::from_normal(n);
             let o = points[v] + n * cfg.eps;
             let mut sum = DVec3::ZERO;
@@ -631,21 +653,22 @@ fn final_gather(
                     continue;
                 };
                 let tri = tri as usize;
-                let w = barycentrics(scene.tri(tri), ray.at(t));
-                let (_, ng) = scene.area_normal(tri);
-                let facing = ng.dot(d);
+                let hit = ray.at(t);
+                let w = barycentrics(scene.tri(tri), hit);
+                let front = scene.front_sides(tri, d);
                 let mut e = DVec3::ZERO;
-                for (&k, wk) in scene.triangles[tri].iter().zip(w) {
+                for (q, (&k, wk)) in scene.triangles[tri].iter().zip(w).enumerate() {
                     let k = k as usize;
-                    let ek = if facing * ng.dot(normal(k)) < 0.0 {
+                    let ek = if front & (1 << q) != 0 {
                         dep.front[k].as_dvec3()
                     } else {
                         dep.back[k].as_dvec3()
                     };
                     e += ek * f64::from(wk);
                 }
-                let nh = if facing > 0.0 { -ng } else { ng };
-                let x = ray.at(t) + nh * cfg.eps;
+                let (_, ng) = scene.area_normal(tri);
+                let nh = if ng.dot(d) > 0.0 { -ng } else { ng };
+                let x = hit + nh * cfg.eps;
                 let (_, direct) =
                     direct_at_groups(scene, groups, x, nh, &one_sample, &mut rng, vis);
                 sum += scene.albedo[tri].as_dvec3() * (e + direct.as_dvec3());
@@ -706,9 +729,7 @@ pub fn trace_photons_ordered(
 }
 
 /// Photon irradiance per vertex, split by the side a photon arrived from: `front` when it
-/// came from the side the vertex normal faces (judged against the hit triangle's plane:
-/// `(n_g·d)(n_g·n_v) < 0`, so a vertex normal averaged over a box corner still picks the
-/// right side), `back` otherwise. The direct term is computed on the front side only, so
+/// came from the side the vertex normal faces (`GiScene::front_sides`), `back` otherwise. The direct term is computed on the front side only, so
 /// `front` is the indirect term that goes with it; `back` is seen only by gather rays
 /// arriving from behind (the rim of a box under the floor's plane).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -815,15 +836,7 @@ pub fn trace_photons_sided(
                 let ev = if ph.bounce == 0 {
                     Event::FirstHit(ph.flux)
                 } else {
-                    let (_, ng) = scene.area_normal(tri);
-                    let facing = ng.dot(ph.ray.dir);
-                    let mut front = 0u8;
-                    for (q, &v) in scene.triangles[tri].iter().enumerate() {
-                        let nv = scene.normals.get(v as usize).copied().unwrap_or(ng);
-                        if facing * ng.dot(nv) < 0.0 {
-                            front |= 1 << q;
-                        }
-                    }
+                    let front = scene.front_sides(tri, ph.ray.dir);
                     Event::Deposited(ph.flux, tri as u32, barycentrics(scene.tri(tri), p), front)
                 };
                 let rho = scene.albedo[tri].as_dvec3();

@@ -1038,25 +1038,22 @@ impl IntersectionField {
     /// The first stages of a [`Refine::Cells`] query alone, for the query bench to show
     /// where the time goes: [`QueryStage::Locate`] writes each ray's family (`u32::MAX`
     /// for a ray the field cannot locate), [`QueryStage::CellList`] also looks up the cell
-    /// and writes its list's length (`u32::MAX` for a dense cell or none). Same chunks and
-    /// groups as [`IntersectionField::first_hit_batch`]. Panics if the lengths differ.
+    /// and writes its list's length (`u32::MAX` for a dense cell or none). Same parallel
+    /// chunks as [`IntersectionField::first_hit_batch`]. Panics if the lengths differ.
     #[doc(hidden)]
     pub fn stage_batch(&self, rays: &[Ray], stage: QueryStage, out: &mut [u32]) {
         assert_eq!(rays.len(), out.len(), "stage_batch: lengths differ");
         out.par_chunks_mut(BATCH_CHUNK)
             .zip(rays.par_chunks(BATCH_CHUNK))
             .for_each(|(o, r)| {
-                for (rs, os) in r.chunks(GROUP).zip(o.chunks_mut(GROUP)) {
-                    for (ray, x) in rs.iter().zip(os.iter_mut()) {
-                        let loc = self.locate(ray.origin, ray.dir);
-                        *x = match (stage, loc) {
-                            (_, None) => u32::MAX,
-                            (QueryStage::Locate, Some(l)) => l.fam as u32,
-                            (QueryStage::CellList, Some(l)) => {
-                                self.cell_list(&l).map_or(u32::MAX, |ids| ids.len() as u32)
-                            }
-                        };
-                    }
+                for (ray, x) in r.iter().zip(o.iter_mut()) {
+                    *x = match (stage, self.locate(ray.origin, ray.dir)) {
+                        (_, None) => u32::MAX,
+                        (QueryStage::Locate, Some(l)) => l.fam as u32,
+                        (QueryStage::CellList, Some(l)) => {
+                            self.cell_list(&l).map_or(u32::MAX, |ids| ids.len() as u32)
+                        }
+                    };
                 }
             });
     }
