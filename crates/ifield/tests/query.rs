@@ -13,6 +13,12 @@ fn cornell_mesh() -> (Vec<Vec3>, Vec<[u32; 3]>) {
     (m.positions, m.triangles)
 }
 
+/// The field of the Cornell box at `res`, indexed for queries.
+fn cornell_field(p: &[Vec3], t: &[[u32; 3]], res: u32) -> IntersectionField {
+    let b = bake(p, t, &IFieldConfig { res, slices: None }, &|_, _| {}).unwrap();
+    IntersectionField::new(&b, p, t).unwrap()
+}
+
 /// Rays from uniform points of the box interior in uniform directions.
 fn rays(n: usize, seed: u64) -> Vec<Ray> {
     (0..n)
@@ -62,8 +68,7 @@ fn mismatch_falls_with_resolution_and_refinement() {
     println!("res | none % | nearest % | corners % | cells % | cells answered by corners %");
     let mut rows = Vec::new();
     for res in [8, 16, 32] {
-        let b = bake(&p, &t, &IFieldConfig { res, slices: None }, &|_, _| {}).unwrap();
-        let f = IntersectionField::new(&b, &p, &t).unwrap();
+        let f = cornell_field(&p, &t, res);
         let mut row: Vec<f64> = Refine::ALL
             .iter()
             .map(|&r| 100.0 * mismatch(&f, &bvh, &rays, r))
@@ -122,17 +127,7 @@ fn occlusion_and_visibility_agree_with_ray_casting() {
         Backend::Obvhs,
     )
     .unwrap();
-    let b = bake(
-        &p,
-        &t,
-        &IFieldConfig {
-            res: 32,
-            slices: None,
-        },
-        &|_, _| {},
-    )
-    .unwrap();
-    let f = IntersectionField::new(&b, &p, &t).unwrap();
+    let f = cornell_field(&p, &t, 32);
     let rays = rays(10_000, 3);
     let mut bad = 0;
     for (i, r) in rays.iter().enumerate() {
@@ -158,17 +153,7 @@ fn occlusion_and_visibility_agree_with_ray_casting() {
 #[test]
 fn all_hits_list_every_crossing_in_order() {
     let (p, t) = cornell_mesh();
-    let b = bake(
-        &p,
-        &t,
-        &IFieldConfig {
-            res: 24,
-            slices: None,
-        },
-        &|_, _| {},
-    )
-    .unwrap();
-    let f = IntersectionField::new(&b, &p, &t).unwrap();
+    let f = cornell_field(&p, &t, 24);
     // Straight down through the large box: ceiling... light? no: x = -0.33 misses the light.
     let r = Ray::new(Vec3::new(-0.33, 0.95, -0.28), -Vec3::Y);
     let hits = f.all_hits(&r);
@@ -184,17 +169,7 @@ fn all_hits_list_every_crossing_in_order() {
 #[test]
 fn query_stages_report_the_family_and_the_cell_list() {
     let (p, t) = cornell_mesh();
-    let b = bake(
-        &p,
-        &t,
-        &IFieldConfig {
-            res: 16,
-            slices: None,
-        },
-        &|_, _| {},
-    )
-    .unwrap();
-    let f = IntersectionField::new(&b, &p, &t).unwrap();
+    let f = cornell_field(&p, &t, 16);
     let rays = rays(2_000, 3);
     let (mut fam, mut len) = (vec![0u32; rays.len()], vec![0u32; rays.len()]);
     f.stage_batch(&rays, prt_ifield::QueryStage::Locate, &mut fam);
