@@ -176,13 +176,12 @@ fn main() {
                     );
                 }
                 println!(
-                    "ifield res {r} {:8} {:.2} Mrays/s  {:.2}x obvhs  {}x embree  mismatch {:.3} %  corners {:.2} %  bvh fallback {:.2} %",
+                    "ifield res {r} {:8} {:.2} Mrays/s  {:.2}x obvhs  {}x embree  mismatch {:.3} %  bvh fallback {:.2} %",
                     refine.name(),
                     mr(t),
                     t_o / t,
                     t_e.map_or("-".into(), |e| format!("{:.2}", e / t)),
                     mismatch(&got, &truth),
-                    share(Route::Corners),
                     share(Route::Fallback)
                 );
             }

@@ -275,22 +275,17 @@ fn photon_rays(s: &GiScene, f: &IntersectionField, cfg: &GiConfig) {
         .iter()
         .filter(|r| f.route(r, f32::INFINITY, refine()) == prt_ifield::Route::Fallback)
         .count();
-    let corner = rays
-        .iter()
-        .filter(|r| f.route(r, f32::INFINITY, refine()) == prt_ifield::Route::Corners)
-        .count();
     let c = f.cell_stats();
     println!(
-        "cells: {:.2} MB, {} cells, {} dense, {} lists, longest {}; {:.1} % of the photon rays in a dense cell (corner search)",
+        "cells: {:.2} MB, {} cells, {} dense, {} lists, longest {}",
         c.bytes as f64 / 1e6,
         c.n_cells,
         c.n_dense,
         c.n_lists,
-        c.max_len,
-        100.0 * corner as f64 / rays.len() as f64
+        c.max_len
     );
     println!(
-        "photon rays: {} ({:.1} per photon), {} miss, {:.1} % answered by the exact fallback",
+        "photon rays: {} ({:.1} per photon), {} miss, {:.1} % answered by the exact fallback (with cells: a dense cell)",
         rays.len(),
         rays.len() as f64 / f64::from(cfg.photons),
         miss.len(),

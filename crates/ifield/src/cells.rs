@@ -26,8 +26,11 @@
 //! first-plane one (`L` the plane distance, `h` the cell size). Per slice `(i, j)` the
 //! bounding box of the non-empty cells of that window is stored; a ray outside the box but
 //! inside the window meets no triangle. A cell with more than [`MAX_CELL_CANDIDATES`]
-//! triangles (a fine mesh under a coarse grid) is *dense* and answered by the corner
-//! refinement instead, as is a ray outside the window (none, short of rounding).
+//! triangles (a fine mesh under a coarse grid) is *dense*, and a first-hit or occlusion
+//! query in it is answered by the field's exact fallback (ray casting), as is a ray outside
+//! the window (none, short of rounding). The corner refinement answered them before; in the
+//! bunny room (res 32) it took 1.8 µs per ray there against the BVH's 0.62 µs, and it was
+//! not exact (mismatch 0.10–0.27 %).
 //!
 //! Storage: a slice table (12 bytes per slice), a cell table of list indices (`u16` while
 //! there are fewer than 2¹⁶ − 1 distinct lists, else `u32`), the lists' pool offsets, and
@@ -42,9 +45,9 @@ use crate::space::LineSpace;
 
 /// Most candidates of a cell before it is dense. At 64, 1 % of the cells of the Cornell
 /// box split 4× at res 16 were dense, and their corner search let photon paths diverge
-/// (indirect 3.6 % off ray casting); at 256 none is (longest list 102 at res 24), and a long
-/// list still costs less than the corner search, as the search stops at the first
-/// candidate whose extent lies beyond the best hit.
+/// (indirect 3.6 % off ray casting); at 256 none is (longest list 102 at res 24). In the
+/// bunny room at res 32, 1024 instead of 256 left 0.2 % of the rays in dense cells instead
+/// of 7 %, at 82.8 MB of cells instead of 33.9, with no gain in speed.
 pub const MAX_CELL_CANDIDATES: usize = 256;
 
 /// Padding of the conservative box in cells: far above the f32 error of a located ray's

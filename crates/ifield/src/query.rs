@@ -188,9 +188,8 @@ pub enum QueryStage {
 pub enum Route {
     /// By the field's lists and exact tests alone.
     Field,
-    /// By the corner search (a dense cell of [`Refine::Cells`]).
-    Corners,
-    /// By the exact fallback (ray casting).
+    /// By the exact fallback (ray casting): a dense cell of [`Refine::Cells`], or a corner
+    /// search of [`Refine::Corners`] in doubt.
     Fallback,
 }
 
@@ -226,6 +225,33 @@ struct PageWord {
     bits: u64,
     /// Global index of the runs started before this word.
     rank: u32,
+}
+
+/// Where a located ray's cell sits ([`IntersectionField::cell_slot`]).
+#[derive(Clone, Copy, Debug)]
+enum CellSlot {
+    /// Not in the stored cells (outside the window), or (after the second stage) dense:
+    /// the corner search answers.
+    Unlisted,
+    /// Outside its slice's box: no triangle.
+    Empty,
+    /// At this index of the cell table.
+    At(usize),
+}
+
+/// A hint to the CPU that `x` will be read soon (no effect off x86-64).
+#[inline(always)]
+#[allow(unsafe_code)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86-64 baseline, and a prefetch of any address (here
+        // a live reference) neither faults nor changes memory.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// A ray located by the f32 locate.
@@ -471,6 +497,17 @@ impl IntersectionField {
     /// the corner search answers).
     #[inline(always)]
     fn cell_list(&self, loc: &Loc) -> Option<&[u32]> {
+        match self.cell_slot(loc) {
+            CellSlot::Unlisted => None,
+            CellSlot::Empty => Some(&[]),
+            CellSlot::At(at) => Some(self.list_ids(self.slot_list(at)?, loc.ascending)),
+        }
+    }
+
+    /// The first stage of [`IntersectionField::cell_list`]: where the ray's cell sits in
+    /// the cell table (reads only the small slice table).
+    #[inline(always)]
+    fn cell_slot(&self, loc: &Loc) -> CellSlot {
         let c = &self.cells;
         let f = &self.fams[loc.fam];
         // `as u32` saturates a negative value to 0 and truncates (floors) a positive one: the
@@ -480,24 +517,56 @@ impl IntersectionField {
         let (k, m) = (r(loc.g[2], f.n[0]), r(loc.g[3], f.n[1]));
         let w = c.window[loc.fam];
         if k.abs_diff(i) > w || m.abs_diff(j) > w {
-            return None;
+            return CellSlot::Unlisted;
         }
         let sl = c.slices[c.slice_base[loc.fam] + j as usize * f.n[0] as usize + i as usize];
         let (dk, dm) = (k.wrapping_sub(sl.k0.into()), m.wrapping_sub(sl.m0.into()));
         if dk >= u32::from(sl.kn) || dm >= u32::from(sl.mn) {
-            return Some(&[]);
+            return CellSlot::Empty;
         }
-        let at = sl.base as usize + (dm * u32::from(sl.kn) + dk) as usize;
-        let list = match &c.narrow {
-            Some(n) if n[at] == DENSE16 => return None,
-            Some(n) => u32::from(n[at]),
-            None if c.cells[at] == DENSE => return None,
-            None => c.cells[at],
-        };
-        let e = c.offsets[list as usize];
-        let len = c.pool[e as usize] as usize;
-        let at = e as usize + 1 + if loc.ascending { 0 } else { len };
-        Some(&c.pool[at..at + len])
+        CellSlot::At(sl.base as usize + (dm * u32::from(sl.kn) + dk) as usize)
+    }
+
+    /// Prefetches the cell-table entry at `at` (see [`IntersectionField::cell_slot`]).
+    #[inline(always)]
+    fn prefetch_slot(&self, at: usize) {
+        match &self.cells.narrow {
+            Some(n) => prefetch(&n[at]),
+            None => prefetch(&self.cells.cells[at]),
+        }
+    }
+
+    /// The second stage: the list index of the cell at `at`, `None` when it is dense.
+    #[inline(always)]
+    fn slot_list(&self, at: usize) -> Option<u32> {
+        let c = &self.cells;
+        match &c.narrow {
+            Some(n) if n[at] == DENSE16 => None,
+            Some(n) => Some(u32::from(n[at])),
+            None if c.cells[at] == DENSE => None,
+            None => Some(c.cells[at]),
+        }
+    }
+
+    /// Prefetches the start of list `list` in the pool: its length and first ids.
+    #[inline(always)]
+    fn prefetch_list(&self, list: u32) {
+        let c = &self.cells;
+        let e = c.offsets[list as usize] as usize;
+        prefetch(&c.pool[e]);
+        if let Some(next) = c.pool.get(e + 16) {
+            prefetch(next);
+        }
+    }
+
+    /// The last stage: list `list`'s ids in the ray's direction.
+    #[inline(always)]
+    fn list_ids(&self, list: u32, ascending: bool) -> &[u32] {
+        let c = &self.cells;
+        let e = c.offsets[list as usize] as usize;
+        let len = c.pool[e] as usize;
+        let at = e + 1 + if ascending { 0 } else { len };
+        &c.pool[at..at + len]
     }
 
     /// Tests a cell's list (in the ray's direction, sorted by the near end of each
@@ -538,14 +607,12 @@ impl IntersectionField {
     /// `glam::Vec4`): the same Möller–Trumbore arithmetic, branch-free within a group of
     /// four, stopping at the first group whose nearest extent lies beyond the best hit.
     /// The closest lane wins (the last one on a tie in `t`, as in the scalar search). Same
-    /// arithmetic in the same order as `crossing`, so the same `t` bit for bit.
+    /// arithmetic in the same order as `crossing`, so the same `t` bit for bit. (Dropping
+    /// candidates wholly behind the origin before they take a lane was measured: no gain
+    /// in the bunny room, 1.0–1.25× slower on the Cornell box; not kept.)
     #[inline(always)]
     fn cell_search4(&self, loc: &Loc, ids: &[u32], s: &mut Best) {
-        use glam::{Mat4, Vec4};
         let ext = &self.extent[loc.fam];
-        let sp = |x: f32| Vec4::splat(x);
-        let (ox, oy, oz) = (sp(s.o.x), sp(s.o.y), sp(s.o.z));
-        let (dx, dy, dz) = (sp(s.d.x), sp(s.d.y), sp(s.d.z));
         for group in ids.chunks(4) {
             let first = group[0];
             let [lo, hi] = ext[first as usize];
@@ -554,48 +621,57 @@ impl IntersectionField {
                 return;
             }
             let id = |q: usize| group.get(q).copied().unwrap_or(first);
-            let ids4 = [id(0), id(1), id(2), id(3)];
-            let t4 = ids4.map(|i| &self.tris[i as usize]);
-            let rows = |f: fn(&TriangleEdges) -> Vec3A| {
-                Mat4::from_cols(
-                    f(t4[0]).extend(0.0),
-                    f(t4[1]).extend(0.0),
-                    f(t4[2]).extend(0.0),
-                    f(t4[3]).extend(0.0),
-                )
-                .transpose()
-            };
-            let p0 = rows(|t| t.p0);
-            let e1 = rows(|t| t.e1);
-            let e2 = rows(|t| t.e2);
-            let (e1x, e1y, e1z) = (e1.x_axis, e1.y_axis, e1.z_axis);
-            let (e2x, e2y, e2z) = (e2.x_axis, e2.y_axis, e2.z_axis);
-            // pvec = d × e2, det = e1 · pvec, s = o − p0, qvec = s × e1.
-            let px = dy * e2z - dz * e2y;
-            let py = dz * e2x - dx * e2z;
-            let pz = dx * e2y - dy * e2x;
-            let det = e1x * px + e1y * py + e1z * pz;
-            let inv = Vec4::ONE / det;
-            let (sx, sy, sz) = (ox - p0.x_axis, oy - p0.y_axis, oz - p0.z_axis);
-            let qx = sy * e1z - sz * e1y;
-            let qy = sz * e1x - sx * e1z;
-            let qz = sx * e1y - sy * e1x;
-            let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
-            let u = (sx * px + sy * py + sz * pz) * inv;
-            let v = (dx * qx + dy * qy + dz * qz) * inv;
-            let hit = t.cmpgt(Vec4::ZERO)
-                & t.cmple(sp(s.best_t))
-                & u.cmpge(Vec4::ZERO)
-                & v.cmpge(Vec4::ZERO)
-                & (u + v).cmple(Vec4::ONE);
-            let mask = hit.bitmask();
-            if mask != 0 {
-                let ts = t.to_array();
-                for q in 0..4 {
-                    if mask & (1 << q) != 0 && ts[q] <= s.best_t {
-                        s.best_t = ts[q];
-                        s.best = Some(ids4[q]);
-                    }
+            self.test4([id(0), id(1), id(2), id(3)], s);
+        }
+    }
+
+    /// Möller–Trumbore of one ray against four triangles on SSE lanes, updating `s`.
+    #[inline(always)]
+    fn test4(&self, ids4: [u32; 4], s: &mut Best) {
+        use glam::{Mat4, Vec4};
+        let sp = |x: f32| Vec4::splat(x);
+        let (ox, oy, oz) = (sp(s.o.x), sp(s.o.y), sp(s.o.z));
+        let (dx, dy, dz) = (sp(s.d.x), sp(s.d.y), sp(s.d.z));
+        let t4 = ids4.map(|i| &self.tris[i as usize]);
+        let rows = |f: fn(&TriangleEdges) -> Vec3A| {
+            Mat4::from_cols(
+                f(t4[0]).extend(0.0),
+                f(t4[1]).extend(0.0),
+                f(t4[2]).extend(0.0),
+                f(t4[3]).extend(0.0),
+            )
+            .transpose()
+        };
+        let p0 = rows(|t| t.p0);
+        let e1 = rows(|t| t.e1);
+        let e2 = rows(|t| t.e2);
+        let (e1x, e1y, e1z) = (e1.x_axis, e1.y_axis, e1.z_axis);
+        let (e2x, e2y, e2z) = (e2.x_axis, e2.y_axis, e2.z_axis);
+        // pvec = d × e2, det = e1 · pvec, s = o − p0, qvec = s × e1.
+        let px = dy * e2z - dz * e2y;
+        let py = dz * e2x - dx * e2z;
+        let pz = dx * e2y - dy * e2x;
+        let det = e1x * px + e1y * py + e1z * pz;
+        let inv = Vec4::ONE / det;
+        let (sx, sy, sz) = (ox - p0.x_axis, oy - p0.y_axis, oz - p0.z_axis);
+        let qx = sy * e1z - sz * e1y;
+        let qy = sz * e1x - sx * e1z;
+        let qz = sx * e1y - sy * e1x;
+        let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
+        let u = (sx * px + sy * py + sz * pz) * inv;
+        let v = (dx * qx + dy * qy + dz * qz) * inv;
+        let hit = t.cmpgt(Vec4::ZERO)
+            & t.cmple(sp(s.best_t))
+            & u.cmpge(Vec4::ZERO)
+            & v.cmpge(Vec4::ZERO)
+            & (u + v).cmple(Vec4::ONE);
+        let mask = hit.bitmask();
+        if mask != 0 {
+            let ts = t.to_array();
+            for q in 0..4 {
+                if mask & (1 << q) != 0 && ts[q] <= s.best_t {
+                    s.best_t = ts[q];
+                    s.best = Some(ids4[q]);
                 }
             }
         }
@@ -643,16 +719,12 @@ impl IntersectionField {
         match refine {
             Refine::None | Refine::Nearest => Route::Field,
             Refine::Cells if self.cell_list(&loc).is_some() => Route::Field,
-            Refine::Corners | Refine::Cells => {
-                let corners = if refine == Refine::Cells {
-                    Route::Corners
-                } else {
-                    Route::Field
-                };
+            Refine::Cells => Route::Fallback,
+            Refine::Corners => {
                 if self.corners_doubtful(&loc, ray, t_max) {
                     Route::Fallback
                 } else {
-                    corners
+                    Route::Field
                 }
             }
         }
@@ -916,7 +988,7 @@ impl IntersectionField {
                     self.cell_search4(&loc, ids, &mut s);
                     s.hit()
                 } else {
-                    self.corners_hit(&loc, ray, t_max)
+                    self.exact_hit(ray, t_max)
                 }
             }
             Refine::Corners => self.corners_hit(&loc, ray, t_max),
@@ -936,8 +1008,8 @@ impl IntersectionField {
         s.hit()
     }
 
-    /// The exact first hit by ray casting (the fallback of a doubtful corner search).
-    #[cold]
+    /// The exact first hit by ray casting (the fallback of a dense cell or of a doubtful
+    /// corner search).
     fn exact_hit(&self, ray: &Ray, t_max: f32) -> Option<FieldHit> {
         self.exact
             .as_ref()?
@@ -1008,29 +1080,49 @@ impl IntersectionField {
             });
     }
 
-    /// [`Refine::Cells`] first hits of `rays` in groups of [`GROUP`]: every ray of a group
-    /// is located and its cell list looked up before any is searched, so the group's cache
-    /// misses on the cell table overlap instead of queueing behind each search.
+    /// [`Refine::Cells`] first hits of `rays` in groups of [`GROUP`], in stages so that
+    /// the group's cache misses overlap instead of queueing behind each search: every ray
+    /// of the group is located and its cell-table entry prefetched; then every entry is
+    /// read and the start of its list prefetched; then the lists are searched.
     fn first_hit_cells_grouped(&self, rays: &[Ray], t_max: f32, out: &mut [Option<FieldHit>]) {
         for (rs, os) in rays.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
             let mut locs: [Option<Loc>; GROUP] = [None; GROUP];
-            let mut lists: [Option<&[u32]>; GROUP] = [None; GROUP];
+            let mut slots = [CellSlot::Empty; GROUP];
             for (q, ray) in rs.iter().enumerate() {
                 locs[q] = self.locate(ray.origin, ray.dir);
                 if let Some(loc) = &locs[q] {
-                    lists[q] = self.cell_list(loc);
+                    slots[q] = self.cell_slot(loc);
+                    if let CellSlot::At(at) = slots[q] {
+                        self.prefetch_slot(at);
+                    }
+                }
+            }
+            let mut lists: [Option<u32>; GROUP] = [None; GROUP];
+            for q in 0..rs.len() {
+                if let CellSlot::At(at) = slots[q] {
+                    lists[q] = self.slot_list(at);
+                    match lists[q] {
+                        Some(list) => self.prefetch_list(list),
+                        None => slots[q] = CellSlot::Unlisted,
+                    }
                 }
             }
             for (q, (ray, h)) in rs.iter().zip(os.iter_mut()).enumerate() {
-                *h = match (&locs[q], lists[q]) {
-                    (None, _) => None,
-                    (Some(loc), Some(ids)) => {
-                        let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
-                        self.cell_search4(loc, ids, &mut s);
-                        s.hit()
-                    }
-                    (Some(loc), None) => self.corners_hit(loc, ray, t_max),
+                let Some(loc) = &locs[q] else {
+                    *h = None;
+                    continue;
                 };
+                let ids = match (slots[q], lists[q]) {
+                    (CellSlot::Unlisted, _) => {
+                        *h = self.exact_hit(ray, t_max);
+                        continue;
+                    }
+                    (CellSlot::At(_), Some(list)) => self.list_ids(list, loc.ascending),
+                    _ => &[],
+                };
+                let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
+                self.cell_search4(loc, ids, &mut s);
+                *h = s.hit();
             }
         }
     }
@@ -1080,13 +1172,16 @@ impl IntersectionField {
                 self.search(&loc, &runs, &mut s, true);
                 s.best.is_some()
             }
-            Refine::Cells if self.cell_list(&loc).is_some() => {
-                let ids = self.cell_list(&loc).unwrap_or_default();
-                let mut s = Best::new(o, d, t_max);
-                self.cell_search(&loc, ids, &mut s, true, |_| false);
-                s.best.is_some()
-            }
-            Refine::Corners | Refine::Cells => {
+            Refine::Cells => match (self.cell_list(&loc), &self.exact) {
+                (Some(ids), _) => {
+                    let mut s = Best::new(o, d, t_max);
+                    self.cell_search(&loc, ids, &mut s, true, |_| false);
+                    s.best.is_some()
+                }
+                (None, Some(bvh)) => bvh.occluded(ray, t_max),
+                (None, None) => false,
+            },
+            Refine::Corners => {
                 let mut runs = Runs::<16>::new();
                 self.gather::<1, 16>(&loc, &mut runs);
                 let mut s = Search::new(o, d, t_max);
@@ -1336,6 +1431,78 @@ mod tests {
                 "res {res}: {n_cells} {n_hits}"
             );
         }
+    }
+
+    /// A cluster of small triangles dense enough that cells overflow
+    /// [`MAX_CELL_CANDIDATES`](crate::MAX_CELL_CANDIDATES): rays in a dense cell are routed
+    /// to the exact fallback and get the closest hit of a brute-force test (same hit or
+    /// miss, same t up to the BVH's rounding), and the staged, grouped batch query returns
+    /// exactly what the one-ray query does for every ray, dense or not.
+    #[test]
+    fn dense_cells_fall_back_exactly_and_the_batch_equals_single_queries() {
+        let mut rng = 4242u64;
+        let mut next = move || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut p = Vec::new();
+        let mut t = Vec::new();
+        for q in 0..700u32 {
+            let (c, size) = if q < 680 {
+                ((Vec3::new(next(), next(), next()) - 0.5) * 0.6, 0.08)
+            } else {
+                ((Vec3::new(next(), next(), next()) * 2.0 - 1.0), 1.0)
+            };
+            for _ in 0..3 {
+                p.push(c + (Vec3::new(next(), next(), next()) - 0.5) * size);
+            }
+            t.push([3 * q, 3 * q + 1, 3 * q + 2]);
+        }
+        let cfg = crate::IFieldConfig {
+            res: 4,
+            slices: None,
+        };
+        let b = crate::bake(&p, &t, &cfg, &|_, _| {}).unwrap();
+        let f = IntersectionField::new(&b, &p, &t).unwrap();
+        assert!(f.cell_stats().n_dense > 0, "{:?}", f.cell_stats());
+        let rays: Vec<Ray> = (0..6000)
+            .filter_map(|_| {
+                let o = Vec3::new(next(), next(), next()) * 3.0 - 1.5;
+                let d = (Vec3::new(next(), next(), next()) - 0.5) * 0.8 - o;
+                (d.length() > 1e-3).then(|| Ray::new(o, d.normalize()))
+            })
+            .collect();
+        let mut batch = vec![None; rays.len()];
+        f.first_hit_batch(&rays, f32::INFINITY, Refine::Cells, &mut batch);
+        let mut n_dense = 0;
+        for (ray, got) in rays.iter().zip(&batch) {
+            let single = f.first_hit(ray, f32::INFINITY, Refine::Cells);
+            assert_eq!(got.map(|h| h.t.to_bits()), single.map(|h| h.t.to_bits()));
+            if f.route(ray, f32::INFINITY, Refine::Cells) != Route::Fallback {
+                continue;
+            }
+            n_dense += 1;
+            let (o3, d3) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
+            let truth = f
+                .tris
+                .iter()
+                .map(|tri| crossing(tri, o3, d3))
+                .filter(|c| c.t > 0.0 && c.u >= 0.0 && c.v >= 0.0 && c.u + c.v <= 1.0)
+                .map(|c| c.t)
+                .min_by(f32::total_cmp);
+            match (single, truth) {
+                (Some(h), Some(t)) => assert!((h.t - t).abs() <= 1e-4 * (1.0 + t), "{ray:?}"),
+                (None, None) => {}
+                _ => panic!("{ray:?}: {single:?} against {truth:?}"),
+            }
+            assert_eq!(
+                f.occluded_with(ray, f32::INFINITY, Refine::Cells),
+                truth.is_some()
+            );
+        }
+        assert!(n_dense > 500, "{n_dense} rays in dense cells");
     }
 
     /// Pages wider than 64 lines use several bitmap words: on a hand-made line space with

@@ -5,9 +5,9 @@
 //! Ray sets: `box` (uniform origins inside the scene box, uniform directions), `surface`
 //! (cosine-distributed rays leaving area-sampled surface points, like the GI's gather
 //! rays) and, for a scene with lights, `photon` (the rays of the GI's photon tracing,
-//! 20 000 photons, recorded from a ray-cast run). The last columns are the shares of
-//! queries answered by the corner search (`cells`: a dense cell) and by the field's exact
-//! fallback (ray casting: no corner candidate hit although one was in range). `cells` is
+//! 20 000 photons, recorded from a ray-cast run). The last column is the share of queries
+//! answered by the field's exact fallback (ray casting): for `cells` the rays of a dense
+//! cell, for `corners` those no corner candidate hit although one was in range. `cells` is
 //! the default query path (exact by construction, see `prt_ifield::cells`); `corners` is the
 //! previous one, kept as a row. Hits agree when both miss or both hit at the same t
 //! (relative 1e-4; a ray through a shared edge may name either triangle). Below each
@@ -182,9 +182,7 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
         let mut truth = vec![None; rays.len()];
         let t_obvhs = time(a.repeats, || obvhs.intersect_batch(rays, &mut truth));
         let mrays = |t: f64| rays.len() as f64 / t / 1e6;
-        println!(
-            "method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | corner search % | exact fallback %"
-        );
+        println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | exact fallback %");
         let t_embree = embree.as_ref().map(|e| {
             let mut out = vec![None; rays.len()];
             let t = time(a.repeats, || e.intersect_batch(rays, &mut out));
@@ -195,13 +193,13 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             (t, mm)
         });
         println!(
-            "obvhs | {:.2} | 1.00 | {} | 0 | - | -",
+            "obvhs | {:.2} | 1.00 | {} | 0 | -",
             mrays(t_obvhs),
             ratio(t_embree.map(|e| e.0), t_obvhs)
         );
         if let Some((t, mm)) = t_embree {
             println!(
-                "embree | {:.2} | {:.2} | 1.00 | {:.3} | - | -",
+                "embree | {:.2} | {:.2} | 1.00 | {:.3} | -",
                 mrays(t),
                 t_obvhs / t,
                 100.0 * mm
@@ -225,9 +223,9 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                         "-".into()
                     }
                 };
-                let (corner, fallback) = (share(Route::Corners), share(Route::Fallback));
+                let fallback = share(Route::Fallback);
                 println!(
-                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {corner} | {fallback}",
+                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
                     refine.name(),
                     mrays(t),
                     t_obvhs / t,
@@ -243,7 +241,7 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                     ] {
                         let ts = time(a.repeats, || f.stage_batch(rays, stage, &mut stage_out));
                         println!(
-                            "ifield res {res} cells, stage: {label} | {:.2} | {:.2} | {} | - | - | -",
+                            "ifield res {res} cells, stage: {label} | {:.2} | {:.2} | {} | - | -",
                             mrays(ts),
                             t_obvhs / ts,
                             ratio(t_embree.map(|e| e.0), ts)
