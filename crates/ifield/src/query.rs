@@ -1352,6 +1352,16 @@ mod tests {
     use crate::space::Slab;
     use crate::store::encode_slice;
 
+    /// A small LCG: uniform f32 in [0, 1), reproducible from `seed`.
+    fn uniform_f32s(mut rng: u64) -> impl FnMut() -> f32 {
+        move || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
     /// The conservative cells are exact: on a soup of random triangles (sizes from a tenth
     /// of a cell to several cells, so that many triangles fall between the sampled lines),
     /// every ray answered by a cell gets exactly the closest hit of the same f32 test run
@@ -1359,13 +1369,7 @@ mod tests {
     /// at several resolutions, and occlusion agrees too.
     #[test]
     fn cells_equal_brute_force_on_a_triangle_soup() {
-        let mut rng = 987u64;
-        let mut next = move || {
-            rng = rng
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (rng >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = uniform_f32s(987);
         let mut p = Vec::new();
         let mut t = Vec::new();
         for q in 0..48u32 {
@@ -1440,13 +1444,7 @@ mod tests {
     /// exactly what the one-ray query does for every ray, dense or not.
     #[test]
     fn dense_cells_fall_back_exactly_and_the_batch_equals_single_queries() {
-        let mut rng = 4242u64;
-        let mut next = move || {
-            rng = rng
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (rng >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = uniform_f32s(4242);
         let mut p = Vec::new();
         let mut t = Vec::new();
         for q in 0..700u32 {
