@@ -41,6 +41,14 @@
 //! leaving by the open front near its edges) took that path, half of the photon tracing's
 //! time. Occlusion queries do not fall back: the walk alone makes the GI's direct light
 //! equal to ray casting (see `tests/gi_solve.rs`).
+//!
+//! `Cells`, the default, tests the conservative list of the ray's cell ([`crate::cells`]):
+//! exact with no walk. A dense cell's first-hit and occlusion queries go to the same exact
+//! fallback. Batches run in stages over groups of rays (locate and prefetch the cell
+//! entries, read them and prefetch the lists, search), so that the cache misses of a group
+//! overlap. A `line` mode (the nearest line's triangles tested exactly, the cell list only
+//! when none is hit) was measured in the bunny room at 0.8–1.4× obvhs with 0.5–1.8 %
+//! mismatch, slower than `Cells` and not exact, and not kept.
 
 use glam::{Vec3, Vec3A};
 use prt_accel::{Backend, Bvh, Geometry, Occluder};
@@ -148,7 +156,7 @@ pub enum Refine {
     /// Exact tests against the union of the cell's corner lines' triangles.
     Corners,
     /// Exact tests against the conservative list of the ray's cell ([`crate::cells`]):
-    /// exact by construction; a dense cell is answered as [`Refine::Corners`].
+    /// exact by construction; a dense cell is answered by the exact fallback (ray casting).
     #[default]
     Cells,
 }
@@ -231,7 +239,7 @@ struct PageWord {
 #[derive(Clone, Copy, Debug)]
 enum CellSlot {
     /// Not in the stored cells (outside the window), or (after the second stage) dense:
-    /// the corner search answers.
+    /// the exact fallback answers.
     Unlisted,
     /// Outside its slice's box: no triangle.
     Empty,
@@ -494,7 +502,7 @@ impl IntersectionField {
 
     /// The conservative list of the located ray's cell, in the ray's direction (see
     /// [`crate::cells`]); `None` for a dense cell or a cell outside the stored window (then
-    /// the corner search answers).
+    /// the exact fallback answers).
     #[inline(always)]
     fn cell_list(&self, loc: &Loc) -> Option<&[u32]> {
         match self.cell_slot(loc) {
