@@ -4,7 +4,7 @@
 //! - `H`, the unoccluded direct irradiance of light triangle `S_k`, is exact: Lambert's
 //!   polygon formula `E = L/2 · Σ_i Θ_i (n · ĝ_i)`, `ĝ_i = (v_i × v_{i+1})/|…|`, `Θ_i` the angle
 //!   between `v_i` and `v_{i+1}` (vertices relative to M), after clipping the triangle to M's
-//!   upper half-space (Sutherland–Hodgman) [K]. Lights emit from their front face only.
+//!   upper half-space (Sutherland–Hodgman) \[K\]. Lights emit from their front face only.
 //! - `V`, the visibility ratio `∫ L G vis dA / ∫ L G dA`, is estimated with `light_samples`
 //!   stratified points per light triangle and i-field visibility queries; `H·V` is then the
 //!   occluded direct irradiance up to that quadrature.
@@ -21,8 +21,8 @@
 //!   path tracer's per-vertex irradiance). So by default `G` is **final-gathered**
 //!   : `GiConfig::gather` cosine rays per vertex through the
 //!   field, each reading `ρ/π (E_direct + G_photon)` interpolated at its first hit
-//!   (`final_gather`; the final gather of photon mapping [K], not in the paper's slides,
-//!   which deposit into texels [I]). `gather = 0` keeps the deposits as `G`.
+//!   (`final_gather`; the final gather of photon mapping \[K\], not in the paper's slides,
+//!   which deposit into texels \[I\]). `gather = 0` keeps the deposits as `G`.
 //! - A vertex on its surface's boundary is evaluated just inside its own triangles
 //!   ([`GiScene::eval_points`]), not on the line where its surface meets another, where the
 //!   irradiance is not defined to within the ray offset.

@@ -3,14 +3,14 @@
 //! every line stores the sorted list of triangles it crosses, so that a ray query becomes a
 //! table lookup instead of a traversal.
 //!
-//! Entry points: [`bake`] (mesh + [`IFieldConfig`] → [`IFieldBake`], plain data, shardable by
+//! Entry points: [`bake`](fn@bake) (mesh + [`IFieldConfig`] → [`IFieldBake`], plain data, shardable by
 //! slices and merged by [`merge_shards`]); [`IntersectionField::new`] indexes a bake for
 //! queries: [`IntersectionField::first_hit`], [`IntersectionField::visible`],
-//! [`IntersectionField::all_hits`] and the [`prt_accel::Occluder`] trait. [`reference`] holds
+//! [`IntersectionField::all_hits`] and the [`prt_accel::Occluder`] trait. [`reference`](mod@reference) holds
 //! the brute-force line lists the bake is tested against; [`cornell`] the Cornell box of
 //! Mitsuba 3. Files are `prt-io`'s and the CLI's business; this crate does no IO.
 //!
-//! # Choices where the method is only known from slides ([I] in the design notes)
+//! # Choices where the method is only known from slides (\[I\] in the design notes)
 //!
 //! | question | choice | why |
 //! |---|---|---|

@@ -26,7 +26,7 @@
 //! the ray misses although it crosses the candidate's plane in `(0, best t)` starts a walk
 //! over the mesh: across the edge opposite the most negative barycentric of the crossing
 //! (the edge the crossing lies beyond) to the neighbour there, tested exactly, for at most
-//! [`WALK_STEPS`] steps (edge adjacency by quantised vertex position, built once). The ray
+//! `WALK_STEPS` steps (edge adjacency by quantised vertex position, built once). The ray
 //! passes at most a cell beside the corner lines, so where they cross the neighbours of the
 //! triangle it meets (a grazing ray over a finely split face, a silhouette, a crease), the
 //! walk reaches it. Whenever the true first triangle is a candidate or reached by a walk,

@@ -9,7 +9,7 @@
 //!   ordered sequence of `n_ids` triangles,
 //! - `ids`: the sequences, one per run, concatenated.
 //!
-//! `T` is not stored [I]: for a planar triangle it is recomputed exactly from the line and
+//! `T` is not stored \[I\]: for a planar triangle it is recomputed exactly from the line and
 //! the triangle, and queries test the true triangles anyway. The encoding is lossless with
 //! respect to each line's ordered triangle sequence ([`IFieldBake::line`] decodes it).
 //!
