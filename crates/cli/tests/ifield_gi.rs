@@ -144,6 +144,114 @@ fn gi_on_the_cornell_box_agrees_with_the_path_traced_reference() {
     assert!(total[1] <= TOL_TOTAL, "total {total:?}");
 }
 
+/// Row `term` of the lightmap's error table (ratio, rel. RMSE; percent signs dropped).
+fn lightmap_row(out: &str, term: &str) -> Vec<f64> {
+    let at = out
+        .find("lightmap error vs the path-traced reference")
+        .unwrap_or_else(|| panic!("no lightmap error table:\n{out}"));
+    error_row(&out[at..], term)
+}
+
+/// The value after `key` up to the next " %" in `out`.
+fn percent_after(out: &str, key: &str) -> f64 {
+    let at = out
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in:\n{out}"))
+        + key.len();
+    let rest = &out[at..];
+    rest[..rest.find(" %").unwrap()].trim().parse().unwrap()
+}
+
+#[test]
+fn gi_on_a_lightmap_shows_what_the_vertices_of_a_coarse_box_cannot() {
+    let dir = scratch("ifield_gi", "lightmap");
+    bake_ifield(&dir, "cornell", 16);
+    let o = prt(
+        &dir,
+        &[
+            "ifield",
+            "gi",
+            "--scene",
+            "cornell",
+            "--field",
+            "c.ifield",
+            "--out",
+            "v.csv",
+            "--photons",
+            "50000",
+            "--lightmap-res",
+            "8",
+            "--lightmap",
+            "lm.png",
+            "--image",
+            "gi.png",
+            "--size",
+            "64",
+            "--reference-spp",
+            "256",
+            "--reference-samples",
+            "1024",
+        ],
+    );
+    ok(&o, "gi");
+    let out = stdout(&o);
+    // Mitsuba's box has two triangles per wall (72 vertices): 36 charts of 45 texels, laid
+    // out 6 × 6 in cells of 9 × 9 pixels.
+    assert!(out.contains("1620 texels on 36 triangles"), "{out}");
+    let atlas = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(dir.join("lm.png")).unwrap(),
+    ))
+    .read_info()
+    .unwrap();
+    assert_eq!((atlas.info().width, atlas.info().height), (54, 54));
+    // Against the path tracer at 1,020 texels (1,024 samples each; its noise about 1.1 %
+    // direct, 5-6 % indirect). Measured at seeds 1-4: direct 2.01-2.61 %, indirect
+    // 12.8-13.2 %, total 5.68-6.10 % (mean ratio 0.981-0.989); the same estimator per vertex
+    // on this coarse mesh: indirect 21.4-25.0 %, total 7.8-8.6 %.
+    let (direct, indirect, total) = (
+        lightmap_row(&out, "direct"),
+        lightmap_row(&out, "indirect"),
+        lightmap_row(&out, "total radiance"),
+    );
+    assert!(direct[1] <= 3.5, "direct {direct:?}");
+    assert!(indirect[1] <= 16.0, "indirect {indirect:?}");
+    assert!(
+        total[1] <= 8.0 && (total[0] - 1.0).abs() <= 0.03,
+        "total {total:?}"
+    );
+    // In the image, against a 256-spp path-traced image (its own noise most of what is
+    // left): the lightmap 9.9-10.9 %, Gouraud-shaded vertices 31.8-32.6 % (they cannot show
+    // the boxes' shadows on a floor of two triangles).
+    let lightmap_image = percent_after(&out, "mean |difference| / mean reference =");
+    let vertex_image = percent_after(&out, "against the same reference:");
+    assert!(lightmap_image <= 14.0, "{out}");
+    assert!(lightmap_image <= 0.5 * vertex_image, "{out}");
+}
+
+#[test]
+fn gi_refuses_a_lightmap_without_a_resolution() {
+    let dir = scratch("ifield_gi", "lightmap_refuse");
+    bake_ifield(&dir, "cornell", 8);
+    let o = prt(
+        &dir,
+        &[
+            "ifield",
+            "gi",
+            "--scene",
+            "cornell",
+            "--field",
+            "c.ifield",
+            "--out",
+            "v.csv",
+            "--lightmap",
+            "lm.png",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--lightmap-res"), "{}", stderr(&o));
+    assert!(!dir.join("v.csv").exists() && !dir.join("lm.png").exists());
+}
+
 #[test]
 fn gi_refuses_a_field_of_another_scene_and_a_scene_without_light() {
     let dir = scratch("ifield_gi", "refuse");

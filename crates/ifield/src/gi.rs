@@ -177,11 +177,11 @@ impl GiScene {
             .sum()
     }
 
-    fn tri(&self, t: usize) -> [Vec3; 3] {
+    pub(crate) fn tri(&self, t: usize) -> [Vec3; 3] {
         self.triangles[t].map(|i| self.positions[i as usize])
     }
 
-    fn area_normal(&self, t: usize) -> (f32, Vec3) {
+    pub(crate) fn area_normal(&self, t: usize) -> (f32, Vec3) {
         let [a, b, c] = self.tri(t);
         let n = (b - a).cross(c - a);
         (0.5 * n.length(), n.normalize_or_zero())
@@ -543,47 +543,26 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     let groups = scene.light_groups();
     let lights = scene.lights();
     let nv = scene.positions.len();
-    let eps = cfg.eps;
-    // The segment is shortened by `eps` at both ends (as `IntersectionField::visible`): a
-    // vertex offset along its normal can still lie in the plane of a neighbouring surface
-    // (a floor vertex at the foot of a wall), whose triangle a ray from exactly there hits
-    // at t ≈ 1e-7 or not, by rounding.
-    let vis = |x: Vec3, y: Vec3| {
-        let d = y - x;
-        let len = d.length();
-        if len <= 2.0 * eps {
-            return true;
-        }
-        let dir = d / len;
-        !rays.occluded(&Ray::new(x + dir * eps, dir), len - 2.0 * eps)
-    };
+    let vis = segment_visibility(rays, cfg.eps);
     let points = scene.eval_points();
-    let direct: Vec<(Vec3, Vec3)> = (0..nv)
-        .into_par_iter()
-        .with_min_len(16)
-        .map(|v| {
-            let mut rng = Rng::for_item(cfg.seed, v as u64);
-            let n = scene.normal(v);
-            let p = points[v] + n * eps;
-            direct_at_groups(scene, &groups, p, n, cfg, &mut rng, &vis)
-        })
-        .collect();
+    let normals: Vec<Vec3> = (0..nv).map(|v| scene.normal(v)).collect();
+    let direct = direct_points(scene, &groups, &points, &normals, cfg, cfg.seed, &vis);
     let t1 = std::time::Instant::now();
-    let probe = Ray::new(Vec3::ZERO, Vec3::Y);
-    let key = |r: &Ray| rays.order_key(r).unwrap_or(0);
-    let (deposits, flux) = trace_photons_sided(
-        scene,
-        &lights,
-        cfg,
-        &|r: &Ray| rays.first_hit(r, f32::INFINITY),
-        rays.order_key(&probe)
-            .map(|_| &key as &(dyn Fn(&Ray) -> u64 + Sync)),
-    );
+    let (deposits, flux) = trace_photons_through(scene, &lights, rays, cfg);
     let t2 = std::time::Instant::now();
     let indirect = if cfg.gather == 0 {
         deposits.front
     } else {
-        final_gather(scene, rays, cfg, &groups, &points, &deposits, &vis)
+        final_gather(
+            scene,
+            rays,
+            cfg,
+            &groups,
+            (&points, &normals),
+            cfg.seed ^ GATHER_STREAM,
+            &deposits,
+            &vis,
+        )
     };
     let t3 = std::time::Instant::now();
     let albedo = scene.vertex_albedo();
@@ -607,6 +586,77 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     )
 }
 
+/// Whether two points see each other through `rays`. The segment is shortened by `eps` at
+/// both ends (as `IntersectionField::visible`): a vertex offset along its normal can still
+/// lie in the plane of a neighbouring surface (a floor vertex at the foot of a wall), whose
+/// triangle a ray from exactly there hits at t ≈ 1e-7 or not, by rounding.
+pub(crate) fn segment_visibility(
+    rays: &dyn GiRays,
+    eps: f32,
+) -> impl Fn(Vec3, Vec3) -> bool + Sync + '_ {
+    move |x: Vec3, y: Vec3| {
+        let d = y - x;
+        let len = d.length();
+        if len <= 2.0 * eps {
+            return true;
+        }
+        let dir = d / len;
+        !rays.occluded(&Ray::new(x + dir * eps, dir), len - 2.0 * eps)
+    }
+}
+
+/// `(unoccluded, occluded)` direct irradiance at each point (offset by `cfg.eps` along its
+/// normal); point `i` draws from `Rng::for_item(seed, i)`.
+pub(crate) fn direct_points(
+    scene: &GiScene,
+    groups: &[Vec<usize>],
+    points: &[Vec3],
+    normals: &[Vec3],
+    cfg: &GiConfig,
+    seed: u64,
+    vis: &(dyn Fn(Vec3, Vec3) -> bool + Sync),
+) -> Vec<(Vec3, Vec3)> {
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(16)
+        .map(|i| {
+            let mut rng = Rng::for_item(seed, i as u64);
+            let n = normals[i];
+            direct_at_groups(
+                scene,
+                groups,
+                points[i] + n * cfg.eps,
+                n,
+                cfg,
+                &mut rng,
+                vis,
+            )
+        })
+        .collect()
+}
+
+/// Photon tracing through `rays` (in waves sorted by their line key where they have one).
+pub(crate) fn trace_photons_through(
+    scene: &GiScene,
+    lights: &[usize],
+    rays: &dyn GiRays,
+    cfg: &GiConfig,
+) -> (SidedIrradiance, FluxBalance) {
+    let probe = Ray::new(Vec3::ZERO, Vec3::Y);
+    let key = |r: &Ray| rays.order_key(r).unwrap_or(0);
+    trace_photons_sided(
+        scene,
+        lights,
+        cfg,
+        &|r: &Ray| rays.first_hit(r, f32::INFINITY),
+        rays.order_key(&probe)
+            .map(|_| &key as &(dyn Fn(&Ray) -> u64 + Sync)),
+    )
+}
+
+/// The random stream of the vertices' final-gather rays.
+pub(crate) const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
+
 /// Final gathering: the indirect irradiance of each vertex as `π · mean L` over
 /// `cfg.gather` cosine-distributed rays (stratified over a square), `L = ρ/π · E` the
 /// radiance the first hit reflects, with `E` interpolated (barycentric) from the hit
@@ -615,13 +665,16 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
 /// Emission is left out (the direct term has it). The photon deposits spread flux over
 /// each vertex's triangles, which biases the indirect term wherever it varies across a
 /// triangle (the corners of a room, under an object); one gathering bounce moves that bias
-/// to the second bounce. Ray `k` of vertex `v` uses `Rng::for_item(seed ^ GATHER_STREAM, v)`.
-fn final_gather(
+/// to the second bounce. The rays of point `i` (`points.0[i]`, normal `points.1[i]`) draw
+/// from `Rng::for_item(seed, i)` (for the vertices, `seed = cfg.seed ^ GATHER_STREAM`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn final_gather(
     scene: &GiScene,
     rays: &dyn GiRays,
     cfg: &GiConfig,
     groups: &[Vec<usize>],
-    points: &[Vec3],
+    points: (&[Vec3], &[Vec3]),
+    seed: u64,
     dep: &SidedIrradiance,
     vis: &(dyn Fn(Vec3, Vec3) -> bool + Sync),
 ) -> Vec<Vec3> {
@@ -629,15 +682,15 @@ fn final_gather(
         light_samples: 1,
         ..*cfg
     };
-    const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
+    let (points, normals) = points;
     let side = (cfg.gather as f32).sqrt().ceil().max(1.0) as u32;
     let n_rays = side * side;
     (0..points.len())
         .into_par_iter()
         .with_min_len(4)
         .map(|v| {
-            let mut rng = Rng::for_item(cfg.seed ^ GATHER_STREAM, v as u64);
-            let n = scene.normal(v);
+            let mut rng = Rng::for_item(seed, v as u64);
+            let n = normals[v];
             let frame = Frame::from_normal(n);
             let o = points[v] + n * cfg.eps;
             let mut sum = DVec3::ZERO;

@@ -51,4 +51,5 @@ pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
 pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
 pub mod gi;
+pub mod lightmap;
 pub mod room;

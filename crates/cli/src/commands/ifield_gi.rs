@@ -18,6 +18,7 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use prt_accel::{Backend, Bvh, Geometry};
 use prt_ifield::gi::{FieldRays, GiConfig, GiRays, GiScene, GiSolution, solve_timed};
+use prt_ifield::lightmap::{Lightmap, check_lightmap, lightmap_points, solve_lightmap};
 use prt_ifield::{IntersectionField, Refine};
 use prt_render::{
     AreaIrradianceConfig, AreaLights, Background, EnvLight, PathConfig, PathTracerInputs,
@@ -133,6 +134,16 @@ pub struct GiArgs {
     /// With --reference-samples: photon counts for the convergence table, comma separated.
     #[arg(long, value_delimiter = ',')]
     convergence: Vec<u32>,
+    /// Also solve the GI per texel on a lightmap with this many texels per triangle edge
+    /// (each triangle its own chart of (S+1)(S+2)/2 texels, interpolated linearly; 1 to 64,
+    /// at most 2²⁴ texels in all; 0: off). The --image then shows the lightmap, and
+    /// --reference-samples adds the lightmap's error at up to 1024 of its texels.
+    #[arg(long, default_value_t = 0, value_parser = super::common::in_range(0u32, 64))]
+    lightmap_res: u32,
+    /// With --lightmap-res: write the lightmap's charts as one image (`.exr` linear float or
+    /// `.png` 8-bit sRGB; one (S+1)×(S+1) cell per triangle, row-major).
+    #[arg(long)]
+    lightmap: Option<PathBuf>,
 }
 
 /// Arguments of `prt ifield pathtrace`.
@@ -292,10 +303,20 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     for &p in &a.convergence {
         super::common::check_range("--convergence", p, 1..=100_000_000)?;
     }
+    if let Some(p) = &a.lightmap {
+        if a.lightmap_res == 0 {
+            bail!("--lightmap {} needs --lightmap-res (1 to 64)", p.display());
+        }
+        super::render::check_out_path(p)?;
+    }
     let (scene, mesh, field) = super::ifield::load_field(&a.field, &a.scene)?;
     let gs = GiScene::from_animated(&scene);
     if gs.lights().is_empty() {
         bail!("{}: the scene has no emissive surface (no light)", a.scene);
+    }
+    if a.lightmap_res > 0 {
+        check_lightmap(a.lightmap_res, gs.triangles.len())
+            .with_context(|| format!("--lightmap-res on {}", a.scene))?;
     }
     let cfg = GiConfig {
         light_samples: a.light_samples,
@@ -323,15 +344,121 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
         100.0 * sol.flux.escaped.element_sum() / sol.flux.emitted.element_sum().max(1e-300),
         a.out.display()
     );
+    let lightmap = if a.lightmap_res > 0 {
+        let (map, tm) = solve_lightmap(&gs, &rays, &cfg, a.lightmap_res)?;
+        println!(
+            "lightmap: {} texels per edge, {} texels on {} triangles: direct {:.3} s, photons {:.3} s, gather {:.3} s",
+            a.lightmap_res,
+            map.radiance.len(),
+            map.n_triangles(),
+            tm.direct_s,
+            tm.photons_s,
+            tm.gather_s
+        );
+        if let Some(p) = &a.lightmap {
+            let (width, height, texels) = map.atlas();
+            write_image(
+                p,
+                &RgbImage {
+                    width,
+                    height,
+                    texels,
+                },
+            )?;
+            println!("lightmap: wrote {} ({width} x {height})", p.display());
+        }
+        Some(map)
+    } else {
+        None
+    };
     if a.reference_samples > 0 || a.image.is_some() {
         let t = Traced::new(&scene, mesh.clone())?;
         if a.reference_samples > 0 {
             error_table(a, &gs, &t, &field, &cfg, &sol)?;
+            if let Some(map) = &lightmap {
+                lightmap_error_table(a, &gs, &t, map)?;
+            }
         }
         if let Some(p) = &a.image {
             let camera = scene_camera(&a.scene, &mesh);
-            write_comparison(p, a, &t, &mesh, camera, &sol)?;
+            write_comparison(p, a, &t, &mesh, camera, &sol, lightmap.as_ref())?;
         }
+    }
+    Ok(())
+}
+
+/// The lightmap's error against the path tracer at up to 1024 texels (every k-th texel of
+/// the triangles that do not emit), with the same reference settings as the vertices'.
+fn lightmap_error_table(
+    a: &GiArgs,
+    gs: &GiScene,
+    t: &Traced,
+    map: &Lightmap,
+) -> anyhow::Result<()> {
+    let (points, normals) = lightmap_points(gs, map.res);
+    let per = points.len() / map.n_triangles().max(1);
+    let receivers: Vec<usize> = (0..points.len())
+        .filter(|&x| gs.emission[x / per].max_element() <= 0.0)
+        .collect();
+    let step = receivers.len().div_ceil(1024).max(1);
+    let pick: Vec<usize> = receivers.into_iter().step_by(step).collect();
+    let (p, n): (Vec<Vec3>, Vec<Vec3>) = pick.iter().map(|&x| (points[x], normals[x])).unzip();
+    let t0 = Instant::now();
+    let half = (a.reference_samples / 2).max(1);
+    let run = |s: u64| {
+        point_irradiance_area(
+            &t.inputs(),
+            &t.area,
+            &p,
+            &n,
+            &AreaIrradianceConfig {
+                direct_samples: half,
+                indirect_samples: half,
+                seed: s,
+                ray_offset: Some(GiConfig::default().eps),
+                ..AreaIrradianceConfig::default()
+            },
+        )
+    };
+    let (ra, rb) = (run(a.seed ^ 0x5eed_0003), run(a.seed ^ 0x5eed_0004));
+    let t_ref = t0.elapsed().as_secs_f64();
+    let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
+        ra.iter()
+            .zip(&rb)
+            .map(|(x, y)| (f(x) + f(y)) * 0.5)
+            .collect()
+    };
+    let (rd, ri) = (avg(&|s| s.direct), avg(&|s| s.indirect));
+    let rad: Vec<Vec3> = pick
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| {
+            let tri = x / per;
+            gs.emission[tri] + gs.albedo[tri] / std::f32::consts::PI * (rd[k] + ri[k])
+        })
+        .collect();
+    let keep = vec![true; pick.len()];
+    let of = |v: &[Vec3]| -> Vec<Vec3> { pick.iter().map(|&x| v[x]).collect() };
+    println!(
+        "
+lightmap error vs the path-traced reference ({} of its texels, every {step}th receiver texel; reference {} samples/texel in {:.1} s)",
+        pick.len(),
+        a.reference_samples,
+        t_ref
+    );
+    println!("| term | lightmap mean ratio | lightmap rel. RMSE |");
+    println!("|---|---|---|");
+    for (name, est, reference) in [
+        ("direct", of(&map.direct), rd),
+        ("indirect", of(&map.indirect), ri),
+        ("total radiance", of(&map.radiance), rad),
+    ] {
+        let e = term_error(&est, &reference, &keep);
+        println!(
+            "| {name} | {:.4} | {:.2} % |",
+            e.mean_ratio,
+            100.0 * e.rel_rmse
+        );
     }
     Ok(())
 }
@@ -565,6 +692,7 @@ fn write_comparison(
     mesh: &TriangleMesh,
     camera: Camera,
     sol: &GiSolution,
+    lightmap: Option<&Lightmap>,
 ) -> anyhow::Result<()> {
     let n = a.size;
     let colors: Vec<[f32; 3]> = sol.radiance.iter().map(|c| c.to_array()).collect();
@@ -575,13 +703,23 @@ fn write_comparison(
         supersample: 2,
         ..RasterConfig::default()
     };
-    let gi = render_raster(
-        mesh,
-        Some(colors.as_slice()),
-        &rc,
-        &Background::Constant([0.0; 3]),
-        &|f| f.color.to_array(),
-    );
+    let raster = |shade: &(dyn Fn(&prt_render::Fragment) -> [f32; 3] + Sync)| {
+        render_raster(
+            mesh,
+            Some(colors.as_slice()),
+            &rc,
+            &Background::Constant([0.0; 3]),
+            shade,
+        )
+    };
+    let per_vertex = raster(&|f| f.color.to_array());
+    let gi = match lightmap {
+        Some(map) if map.n_triangles() == mesh.triangles.len() => {
+            raster(&|f| map.sample(f.triangle_idx as usize, f.bary).to_array())
+        }
+        Some(_) => bail!("the lightmap and the rasterised mesh have different triangles"),
+        None => per_vertex.clone(),
+    };
     let pc = PathConfig {
         width: n,
         height: n,
@@ -602,7 +740,7 @@ fn write_comparison(
         height: n,
         texels: vec![[0.0; 3]; 3 * w * w],
     };
-    let (mut sd, mut sr) = (0.0f64, 0.0f64);
+    let (mut sd, mut sv, mut sr) = (0.0f64, 0.0f64, 0.0f64);
     for j in 0..w {
         for i in 0..w {
             let (g, r) = (gi.texels[j * w + i], reference.texels[j * w + i]);
@@ -611,16 +749,27 @@ fn write_comparison(
             strip.texels[row + w + i] = r;
             strip.texels[row + 2 * w + i] = std::array::from_fn(|c| 4.0 * (g[c] - r[c]).abs());
             sd += (lum(Vec3::from(g)) - lum(Vec3::from(r))).abs();
+            sv += (lum(Vec3::from(per_vertex.texels[j * w + i])) - lum(Vec3::from(r))).abs();
             sr += lum(Vec3::from(r));
         }
     }
     prt_io::write_png_srgb(path, &strip)?;
+    let shown = match lightmap {
+        Some(map) => format!("GI (lightmap, {} texels per edge)", map.res),
+        None => "GI (per vertex)".to_owned(),
+    };
     println!(
-        "image: GI | path-traced reference ({} spp) | |difference| x 4; mean |difference| / mean reference = {:.2} %; wrote {}",
+        "image: {shown} | path-traced reference ({} spp) | |difference| x 4; mean |difference| / mean reference = {:.2} %; wrote {}",
         a.reference_spp,
         100.0 * sd / sr.max(1e-300),
         path.display()
     );
+    if lightmap.is_some() {
+        println!(
+            "image: the per-vertex GI (Gouraud) against the same reference: {:.2} %",
+            100.0 * sv / sr.max(1e-300)
+        );
+    }
     Ok(())
 }
 
