@@ -100,8 +100,10 @@ impl Lightmap {
     }
 
     /// The lattice's linear interpolation of `values` (one per texel) at barycentrics
-    /// `bary` (of vertices 0, 1, 2; summing to 1) of triangle `t`.
+    /// `bary` (of vertices 0, 1, 2; summing to 1) of triangle `t`. Needs `res ≥ 1` (as
+    /// [`solve_lightmap`] makes) and `t` below [`Lightmap::n_triangles`].
     pub fn sample_values(&self, values: &[Vec3], t: usize, bary: [f32; 3]) -> Vec3 {
+        debug_assert!(self.res >= 1, "lightmap resolution 0");
         let r = self.res as f32;
         let u = (bary[1] * r).clamp(0.0, r);
         let v = (bary[2] * r).clamp(0.0, r);
