@@ -26,7 +26,8 @@
 //! - A vertex on its surface's boundary is evaluated just inside its own triangles
 //!   ([`GiScene::eval_points`]), not on the line where its surface meets another, where the
 //!   irradiance is not defined to within the ray offset.
-//! - Synthesis per vertex: outgoing radiance `B = L_e + ρ/π · (E_direct + G)`.
+//! - Synthesis per vertex: outgoing radiance `B = L_e + ρ/π · (E_direct + G)`; or, as an
+//!   option, per texel of a lightmap with the same estimator ([`crate::lightmap`]).
 //!
 //! Lights are grouped by scene object ([`GiScene::light_groups`]): `H` is summed over the
 //! group's triangles (each exact), and one visibility ratio per group is estimated from
