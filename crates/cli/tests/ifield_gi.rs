@@ -250,6 +250,27 @@ fn gi_refuses_a_lightmap_without_a_resolution() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--lightmap-res"), "{}", stderr(&o));
     assert!(!dir.join("v.csv").exists() && !dir.join("lm.png").exists());
+    // A format it cannot write is refused before any work, not after the CSV.
+    let o = prt(
+        &dir,
+        &[
+            "ifield",
+            "gi",
+            "--scene",
+            "cornell",
+            "--field",
+            "c.ifield",
+            "--out",
+            "v.csv",
+            "--lightmap-res",
+            "2",
+            "--lightmap",
+            "lm.jpg",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lm.jpg"), "{}", stderr(&o));
+    assert!(!dir.join("v.csv").exists() && !dir.join("lm.jpg").exists());
 }
 
 #[test]

@@ -235,6 +235,7 @@ impl Traced {
 
 /// Runs `prt ifield pathtrace`.
 pub fn run_pathtrace(a: &PathtraceArgs) -> anyhow::Result<()> {
+    super::render::check_out_extension(&a.out, &["exr", "png"])?;
     super::render::check_out_path(&a.out)?;
     let (scene, mesh) = super::ifield::load_scene(&a.scene)?;
     let camera = scene_camera(&a.scene, &mesh);
@@ -298,6 +299,7 @@ fn mean_rgb(img: &RgbImage) -> [f64; 3] {
 pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     super::render::check_out_path(&a.out)?;
     if let Some(p) = &a.image {
+        super::render::check_out_extension(p, &["png"])?;
         super::render::check_out_path(p)?;
     }
     for &p in &a.convergence {
@@ -307,6 +309,7 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
         if a.lightmap_res == 0 {
             bail!("--lightmap {} needs --lightmap-res (1 to 64)", p.display());
         }
+        super::render::check_out_extension(p, &["exr", "png"])?;
         super::render::check_out_path(p)?;
     }
     let (scene, mesh, field) = super::ifield::load_field(&a.field, &a.scene)?;

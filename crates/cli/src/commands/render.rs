@@ -365,7 +365,7 @@ pub fn check_out_path(path: &Path) -> anyhow::Result<()> {
 /// Largest raster work area, `width · height · supersample²` samples (≈ 1 GiB of coverage).
 pub const MAX_RASTER_SAMPLES: u64 = 1 << 27;
 
-fn check_out_extension(path: &Path, allowed: &[&str]) -> anyhow::Result<()> {
+pub(crate) fn check_out_extension(path: &Path, allowed: &[&str]) -> anyhow::Result<()> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
