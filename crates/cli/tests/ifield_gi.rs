@@ -206,21 +206,22 @@ fn gi_on_a_lightmap_shows_what_the_vertices_of_a_coarse_box_cannot() {
     assert_eq!((atlas.info().width, atlas.info().height), (54, 54));
     // Against the path tracer at 1,020 texels (1,024 samples each; its noise about 1.1 %
     // direct, 5-6 % indirect). Measured at seeds 1-4: direct 2.01-2.61 %, indirect
-    // 12.8-13.2 %, total 5.68-6.10 % (mean ratio 0.981-0.989); the same estimator per vertex
-    // on this coarse mesh: indirect 21.4-25.0 %, total 7.8-8.6 %.
+    // 8.8-9.3 %, total 3.99-4.26 % (mean ratio 0.988-0.996); with the photons deposited
+    // into the vertices instead of the texels the indirect term was 12.8-13.2 %, and the
+    // same estimator per vertex on this coarse mesh is 21.4-25.0 % (total 7.8-8.6 %).
     let (direct, indirect, total) = (
         lightmap_row(&out, "direct"),
         lightmap_row(&out, "indirect"),
         lightmap_row(&out, "total radiance"),
     );
     assert!(direct[1] <= 3.5, "direct {direct:?}");
-    assert!(indirect[1] <= 16.0, "indirect {indirect:?}");
+    assert!(indirect[1] <= 12.0, "indirect {indirect:?}");
     assert!(
-        total[1] <= 8.0 && (total[0] - 1.0).abs() <= 0.03,
+        total[1] <= 6.0 && (total[0] - 1.0).abs() <= 0.03,
         "total {total:?}"
     );
     // In the image, against a 256-spp path-traced image (its own noise most of what is
-    // left): the lightmap 9.9-10.9 %, Gouraud-shaded vertices 31.8-32.6 % (they cannot show
+    // left): the lightmap 9.5-10.6 %, Gouraud-shaded vertices 31.8-32.6 % (they cannot show
     // the boxes' shadows on a floor of two triangles).
     let lightmap_image = percent_after(&out, "mean |difference| / mean reference =");
     let vertex_image = percent_after(&out, "against the same reference:");

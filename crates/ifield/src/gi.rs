@@ -549,7 +549,8 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     let normals: Vec<Vec3> = (0..nv).map(|v| scene.normal(v)).collect();
     let direct = direct_points(scene, &groups, &points, &normals, cfg, cfg.seed, &vis);
     let t1 = std::time::Instant::now();
-    let (deposits, flux) = trace_photons_through(scene, &lights, rays, cfg);
+    let slots = vertex_slots(scene);
+    let (deposits, flux) = trace_photons_through(scene, &lights, rays, cfg, &slots);
     let t2 = std::time::Instant::now();
     let indirect = if cfg.gather == 0 {
         deposits.front
@@ -561,7 +562,7 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
             &groups,
             (&points, &normals),
             cfg.seed ^ GATHER_STREAM,
-            &deposits,
+            (&deposits, &slots),
             &vis,
         )
     };
@@ -642,16 +643,18 @@ pub(crate) fn trace_photons_through(
     lights: &[usize],
     rays: &dyn GiRays,
     cfg: &GiConfig,
+    slots: &DepositSlots<'_>,
 ) -> (SidedIrradiance, FluxBalance) {
     let probe = Ray::new(Vec3::ZERO, Vec3::Y);
     let key = |r: &Ray| rays.order_key(r).unwrap_or(0);
-    trace_photons_sided(
+    trace_photons_into(
         scene,
         lights,
         cfg,
         &|r: &Ray| rays.first_hit(r, f32::INFINITY),
         rays.order_key(&probe)
             .map(|_| &key as &(dyn Fn(&Ray) -> u64 + Sync)),
+        slots,
     )
 }
 
@@ -676,9 +679,10 @@ pub(crate) fn final_gather(
     groups: &[Vec<usize>],
     points: (&[Vec3], &[Vec3]),
     seed: u64,
-    dep: &SidedIrradiance,
+    photons: (&SidedIrradiance, &DepositSlots<'_>),
     vis: &(dyn Fn(Vec3, Vec3) -> bool + Sync),
 ) -> Vec<Vec3> {
+    let (dep, photons) = photons;
     let one_sample = GiConfig {
         light_samples: 1,
         ..*cfg
@@ -711,14 +715,9 @@ pub(crate) fn final_gather(
                 let w = barycentrics(scene.tri(tri), hit);
                 let front = scene.front_sides(tri, d);
                 let mut e = DVec3::ZERO;
-                for (q, (&k, wk)) in scene.triangles[tri].iter().zip(w).enumerate() {
-                    let k = k as usize;
-                    let ek = if front & (1 << q) != 0 {
-                        dep.front[k].as_dvec3()
-                    } else {
-                        dep.back[k].as_dvec3()
-                    };
-                    e += ek * f64::from(wk);
+                for (k, wk, side) in (photons.slots)(tri as u32, w, front) {
+                    let ek = if side == 0 { dep.front[k] } else { dep.back[k] };
+                    e += ek.as_dvec3() * f64::from(wk);
                 }
                 let (_, ng) = scene.area_normal(tri);
                 let nh = if ng.dot(d) > 0.0 { -ng } else { ng };
@@ -802,7 +801,51 @@ pub fn trace_photons_sided(
     hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
     key: Option<&(dyn Fn(&Ray) -> u64 + Sync)>,
 ) -> (SidedIrradiance, FluxBalance) {
-    let nv = scene.positions.len();
+    trace_photons_into(scene, lights, cfg, hit, key, &vertex_slots(scene))
+}
+
+/// The vertices as deposit slots: the hit triangle's vertices with barycentric weights, on
+/// the side [`GiScene::front_sides`] gives each; kernel area a third of the adjacent
+/// triangles' area.
+pub(crate) fn vertex_slots(scene: &GiScene) -> DepositSlots<'_> {
+    let mut area = vec![0.0f64; scene.positions.len()];
+    for t in 0..scene.triangles.len() {
+        let a = scene.area_normal(t).0 as f64 / 3.0;
+        for &v in &scene.triangles[t] {
+            area[v as usize] += a;
+        }
+    }
+    DepositSlots {
+        area,
+        slots: Box::new(move |tri, w, front| {
+            let t = scene.triangles[tri as usize];
+            std::array::from_fn(|q| (t[q] as usize, w[q], usize::from(front & (1 << q) == 0)))
+        }),
+    }
+}
+
+/// Where a photon deposit goes: per deposit (hit triangle, its barycentrics there, the
+/// front bits of [`GiScene::front_sides`]) three `(slot, weight, side)` (side 0 front,
+/// 1 back), and per slot the integral of its kernel (area), which turns the summed flux
+/// into irradiance. The vertices' slots are the hit triangle's vertices with barycentric
+/// weights (a hat kernel, a third of the adjacent triangles' area); a lightmap's are its
+/// texels ([`crate::lightmap`]).
+pub(crate) struct DepositSlots<'a> {
+    pub area: Vec<f64>,
+    #[allow(clippy::type_complexity)]
+    pub slots: Box<dyn Fn(u32, [f32; 3], u8) -> [(usize, f32, usize); 3] + Sync + 'a>,
+}
+
+/// Photon tracing (as [`trace_photons_sided`]) with the deposits summed into `slots`.
+pub(crate) fn trace_photons_into(
+    scene: &GiScene,
+    lights: &[usize],
+    cfg: &GiConfig,
+    hit: &(dyn Fn(&Ray) -> Option<(u32, f32)> + Sync),
+    key: Option<&(dyn Fn(&Ray) -> u64 + Sync)>,
+    slots: &DepositSlots<'_>,
+) -> (SidedIrradiance, FluxBalance) {
+    let nv = slots.area.len();
     let mut bal = FluxBalance::default();
     if lights.is_empty() || cfg.photons == 0 {
         let zero = vec![Vec3::ZERO; nv];
@@ -932,9 +975,8 @@ pub fn trace_photons_sided(
                 Event::Escaped(f) => b.escaped += f,
                 Event::Deposited(f, tri, w, front) => {
                     b.deposited += f;
-                    for (q, (v, wv)) in scene.triangles[tri as usize].iter().zip(w).enumerate() {
-                        let side = usize::from(front & (1 << q) == 0);
-                        d[*v as usize][side] += f * f64::from(wv);
+                    for (v, wv, side) in (slots.slots)(tri, w, front) {
+                        d[v][side] += f * f64::from(wv);
                     }
                 }
             }
@@ -948,16 +990,9 @@ pub fn trace_photons_sided(
         bal.deposited += b.deposited;
         bal.escaped += b.escaped;
     }
-    let mut area = vec![0.0f64; nv];
-    for t in 0..scene.triangles.len() {
-        let a = scene.area_normal(t).0 as f64 / 3.0;
-        for &v in &scene.triangles[t] {
-            area[v as usize] += a;
-        }
-    }
     let side = |s: usize| -> Vec<Vec3> {
         dep.iter()
-            .zip(&area)
+            .zip(&slots.area)
             .map(|(d, &a)| {
                 if a > 0.0 {
                     (d[s] / a).as_vec3()

@@ -11,11 +11,16 @@
 //! `(S + 1) × (S + 1)` cell per triangle, row-major, texel `(i, j)` at cell pixel
 //! `(i, S − j)`, black outside the chart.
 //!
-//! **Solution.** The same estimator as the vertices ([`crate::gi::solve_timed`]): exact
-//! unoccluded irradiance × a visibility ratio from `light_samples` i-field visibility queries,
-//! plus indirect irradiance final-gathered through the field from the photon deposits (or,
-//! with `gather = 0`, the deposits interpolated at the texel), evaluated at each texel
-//! instead of each vertex. Every texel lies strictly inside its triangle: the lattice point
+//! **Solution.** The estimator of the vertices ([`crate::gi::solve_timed`]), evaluated at
+//! each texel: exact unoccluded irradiance × a visibility ratio from `light_samples` i-field
+//! visibility queries, plus indirect irradiance final-gathered through the field. The photons
+//! deposit into the texels, as the paper's slides do \[I\] (the lattice's three points
+//! around a hit, by interpolation weight, each normalised by its kernel's area), and the
+//! gather reads them there; with `gather = 0` a texel's deposits are its indirect term.
+//! Against depositing into the vertices and gathering from those (measured, Cornell box,
+//! 200k photons, 2,048-sample reference at about 1,000 texels): indirect 12.2 → 7.5 % (mean
+//! ratio 0.966 → 0.991) on Mitsuba's 36-triangle box at S = 24, 8.9 → 7.8 % on the box split
+//! 4× at S = 4. Every texel lies strictly inside its triangle: the lattice point
 //! is moved towards the triangle's centroid by [`crate::gi::NUDGE_REL`] of the scene
 //! diagonal (at most half the way), so that no texel sits on the line where two surfaces
 //! meet (see [`crate::gi::GiScene::eval_points`]). Its normal is the vertex normals
@@ -25,8 +30,8 @@
 use glam::Vec3;
 
 use crate::gi::{
-    GATHER_STREAM, GiConfig, GiRays, GiScene, GiTimings, NUDGE_REL, direct_points, final_gather,
-    segment_visibility, trace_photons_through,
+    DepositSlots, GATHER_STREAM, GiConfig, GiRays, GiScene, GiTimings, NUDGE_REL, direct_points,
+    final_gather, segment_visibility, trace_photons_through,
 };
 
 /// Largest [`Lightmap::res`] (texels per triangle edge).
@@ -104,32 +109,10 @@ impl Lightmap {
     /// [`solve_lightmap`] makes) and `t` below [`Lightmap::n_triangles`].
     pub fn sample_values(&self, values: &[Vec3], t: usize, bary: [f32; 3]) -> Vec3 {
         debug_assert!(self.res >= 1, "lightmap resolution 0");
-        let r = self.res as f32;
-        let u = (bary[1] * r).clamp(0.0, r);
-        let v = (bary[2] * r).clamp(0.0, r);
-        let res = self.res;
-        // The lattice cell below (u, v), kept inside the chart (a point on or, by rounding,
-        // beyond the edge u + v = S falls in the last cell's lower triangle).
-        let mut i0 = (u as u32).min(res - 1);
-        let mut j0 = (v as u32).min(res - 1);
-        while i0 + j0 > res - 1 {
-            if i0 >= j0 { i0 -= 1 } else { j0 -= 1 }
-        }
-        let (fu, fv) = (u - i0 as f32, v - j0 as f32);
-        let at = |i: u32, j: u32| values[self.texel(t, i, j)];
-        if fu + fv <= 1.0 || i0 + j0 + 2 > res {
-            let (fu, fv) = if fu + fv > 1.0 {
-                let s = fu + fv;
-                (fu / s, fv / s)
-            } else {
-                (fu, fv)
-            };
-            at(i0, j0) * (1.0 - fu - fv) + at(i0 + 1, j0) * fu + at(i0, j0 + 1) * fv
-        } else {
-            at(i0 + 1, j0 + 1) * (fu + fv - 1.0)
-                + at(i0, j0 + 1) * (1.0 - fu)
-                + at(i0 + 1, j0) * (1.0 - fv)
-        }
+        lattice_weights(self.res, bary)
+            .iter()
+            .map(|&(i, j, w)| values[self.texel(t, i, j)] * w)
+            .sum()
     }
 
     /// The outgoing radiance at barycentrics `bary` of triangle `t`.
@@ -155,6 +138,71 @@ impl Lightmap {
             }
         }
         (w as u32, h as u32, img)
+    }
+}
+
+/// The three lattice points `(i, j)` around barycentrics `bary` at resolution `res ≥ 1`,
+/// with their linear interpolation weights (summing to 1).
+fn lattice_weights(res: u32, bary: [f32; 3]) -> [(u32, u32, f32); 3] {
+    let r = res as f32;
+    let u = (bary[1] * r).clamp(0.0, r);
+    let v = (bary[2] * r).clamp(0.0, r);
+    // The lattice cell below (u, v), kept inside the chart (a point on or, by rounding,
+    // beyond the edge u + v = S falls in the last cell's lower triangle).
+    let mut i0 = (u as u32).min(res - 1);
+    let mut j0 = (v as u32).min(res - 1);
+    while i0 + j0 > res - 1 {
+        if i0 >= j0 { i0 -= 1 } else { j0 -= 1 }
+    }
+    let (fu, fv) = (u - i0 as f32, v - j0 as f32);
+    if fu + fv <= 1.0 || i0 + j0 + 2 > res {
+        let (fu, fv) = if fu + fv > 1.0 {
+            let s = fu + fv;
+            (fu / s, fv / s)
+        } else {
+            (fu, fv)
+        };
+        [(i0, j0, 1.0 - fu - fv), (i0 + 1, j0, fu), (i0, j0 + 1, fv)]
+    } else {
+        [
+            (i0 + 1, j0 + 1, fu + fv - 1.0),
+            (i0, j0 + 1, 1.0 - fu),
+            (i0 + 1, j0, 1.0 - fv),
+        ]
+    }
+}
+
+/// The texels as photon deposit slots ([`crate::gi`]'s vertices, one level finer): a
+/// deposit goes to the three lattice points around the hit with their interpolation
+/// weights, on the front side when at least two of the hit triangle's vertices face the
+/// photon; a texel's kernel area is a third of the area of each lattice sub-triangle it is
+/// a corner of.
+fn texel_slots(scene: &GiScene, res: u32) -> DepositSlots<'_> {
+    let per = texels_per_triangle(res);
+    let mut area = vec![0.0f64; scene.triangles.len() * per];
+    for t in 0..scene.triangles.len() {
+        let a = f64::from(scene.area_normal(t).0) / f64::from(res * res) / 3.0;
+        let base = t * per;
+        for j in 0..res {
+            for i in 0..res - j {
+                for (ii, jj) in [(i, j), (i + 1, j), (i, j + 1)] {
+                    area[base + chart_index(res, ii, jj)] += a;
+                }
+                if i + j + 2 <= res {
+                    for (ii, jj) in [(i + 1, j + 1), (i, j + 1), (i + 1, j)] {
+                        area[base + chart_index(res, ii, jj)] += a;
+                    }
+                }
+            }
+        }
+    }
+    DepositSlots {
+        area,
+        slots: Box::new(move |tri, w, front| {
+            let side = usize::from(front.count_ones() < 2);
+            lattice_weights(res, w)
+                .map(|(i, j, wk)| (tri as usize * per + chart_index(res, i, j), wk, side))
+        }),
     }
 }
 
@@ -232,7 +280,8 @@ pub fn solve_lightmap(
     let seed = cfg.seed ^ LIGHTMAP_STREAM;
     let direct = direct_points(scene, &groups, &points, &normals, cfg, seed, &vis);
     let t1 = std::time::Instant::now();
-    let (deposits, _) = trace_photons_through(scene, &lights, rays, cfg);
+    let slots = texel_slots(scene, res);
+    let (deposits, _) = trace_photons_through(scene, &lights, rays, cfg, &slots);
     let t2 = std::time::Instant::now();
     let per = texels_per_triangle(res);
     let mut map = Lightmap {
@@ -242,18 +291,7 @@ pub fn solve_lightmap(
         radiance: Vec::new(),
     };
     map.indirect = if cfg.gather == 0 {
-        // The deposits interpolated at each texel (barycentric over its triangle).
-        let mut g = Vec::with_capacity(points.len());
-        for tri in &scene.triangles {
-            for j in 0..=res {
-                for i in 0..=res - j {
-                    let (u, v) = (i as f32 / res as f32, j as f32 / res as f32);
-                    let f = |k: usize| deposits.front[tri[k] as usize];
-                    g.push(f(0) * (1.0 - u - v) + f(1) * u + f(2) * v);
-                }
-            }
-        }
-        g
+        deposits.front.clone()
     } else {
         final_gather(
             scene,
@@ -262,7 +300,7 @@ pub fn solve_lightmap(
             &groups,
             (&points, &normals),
             seed ^ GATHER_STREAM,
-            &deposits,
+            (&deposits, &slots),
             &vis,
         )
     };
