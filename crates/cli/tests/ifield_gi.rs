@@ -128,12 +128,13 @@ fn gi_on_the_cornell_box_agrees_with_the_path_traced_reference() {
     // Relative RMSE per vertex against the independent path tracer (prt-render's area-light
     // estimator, 2,048 samples per vertex, its own noise 1.1-1.4 % direct and 3.1-3.4 %
     // indirect). Measured at seeds 1-4 (release build, the CLI's defaults: 16 light samples,
-    // 64 final-gather rays): direct 1.77-2.27 %, indirect 10.2-11.0 % (mean ratio
-    // 0.982-0.991), total 4.56-4.76 %. Without the final gather and the boundary nudge the
-    // indirect term was 55.8 % off (mean ratio 1.245) and the direct 8.8 %.
+    // 64 final-gather rays reading a photon map of 4 texels per edge): direct 1.77-2.27 %,
+    // indirect 8.9-10.1 % (mean ratio 0.987-0.999), total 4.00-4.28 %. Gathering from the
+    // vertex deposits instead gave 10.2-11.0 % and 4.56-4.76 %; without the final gather and
+    // the boundary nudge the indirect term was 55.8 % off (mean ratio 1.245), the direct 8.8 %.
     const TOL_DIRECT: f64 = 3.0;
-    const TOL_INDIRECT: f64 = 14.0;
-    const TOL_TOTAL: f64 = 6.0;
+    const TOL_INDIRECT: f64 = 13.0;
+    const TOL_TOTAL: f64 = 5.5;
     const TOL_INDIRECT_MEAN: f64 = 0.05;
     assert!(direct[1] <= TOL_DIRECT, "direct {direct:?}");
     assert!(indirect[1] <= TOL_INDIRECT, "indirect {indirect:?}");

@@ -21,8 +21,13 @@
 //!   path tracer's per-vertex irradiance). So by default `G` is **final-gathered**
 //!   : `GiConfig::gather` cosine rays per vertex through the
 //!   field, each reading `ρ/π (E_direct + G_photon)` interpolated at its first hit
-//!   (`final_gather`; the final gather of photon mapping \[K\], not in the paper's slides,
-//!   which deposit into texels \[I\]). `gather = 0` keeps the deposits as `G`.
+//!   (`final_gather`; the final gather of photon mapping \[K\], not in the paper's slides).
+//!   For the gather the photons deposit into texels, as the paper's slides do \[I\]: a
+//!   photon map of `GiConfig::photon_res` (4) texels per triangle edge
+//!   ([`crate::lightmap`]'s lattice), read at each gather hit. Against reading the vertex
+//!   deposits (per vertex against the path tracer, 200k photons, 4,096-sample reference):
+//!   indirect 10.5 → 8.8 % on the Cornell box split 4×, 9.5 → 5.8 % in the bunny room.
+//!   `gather = 0` keeps the vertex deposits as `G`.
 //! - A vertex on its surface's boundary is evaluated just inside its own triangles
 //!   ([`GiScene::eval_points`]), not on the line where its surface meets another, where the
 //!   irradiance is not defined to within the ray offset.
@@ -329,6 +334,32 @@ pub struct GiConfig {
     /// Final-gather rays per vertex (stratified over a square of cosine-distributed
     /// directions; 0: the photon deposits are the indirect term, see [`solve_timed`]).
     pub gather: u32,
+    /// Texels per triangle edge of the photon map the final gather reads (a lightmap's
+    /// lattice, [`crate::lightmap`]; coarsened to at most [`MAX_PHOTON_TEXELS`] texels);
+    /// 0, or `gather = 0`: the photons deposit into the vertices.
+    pub photon_res: u32,
+}
+
+/// Most texels of the final gather's photon map ([`GiConfig::photon_res`]): a larger mesh
+/// gets fewer texels per edge, and the vertices once even one per edge is too many.
+pub const MAX_PHOTON_TEXELS: usize = 1 << 20;
+
+/// Where the photons of a solve deposit: the texels of a photon map when the final gather
+/// reads them ([`GiConfig::photon_res`]), else the vertices.
+fn photon_slots<'a>(scene: &'a GiScene, cfg: &GiConfig) -> DepositSlots<'a> {
+    if cfg.gather > 0 {
+        let mut r = cfg.photon_res.min(crate::lightmap::MAX_LIGHTMAP_RES);
+        while r > 0
+            && (scene.triangles.len() as u128) * crate::lightmap::texels_per_triangle(r) as u128
+                > MAX_PHOTON_TEXELS as u128
+        {
+            r -= 1;
+        }
+        if r > 0 {
+            return crate::lightmap::texel_slots(scene, r);
+        }
+    }
+    vertex_slots(scene)
 }
 
 impl Default for GiConfig {
@@ -340,6 +371,7 @@ impl Default for GiConfig {
             seed: 1,
             eps: 1e-4,
             gather: 64,
+            photon_res: 4,
         }
     }
 }
@@ -549,7 +581,7 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     let normals: Vec<Vec3> = (0..nv).map(|v| scene.normal(v)).collect();
     let direct = direct_points(scene, &groups, &points, &normals, cfg, cfg.seed, &vis);
     let t1 = std::time::Instant::now();
-    let slots = vertex_slots(scene);
+    let slots = photon_slots(scene, cfg);
     let (deposits, flux) = trace_photons_through(scene, &lights, rays, cfg, &slots);
     let t2 = std::time::Instant::now();
     let indirect = if cfg.gather == 0 {

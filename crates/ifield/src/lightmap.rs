@@ -177,7 +177,7 @@ fn lattice_weights(res: u32, bary: [f32; 3]) -> [(u32, u32, f32); 3] {
 /// weights, on the front side when at least two of the hit triangle's vertices face the
 /// photon; a texel's kernel area is a third of the area of each lattice sub-triangle it is
 /// a corner of.
-fn texel_slots(scene: &GiScene, res: u32) -> DepositSlots<'_> {
+pub(crate) fn texel_slots(scene: &GiScene, res: u32) -> DepositSlots<'_> {
     let per = texels_per_triangle(res);
     let mut area = vec![0.0f64; scene.triangles.len() * per];
     for t in 0..scene.triangles.len() {

@@ -120,6 +120,11 @@ pub struct GiArgs {
     /// indirect term, which on a coarse mesh is a triangle-wide average; at most 65536).
     #[arg(long, default_value_t = 64, value_parser = super::common::in_range(0u32, 65536))]
     gather: u32,
+    /// Texels per triangle edge of the photon map the final gather reads (photons deposit
+    /// into texels, as the paper's slides do; coarsened on meshes too large for it; 0 to
+    /// 64; 0: into the vertices).
+    #[arg(long, default_value_t = 4, value_parser = super::common::in_range(0u32, 64))]
+    photon_res: u32,
     /// Query refinement: none, nearest, corners or cells (see `prt ifield query --help`).
     #[arg(long, default_value = "cells", value_parser = parse_refine)]
     refine: Refine,
@@ -325,6 +330,7 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
         light_samples: a.light_samples,
         photons: a.photons,
         gather: a.gather,
+        photon_res: a.photon_res,
         seed: a.seed,
         ..GiConfig::default()
     };
