@@ -584,20 +584,16 @@ pub fn solve_timed(scene: &GiScene, rays: &dyn GiRays, cfg: &GiConfig) -> (GiSol
     let slots = photon_slots(scene, cfg);
     let (deposits, flux) = trace_photons_through(scene, &lights, rays, cfg, &slots);
     let t2 = std::time::Instant::now();
-    let indirect = if cfg.gather == 0 {
-        deposits.front
-    } else {
-        final_gather(
-            scene,
-            rays,
-            cfg,
-            &groups,
-            (&points, &normals),
-            cfg.seed ^ GATHER_STREAM,
-            (&deposits, &slots),
-            &vis,
-        )
-    };
+    let indirect = gathered_indirect(
+        scene,
+        rays,
+        cfg,
+        &groups,
+        (&points, &normals),
+        cfg.seed ^ GATHER_STREAM,
+        (deposits, &slots),
+        &vis,
+    );
     let t3 = std::time::Instant::now();
     let albedo = scene.vertex_albedo();
     let emission = scene.vertex_emission();
@@ -693,6 +689,37 @@ pub(crate) fn trace_photons_through(
 /// The random stream of the vertices' final-gather rays.
 pub(crate) const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
 
+/// The indirect term at `points`: the final gather of `cfg.gather` rays each reading the
+/// photons' sided irradiance through `slots`, or with `gather = 0` the front deposits
+/// themselves (then `slots` must be the points' own: the vertices, or a lightmap's texels).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gathered_indirect(
+    scene: &GiScene,
+    rays: &dyn GiRays,
+    cfg: &GiConfig,
+    groups: &[Vec<usize>],
+    points: (&[Vec3], &[Vec3]),
+    seed: u64,
+    photons: (SidedIrradiance, &DepositSlots<'_>),
+    vis: &(dyn Fn(Vec3, Vec3) -> bool + Sync),
+) -> Vec<Vec3> {
+    let (deposits, slots) = photons;
+    if cfg.gather == 0 {
+        deposits.front
+    } else {
+        final_gather(
+            scene,
+            rays,
+            cfg,
+            groups,
+            points,
+            seed,
+            (&deposits, slots),
+            vis,
+        )
+    }
+}
+
 /// Final gathering: the indirect irradiance of each vertex as `π · mean L` over
 /// `cfg.gather` cosine-distributed rays (stratified over a square), `L = ρ/π · E` the
 /// radiance the first hit reflects, with `E` interpolated (barycentric) from the hit
@@ -704,7 +731,7 @@ pub(crate) const GATHER_STREAM: u64 = 0x2545_f491_4f6c_dd1d;
 /// to the second bounce. The rays of point `i` (`points.0[i]`, normal `points.1[i]`) draw
 /// from `Rng::for_item(seed, i)` (for the vertices, `seed = cfg.seed ^ GATHER_STREAM`).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn final_gather(
+fn final_gather(
     scene: &GiScene,
     rays: &dyn GiRays,
     cfg: &GiConfig,

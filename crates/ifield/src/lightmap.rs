@@ -31,7 +31,7 @@ use glam::Vec3;
 
 use crate::gi::{
     DepositSlots, GATHER_STREAM, GiConfig, GiRays, GiScene, GiTimings, NUDGE_REL, direct_points,
-    final_gather, segment_visibility, trace_photons_through,
+    gathered_indirect, segment_visibility, trace_photons_through,
 };
 
 /// Largest [`Lightmap::res`] (texels per triangle edge).
@@ -290,20 +290,16 @@ pub fn solve_lightmap(
         indirect: Vec::new(),
         radiance: Vec::new(),
     };
-    map.indirect = if cfg.gather == 0 {
-        deposits.front.clone()
-    } else {
-        final_gather(
-            scene,
-            rays,
-            cfg,
-            &groups,
-            (&points, &normals),
-            seed ^ GATHER_STREAM,
-            (&deposits, &slots),
-            &vis,
-        )
-    };
+    map.indirect = gathered_indirect(
+        scene,
+        rays,
+        cfg,
+        &groups,
+        (&points, &normals),
+        seed ^ GATHER_STREAM,
+        (deposits, &slots),
+        &vis,
+    );
     let t3 = std::time::Instant::now();
     map.radiance = (0..points.len())
         .map(|x| {

@@ -413,23 +413,14 @@ fn lightmap_error_table(
     let pick: Vec<usize> = receivers.into_iter().step_by(step).collect();
     let (p, n): (Vec<Vec3>, Vec<Vec3>) = pick.iter().map(|&x| (points[x], normals[x])).unzip();
     let t0 = Instant::now();
-    let half = (a.reference_samples / 2).max(1);
-    let run = |s: u64| {
-        point_irradiance_area(
-            &t.inputs(),
-            &t.area,
-            &p,
-            &n,
-            &AreaIrradianceConfig {
-                direct_samples: half,
-                indirect_samples: half,
-                seed: s,
-                ray_offset: Some(GiConfig::default().eps),
-                ..AreaIrradianceConfig::default()
-            },
-        )
-    };
-    let (ra, rb) = (run(a.seed ^ 0x5eed_0003), run(a.seed ^ 0x5eed_0004));
+    let [ra, rb] = half_runs(
+        t,
+        &p,
+        &n,
+        a.reference_samples,
+        a.seed,
+        [0x5eed_0003, 0x5eed_0004],
+    );
     let t_ref = t0.elapsed().as_secs_f64();
     let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
         ra.iter()
@@ -537,24 +528,43 @@ pub struct VertexReference {
     pub noise: [f64; 2],
 }
 
-fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> VertexReference {
+/// The path tracer's irradiance at `points` in two independent half runs of `samples / 2`
+/// direct and indirect samples each (seeds `seed ^ streams[0]`, `seed ^ streams[1]`).
+fn half_runs(
+    t: &Traced,
+    points: &[Vec3],
+    normals: &[Vec3],
+    samples: u32,
+    seed: u64,
+    streams: [u64; 2],
+) -> [Vec<prt_render::IrradianceSplit>; 2] {
     let half = (samples / 2).max(1);
-    let run = |s: u64| {
+    streams.map(|stream| {
         point_irradiance_area(
             &t.inputs(),
             &t.area,
-            &gs.eval_points(),
-            &gs.normals,
+            points,
+            normals,
             &AreaIrradianceConfig {
                 direct_samples: half,
                 indirect_samples: half,
-                seed: s,
+                seed: seed ^ stream,
                 ray_offset: Some(GiConfig::default().eps),
                 ..AreaIrradianceConfig::default()
             },
         )
-    };
-    let (a, b) = (run(seed ^ 0x5eed_0001), run(seed ^ 0x5eed_0002));
+    })
+}
+
+fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> VertexReference {
+    let [a, b] = half_runs(
+        t,
+        &gs.eval_points(),
+        &gs.normals,
+        samples,
+        seed,
+        [0x5eed_0001, 0x5eed_0002],
+    );
     let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
         a.iter().zip(&b).map(|(x, y)| (f(x) + f(y)) * 0.5).collect()
     };
