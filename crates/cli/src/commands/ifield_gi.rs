@@ -116,8 +116,8 @@ pub struct GiArgs {
     /// Visibility samples per light (stratified over its area; 1 to 4096).
     #[arg(long, default_value_t = 16, value_parser = super::common::in_range(1u32, 4096))]
     light_samples: u32,
-    /// Final-gather rays per vertex (a square is used; 0: the photon deposits are the
-    /// indirect term, which on a coarse mesh is a triangle-wide average; at most 65536).
+    /// Final-gather rays per vertex (a square is used; 0: the vertices' photon deposits are
+    /// the indirect term, which on a coarse mesh is a triangle-wide average; at most 65536).
     #[arg(long, default_value_t = 64, value_parser = super::common::in_range(0u32, 65536))]
     gather: u32,
     /// Texels per triangle edge of the photon map the final gather reads (photons deposit
