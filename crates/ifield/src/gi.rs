@@ -251,15 +251,7 @@ impl GiScene {
     /// curved surface the centroid lies under it).
     pub fn eval_points(&self) -> Vec<Vec3> {
         let nv = self.positions.len();
-        let (lo, hi) = self.positions.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), &p| (lo.min(p), hi.max(p)),
-        );
-        let step = if nv == 0 {
-            0.0
-        } else {
-            NUDGE_REL * (hi - lo).length()
-        };
+        let step = self.nudge_step();
         let mut uses: std::collections::HashMap<(u32, u32), u32> =
             std::collections::HashMap::with_capacity(self.triangles.len() * 3);
         for t in &self.triangles {
@@ -294,15 +286,22 @@ impl GiScene {
                 }
                 let n = self.normals.get(v).copied().unwrap_or(Vec3::ZERO);
                 let d = (sum[v] / weight[v]).as_vec3() - p;
-                let d = d - n * n.dot(d);
-                let len = d.length();
-                if len > 0.0 && len.is_finite() {
-                    p + d * (step.min(0.5 * len) / len)
-                } else {
-                    p
-                }
+                nudged(p, d - n * n.dot(d), step)
             })
             .collect()
+    }
+
+    /// How far [`GiScene::eval_points`] (and a lightmap's texels) move into a triangle:
+    /// [`NUDGE_REL`] of the scene's bounding-box diagonal (0 for an empty scene).
+    pub(crate) fn nudge_step(&self) -> f32 {
+        if self.positions.is_empty() {
+            return 0.0;
+        }
+        let (lo, hi) = self.positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        );
+        NUDGE_REL * (hi - lo).length()
     }
 
     /// Triangles that emit.
@@ -310,6 +309,17 @@ impl GiScene {
         (0..self.triangles.len())
             .filter(|&t| self.emission[t].max_element() > 0.0)
             .collect()
+    }
+}
+
+/// `p` moved along `d` by `step`, at most half of `|d|`; `p` itself when `d` is zero or not
+/// finite.
+pub(crate) fn nudged(p: Vec3, d: Vec3, step: f32) -> Vec3 {
+    let len = d.length();
+    if len > 0.0 && len.is_finite() {
+        p + d * (step.min(0.5 * len) / len)
+    } else {
+        p
     }
 }
 
@@ -350,7 +360,7 @@ fn photon_slots<'a>(scene: &'a GiScene, cfg: &GiConfig) -> DepositSlots<'a> {
     if cfg.gather > 0 {
         let mut r = cfg.photon_res.min(crate::lightmap::MAX_LIGHTMAP_RES);
         while r > 0
-            && (scene.triangles.len() as u128) * crate::lightmap::texels_per_triangle(r) as u128
+            && crate::lightmap::lightmap_texels(r, scene.triangles.len())
                 > MAX_PHOTON_TEXELS as u128
         {
             r -= 1;
@@ -841,8 +851,9 @@ pub fn trace_photons_ordered(
 }
 
 /// Photon irradiance per vertex, split by the side a photon arrived from: `front` when it
-/// came from the side the vertex normal faces (`GiScene::front_sides`), `back` otherwise. The direct term is computed on the front side only, so
-/// `front` is the indirect term that goes with it; `back` is seen only by gather rays
+/// came from the side the vertex normal faces (`GiScene::front_sides`), `back` otherwise.
+/// The direct term is computed on the front side only, so `front` is the indirect term
+/// that goes with it; `back` is seen only by gather rays
 /// arriving from behind (the rim of a box under the floor's plane).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SidedIrradiance {

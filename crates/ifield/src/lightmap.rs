@@ -30,8 +30,8 @@
 use glam::Vec3;
 
 use crate::gi::{
-    DepositSlots, GATHER_STREAM, GiConfig, GiRays, GiScene, GiTimings, NUDGE_REL, direct_points,
-    gathered_indirect, segment_visibility, trace_photons_through,
+    DepositSlots, GATHER_STREAM, GiConfig, GiRays, GiScene, GiTimings, direct_points,
+    gathered_indirect, nudged, segment_visibility, trace_photons_through,
 };
 
 /// Largest [`Lightmap::res`] (texels per triangle edge).
@@ -82,6 +82,11 @@ pub struct Lightmap {
 pub const fn texels_per_triangle(res: u32) -> usize {
     let r = res as usize;
     (r + 1) * (r + 2) / 2
+}
+
+/// Texels of a lightmap of `res` on `n_triangles` (no overflow).
+pub const fn lightmap_texels(res: u32, n_triangles: usize) -> u128 {
+    n_triangles as u128 * texels_per_triangle(res) as u128
 }
 
 /// Index within a chart of lattice point `(i, j)`, `i + j ≤ res`: rows of constant `j`.
@@ -211,7 +216,7 @@ pub fn check_lightmap(res: u32, n_triangles: usize) -> Result<(), LightmapError>
     if res == 0 || res > MAX_LIGHTMAP_RES {
         return Err(LightmapError::Resolution(res));
     }
-    let texels = n_triangles as u128 * texels_per_triangle(res) as u128;
+    let texels = lightmap_texels(res, n_triangles);
     if texels > MAX_LIGHTMAP_TEXELS as u128 {
         return Err(LightmapError::TooLarge {
             res,
@@ -224,15 +229,7 @@ pub fn check_lightmap(res: u32, n_triangles: usize) -> Result<(), LightmapError>
 
 /// The texels' world positions and unit normals, triangle-major (module docs).
 pub fn lightmap_points(scene: &GiScene, res: u32) -> (Vec<Vec3>, Vec<Vec3>) {
-    let (lo, hi) = scene.positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), &p| (lo.min(p), hi.max(p)),
-    );
-    let step = if scene.positions.is_empty() {
-        0.0
-    } else {
-        NUDGE_REL * (hi - lo).length()
-    };
+    let step = scene.nudge_step();
     let per = texels_per_triangle(res);
     let mut points = Vec::with_capacity(scene.triangles.len() * per);
     let mut normals = Vec::with_capacity(scene.triangles.len() * per);
@@ -245,13 +242,7 @@ pub fn lightmap_points(scene: &GiScene, res: u32) -> (Vec<Vec3>, Vec<Vec3>) {
             for i in 0..=res - j {
                 let (u, v) = (i as f32 / res as f32, j as f32 / res as f32);
                 let p = q[0] * (1.0 - u - v) + q[1] * u + q[2] * v;
-                let d = c - p;
-                let len = d.length();
-                let p = if len > 0.0 && len.is_finite() {
-                    p + d * (step.min(0.5 * len) / len)
-                } else {
-                    p
-                };
+                let p = nudged(p, c - p, step);
                 let n = (nv[0] * (1.0 - u - v) + nv[1] * u + nv[2] * v)
                     .try_normalize()
                     .unwrap_or(ng);

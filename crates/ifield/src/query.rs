@@ -235,7 +235,8 @@ struct PageWord {
     rank: u32,
 }
 
-/// Where a located ray's cell sits ([`IntersectionField::cell_slot`]).
+/// Where a located ray's cell sits ([`IntersectionField::cell_slot`]), and after the
+/// grouped query's second stage, its list.
 #[derive(Clone, Copy, Debug)]
 enum CellSlot {
     /// Not in the stored cells (outside the window), or (after the second stage) dense:
@@ -245,6 +246,8 @@ enum CellSlot {
     Empty,
     /// At this index of the cell table.
     At(usize),
+    /// The cell's list (second stage: the entry at `At` read).
+    List(u32),
 }
 
 /// A hint to the CPU that `x` will be read soon (no effect off x86-64).
@@ -509,6 +512,7 @@ impl IntersectionField {
             CellSlot::Unlisted => None,
             CellSlot::Empty => Some(&[]),
             CellSlot::At(at) => Some(self.list_ids(self.slot_list(at)?, loc.ascending)),
+            CellSlot::List(list) => Some(self.list_ids(list, loc.ascending)),
         }
     }
 
@@ -1105,14 +1109,15 @@ impl IntersectionField {
                     }
                 }
             }
-            let mut lists: [Option<u32>; GROUP] = [None; GROUP];
-            for q in 0..rs.len() {
-                if let CellSlot::At(at) = slots[q] {
-                    lists[q] = self.slot_list(at);
-                    match lists[q] {
-                        Some(list) => self.prefetch_list(list),
-                        None => slots[q] = CellSlot::Unlisted,
-                    }
+            for slot in &mut slots[..rs.len()] {
+                if let CellSlot::At(at) = *slot {
+                    *slot = match self.slot_list(at) {
+                        Some(list) => {
+                            self.prefetch_list(list);
+                            CellSlot::List(list)
+                        }
+                        None => CellSlot::Unlisted,
+                    };
                 }
             }
             for (q, (ray, h)) in rs.iter().zip(os.iter_mut()).enumerate() {
@@ -1120,13 +1125,14 @@ impl IntersectionField {
                     *h = None;
                     continue;
                 };
-                let ids = match (slots[q], lists[q]) {
-                    (CellSlot::Unlisted, _) => {
+                let ids = match slots[q] {
+                    CellSlot::Unlisted => {
                         *h = self.exact_hit(ray, t_max);
                         continue;
                     }
-                    (CellSlot::At(_), Some(list)) => self.list_ids(list, loc.ascending),
-                    _ => &[],
+                    CellSlot::List(list) => self.list_ids(list, loc.ascending),
+                    CellSlot::Empty => &[],
+                    CellSlot::At(_) => unreachable!("every cell entry is read in stage two"),
                 };
                 let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
                 self.cell_search4(loc, ids, &mut s);

@@ -422,13 +422,7 @@ fn lightmap_error_table(
         [0x5eed_0003, 0x5eed_0004],
     );
     let t_ref = t0.elapsed().as_secs_f64();
-    let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
-        ra.iter()
-            .zip(&rb)
-            .map(|(x, y)| (f(x) + f(y)) * 0.5)
-            .collect()
-    };
-    let (rd, ri) = (avg(&|s| s.direct), avg(&|s| s.indirect));
+    let (rd, ri) = average_halves(&ra, &rb);
     let rad: Vec<Vec3> = pick
         .iter()
         .enumerate()
@@ -556,6 +550,17 @@ fn half_runs(
     })
 }
 
+/// The mean of two half runs of [`half_runs`]: `(direct, indirect)` per point.
+fn average_halves(
+    a: &[prt_render::IrradianceSplit],
+    b: &[prt_render::IrradianceSplit],
+) -> (Vec<Vec3>, Vec<Vec3>) {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| ((x.direct + y.direct) * 0.5, (x.indirect + y.indirect) * 0.5))
+        .unzip()
+}
+
 fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> VertexReference {
     let [a, b] = half_runs(
         t,
@@ -565,11 +570,7 @@ fn vertex_reference(gs: &GiScene, t: &Traced, samples: u32, seed: u64) -> Vertex
         seed,
         [0x5eed_0001, 0x5eed_0002],
     );
-    let avg = |f: &dyn Fn(&prt_render::IrradianceSplit) -> Vec3| -> Vec<Vec3> {
-        a.iter().zip(&b).map(|(x, y)| (f(x) + f(y)) * 0.5).collect()
-    };
-    let direct = avg(&|s| s.direct);
-    let indirect = avg(&|s| s.indirect);
+    let (direct, indirect) = average_halves(&a, &b);
     let keep = receivers(gs);
     let half_a: Vec<Vec3> = a.iter().map(|s| s.direct).collect();
     let half_b: Vec<Vec3> = b.iter().map(|s| s.direct).collect();
@@ -732,13 +733,14 @@ fn write_comparison(
         )
     };
     let per_vertex = raster(&|f| f.color.to_array());
-    let gi = match lightmap {
-        Some(map) if map.n_triangles() == mesh.triangles.len() => {
-            raster(&|f| map.sample(f.triangle_idx as usize, f.bary).to_array())
-        }
+    let lightmapped = match lightmap {
+        Some(map) if map.n_triangles() == mesh.triangles.len() => Some(raster(&|f| {
+            map.sample(f.triangle_idx as usize, f.bary).to_array()
+        })),
         Some(_) => bail!("the lightmap and the rasterised mesh have different triangles"),
-        None => per_vertex.clone(),
+        None => None,
     };
+    let gi = lightmapped.as_ref().unwrap_or(&per_vertex);
     let pc = PathConfig {
         width: n,
         height: n,
