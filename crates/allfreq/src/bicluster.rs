@@ -6,27 +6,40 @@
 //! two entries of a column are equal exactly when their levels are: the search compares
 //! `u8` levels, and equality is bit equality of the f32 values.
 //!
-//! **Greedy search (reconstruction of Algorithm 3; the move set and seed order are
-//! inferred, biscale.md §3(a)).** Rows are searched bin by bin: candidate rows of a seed
-//! row `(p, j)` are rows `(q, j)` of the same local bin (rows of two different bins can only
-//! be equal where two frames differ by a whole bin, which this frame construction makes rare;
-//! restricting the search makes the 64 bins independent, so they run in parallel and
-//! deterministically). Per bin:
+//! **Greedy search (reconstruction of Algorithm 3).** The seed's legible lines are "pick
+//! `(M_c)_jk`; `M_b ← M_c[j; K]`; for all moves `f`: keep `f` if `W(f(M_b))` improves"
+//! (biscale.md §3(a)); which column set `K` a seed takes and the move set are not legible.
+//! Rows are searched bin by bin: candidate rows of a seed row `(p, j)` are rows `(q, j)` of
+//! the same local bin (rows of two different bins can only be equal where two frames differ
+//! by a whole bin, which this frame construction makes rare; restricting the search makes the
+//! 64 bins independent, so they run in parallel and deterministically). Two readings of the
+//! seed are implemented ([`BiclusterSearch`]):
 //!
-//! 1. An inverted index maps `(column, level)` to the vertices having that entry.
-//! 2. Seeds are the rows in order of decreasing non-zero count (ties by vertex index). For a
-//!    seed with remaining entries `K`, candidate rows are those sharing at least one of
-//!    `probe_columns` evenly spaced entries of `K` (counted through the index), ranked by
-//!    that count (ties by index), at most `max_candidates` (4,096), then (with
-//!    `agreement_order`, the default) re-ranked by their exact agreement with the seed's
-//!    remaining entries: rows that share most of the seed come first, which keeps the column
-//!    set wide while rows are added (fandisk: nnz(D) 8.4 % → 1.5 %, W 27.6 % → 19.5 % of
-//!    2 nnz(M), against probe-count order with 1,024 candidates).
-//! 3. Growth: each candidate in rank order is added to `R` (shrinking `K` to the columns
-//!    where it agrees) when that raises the saving `(|R|−1)(2|K|−1)` (= 2 nnz(B) − W(B),
-//!    eq. 4.14); otherwise skipped ("if W(f(M_b)) > W_c" with `f` = add one row).
-//! 4. With `|R| ≥ 2` the bicluster is emitted, its entries removed, and the seed searched
-//!    again on what remains; with `|R| = 1` the seed's remaining entries go to `D`.
+//! - **Tiles (the default).** `K` is a block of neighbouring texels of a cube face: a
+//!   seed is row `j`'s remaining entries in one block. Blocks go coarse to fine
+//!   ([`TILE_LEVELS`]: 16 × 16 down to single texels). At each level the seeds of all rows
+//!   are sorted; rows with the same seed (same columns, same levels) are one bicluster when
+//!   there are at least `min_rows` of them ("f" = add a row equal on `K`, which always raises
+//!   the saving), and their entries leave `M_c`; what a level leaves goes to the next. What
+//!   the single-texel level leaves is `D`. Why blocks: a row's entries are the texels its bin
+//!   covers under its vertex's frame, a patch of about 7 × 7 texels, and rows of vertices
+//!   with close frames cover nearly the same patch, so their entries agree on whole blocks
+//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 28.3 % of 2 nnz(M), biclustering 895 s
+//!   → 15 s; bunny (37,706): 36.5 % → 25.1 %; fandisk 19.5 % → 16.3 %; elephant (2,775)
+//!   47.7 % → 43.3 %.
+//! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row.
+//!   1. An inverted index maps `(column, level)` to the vertices having that entry.
+//!   2. Seeds are the rows in order of decreasing non-zero count (ties by vertex index).
+//!      Candidate rows are those sharing at least one of `probe_columns` evenly spaced
+//!      entries of `K` (counted through the index), ranked by that count (ties by index), at
+//!      most `max_candidates` (4,096), then (with `agreement_order`, the default) re-ranked by
+//!      their exact agreement with the seed's remaining entries (fandisk: nnz(D) 8.4 % →
+//!      1.5 %, W 27.6 % → 19.5 %, against probe-count order with 1,024 candidates).
+//!   3. Growth: each candidate in rank order is added to `R` (shrinking `K` to the columns
+//!      where it agrees) when that raises the saving `(|R|−1)(2|K|−1)` (= 2 nnz(B) − W(B),
+//!      eq. 4.14); otherwise skipped.
+//!   4. With `|R| ≥ 2` the bicluster is emitted, its entries removed, and the seed searched
+//!      again on what remains; with `|R| = 1` the seed's remaining entries go to `D`.
 //!
 //! Every entry ends in exactly one bicluster or in `D` with its own level, which is why
 //! [`reconstruct`] returns `M` exactly.
@@ -39,21 +52,99 @@ use rayon::prelude::*;
 use crate::bake::TransferMatrix;
 use crate::local::N_LOCAL;
 
+/// Which seeds Algorithm 3 grows (module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BiclusterSearch {
+    /// Seeds are a row's entries in one block of neighbouring texels, coarse blocks first
+    /// ([`TILE_LEVELS`]).
+    #[default]
+    Tiles,
+    /// Seeds are whole rows, candidate rows found through an index (the design note's
+    /// reading of Algorithm 3).
+    Rows,
+}
+
+impl BiclusterSearch {
+    /// The name used on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BiclusterSearch::Tiles => "tiles",
+            BiclusterSearch::Rows => "rows",
+        }
+    }
+}
+
+/// The levels of [`BiclusterSearch::Tiles`], coarse to fine. A coarse bicluster of few rows
+/// takes its entries away from the finer levels, where they could join biclusters of many
+/// rows, so coarse levels ask for more rows, and a block's lone entries wait for the finer
+/// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting).
+/// With these levels: bunny (37,706 vertices) 25.1 %, armadillo 28.3 %, fandisk 16.3 %,
+/// elephant 43.3 % of 2 nnz(M); with 4 rows at every level of 8 × 8, 4 × 4, 2 × 2, 1 × 1
+/// instead: 28.1 / 29.2 / – / 46.5 %. Measured and not kept: a second 2 × 2 grid shifted by
+/// one texel, 3 × 3 blocks, and 4 × 2 rectangles (no better or worse); growing a tile
+/// bicluster by the outside columns where all its rows agree (armadillo 29.2 → 31.3 %: it
+/// breaks the seeds of other blocks); merging biclusters of equal row sets (elephant 43.3 →
+/// 42.9 %, armadillo unchanged).
+pub const TILE_LEVELS: [TileLevel; 7] = [
+    TileLevel::new(16, 16, 16, 2),
+    TileLevel::new(8, 8, 16, 2),
+    TileLevel::new(4, 4, 8, 2),
+    TileLevel::new(2, 2, 6, 3),
+    TileLevel::new(2, 1, 4, 2),
+    TileLevel::new(1, 2, 4, 2),
+    TileLevel::new(1, 1, 2, 1),
+];
+
+/// One level of [`BiclusterSearch::Tiles`]: blocks of `w × h` texels of a cube face, and
+/// the fewest rows and columns a bicluster of this level needs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TileLevel {
+    /// Block width in texels.
+    pub w: u32,
+    /// Block height in texels.
+    pub h: u32,
+    /// Fewest rows of a bicluster (2 at the least).
+    pub min_rows: usize,
+    /// Fewest columns of a bicluster.
+    pub min_cols: usize,
+}
+
+impl TileLevel {
+    /// A level of `w × h` blocks.
+    pub const fn new(w: u32, h: u32, min_rows: usize, min_cols: usize) -> Self {
+        TileLevel {
+            w,
+            h,
+            min_rows,
+            min_cols,
+        }
+    }
+}
+
 /// Settings of [`bicluster`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BiclusterConfig {
-    /// Entries of the seed's column set probed through the index to find candidates.
+    /// The seeds (module docs).
+    pub search: BiclusterSearch,
+    /// The levels of [`BiclusterSearch::Tiles`] ([`TILE_LEVELS`] by default; each block
+    /// edge 1 to the face size).
+    pub tile_levels: &'static [TileLevel],
+    /// [`BiclusterSearch::Rows`]: entries of the seed's column set probed through the
+    /// index to find candidates.
     pub probe_columns: usize,
-    /// Most candidate rows tried per growth.
+    /// [`BiclusterSearch::Rows`]: most candidate rows tried per growth.
     pub max_candidates: usize,
-    /// Try candidates in order of decreasing agreement with the seed (the number of the
-    /// seed's remaining entries they share exactly) instead of the probe count.
+    /// [`BiclusterSearch::Rows`]: try candidates in order of decreasing agreement with the
+    /// seed (the number of the seed's remaining entries they share exactly) instead of the
+    /// probe count.
     pub agreement_order: bool,
 }
 
 impl Default for BiclusterConfig {
     fn default() -> Self {
         BiclusterConfig {
+            search: BiclusterSearch::default(),
+            tile_levels: &TILE_LEVELS,
             probe_columns: 4,
             max_candidates: 4096,
             agreement_order: true,
@@ -222,10 +313,12 @@ struct BinRows {
     levels: Vec<u8>,
 }
 
-/// One bin's result: its biclusters (vertices, columns, levels) and the entry states
-/// (`RESIDUAL` marks D).
+/// A bicluster of one bin: its vertices (increasing), columns and levels.
+type Cluster = (Vec<u32>, Vec<u16>, Vec<u8>);
+
+/// One bin's result: its biclusters and the entry states (`RESIDUAL` marks D).
 struct BinResult {
-    clusters: Vec<(Vec<u32>, Vec<u16>, Vec<u8>)>,
+    clusters: Vec<Cluster>,
     rows: BinRows,
     state: Vec<u8>,
 }
@@ -251,8 +344,104 @@ fn bin_rows(m: &TransferMatrix, j: usize) -> BinRows {
     rows
 }
 
-/// Algorithm 3 on the rows of one bin (module docs).
-fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinResult {
+/// Algorithm 3 with tile seeds on the rows of one bin (module docs). Returns the bin's
+/// biclusters and the entry states (every entry in a bicluster or in `D`).
+fn tile_bin(rows: &BinRows, face_size: u32, levels: &[TileLevel]) -> (Vec<Cluster>, Vec<u8>) {
+    let n = rows.ptr.len() - 1;
+    let nf = face_size;
+    let mut state = vec![ALIVE; rows.cols.len()];
+    let mut clusters = Vec::new();
+    // Per level, every (row, block) seed: its words `[block, col << 3 | level, ...]` at
+    // `words[at..at + len]`, its entries at `ents[ents_at..ents_at + len - 1]`, its vertex.
+    struct Seed {
+        at: u32,
+        len: u32,
+        ents_at: u32,
+        vertex: u32,
+    }
+    let mut words: Vec<u32> = Vec::new();
+    let mut ents: Vec<u32> = Vec::new();
+    let mut seeds: Vec<Seed> = Vec::new();
+    let mut row: Vec<(u32, u32)> = Vec::new(); // (block, entry)
+    for level in levels {
+        let (bw, bh) = (level.w.clamp(1, nf), level.h.clamp(1, nf));
+        let (nx, ny) = (nf.div_ceil(bw), nf.div_ceil(bh));
+        let block = |k: u16| {
+            let k = u32::from(k);
+            let (face, y, x) = (k / (nf * nf), (k / nf) % nf, k % nf);
+            (face * ny + y / bh) * nx + x / bw
+        };
+        words.clear();
+        ents.clear();
+        seeds.clear();
+        for p in 0..n {
+            row.clear();
+            row.extend(
+                (rows.ptr[p]..rows.ptr[p + 1])
+                    .filter(|&e| state[e as usize] == ALIVE)
+                    .map(|e| (block(rows.cols[e as usize]), e)),
+            );
+            // Columns increase within a row and the sort is stable, so they increase
+            // within each seed.
+            row.sort_by_key(|&(b, _)| b);
+            for run in row.chunk_by(|a, b| a.0 == b.0) {
+                if run.len() < level.min_cols {
+                    continue;
+                }
+                seeds.push(Seed {
+                    at: words.len() as u32,
+                    len: run.len() as u32 + 1,
+                    ents_at: ents.len() as u32,
+                    vertex: p as u32,
+                });
+                words.push(run[0].0);
+                for &(_, e) in run {
+                    let e_ = e as usize;
+                    words.push(u32::from(rows.cols[e_]) << 3 | u32::from(rows.levels[e_]));
+                    ents.push(e);
+                }
+            }
+        }
+        let seed_words = |s: &Seed| &words[s.at as usize..(s.at + s.len) as usize];
+        // Equal seeds side by side, vertices increasing among them (deterministic).
+        seeds.sort_unstable_by(|a, b| {
+            seed_words(a)
+                .cmp(seed_words(b))
+                .then(a.vertex.cmp(&b.vertex))
+        });
+        // The seeds of one level are disjoint, so every group is a bicluster of alive
+        // entries ("f" = add a row equal on the block: each raises the saving).
+        for group in seeds.chunk_by(|a, b| seed_words(a) == seed_words(b)) {
+            if group.len() < level.min_rows.max(2) {
+                continue;
+            }
+            for s in group {
+                for &e in &ents[s.ents_at as usize..(s.ents_at + s.len - 1) as usize] {
+                    state[e as usize] = IN_CLUSTER;
+                }
+            }
+            let w = &seed_words(&group[0])[1..];
+            clusters.push((
+                group.iter().map(|s| s.vertex).collect(),
+                w.iter().map(|&x| (x >> 3) as u16).collect(),
+                w.iter().map(|&x| (x & 7) as u8).collect(),
+            ));
+        }
+    }
+    for s in &mut state {
+        if *s == ALIVE {
+            *s = RESIDUAL;
+        }
+    }
+    (clusters, state)
+}
+
+/// Algorithm 3 with row seeds on the rows of one bin (module docs).
+fn bicluster_bin(
+    rows: &BinRows,
+    n_cols: usize,
+    config: &BiclusterConfig,
+) -> (Vec<Cluster>, Vec<u8>) {
     let n = rows.ptr.len() - 1;
     let nnz = rows.cols.len();
     let key = |e: usize| rows.cols[e] as usize * 4 + (rows.levels[e] as usize - 1);
@@ -416,11 +605,7 @@ fn bicluster_bin(rows: BinRows, n_cols: usize, config: &BiclusterConfig) -> BinR
         }
     }
     debug_assert!(state.iter().all(|&s| s != ALIVE));
-    BinResult {
-        clusters,
-        rows,
-        state,
-    }
+    (clusters, state)
 }
 
 /// Decomposes `m` into biclusters and a residual (Algorithm 3, module docs). Deterministic
@@ -429,7 +614,18 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
     let n_cols = 6 * (m.face_size * m.face_size) as usize;
     let bins: Vec<BinResult> = (0..N_LOCAL)
         .into_par_iter()
-        .map(|j| bicluster_bin(bin_rows(m, j), n_cols, config))
+        .map(|j| {
+            let rows = bin_rows(m, j);
+            let (clusters, state) = match config.search {
+                BiclusterSearch::Tiles => tile_bin(&rows, m.face_size, config.tile_levels),
+                BiclusterSearch::Rows => bicluster_bin(&rows, n_cols, config),
+            };
+            BinResult {
+                clusters,
+                rows,
+                state,
+            }
+        })
         .collect();
     // Cluster ids: bin by bin, in emission order.
     let mut out = BiclusteredTransfer {

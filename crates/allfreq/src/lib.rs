@@ -39,10 +39,13 @@
 //!   [`transfer_matrix`] rebuilds `M` exactly.
 //! - **Response** (ours, for Lambert/Phong without a BTF): the bin mean of BRDF × cosine
 //!   ([`local::response`]); for a BTF it would be the BTF's 64 values at the texel.
-//! - **Biclustering** (inferred move set and seeds, [`bicluster`] module docs): greedy row
-//!   additions within one local bin, candidates from an inverted `(column, level)` index,
-//!   tried in order of agreement with the seed (4,096 at most).
-//!   Equality is tested on the integer levels, which is bit equality of the values.
+//! - **Biclustering** (inferred seeds and move set, [`bicluster`] module docs): within one
+//!   local bin, seeds are a row's entries in a block of neighbouring texels, coarse blocks
+//!   first, and every row equal to a seed on its block joins it ([`BiclusterSearch::Tiles`]).
+//!   The design note's reading (whole-row seeds, greedy row additions through an inverted
+//!   `(column, level)` index) is kept as [`BiclusterSearch::Rows`]; tiles give lower W on
+//!   every mesh measured, 30–60× faster. Equality is tested on the integer levels, which
+//!   is bit equality of the values.
 //! - **Eq. 4.17** (summation by parts over sorted values) is not used: with levels as small
 //!   integers a bicluster's dot product is already one multiply-add per column.
 //!
@@ -72,7 +75,10 @@ pub use bake::{
     words_per_vertex,
 };
 pub use basis::{CubeBasis, CubeLighting, DEFAULT_FACE_SIZE, MAX_FACE_SIZE};
-pub use bicluster::{BiclusterConfig, BiclusterStats, BiclusteredTransfer, bicluster, reconstruct};
+pub use bicluster::{
+    BiclusterConfig, BiclusterSearch, BiclusterStats, BiclusteredTransfer, TILE_LEVELS, TileLevel,
+    bicluster, reconstruct,
+};
 pub use compare::{CompareConfig, CompareReport, MethodError, compare_lambert};
 pub use cpca::{Cpca, CpcaConfig};
 pub use haar::HaarTransfer;

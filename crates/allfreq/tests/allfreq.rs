@@ -71,19 +71,29 @@ fn check_lossless(m: &TransferMatrix, b: &BiclusteredTransfer) {
     }
 }
 
+/// Both searches of Algorithm 3.
+fn searches() -> [BiclusterConfig; 2] {
+    [BiclusterSearch::Tiles, BiclusterSearch::Rows].map(|search| BiclusterConfig {
+        search,
+        ..BiclusterConfig::default()
+    })
+}
+
 #[test]
 fn biclustering_random_matrices_is_lossless_and_deterministic() {
-    for seed in 0..4 {
-        let m = random_matrix(seed, 40, 4, 0.3);
-        let b = bicluster(&m, &BiclusterConfig::default());
-        check_lossless(&m, &b);
-        assert!(b.n_clusters() > 0);
-        let single = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| bicluster(&m, &BiclusterConfig::default()));
-        assert_eq!(single, b, "thread count changed the result");
+    for config in searches() {
+        for seed in 0..4 {
+            let m = random_matrix(seed, 40, 4, 0.3);
+            let b = bicluster(&m, &config);
+            check_lossless(&m, &b);
+            assert!(b.n_clusters() > 0);
+            let single = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap()
+                .install(|| bicluster(&m, &config));
+            assert_eq!(single, b, "thread count changed the result");
+        }
     }
 }
 
@@ -99,21 +109,25 @@ fn identical_rows_form_one_bicluster_per_bin() {
             .extend(one_vertex.row_ptr[1..].iter().map(|&x| x + base));
     }
     m.n_vertices = 30;
-    let b = bicluster(&m, &BiclusterConfig::default());
-    check_lossless(&m, &b);
-    let non_empty = (0..N_LOCAL)
-        .filter(|&j| !one_vertex.row(j).0.is_empty())
-        .count();
-    assert_eq!(b.n_clusters(), non_empty);
-    assert_eq!(b.residual_cols.len(), 0);
-    // W = Σ (n + 2l − 1).
-    let s = b.stats();
-    let expect: usize = (0..N_LOCAL)
-        .map(|j| one_vertex.row(j).0.len())
-        .filter(|&l| l > 0)
-        .map(|l| 30 + 2 * l - 1)
-        .sum();
-    assert_eq!(s.flops, expect);
+    for config in searches() {
+        let b = bicluster(&m, &config);
+        check_lossless(&m, &b);
+        assert_eq!(b.residual_cols.len(), 0);
+        // Every bicluster holds all 30 copies of its rows: W = Σ (30 + 2l − 1).
+        assert_eq!(b.row_clusters.len(), 30 * b.n_clusters());
+        let s = b.stats();
+        assert_eq!(
+            s.flops,
+            30 * b.n_clusters() + 2 * s.sum_cols - b.n_clusters()
+        );
+        if config.search == BiclusterSearch::Rows {
+            // A row seed takes its whole row: one bicluster per non-empty bin.
+            let non_empty = (0..N_LOCAL)
+                .filter(|&j| !one_vertex.row(j).0.is_empty())
+                .count();
+            assert_eq!(b.n_clusters(), non_empty);
+        }
+    }
 }
 
 #[test]
@@ -132,10 +146,12 @@ fn distinct_rows_leave_everything_in_the_residual() {
         m.levels.push(1);
         m.row_ptr.push(m.cols.len() as u64);
     }
-    let b = bicluster(&m, &BiclusterConfig::default());
-    check_lossless(&m, &b);
-    assert_eq!(b.n_clusters(), 0);
-    assert_eq!(b.residual_cols.len(), N_LOCAL);
+    for config in searches() {
+        let b = bicluster(&m, &config);
+        check_lossless(&m, &b);
+        assert_eq!(b.n_clusters(), 0);
+        assert_eq!(b.residual_cols.len(), N_LOCAL);
+    }
 }
 
 /// A floor quad (y = 0, 2×2) under a square plate at height `h` covering x ∈ [−0.5, 0.5].

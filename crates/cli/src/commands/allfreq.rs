@@ -17,8 +17,8 @@ use anyhow::{Context, bail};
 use glam::{Mat3, Vec3, Vec4};
 use prt_accel::{Backend, Bvh, Geometry};
 use prt_allfreq::{
-    AllFreqBake, AllFreqConfig, BiclusterConfig, BiclusteredTransfer, CubeBasis, CubeLighting,
-    N_LOCAL, RelightScratch, TransferMatrix,
+    AllFreqBake, AllFreqConfig, BiclusterConfig, BiclusterSearch, BiclusteredTransfer, CubeBasis,
+    CubeLighting, N_LOCAL, RelightScratch, TransferMatrix,
 };
 use prt_bake::{Receivers, Shard};
 use prt_io::{Archive, ArchiveExpect, ArchiveHeader, ArchiveKind, Tensor, TensorData};
@@ -114,12 +114,26 @@ struct CompressArgs {
     /// Output biclustered archive.
     #[arg(long)]
     out: PathBuf,
-    /// Entries of a seed row probed for candidate rows (1 to 64).
+    /// Seeds of the greedy search (Algorithm 3): `tiles`, a row's entries in a block of
+    /// neighbouring texels, coarse blocks first (lower W, 30-60x faster); `rows`, whole
+    /// rows with candidates from an index (the design note's reading)
+    #[arg(long, value_enum, default_value_t = Search::Tiles)]
+    search: Search,
+    /// With `--search rows`: entries of a seed row probed for candidate rows (1 to 64).
     #[arg(long, default_value_t = 4, value_parser = in_range(1usize, 64))]
     probe_columns: usize,
-    /// Most candidate rows tried per bicluster growth (1 to 65536).
+    /// With `--search rows`: most candidate rows tried per bicluster growth (1 to 65536).
     #[arg(long, default_value_t = 4096, value_parser = in_range(1usize, 1 << 16))]
     max_candidates: usize,
+}
+
+/// `--search` of `prt allfreq compress`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Search {
+    /// Blocks of neighbouring texels, coarse to fine.
+    Tiles,
+    /// Whole rows.
+    Rows,
 }
 
 /// Lighting flags shared by shading and rendering.
@@ -659,6 +673,10 @@ fn compress(args: &CompressArgs) -> anyhow::Result<()> {
         bail!("{}: is already biclustered", args.transfer.display());
     };
     let config = BiclusterConfig {
+        search: match args.search {
+            Search::Tiles => BiclusterSearch::Tiles,
+            Search::Rows => BiclusterSearch::Rows,
+        },
         probe_columns: args.probe_columns,
         max_candidates: args.max_candidates,
         ..BiclusterConfig::default()
@@ -735,7 +753,7 @@ pub fn compress_bake(
     let bytes_csr = s.bytes_csr(m.n_rows());
     let report = format!(
         "allfreq compress: {} vertices, M {} x {}, nnz(M) {} ({:.1} per vertex)\n\
-         matrix assembly {t_matrix:.2} s, biclustering {t_bic:.2} s; lossless: sum B_i + D = M entry for entry\n\
+         matrix assembly {t_matrix:.2} s, biclustering ({} seeds) {t_bic:.2} s; lossless: sum B_i + D = M entry for entry\n\
          biclusters {}, sum r_i {}, sum l_i {}, nnz(D) {} ({:.1} % of nnz(M))\n\
          flops per channel: W = sum(r_i + 2 l_i - 1) + 2 nnz(D) = {} vs 2 nnz(M) = {} ({:.1} %)\n\
          storage: {:.2} MB vs CSR (u16 column + f32 value) {:.2} MB ({:.1} %)",
@@ -744,6 +762,7 @@ pub fn compress_bake(
         n_cols,
         m.nnz(),
         m.nnz() as f64 / m.n_vertices.max(1) as f64,
+        config.search.name(),
         s.n_clusters,
         s.sum_rows,
         s.sum_cols,
