@@ -77,7 +77,8 @@ impl BiclusterSearch {
 /// The levels of [`BiclusterSearch::Tiles`], coarse to fine. A coarse bicluster of few rows
 /// takes its entries away from the finer levels, where they could join biclusters of many
 /// rows, so coarse levels ask for more rows, and a block's lone entries wait for the finer
-/// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting).
+/// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting;
+/// `examples/bicluster_search.rs` reruns the comparison on any bake).
 /// With these levels: bunny (37,706 vertices) 25.1 %, armadillo 28.3 %, fandisk 16.3 %,
 /// elephant 43.3 % of 2 nnz(M); with 4 rows at every level of 8 × 8, 4 × 4, 2 × 2, 1 × 1
 /// instead: 28.1 / 29.2 / – / 46.5 %. Measured and not kept: a second 2 × 2 grid shifted by
