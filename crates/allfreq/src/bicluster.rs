@@ -85,7 +85,9 @@ impl BiclusterSearch {
 /// one texel, 3 × 3 blocks, and 4 × 2 rectangles (no better or worse); growing a tile
 /// bicluster by the outside columns where all its rows agree (armadillo 29.2 → 31.3 %: it
 /// breaks the seeds of other blocks); merging biclusters of equal row sets (elephant 43.3 →
-/// 42.9 %, armadillo unchanged).
+/// 42.9 %, armadillo unchanged); emitting a group only when it costs less than its rows'
+/// seeds of the next level would (from their counts) instead of fixed thresholds (armadillo
+/// 28.2 %, elephant 43.3 %).
 pub const TILE_LEVELS: [TileLevel; 7] = [
     TileLevel::new(16, 16, 16, 2),
     TileLevel::new(8, 8, 16, 2),
