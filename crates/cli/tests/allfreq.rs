@@ -3,31 +3,12 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{ok, prt, scratch, stderr, stdout};
+use common::{ok, prt, read_csv, scratch, stderr, stdout};
 
 fn asset(rel: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../assets")
-        .join(rel)
-        .display()
-        .to_string()
-}
-
-/// The `r,g,b` values of a per-vertex CSV, in order.
-fn read_csv(p: &Path) -> Vec<f64> {
-    std::fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .flat_map(|l| {
-            l.split(',')
-                .skip(1)
-                .map(|x| x.parse::<f64>().unwrap())
-                .collect::<Vec<_>>()
-        })
-        .collect()
+    common::asset(rel).display().to_string()
 }
 
 /// Bakes the teapot at cube edge 8 into `dir/t.prt`.

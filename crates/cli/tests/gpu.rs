@@ -4,33 +4,12 @@
 
 mod common;
 
-use common::{prt, scratch, stderr};
-use std::path::{Path, PathBuf};
+use common::{asset, prt, read_csv, scratch, stderr};
 
 /// End-to-end GPU against CPU radiance, relative to the mean radiance: f32 rounding of the
 /// log sums and squarings (≲ 1e-5) and HYB's squaring count flipping for a receiver whose
 /// `log2(‖f̂‖/T)` sits on an integer (≲ 1e-3; the parity tests of prt-gpu measure it).
 const TOL_CSV: f64 = 1e-3;
-
-fn asset(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../assets")
-        .join(p)
-}
-
-fn read_csv(p: &Path) -> Vec<f64> {
-    std::fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .flat_map(|l| {
-            l.split(',')
-                .skip(1)
-                .map(|v| v.parse::<f64>().unwrap())
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
 
 #[test]
 fn gpu_backend_matches_the_cpu_csv() {

@@ -28,6 +28,28 @@ pub fn prt(cwd: &Path, args: &[&str]) -> Output {
         .expect("cannot run prt")
 }
 
+/// A file under the repository's `assets/`.
+pub fn asset(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(rel)
+}
+
+/// The `r,g,b` values of a per-vertex CSV (`index,r,g,b` with a header), in order.
+pub fn read_csv(p: &Path) -> Vec<f64> {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .flat_map(|l| {
+            l.split(',')
+                .skip(1)
+                .map(|v| v.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
 /// Standard error as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
