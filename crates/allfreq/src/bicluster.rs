@@ -25,7 +25,7 @@
 //!   covers under its vertex's frame, a patch of about 7 × 7 texels, and rows of vertices
 //!   with close frames cover nearly the same patch, so their entries agree on whole blocks
 //!   inside it. Armadillo (26,002 vertices): W 37.1 % → 28.3 % of 2 nnz(M), biclustering 895 s
-//!   → 15 s; bunny (37,706): 36.5 % → 25.1 %; fandisk 19.5 % → 16.3 %; elephant (2,775)
+//!   → 12 s; bunny (37,706): 36.5 % → 25.1 %; fandisk 19.5 % → 16.3 %; elephant (2,775)
 //!   47.7 % → 43.3 %.
 //! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row.
 //!   1. An inverted index maps `(column, level)` to the vertices having that entry.
@@ -80,7 +80,7 @@ impl BiclusterSearch {
 /// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting;
 /// `examples/bicluster_search.rs` reruns the comparison on any bake).
 /// With these levels: bunny (37,706 vertices) 25.1 %, armadillo 28.3 %, fandisk 16.3 %,
-/// elephant 43.3 % of 2 nnz(M); with 4 rows at every level of 8 × 8, 4 × 4, 2 × 2, 1 × 1
+/// elephant 43.3 % of 2 nnz(M); with levels 8 × 8, 4 × 4, 2 × 2 of 4 rows and 1 × 1 of 2
 /// instead: 28.1 / 29.2 / – / 46.5 %. Measured and not kept: a second 2 × 2 grid shifted by
 /// one texel, 3 × 3 blocks, and 4 × 2 rectangles (no better or worse); growing a tile
 /// bicluster by the outside columns where all its rows agree (armadillo 29.2 → 31.3 %: it
