@@ -24,7 +24,7 @@
 //!   the single-texel level leaves is `D`. Why blocks: a row's entries are the texels its bin
 //!   covers under its vertex's frame, a patch of about 7 × 7 texels, and rows of vertices
 //!   with close frames cover nearly the same patch, so their entries agree on whole blocks
-//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 28.3 % of 2 nnz(M), biclustering 895 s
+//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 28.3 % of 2 nnz(M), biclustering 104 s
 //!   → 12 s; bunny (37,706): 36.5 % → 25.1 %; fandisk 19.5 % → 16.3 %; elephant (2,775)
 //!   47.7 % → 43.3 %.
 //! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row.
