@@ -17,15 +17,16 @@
 //!
 //! - **Tiles (the default).** `K` is a block of neighbouring texels of a cube face: a
 //!   seed is row `j`'s remaining entries in one block. Blocks go coarse to fine
-//!   ([`TILE_LEVELS`]: 16 × 16 down to single texels). At each level the seeds of all rows
-//!   are sorted; rows with the same seed (same columns, same levels) are one bicluster when
-//!   there are at least `min_rows` of them ("f" = add a row equal on `K`, which always raises
-//!   the saving), and their entries leave `M_c`; what a level leaves goes to the next. What
+//!   ([`TILE_LEVELS`]: 16 × 16 down to single texels, with 4 × 2 and 2 × 4 between 4 × 4 and
+//!   2 × 2). At each level the seeds of all rows are sorted; rows with the same seed (same
+//!   columns, same levels) are one bicluster when there are at least `min_rows` of them ("f"
+//!   = add a row equal on `K`, which always raises the saving), and their entries leave
+//!   `M_c`; what a level leaves goes to the next. What
 //!   the single-texel level leaves is `D`. Why blocks: a row's entries are the texels its bin
 //!   covers under its vertex's frame, a patch of about 7 × 7 texels, and rows of vertices
 //!   with close frames cover nearly the same patch, so their entries agree on whole blocks
-//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 28.3 % of 2 nnz(M), biclustering 104 s
-//!   → 12 s; bunny (37,706): 36.5 % → 25.1 %; fandisk 19.5 % → 16.3 %; elephant (2,775)
+//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 27.9 % of 2 nnz(M), biclustering 104 s
+//!   → 12 s; bunny (37,706): 36.5 % → 24.5 %; fandisk 19.5 % → 16.1 %; elephant (2,775)
 //!   47.7 % → 43.3 %.
 //! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row.
 //!   1. An inverted index maps `(column, level)` to the vertices having that entry.
@@ -78,20 +79,23 @@ impl BiclusterSearch {
 /// takes its entries away from the finer levels, where they could join biclusters of many
 /// rows, so coarse levels ask for more rows, and a block's lone entries wait for the finer
 /// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting;
-/// `examples/bicluster_search.rs` reruns the comparison on any bake).
-/// With these levels: bunny (37,706 vertices) 25.1 %, armadillo 28.3 %, fandisk 16.3 %,
-/// elephant 43.3 % of 2 nnz(M); with levels 8 × 8, 4 × 4, 2 × 2 of 4 rows and 1 × 1 of 2
-/// instead: 28.1 / 29.2 / – / 46.5 %. Measured and not kept: a second 2 × 2 grid shifted by
-/// one texel, 3 × 3 blocks, and 4 × 2 rectangles (no better or worse); growing a tile
-/// bicluster by the outside columns where all its rows agree (armadillo 29.2 → 31.3 %: it
-/// breaks the seeds of other blocks); merging biclusters of equal row sets (elephant 43.3 →
-/// 42.9 %, armadillo unchanged); emitting a group only when it costs less than its rows'
-/// seeds of the next level would (from their counts) instead of fixed thresholds (armadillo
-/// 28.2 %, elephant 43.3 %).
-pub const TILE_LEVELS: [TileLevel; 7] = [
+/// `examples/bicluster_search.rs` reruns the comparison on any bake). With these levels:
+/// bunny (37,706 vertices) 24.5 %, armadillo 27.9 %, fandisk 16.1 %, elephant 43.3 % of
+/// 2 nnz(M). Without the 4 × 2 and 2 × 4 levels: 25.1 / 28.3 / 16.3 / 43.3 %; with levels
+/// 8 × 8, 4 × 4, 2 × 2 of 4 rows and 1 × 1 of 2 only: 28.1 / 29.2 / – / 46.5 %. Measured
+/// and not kept: a second 2 × 2 grid shifted by one texel, and the best of four grid shifts
+/// per bin (the unshifted grid won in every bin); 3 × 3 blocks; 8 × 4, 4 × 1 or 3 × 1
+/// levels (within 0.1 point); growing a tile bicluster by the outside columns where all its
+/// rows agree (armadillo 29.2 → 31.3 %: it breaks the seeds of other blocks); merging
+/// biclusters of equal row sets (elephant 43.3 → 42.9 %, armadillo unchanged); emitting a
+/// group only when it costs less than its rows' seeds of the next level would (from their
+/// counts) instead of fixed thresholds (armadillo 28.2 %, elephant 43.3 %).
+pub const TILE_LEVELS: [TileLevel; 9] = [
     TileLevel::new(16, 16, 16, 2),
     TileLevel::new(8, 8, 16, 2),
     TileLevel::new(4, 4, 8, 2),
+    TileLevel::new(4, 2, 10, 5),
+    TileLevel::new(2, 4, 10, 5),
     TileLevel::new(2, 2, 6, 3),
     TileLevel::new(2, 1, 4, 2),
     TileLevel::new(1, 2, 4, 2),
