@@ -23,10 +23,10 @@ fn shared_data() -> PathBuf {
 /// sums of ≤ a few hundred positive terms (relative rounding ≤ 1e-7 each, ≈ 1e-6 worst).
 const TOL_LOSSLESS: f64 = 1e-5;
 /// Biclustering must cut the flops of CSR well below CSR's on an organic mesh: measured
-/// 0.521 here (the elephant, Phong 15, 6×16×16; Algorithm 3 is deterministic, so the margin
-/// only covers summation order), 0.477 for the Lambertian elephant at 6×32×32, 0.195 on the
-/// fandisk, where biclusters have more rows.
-const MAX_FLOPS_RATIO: f64 = 0.55;
+/// 0.490 here with tile seeds (the elephant, Phong 15, 6×16×16; 0.521 with whole-row seeds;
+/// W counts flops, so it is exact and deterministic), 0.433 for the Lambertian elephant at
+/// 6×32×32, 0.161 on the fandisk, where biclusters have more rows.
+const MAX_FLOPS_RATIO: f64 = 0.50;
 
 #[test]
 fn tables_on_a_real_mesh() {
@@ -95,4 +95,60 @@ fn tables_on_a_real_mesh() {
     assert!(r.rows[7].error < r.rows[6].error, "Haar errors do not fall");
     // CPCA at the plan's memory is lossy.
     assert!(r.rows[8].error > TOL_LOSSLESS && r.rows[8].error < 1.0);
+}
+
+/// The default search (tile seeds) must beat the design note's whole-row seeds on a real
+/// organic mesh, or it has no reason to be the default. Elephant (2,775 vertices) at 6×16×16:
+/// both are lossless, and tiles' W must stay below rows'.
+#[test]
+fn tile_seeds_beat_row_seeds_on_a_real_mesh() {
+    use prt_allfreq::{
+        AllFreqConfig, BiclusterConfig, BiclusterSearch, bake_transfer, bicluster, reconstruct,
+        transfer_matrix,
+    };
+    if std::env::var("PRT_SLOW_TESTS").as_deref() != Ok("1") {
+        eprintln!("skipped: set PRT_SLOW_TESTS=1 for the real-mesh bake");
+        return;
+    }
+    let mesh_path = shared_data().join("meshes/elephant.off");
+    if !mesh_path.exists() {
+        eprintln!("skipped: no {}", mesh_path.display());
+        return;
+    }
+    let mesh = prt_io::load_mesh(&mesh_path).expect("mesh");
+    let accel = Bvh::build(
+        &Geometry {
+            positions: &mesh.positions,
+            triangles: &mesh.triangles,
+            spheres: &[],
+        },
+        Backend::Obvhs,
+    )
+    .expect("bvh");
+    let config = AllFreqConfig {
+        face_size: 16,
+        ray_offset: mesh.ray_offset(),
+        ..AllFreqConfig::default()
+    };
+    let bake = bake_transfer(
+        &prt_bake::Receivers::from_mesh(&mesh),
+        &accel,
+        &config,
+        &prt_bake::no_progress,
+    );
+    let m = transfer_matrix(&bake);
+    let w = |search| {
+        let b = bicluster(
+            &m,
+            &BiclusterConfig {
+                search,
+                ..BiclusterConfig::default()
+            },
+        );
+        assert_eq!(reconstruct(&b), m, "{search:?} is not lossless");
+        b.stats().flops_ratio()
+    };
+    let (tiles, rows) = (w(BiclusterSearch::Tiles), w(BiclusterSearch::Rows));
+    eprintln!("W / 2 nnz(M): tiles {tiles:.4}, rows {rows:.4}");
+    assert!(tiles < rows, "tiles {tiles} not below rows {rows}");
 }
