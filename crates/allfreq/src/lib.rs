@@ -44,7 +44,7 @@
 //!   first, and every row equal to a seed on its block joins it ([`BiclusterSearch::Tiles`]).
 //!   The design note's reading (whole-row seeds, greedy row additions through an inverted
 //!   `(column, level)` index) is kept as [`BiclusterSearch::Rows`]; tiles give lower W on
-//!   every mesh measured, and run 3–10× faster. Equality is tested on the integer levels,
+//!   every mesh measured, and run 2–9× faster. Equality is tested on the integer levels,
 //!   which is bit equality of the values.
 //! - **Eq. 4.17** (summation by parts over sorted values) is not used: with levels as small
 //!   integers a bicluster's dot product is already one multiply-add per column.

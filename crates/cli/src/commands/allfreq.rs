@@ -115,7 +115,7 @@ struct CompressArgs {
     #[arg(long)]
     out: PathBuf,
     /// Seeds of the greedy search (Algorithm 3): `tiles`, a row's entries in a block of
-    /// neighbouring texels, coarse blocks first (lower W on every mesh measured, and 3-10x
+    /// neighbouring texels, coarse blocks first (lower W on every mesh measured, and 2-9x
     /// faster); `rows`, whole rows with candidates from an index (the design note's reading)
     #[arg(long, value_enum, default_value_t = Search::Tiles)]
     search: Search,
