@@ -4,16 +4,10 @@
 //! shadowed SH-PRT at 4 and 6 bands. `PRT_ALLFREQ_CMP_{MESH,ENV,FRAC,SAMPLES}` change the
 //! case for exploration (the bounds below hold for the default only).
 
-use std::path::PathBuf;
+mod common;
 
-use prt_accel::{Backend, Bvh, Geometry};
+use common::{shared_data, shared_mesh};
 use prt_allfreq::{CompareConfig, compare_lambert};
-
-fn shared_data() -> PathBuf {
-    std::env::var_os("PRT_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-}
 
 fn var(name: &str, default: &str) -> String {
     std::env::var(name).unwrap_or_else(|_| default.to_owned())
@@ -47,21 +41,9 @@ fn lambert_under_an_outdoor_map_against_the_path_tracer() {
         && std::env::var_os("PRT_ALLFREQ_CMP_ENV").is_none()
         && std::env::var_os("PRT_ALLFREQ_CMP_FRAC").is_none()
         && std::env::var_os("PRT_ALLFREQ_CMP_SAMPLES").is_none();
-    let mesh_path = data.join("meshes").join(&mesh_name);
-    if !mesh_path.exists() {
-        eprintln!("skipped: no {}", mesh_path.display());
+    let Some((mesh, accel)) = shared_mesh(&mesh_name) else {
         return;
-    }
-    let mesh = prt_io::load_mesh(&mesh_path).expect("mesh");
-    let accel = Bvh::build(
-        &Geometry {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            spheres: &[],
-        },
-        Backend::Obvhs,
-    )
-    .expect("bvh");
+    };
     for env_name in env_names.split(',') {
         let env_path = data.join("env").join(env_name);
         if !env_path.exists() {

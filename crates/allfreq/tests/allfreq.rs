@@ -1,8 +1,11 @@
 //! Lossless biclustering, fast paths against references, shards, and absolute accuracy of
 //! all-frequency relighting against ray-cast quadrature.
 
+mod common;
+
+use common::bvh;
 use glam::{Vec3, Vec4};
-use prt_accel::{Backend, Bvh, Geometry};
+use prt_accel::Bvh;
 use prt_allfreq::*;
 use prt_bake::{Receivers, Shard};
 use prt_geom::Rng;
@@ -184,18 +187,6 @@ fn floor_receivers(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
         .map(|i| Vec3::new(-0.9 + 1.8 * (i as f32 + 0.5) / n as f32, 0.0, 0.1))
         .collect();
     (p, vec![Vec3::Y; n])
-}
-
-fn bvh(mesh: &TriangleMesh) -> Bvh {
-    Bvh::build(
-        &Geometry {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            spheres: &[],
-        },
-        Backend::Obvhs,
-    )
-    .unwrap()
 }
 
 fn some_lighting(face_size: u32) -> CubeLighting {

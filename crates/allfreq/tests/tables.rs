@@ -8,16 +8,10 @@
 //! `bench_relight`), the exactness of the lossless methods (run-length ones included), the
 //! cost model's bounds and the error ordering of the lossy baselines.
 
-use std::path::PathBuf;
+mod common;
 
-use prt_accel::{Backend, Bvh, Geometry};
+use common::{shared_data, shared_mesh};
 use prt_allfreq::bench::{BenchConfig, TableCase, TableMaterial, table_case};
-
-fn shared_data() -> PathBuf {
-    std::env::var_os("PRT_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-}
 
 /// Lossless methods (plan, row-major Algorithm 4, both CSR) against the f64 `M·L`: f32
 /// sums of ≤ a few hundred positive terms (relative rounding ≤ 1e-7 each, ≈ 1e-6 worst).
@@ -34,28 +28,15 @@ fn tables_on_a_real_mesh() {
         eprintln!("skipped: set PRT_SLOW_TESTS=1 for the real-mesh table row");
         return;
     }
-    let data = shared_data();
-    let env_path = data.join("env/polyhaven-512/city.exr");
-    let mesh_path = data.join("meshes/elephant.off");
-    if !env_path.exists() || !mesh_path.exists() {
-        eprintln!(
-            "skipped: no {} or {}",
-            env_path.display(),
-            mesh_path.display()
-        );
+    let env_path = shared_data().join("env/polyhaven-512/city.exr");
+    if !env_path.exists() {
+        eprintln!("skipped: no {}", env_path.display());
         return;
     }
+    let Some((mesh, accel)) = shared_mesh("elephant.off") else {
+        return;
+    };
     let env = prt_io::load_environment(&env_path, prt_io::Layout::Auto).expect("env");
-    let mesh = prt_io::load_mesh(&mesh_path).expect("mesh");
-    let accel = Bvh::build(
-        &Geometry {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            spheres: &[],
-        },
-        Backend::Obvhs,
-    )
-    .expect("bvh");
     let case = TableCase {
         mesh: &mesh,
         occluder: &accel,
@@ -110,21 +91,9 @@ fn tile_seeds_beat_row_seeds_on_a_real_mesh() {
         eprintln!("skipped: set PRT_SLOW_TESTS=1 for the real-mesh bake");
         return;
     }
-    let mesh_path = shared_data().join("meshes/elephant.off");
-    if !mesh_path.exists() {
-        eprintln!("skipped: no {}", mesh_path.display());
+    let Some((mesh, accel)) = shared_mesh("elephant.off") else {
         return;
-    }
-    let mesh = prt_io::load_mesh(&mesh_path).expect("mesh");
-    let accel = Bvh::build(
-        &Geometry {
-            positions: &mesh.positions,
-            triangles: &mesh.triangles,
-            spheres: &[],
-        },
-        Backend::Obvhs,
-    )
-    .expect("bvh");
+    };
     let config = AllFreqConfig {
         face_size: 16,
         ray_offset: mesh.ray_offset(),

@@ -234,42 +234,19 @@ fn gi_on_a_lightmap_shows_what_the_vertices_of_a_coarse_box_cannot() {
 fn gi_refuses_a_lightmap_without_a_resolution() {
     let dir = scratch("ifield_gi", "lightmap_refuse");
     bake_ifield(&dir, "cornell", 8);
-    let o = prt(
-        &dir,
-        &[
-            "ifield",
-            "gi",
-            "--scene",
-            "cornell",
-            "--field",
-            "c.ifield",
-            "--out",
-            "v.csv",
-            "--lightmap",
-            "lm.png",
-        ],
-    );
+    let gi = |extra: &[&str]| {
+        let mut args = vec![
+            "ifield", "gi", "--scene", "cornell", "--field", "c.ifield", "--out", "v.csv",
+        ];
+        args.extend_from_slice(extra);
+        prt(&dir, &args)
+    };
+    let o = gi(&["--lightmap", "lm.png"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--lightmap-res"), "{}", stderr(&o));
     assert!(!dir.join("v.csv").exists() && !dir.join("lm.png").exists());
     // A format it cannot write is refused before any work, not after the CSV.
-    let o = prt(
-        &dir,
-        &[
-            "ifield",
-            "gi",
-            "--scene",
-            "cornell",
-            "--field",
-            "c.ifield",
-            "--out",
-            "v.csv",
-            "--lightmap-res",
-            "2",
-            "--lightmap",
-            "lm.jpg",
-        ],
-    );
+    let o = gi(&["--lightmap-res", "2", "--lightmap", "lm.jpg"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("lm.jpg"), "{}", stderr(&o));
     assert!(!dir.join("v.csv").exists() && !dir.join("lm.jpg").exists());
