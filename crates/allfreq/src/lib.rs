@@ -39,13 +39,19 @@
 //!   [`transfer_matrix`] rebuilds `M` exactly.
 //! - **Response** (ours, for Lambert/Phong without a BTF): the bin mean of BRDF × cosine
 //!   ([`local::response`]); for a BTF it would be the BTF's 64 values at the texel.
-//! - **Biclustering** (inferred seeds and move set, [`bicluster`] module docs): within one
-//!   local bin, seeds are a row's entries in a block of neighbouring texels, coarse blocks
-//!   first, and every row equal to a seed on its block joins it ([`BiclusterSearch::Tiles`]).
-//!   The design note's reading (whole-row seeds, greedy row additions through an inverted
-//!   `(column, level)` index) is kept as [`BiclusterSearch::Rows`]; tiles give lower W on
-//!   every mesh measured, and run 2–9× faster. Equality is tested on the integer levels,
-//!   which is bit equality of the values.
+//! - **Biclustering** (inferred seeds and move set, [`bicluster`] module docs): seeds are a
+//!   row's entries in a block of neighbouring texels, coarse blocks first, and every row
+//!   equal to a seed on its block joins it; the rows of all 64 local bins are searched
+//!   together ([`BiclusterSearch::Tiles`]), because rows of different bins agree on whole
+//!   blocks wherever two vertices' bins cover the same texels. The same search within each
+//!   bin ([`BiclusterSearch::BinTiles`]) and the design note's reading (whole-row seeds,
+//!   greedy row additions through an inverted `(column, level)` index, within each bin,
+//!   [`BiclusterSearch::Rows`]) are kept for comparison: W on four real meshes is 11–23 %
+//!   of 2 nnz(M) across bins, 16–43 % within bins, 20–48 % with whole rows. Equality is
+//!   tested on the integer levels, which is bit equality of the values.
+//! - **Relighting layout** (ours, [`SpatialPlan`]): rows visited by where their entries lie
+//!   on the cube, in groups that copy the partial products they use into a `u16`-indexed
+//!   table; the bin-major [`RelightPlan`] and [`RunPlan`] serve decompositions within bins.
 //! - **Eq. 4.17** (summation by parts over sorted values) is not used: with levels as small
 //!   integers a bicluster's dot product is already one multiply-add per column.
 //!
@@ -69,6 +75,7 @@ pub mod local;
 pub mod material;
 pub mod relight;
 pub mod runs;
+pub mod spatial_plan;
 
 pub use bake::{
     AllFreqBake, AllFreqConfig, TransferMatrix, bake_transfer, transfer_matrix, vertex_frame,
@@ -89,3 +96,4 @@ pub use relight::{
     relight_reference, responses, shade, shade_bin_major,
 };
 pub use runs::{PrefixTable, RunCsr, RunKernel, RunPlan, RunScratch};
+pub use spatial_plan::{SpatialPlan, SpatialScratch};

@@ -96,13 +96,13 @@ pub struct RelightScratch {
 }
 
 /// Entries of a table indexed by any `u16`.
-const U16_SPAN: usize = 1 << 16;
+pub(crate) const U16_SPAN: usize = 1 << 16;
 
 /// A table that every `u16` indexes in bounds (the compiler drops the check), 1 MB; only
 /// the entries a plan uses are written or read.
-type U16Table = Box<[Vec4; U16_SPAN]>;
+pub(crate) type U16Table = Box<[Vec4; U16_SPAN]>;
 
-fn u16_table() -> U16Table {
+pub(crate) fn u16_table() -> U16Table {
     vec![Vec4::ZERO; U16_SPAN]
         .into_boxed_slice()
         .try_into()
@@ -112,7 +112,7 @@ fn u16_table() -> U16Table {
 /// The `u16` index that pads key and id lists to a multiple of 4: its entry of a
 /// [`U16Table`] is always zero (keys end below `2^16 / 4 · 4 − 1`, a bin's partial products
 /// below 65,535), and `x + 0 = x`, so padding changes no sum.
-const ZERO_INDEX: u16 = u16::MAX;
+pub(crate) const ZERO_INDEX: u16 = u16::MAX;
 
 /// `Σ at(i)` over a list of indices padded to a multiple of 4 ([`ZERO_INDEX`], whose entry
 /// is zero), in the order of [`sum4`] (lanes `i mod 4`, joined as `(a0 + a1) + (a2 + a3)`):
@@ -120,7 +120,7 @@ const ZERO_INDEX: u16 = u16::MAX;
 /// bicluster column sets have 1–3 entries, so those branches were mispredicted on every
 /// bicluster). `at` reads a [`U16Table`] (no bounds check) or a part of one.
 #[inline(always)]
-fn sum_padded(idx: &[u16], at: impl Fn(u16) -> Vec4) -> Vec4 {
+pub(crate) fn sum_padded(idx: &[u16], at: impl Fn(u16) -> Vec4) -> Vec4 {
     let (mut a0, mut a1, mut a2, mut a3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
     for g in idx.chunks_exact(4) {
         a0 += at(g[0]);
@@ -182,8 +182,9 @@ pub fn relight_biclustered(
 /// [`relight_biclustered`], in the same order, so the results are bit-identical to it):
 ///
 /// - **Bin-major.** Rows are visited bin by bin (all vertices of local bin 0, then bin 1,
-///   …), one rayon task per group of 8 bins. Our [`crate::bicluster`] emits biclusters bin
-///   by bin, so a task computes the partial products of its own biclusters (eq. 4.12) and
+///   …), one rayon task per group of 8 bins. [`crate::bicluster`] within bins
+///   ([`crate::BiclusterSearch::BinTiles`] or `Rows`) emits biclusters bin by bin, so a
+///   task computes the partial products of its own biclusters (eq. 4.12) and
 ///   gathers only from them (≈ 0.1–0.7 MB, resident in L2). Output is bin-major
 ///   (`out[j·n + p]`), read by [`shade_bin_major`].
 /// - **Keys.** A column and its level are one `u16` key `4k + level − 1` (`6N² · 4 = 24,576`
@@ -209,7 +210,8 @@ pub fn relight_biclustered(
 /// measured too and changed nothing.
 ///
 /// Built by [`RelightPlan::new`] from a decomposition whose biclusters are bin-contiguous
-/// (what [`crate::bicluster`] produces; others are refused with `None`). See also
+/// (what the searches within bins produce; others, such as the default search across
+/// bins, are refused with `None`: [`crate::SpatialPlan`] takes any). See also
 /// [`crate::RunPlan`], the same layout with run-length column sets.
 #[derive(Clone, Debug)]
 pub struct RelightPlan {
@@ -928,7 +930,14 @@ mod tests {
     #[test]
     fn plan_layouts_are_bit_identical_to_algorithm_4() {
         let m = matrix(40);
-        let b = bicluster(&m, &BiclusterConfig::default());
+        // The bin-major layout needs biclusters within one bin.
+        let b = bicluster(
+            &m,
+            &BiclusterConfig {
+                search: crate::BiclusterSearch::BinTiles,
+                ..BiclusterConfig::default()
+            },
+        );
         let scaled: Vec<Vec4> = (0..96)
             .map(|k| Vec4::new(0.1 + k as f32 * 0.37, 1.0 / (1.0 + k as f32), 0.5, 0.0))
             .collect();
