@@ -1,8 +1,9 @@
 //! Compares searches of Algorithm 3 on one bake (a whole `prt allfreq bake` archive): W, the
 //! storage model, the time, and the lossless check, for iterating on [`TILE_LEVELS`].
 //! `cargo run --release -p prt-allfreq --example bicluster_search -- BAKE.tr [SEARCH]...`
-//! with SEARCH `rows`, `tiles` (the default levels) or levels like `4x4:8:2,2x2:6,1x1:2`
-//! (`w x h : fewest rows [: fewest columns]`, coarse to fine).
+//! with SEARCH `rows`, `tiles` (the default: all rows, the default levels), `bin-tiles`
+//! (within each bin) or levels like `4x4:8:2,2x2:6,1x1:2` (`w x h : fewest rows [: fewest
+//! columns]`, coarse to fine; prefixed `bin:` to search within each bin).
 
 use std::path::Path;
 use std::time::Instant;
@@ -50,8 +51,17 @@ fn main() {
             }
         } else if spec == "tiles" {
             BiclusterConfig::default()
+        } else if spec == "bin-tiles" {
+            BiclusterConfig {
+                search: BiclusterSearch::BinTiles,
+                ..BiclusterConfig::default()
+            }
         } else {
-            let levels: Vec<TileLevel> = spec
+            let (search, levels) = match spec.strip_prefix("bin:") {
+                Some(rest) => (BiclusterSearch::BinTiles, rest),
+                None => (BiclusterSearch::Tiles, spec.as_str()),
+            };
+            let levels: Vec<TileLevel> = levels
                 .split(',')
                 .map(|e| {
                     let mut fields = e.split(':');
@@ -68,6 +78,7 @@ fn main() {
                 })
                 .collect();
             BiclusterConfig {
+                search,
                 tile_levels: Box::leak(levels.into_boxed_slice()),
                 ..BiclusterConfig::default()
             }

@@ -145,7 +145,18 @@ fn main() {
             eprintln!("bake {:.1} s", t.elapsed().as_secs_f64());
             let m = transfer_matrix(&bake);
             let t = Instant::now();
-            let b = bicluster(&m, &BiclusterConfig::default());
+            let search = match std::env::var("SEARCH").as_deref() {
+                Ok("bin-tiles") => BiclusterSearch::BinTiles,
+                Ok("rows") => BiclusterSearch::Rows,
+                _ => BiclusterSearch::Tiles,
+            };
+            let b = bicluster(
+                &m,
+                &BiclusterConfig {
+                    search,
+                    ..BiclusterConfig::default()
+                },
+            );
             eprintln!("biclustering {:.1} s", t.elapsed().as_secs_f64());
             if let Some(c) = cache {
                 save(c, &b);
@@ -196,7 +207,15 @@ fn main() {
             bytes as f64 / 1e6
         );
     };
-    let plan = RelightPlan::new(&b).expect("plan");
+    let plan = RelightPlan::new(&b);
+    let spatial = SpatialPlan::new(&b).expect("spatial plan");
+    println!(
+        "spatial plan: {} groups, {} multi-column biclusters of {}, {} copies per relight",
+        spatial.n_groups(),
+        spatial.n_partials(),
+        b.n_clusters(),
+        spatial.n_copies()
+    );
     let csr = CsrBaseline::new(&m, &scales);
     let unscaled: Vec<Vec<Rgb>> = lights
         .iter()
@@ -204,18 +223,21 @@ fn main() {
         .collect();
     let t = Instant::now();
     let run_csr = RunCsr::new(&m).expect("runs");
-    let run_plan = RunPlan::new(&b).expect("run plan");
+    let run_plan = RunPlan::new(&b);
     eprintln!("run layouts built in {:.2} s", t.elapsed().as_secs_f64());
-    let (cr, rr) = run_plan.n_runs();
-    println!(
-        "runs: CSR {:.2}M (nnz {:.2}M); plan {:.2}M cluster + {:.2}M residual (entries {:.2}M + {:.2}M)",
-        run_csr.n_runs() as f64 / 1e6,
-        m.nnz() as f64 / 1e6,
-        cr as f64 / 1e6,
-        rr as f64 / 1e6,
-        b.cluster_cols.len() as f64 / 1e6,
-        b.residual_cols.len() as f64 / 1e6
-    );
+    if let Some(run_plan) = &run_plan {
+        let (cr, rr) = run_plan.n_runs();
+        println!(
+            "runs: CSR {:.2}M (nnz {:.2}M); plan {:.2}M cluster + {:.2}M residual (entries {:.2}M + {:.2}M)",
+            run_csr.n_runs() as f64 / 1e6,
+            m.nnz() as f64 / 1e6,
+            cr as f64 / 1e6,
+            rr as f64 / 1e6,
+            b.cluster_cols.len() as f64 / 1e6,
+            b.residual_cols.len() as f64 / 1e6
+        );
+    }
+    let mut spatial_scratch = SpatialScratch::default();
     let mut scratch = RelightScratch::default();
     let mut prefix = PrefixTable::default();
     let rs = RunScratch::default();
@@ -229,10 +251,10 @@ fn main() {
     );
     let mut kernels: Vec<Kernel> = vec![
         (
-            "plan (u16 keys)",
-            plan.bytes(),
-            true,
-            Box::new(|i, rows| plan.relight(&lights[i % 4], &mut scratch, rows)),
+            "spatial plan",
+            spatial.bytes(),
+            false,
+            Box::new(|i, rows| spatial.relight(&lights[i % 4], &mut spatial_scratch, rows)),
         ),
         (
             "sprs CSR",
@@ -254,8 +276,19 @@ fn main() {
             Box::new(|i, rows| relight_matrix(&m, &lights[i % 4], rows)),
         ),
     ];
+    if let Some(plan) = &plan {
+        kernels.push((
+            "bin-major plan (u16 keys)",
+            plan.bytes(),
+            true,
+            Box::new(|i, rows| plan.relight(&lights[i % 4], &mut scratch, rows)),
+        ));
+    }
     for kernel in [RunKernel::Auto, RunKernel::Scalar] {
-        let (run_csr, run_plan, lights) = (&run_csr, &run_plan, &lights);
+        let Some(run_plan) = &run_plan else {
+            break;
+        };
+        let (run_csr, lights) = (&run_csr, &lights);
         let mut prefix = prefix.clone();
         let mut rs = rs.clone();
         kernels.push((

@@ -53,7 +53,9 @@ pub struct BenchRow {
 /// What [`bench_relight`] measured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BenchReport {
-    /// Methods in order (the plan first, `sprs` fourth, the run-length plan and CSR fifth and sixth).
+    /// Methods in order: the plan first, row-major Algorithm 4, our CSR, `sprs` fourth,
+    /// then the lossless bin-major layouts (when the decomposition has them) and run-length
+    /// CSR, then the lossy baselines (names starting `Haar` and `CPCA`).
     pub rows: Vec<BenchRow>,
     /// Median seconds of the `sprs` lighting change (the speed reference).
     pub sprs_s: f64,
@@ -170,8 +172,8 @@ pub fn bench_relight_with(
     let csr = crate::CsrBaseline::new(m, scales);
     phase("sprs matrix", t0.elapsed().as_secs_f64());
     let t_plan0 = Instant::now();
-    let plan = crate::RelightPlan::new(b)
-        .ok_or("the decomposition is not bin-contiguous (not from prt allfreq compress)")?;
+    let plan = crate::SpatialPlan::new(b)
+        .ok_or("the decomposition makes no relight plan (cube faces above 32 texels)")?;
     let plan_s = t_plan0.elapsed().as_secs_f64();
     phase("plan", plan_s);
     let n = scaled.len();
@@ -183,18 +185,21 @@ pub fn bench_relight_with(
     phase("exact M L (f64)", t0.elapsed().as_secs_f64());
     let mut rows = Vec::new();
     let mut scratch = RelightScratch::default();
+    let mut spatial = crate::SpatialScratch::default();
     let mut sink = 0.0f32;
     // (name, storage bytes, lighting-change seconds, error vs exact M·L)
     let mut table: Vec<(String, usize, f64, f64)> = Vec::new();
     let bytes_csr = s.bytes_csr(m.n_rows());
     let t_plan = time_it(config.repeats, |i| {
-        plan.relight(&scaled[i % n], &mut scratch, &mut rows);
-        sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
+        sink += plan.relight_and_shade(&scaled[i % n], &mut spatial, resp)[0][0];
     });
-    plan.relight(&scaled[0], &mut scratch, &mut rows);
-    let plan_rows = to_row_major(&rows, nv);
+    plan.relight(&scaled[0], &mut spatial, &mut rows);
+    let plan_rows = rows.clone();
     table.push((
-        "biclustered, Algorithm 4 (bin-major plan)".into(),
+        format!(
+            "biclustered, Algorithm 4 (plan: rows by cube tile, u16 ids; {} groups)",
+            plan.n_groups()
+        ),
         plan.bytes(),
         t_plan,
         rows_error(&plan_rows, &exact),
@@ -206,9 +211,7 @@ pub fn bench_relight_with(
     });
     crate::relight_biclustered(b, &scaled[0], &mut scratch, &mut rows);
     if rows != plan_rows {
-        return Err(
-            "internal error: the bin-major plan differs from Algorithm 4 row by row".into(),
-        );
+        return Err("internal error: the plan differs from Algorithm 4 row by row".into());
     }
     table.push((
         "biclustered, Algorithm 4 (row-major)".into(),
@@ -242,32 +245,54 @@ pub fn bench_relight_with(
         rows_error(&sp_rows, &exact),
     ));
     phase("timing row-major Algorithm 4 and both CSR", f64::NAN);
-    // Run-length column sets with per-lighting prefix sums ([`crate::runs`]): Algorithm 4
-    // in the plan's layout, and the same trick on plain rows (the fair comparison).
-    let t0 = Instant::now();
-    let run_plan = crate::RunPlan::new(b).ok_or("the decomposition makes no run plan")?;
-    let run_csr = crate::RunCsr::new(m).ok_or("the matrix has too many runs")?;
-    phase("run-length plan and CSR", t0.elapsed().as_secs_f64());
     let mut prefix = crate::PrefixTable::default();
-    let mut run_scratch = crate::RunScratch::default();
-    let t_run_plan = time_it(config.repeats, |i| {
-        prefix.build(&scaled[i % n]);
+    // The bin-major layouts, for decompositions whose biclusters stay in one bin
+    // (`--search bin-tiles` or `rows`).
+    if let Some(bin_plan) = crate::RelightPlan::new(b) {
+        let t_bin = time_it(config.repeats, |i| {
+            bin_plan.relight(&scaled[i % n], &mut scratch, &mut rows);
+            sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
+        });
+        bin_plan.relight(&scaled[0], &mut scratch, &mut rows);
+        let bin_rows = to_row_major(&rows, nv);
+        if bin_rows != plan_rows {
+            return Err(
+                "internal error: the bin-major plan differs from Algorithm 4 row by row".into(),
+            );
+        }
+        table.push((
+            "biclustered, Algorithm 4 (bin-major plan)".into(),
+            bin_plan.bytes(),
+            t_bin,
+            rows_error(&bin_rows, &exact),
+        ));
+    }
+    // Run-length column sets with per-lighting prefix sums ([`crate::runs`]): Algorithm 4
+    // in the bin-major layout, and the same trick on plain rows (the fair comparison).
+    let t0 = Instant::now();
+    if let Some(run_plan) = crate::RunPlan::new(b) {
+        let mut run_scratch = crate::RunScratch::default();
+        let t_run_plan = time_it(config.repeats, |i| {
+            prefix.build(&scaled[i % n]);
+            run_plan.relight(&prefix, &mut run_scratch, &mut rows);
+            sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
+        });
+        prefix.build(&scaled[0]);
         run_plan.relight(&prefix, &mut run_scratch, &mut rows);
-        sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
-    });
-    prefix.build(&scaled[0]);
-    run_plan.relight(&prefix, &mut run_scratch, &mut rows);
-    let (cluster_runs, residual_runs) = run_plan.n_runs();
-    table.push((
-        format!(
-            "biclustered, Algorithm 4, run-length ({:.1}M runs for {:.1}M entries)",
-            (cluster_runs + residual_runs) as f64 / 1e6,
-            (s.sum_cols + s.nnz_residual) as f64 / 1e6
-        ),
-        run_plan.bytes(),
-        t_run_plan,
-        rows_error(&to_row_major(&rows, nv), &exact),
-    ));
+        let (cluster_runs, residual_runs) = run_plan.n_runs();
+        table.push((
+            format!(
+                "biclustered, Algorithm 4, run-length ({:.1}M runs for {:.1}M entries)",
+                (cluster_runs + residual_runs) as f64 / 1e6,
+                (s.sum_cols + s.nnz_residual) as f64 / 1e6
+            ),
+            run_plan.bytes(),
+            t_run_plan,
+            rows_error(&to_row_major(&rows, nv), &exact),
+        ));
+    }
+    let run_csr = crate::RunCsr::new(m).ok_or("the matrix has too many runs")?;
+    phase("run-length layouts", t0.elapsed().as_secs_f64());
     let t_run_csr = time_it(config.repeats, |i| {
         prefix.build(&scaled[i % n]);
         run_csr.relight(&prefix, &mut rows);
@@ -285,7 +310,7 @@ pub fn bench_relight_with(
         t_run_csr,
         rows_error(&rows, &exact),
     ));
-    phase("timing the run-length plan and CSR", f64::NAN);
+    phase("timing the run-length layouts", f64::NAN);
     // Haar wavelets (Ng et al. 2003).
     let haar_terms: Vec<usize> = config
         .haar_terms
@@ -361,13 +386,13 @@ pub fn bench_relight_with(
         ));
     }
     // View change: new responses for a moved eye, then the 64-D dot products only.
-    plan.relight(&scaled[0], &mut scratch, &mut rows);
+    plan.relight_stored(&scaled[0], &mut spatial);
     let t_view = time_it(config.repeats, |i| {
         let r = view_responses(i);
-        sink += crate::shade_bin_major(&rows, nv, &r)[0][0];
+        sink += plan.shade(&spatial, &r)[0][0];
     });
     let t_view_dot = time_it(config.repeats, |_| {
-        sink += crate::shade_bin_major(&rows, nv, resp)[0][0];
+        sink += plan.shade(&spatial, resp)[0][0];
     });
     std::hint::black_box(sink);
     Ok(BenchReport {
@@ -426,6 +451,8 @@ pub struct TableCase<'a> {
     pub face_size: u32,
     /// Distinct lightings cycled through.
     pub lightings: usize,
+    /// The seeds of Algorithm 3.
+    pub search: crate::BiclusterSearch,
     /// What [`bench_relight`] runs.
     pub bench: BenchConfig,
 }
@@ -482,7 +509,13 @@ pub fn table_case(case: &TableCase<'_>, phase: &dyn Fn(&str, f64)) -> Result<Tab
     let matrix_s = t.elapsed().as_secs_f64();
     phase("matrix", matrix_s);
     let t = Instant::now();
-    let b = crate::bicluster(&m, &crate::BiclusterConfig::default());
+    let b = crate::bicluster(
+        &m,
+        &crate::BiclusterConfig {
+            search: case.search,
+            ..crate::BiclusterConfig::default()
+        },
+    );
     let bicluster_s = t.elapsed().as_secs_f64();
     phase("biclustering", bicluster_s);
     let t = Instant::now();

@@ -9,26 +9,36 @@
 //! **Greedy search (reconstruction of Algorithm 3).** The seed's legible lines are "pick
 //! `(M_c)_jk`; `M_b ← M_c[j; K]`; for all moves `f`: keep `f` if `W(f(M_b))` improves"
 //! (biscale.md §3(a)); which column set `K` a seed takes and the move set are not legible.
-//! Rows are searched bin by bin: candidate rows of a seed row `(p, j)` are rows `(q, j)` of
-//! the same local bin (rows of two different bins can only be equal where two frames differ
-//! by a whole bin, which this frame construction makes rare; restricting the search makes the
-//! 64 bins independent, so they run in parallel and deterministically). Two readings of the
-//! seed are implemented ([`BiclusterSearch`]):
+//! Three readings of the seed are implemented ([`BiclusterSearch`]):
 //!
 //! - **Tiles (the default).** `K` is a block of neighbouring texels of a cube face: a
-//!   seed is row `j`'s remaining entries in one block. Blocks go coarse to fine
+//!   seed is a row's remaining entries in one block. Blocks go coarse to fine
 //!   ([`TILE_LEVELS`]: 16 × 16 down to single texels, with 4 × 2 and 2 × 4 between 4 × 4 and
 //!   2 × 2). At each level the seeds of all rows are sorted; rows with the same seed (same
-//!   columns, same levels) are one bicluster when there are at least `min_rows` of them ("f"
-//!   = add a row equal on `K`, which always raises the saving), and their entries leave
-//!   `M_c`; what a level leaves goes to the next. What
-//!   the single-texel level leaves is `D`. Why blocks: a row's entries are the texels its bin
-//!   covers under its vertex's frame, a patch of about 7 × 7 texels, and rows of vertices
-//!   with close frames cover nearly the same patch, so their entries agree on whole blocks
-//!   inside it. Armadillo (26,002 vertices): W 37.1 % → 27.9 % of 2 nnz(M), biclustering 104 s
-//!   → 12 s; bunny (37,706): 36.5 % → 24.5 %; fandisk 19.5 % → 16.1 %; elephant (2,775)
-//!   47.7 % → 43.3 %.
-//! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row.
+//!   block, columns and levels) are one bicluster when there are at least `min_rows` of
+//!   them ("f" = add a row equal on `K`, which always raises the saving), and their entries
+//!   leave `M_c`; what a level leaves goes to the next. What the single-texel level leaves
+//!   is `D`. Why blocks: a row's entries are the texels its local bin covers under its
+//!   vertex's frame, a patch of about 7 × 7 texels, and inside the patch nearly every
+//!   entry is a whole, visible texel (level 4). So two rows agree on a block wherever both
+//!   patches cover it unshadowed — rows of close frames in the same bin, and just as well
+//!   rows of different bins of vertices whose normals differ (bin `j` of one vertex covers
+//!   the texels bin `j'` of another covers). The rows of all 64 bins are therefore searched
+//!   together: a texel lies in the hemisphere of about half of the vertices, in one bin of
+//!   each, so about `n/2` rows can share a block across bins against about `n/128` within
+//!   one bin. Measured W / 2 nnz(M), all bins against within each bin:
+//!   elephant (2,775 vertices) 22.9 % against 43.3 %, fandisk 11.2 against 16.1 %,
+//!   armadillo (26,002) 16.2 against 27.9 %, bunny (37,706) 14.9 against 24.5 %.
+//!   Seeds are collected in parallel over chunks of rows and sorted by a total order
+//!   (seed words, then row), so the result does not depend on the thread count. Memory:
+//!   a copy of `M` (3 bytes per entry) and per level about 12 bytes per alive entry of
+//!   seeds; the bunny (110M non-zeros) peaked at 3.3 GB for the whole process.
+//! - **BinTiles.** The same search on each bin's rows alone (the 64 bins run in parallel):
+//!   every bicluster's rows share a bin, the layout [`crate::RelightPlan`] and
+//!   [`crate::RunPlan`] need.
+//! - **Rows (the design note's reading).** `K` is the seed row's whole remaining row, and
+//!   candidates are rows of the seed's bin (whole rows of two bins are equal only where two
+//!   frames differ by a whole bin, which this frame construction makes rare).
 //!   1. An inverted index maps `(column, level)` to the vertices having that entry.
 //!   2. Seeds are the rows in order of decreasing non-zero count (ties by vertex index).
 //!      Candidate rows are those sharing at least one of `probe_columns` evenly spaced
@@ -57,11 +67,14 @@ use crate::local::N_LOCAL;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BiclusterSearch {
     /// Seeds are a row's entries in one block of neighbouring texels, coarse blocks first
-    /// ([`TILE_LEVELS`]).
+    /// ([`TILE_LEVELS`]), and the rows of all bins are searched together.
     #[default]
     Tiles,
-    /// Seeds are whole rows, candidate rows found through an index (the design note's
-    /// reading of Algorithm 3).
+    /// [`BiclusterSearch::Tiles`] within each local bin: a bicluster's rows share a bin
+    /// (the layout [`crate::RelightPlan`] and [`crate::RunPlan`] need).
+    BinTiles,
+    /// Seeds are whole rows, candidate rows found through an index, within each bin (the
+    /// design note's reading of Algorithm 3).
     Rows,
 }
 
@@ -70,18 +83,30 @@ impl BiclusterSearch {
     pub const fn name(self) -> &'static str {
         match self {
             BiclusterSearch::Tiles => "tiles",
+            BiclusterSearch::BinTiles => "bin-tiles",
             BiclusterSearch::Rows => "rows",
         }
     }
 }
 
-/// The levels of [`BiclusterSearch::Tiles`], coarse to fine. A coarse bicluster of few rows
-/// takes its entries away from the finer levels, where they could join biclusters of many
-/// rows, so coarse levels ask for more rows, and a block's lone entries wait for the finer
-/// levels (`min_cols`). Chosen by W on bakes of `prt allfreq bake` (`M` holds no lighting;
-/// `examples/bicluster_search.rs` reruns the comparison on any bake). With these levels:
-/// bunny (37,706 vertices) 24.5 %, armadillo 27.9 %, fandisk 16.1 %, elephant 43.3 % of
-/// 2 nnz(M). Without the 4 × 2 and 2 × 4 levels: 25.1 / 28.3 / 16.3 / 43.3 %; with levels
+/// The levels of [`BiclusterSearch::Tiles`] and [`BiclusterSearch::BinTiles`], coarse to
+/// fine. A coarse bicluster of few rows takes its entries away from the finer levels, where
+/// they could join biclusters of many rows, so coarse levels ask for more rows, and a
+/// block's lone entries wait for the finer levels (`min_cols`). Chosen by W on bakes of
+/// `prt allfreq bake` (`M` holds no lighting; `examples/bicluster_search.rs` reruns the
+/// comparison on any bake).
+///
+/// Across bins (the default) these give W = 22.9 % of 2 nnz(M) on the elephant, 11.2 % on
+/// the fandisk, 16.2 % on the armadillo, 14.9 % on the bunny. Measured on the elephant
+/// across bins and not kept: an extra 32 × 32 level, coarse levels asking for 32 rows, or
+/// for 8, 4 columns at the coarse levels, stricter 2 × 1 / 1 × 2 levels (all within
+/// 22.8–23.4 % W and 30.7–31.0 % storage); single texels only from 24 rows (W 23.5 %,
+/// storage 30.4 %: a single-column bicluster saves flops, `r + 1` against `2r`, but costs
+/// storage, a 4-byte id per row against 3 bytes per residual entry); no single-texel
+/// level (W 27.6 %, storage 28.8 %).
+///
+/// Within bins: bunny (37,706 vertices) 24.5 %, armadillo 27.9 %, fandisk 16.1 %, elephant
+/// 43.3 %. Without the 4 × 2 and 2 × 4 levels: 25.1 / 28.3 / 16.3 / 43.3 %; with levels
 /// 8 × 8, 4 × 4, 2 × 2 of 4 rows and 1 × 1 of 2 only: 28.1 / 29.2 / – / 46.5 %. Measured
 /// and not kept: a second 2 × 2 grid shifted by one texel, and the best of four grid shifts
 /// per bin (the unshifted grid won in every bin); 3 × 3 blocks; 8 × 4, 4 × 1 or 3 × 1
@@ -313,8 +338,8 @@ impl BiclusteredTransfer {
     }
 }
 
-/// One bin's rows, copied out of `M`.
-struct BinRows {
+/// Rows copied out of `M` (one bin's, or all).
+struct RowSet {
     ptr: Vec<u32>,
     cols: Vec<u16>,
     levels: Vec<u8>,
@@ -326,7 +351,7 @@ type Cluster = (Vec<u32>, Vec<u16>, Vec<u8>);
 /// One bin's result: its biclusters and the entry states (`RESIDUAL` marks D).
 struct BinResult {
     clusters: Vec<Cluster>,
-    rows: BinRows,
+    rows: RowSet,
     state: Vec<u8>,
 }
 
@@ -335,8 +360,8 @@ const IN_CLUSTER: u8 = 1;
 const RESIDUAL: u8 = 2;
 const NONE: u32 = u32::MAX;
 
-fn bin_rows(m: &TransferMatrix, j: usize) -> BinRows {
-    let mut rows = BinRows {
+fn bin_rows(m: &TransferMatrix, j: usize) -> RowSet {
+    let mut rows = RowSet {
         ptr: Vec::with_capacity(m.n_vertices + 1),
         cols: Vec::new(),
         levels: Vec::new(),
@@ -351,25 +376,28 @@ fn bin_rows(m: &TransferMatrix, j: usize) -> BinRows {
     rows
 }
 
-/// Algorithm 3 with tile seeds on the rows of one bin (module docs). Returns the bin's
-/// biclusters and the entry states (every entry in a bicluster or in `D`).
-fn tile_bin(rows: &BinRows, face_size: u32, levels: &[TileLevel]) -> (Vec<Cluster>, Vec<u8>) {
+/// Rows per rayon task when [`tile_rows`] collects seeds.
+const SEED_CHUNK: usize = 4096;
+
+/// One level's seeds of some rows: seed `i` has the words `[block, col << 3 | level, ...]`
+/// `words[at[i]..at[i + 1]]`, its entries `ents[at[i] − i..at[i + 1] − i − 1]` and its row.
+#[derive(Default)]
+struct Seeds {
+    words: Vec<u32>,
+    ents: Vec<u32>,
+    at: Vec<u32>,
+    row: Vec<u32>,
+}
+
+/// Algorithm 3 with tile seeds (module docs) on `rows` (all rows of `M`, or one bin's).
+/// Returns the biclusters (row indices of `rows`) and the entry states (every entry in a
+/// bicluster or in `D`). Deterministic at any thread count: seeds are collected per chunk
+/// of rows in row order, and sorted by a total order (their words, then their row).
+fn tile_rows(rows: &RowSet, face_size: u32, levels: &[TileLevel]) -> (Vec<Cluster>, Vec<u8>) {
     let n = rows.ptr.len() - 1;
     let nf = face_size;
     let mut state = vec![ALIVE; rows.cols.len()];
     let mut clusters = Vec::new();
-    // Per level, every (row, block) seed: its words `[block, col << 3 | level, ...]` at
-    // `words[at..at + len]`, its entries at `ents[ents_at..ents_at + len - 1]`, its vertex.
-    struct Seed {
-        at: u32,
-        len: u32,
-        ents_at: u32,
-        vertex: u32,
-    }
-    let mut words: Vec<u32> = Vec::new();
-    let mut ents: Vec<u32> = Vec::new();
-    let mut seeds: Vec<Seed> = Vec::new();
-    let mut row: Vec<(u32, u32)> = Vec::new(); // (block, entry)
     for level in levels {
         let (bw, bh) = (level.w.clamp(1, nf), level.h.clamp(1, nf));
         let (nx, ny) = (nf.div_ceil(bw), nf.div_ceil(bh));
@@ -378,58 +406,79 @@ fn tile_bin(rows: &BinRows, face_size: u32, levels: &[TileLevel]) -> (Vec<Cluste
             let (face, y, x) = (k / (nf * nf), (k / nf) % nf, k % nf);
             (face * ny + y / bh) * nx + x / bw
         };
-        words.clear();
-        ents.clear();
-        seeds.clear();
-        for p in 0..n {
-            row.clear();
-            row.extend(
-                (rows.ptr[p]..rows.ptr[p + 1])
-                    .filter(|&e| state[e as usize] == ALIVE)
-                    .map(|e| (block(rows.cols[e as usize]), e)),
-            );
-            // Columns increase within a row and the sort is stable, so they increase
-            // within each seed.
-            row.sort_by_key(|&(b, _)| b);
-            for run in row.chunk_by(|a, b| a.0 == b.0) {
-                if run.len() < level.min_cols {
-                    continue;
+        let state_ro = &state;
+        let chunks: Vec<Seeds> = (0..n.div_ceil(SEED_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut out = Seeds {
+                    at: vec![0],
+                    ..Seeds::default()
+                };
+                let mut row: Vec<(u32, u32)> = Vec::new(); // (block, entry)
+                for p in c * SEED_CHUNK..((c + 1) * SEED_CHUNK).min(n) {
+                    row.clear();
+                    row.extend(
+                        (rows.ptr[p]..rows.ptr[p + 1])
+                            .filter(|&e| state_ro[e as usize] == ALIVE)
+                            .map(|e| (block(rows.cols[e as usize]), e)),
+                    );
+                    // Columns increase within a row and the sort is stable, so they
+                    // increase within each seed.
+                    row.sort_by_key(|&(b, _)| b);
+                    for run in row.chunk_by(|a, b| a.0 == b.0) {
+                        if run.len() < level.min_cols {
+                            continue;
+                        }
+                        out.words.push(run[0].0);
+                        for &(_, e) in run {
+                            let e_ = e as usize;
+                            out.words
+                                .push(u32::from(rows.cols[e_]) << 3 | u32::from(rows.levels[e_]));
+                            out.ents.push(e);
+                        }
+                        out.at.push(out.words.len() as u32);
+                        out.row.push(p as u32);
+                    }
                 }
-                seeds.push(Seed {
-                    at: words.len() as u32,
-                    len: run.len() as u32 + 1,
-                    ents_at: ents.len() as u32,
-                    vertex: p as u32,
-                });
-                words.push(run[0].0);
-                for &(_, e) in run {
-                    let e_ = e as usize;
-                    words.push(u32::from(rows.cols[e_]) << 3 | u32::from(rows.levels[e_]));
-                    ents.push(e);
-                }
-            }
+                out
+            })
+            .collect();
+        // Join the chunks (offsets shifted) in row order.
+        let mut seeds = Seeds {
+            at: vec![0],
+            ..Seeds::default()
+        };
+        for c in chunks {
+            let shift = seeds.words.len() as u32;
+            seeds.at.extend(c.at[1..].iter().map(|&a| a + shift));
+            seeds.words.extend_from_slice(&c.words);
+            seeds.ents.extend_from_slice(&c.ents);
+            seeds.row.extend_from_slice(&c.row);
         }
-        let seed_words = |s: &Seed| &words[s.at as usize..(s.at + s.len) as usize];
-        // Equal seeds side by side, vertices increasing among them (deterministic).
-        seeds.sort_unstable_by(|a, b| {
-            seed_words(a)
-                .cmp(seed_words(b))
-                .then(a.vertex.cmp(&b.vertex))
+        let words =
+            |i: u32| &seeds.words[seeds.at[i as usize] as usize..seeds.at[i as usize + 1] as usize];
+        let mut order: Vec<u32> = (0..seeds.row.len() as u32).collect();
+        // Equal seeds side by side, rows increasing among them.
+        order.par_sort_unstable_by(|&a, &b| {
+            words(a)
+                .cmp(words(b))
+                .then(seeds.row[a as usize].cmp(&seeds.row[b as usize]))
         });
         // The seeds of one level are disjoint, so every group is a bicluster of alive
         // entries ("f" = add a row equal on the block: each raises the saving).
-        for group in seeds.chunk_by(|a, b| seed_words(a) == seed_words(b)) {
+        for group in order.chunk_by(|&a, &b| words(a) == words(b)) {
             if group.len() < level.min_rows.max(2) {
                 continue;
             }
-            for s in group {
-                for &e in &ents[s.ents_at as usize..(s.ents_at + s.len - 1) as usize] {
-                    state[e as usize] = IN_CLUSTER;
+            for &i in group {
+                let (a, e) = (seeds.at[i as usize] - i, seeds.at[i as usize + 1] - i - 1);
+                for &en in &seeds.ents[a as usize..e as usize] {
+                    state[en as usize] = IN_CLUSTER;
                 }
             }
-            let w = &seed_words(&group[0])[1..];
+            let w = &words(group[0])[1..];
             clusters.push((
-                group.iter().map(|s| s.vertex).collect(),
+                group.iter().map(|&i| seeds.row[i as usize]).collect(),
                 w.iter().map(|&x| (x >> 3) as u16).collect(),
                 w.iter().map(|&x| (x & 7) as u8).collect(),
             ));
@@ -445,7 +494,7 @@ fn tile_bin(rows: &BinRows, face_size: u32, levels: &[TileLevel]) -> (Vec<Cluste
 
 /// Algorithm 3 with row seeds on the rows of one bin (module docs).
 fn bicluster_bin(
-    rows: &BinRows,
+    rows: &RowSet,
     n_cols: usize,
     config: &BiclusterConfig,
 ) -> (Vec<Cluster>, Vec<u8>) {
@@ -616,16 +665,22 @@ fn bicluster_bin(
 }
 
 /// Decomposes `m` into biclusters and a residual (Algorithm 3, module docs). Deterministic
-/// at any thread count (bins run in parallel, results are joined in bin order).
+/// at any thread count (bins run in parallel, results are joined in bin order; the
+/// all-bin search sorts its seeds by a total order).
 pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTransfer {
+    if config.search == BiclusterSearch::Tiles {
+        return bicluster_all_rows(m, config);
+    }
     let n_cols = 6 * (m.face_size * m.face_size) as usize;
     let bins: Vec<BinResult> = (0..N_LOCAL)
         .into_par_iter()
         .map(|j| {
             let rows = bin_rows(m, j);
             let (clusters, state) = match config.search {
-                BiclusterSearch::Tiles => tile_bin(&rows, m.face_size, config.tile_levels),
-                BiclusterSearch::Rows => bicluster_bin(&rows, n_cols, config),
+                BiclusterSearch::BinTiles => tile_rows(&rows, m.face_size, config.tile_levels),
+                BiclusterSearch::Rows | BiclusterSearch::Tiles => {
+                    bicluster_bin(&rows, n_cols, config)
+                }
             };
             BinResult {
                 clusters,
@@ -684,6 +739,52 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
             }
             out.residual_ptr.push(out.residual_cols.len() as u64);
         }
+    }
+    out
+}
+
+/// [`BiclusterSearch::Tiles`]: tile seeds over all rows of `m` at once (cluster ids in
+/// emission order).
+fn bicluster_all_rows(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTransfer {
+    let rows = RowSet {
+        ptr: m.row_ptr.iter().map(|&x| x as u32).collect(),
+        cols: m.cols.clone(),
+        levels: m.levels.clone(),
+    };
+    let (clusters, state) = tile_rows(&rows, m.face_size, config.tile_levels);
+    let mut out = BiclusteredTransfer {
+        n_vertices: m.n_vertices,
+        face_size: m.face_size,
+        cluster_ptr: vec![0],
+        cluster_cols: Vec::new(),
+        cluster_levels: Vec::new(),
+        row_ptr: Vec::with_capacity(m.n_rows() + 1),
+        row_clusters: Vec::new(),
+        residual_ptr: Vec::with_capacity(m.n_rows() + 1),
+        residual_cols: Vec::new(),
+        residual_levels: Vec::new(),
+    };
+    let mut per_row = vec![Vec::new(); m.n_rows()];
+    for (i, (rs, cols, levels)) in clusters.iter().enumerate() {
+        out.cluster_cols.extend_from_slice(cols);
+        out.cluster_levels.extend_from_slice(levels);
+        out.cluster_ptr.push(out.cluster_cols.len() as u64);
+        for &r in rs {
+            per_row[r as usize].push(i as u32);
+        }
+    }
+    out.row_ptr.push(0);
+    out.residual_ptr.push(0);
+    for r in 0..m.n_rows() {
+        out.row_clusters.extend_from_slice(&per_row[r]);
+        out.row_ptr.push(out.row_clusters.len() as u64);
+        for e in rows.ptr[r] as usize..rows.ptr[r + 1] as usize {
+            if state[e] == RESIDUAL {
+                out.residual_cols.push(rows.cols[e]);
+                out.residual_levels.push(rows.levels[e]);
+            }
+        }
+        out.residual_ptr.push(out.residual_cols.len() as u64);
     }
     out
 }

@@ -74,9 +74,14 @@ fn check_lossless(m: &TransferMatrix, b: &BiclusteredTransfer) {
     }
 }
 
-/// Both searches of Algorithm 3.
-fn searches() -> [BiclusterConfig; 2] {
-    [BiclusterSearch::Tiles, BiclusterSearch::Rows].map(|search| BiclusterConfig {
+/// The three searches of Algorithm 3.
+fn searches() -> [BiclusterConfig; 3] {
+    [
+        BiclusterSearch::Tiles,
+        BiclusterSearch::BinTiles,
+        BiclusterSearch::Rows,
+    ]
+    .map(|search| BiclusterConfig {
         search,
         ..BiclusterConfig::default()
     })
@@ -116,12 +121,23 @@ fn identical_rows_form_one_bicluster_per_bin() {
         let b = bicluster(&m, &config);
         check_lossless(&m, &b);
         assert_eq!(b.residual_cols.len(), 0);
-        // Every bicluster holds all 30 copies of its rows: W = Σ (30 + 2l − 1).
-        assert_eq!(b.row_clusters.len(), 30 * b.n_clusters());
+        // Every bicluster holds all 30 copies of each of its rows (one row within a bin;
+        // across bins, equal rows of several bins may share one): r_i is a multiple of 30,
+        // exactly 30 within a bin, and W = Σ (r_i + 2 l_i − 1).
+        let mut r = vec![0usize; b.n_clusters()];
+        for &c in &b.row_clusters {
+            r[c as usize] += 1;
+        }
+        for &ri in &r {
+            assert_eq!(ri % 30, 0, "{:?}: a bicluster of {ri} rows", config.search);
+            if config.search != BiclusterSearch::Tiles {
+                assert_eq!(ri, 30, "{:?}", config.search);
+            }
+        }
         let s = b.stats();
         assert_eq!(
             s.flops,
-            30 * b.n_clusters() + 2 * s.sum_cols - b.n_clusters()
+            r.iter().sum::<usize>() + 2 * s.sum_cols - b.n_clusters()
         );
         if config.search == BiclusterSearch::Rows {
             // A row seed takes its whole row: one bicluster per non-empty bin.
@@ -211,7 +227,14 @@ fn fast_paths_match_the_reference_on_a_bake() {
     let bake = bake_transfer(&Receivers::new(&p, &n), &accel, &config, &|_, _| {});
     let m = transfer_matrix(&bake);
     assert!(m.levels.iter().all(|&l| (1..=4).contains(&l)));
-    let b = bicluster(&m, &BiclusterConfig::default());
+    // The bin-major layouts need biclusters within one bin.
+    let b = bicluster(
+        &m,
+        &BiclusterConfig {
+            search: BiclusterSearch::BinTiles,
+            ..BiclusterConfig::default()
+        },
+    );
     check_lossless(&m, &b);
     let basis = CubeBasis::new(8);
     let scales = basis.column_scales();
@@ -246,6 +269,27 @@ fn fast_paths_match_the_reference_on_a_bake() {
     }
     let resp = responses(&Material::default(), &bake.frames, &p, None, 4);
     assert_eq!(shade(&fast, &resp), shade_bin_major(&bin_major, nv, &resp));
+    // The spatial plan, on this decomposition and on the default all-bin one: the rows of
+    // Algorithm 4 bit for bit, and its own shading equals `shade` of them.
+    let across = bicluster(&m, &BiclusterConfig::default());
+    check_lossless(&m, &across);
+    assert!(
+        RelightPlan::new(&across).is_none(),
+        "the all-bin search found no bicluster across bins"
+    );
+    for d in [&b, &across] {
+        let mut rows = Vec::new();
+        relight_biclustered(d, &scaled, &mut RelightScratch::default(), &mut rows);
+        let plan = SpatialPlan::new(d).expect("spatial plan");
+        let (mut got, mut scratch) = (Vec::new(), SpatialScratch::default());
+        plan.relight(&scaled, &mut scratch, &mut got);
+        assert_eq!(got, rows, "spatial plan rows");
+        assert_eq!(
+            plan.relight_and_shade(&scaled, &mut scratch, &resp),
+            shade(&rows, &resp)
+        );
+        assert_eq!(plan.shade(&scratch, &resp), shade(&rows, &resp));
+    }
     // Run-length column sets from f64 prefix sums: M·L up to summation order; the AVX2 and
     // scalar kernels sum in the same order, so they agree bit for bit.
     let mut prefix = PrefixTable::default();
@@ -433,4 +477,84 @@ fn lambert_relighting_matches_ray_cast_quadrature() {
     eprintln!("lambert vs quadrature: max relative error {worst:.4}, rms {rms:.4}");
     assert!(worst < TOL_ACCURACY_REL, "max relative error {worst}");
     assert!(rms < TOL_ACCURACY_RMS, "rms relative error {rms}");
+}
+
+/// A decomposition made up to stress [`SpatialPlan`]'s layout: many multi-column
+/// biclusters, rows using up to 1,000 of them from all over the id range (so groups fill
+/// their `u16` tables and split, and share biclusters), single-column biclusters and
+/// residual entries. Its rows must be Algorithm 4's, bit for
+/// bit.
+#[test]
+fn spatial_plan_groups_match_algorithm_4() {
+    let (n_vertices, face_size) = (40usize, 4u32);
+    let n_cols = 6 * (face_size * face_size) as u16;
+    let mut rng = Rng::new(11);
+    let mut pick = |n: usize| ((rng.uniform_f32() * n as f32) as usize).min(n - 1);
+    let n_clusters = 300_000;
+    let mut b = BiclusteredTransfer {
+        n_vertices,
+        face_size,
+        cluster_ptr: vec![0],
+        cluster_cols: Vec::new(),
+        cluster_levels: Vec::new(),
+        row_ptr: vec![0],
+        row_clusters: Vec::new(),
+        residual_ptr: vec![0],
+        residual_cols: Vec::new(),
+        residual_levels: Vec::new(),
+    };
+    for c in 0..n_clusters {
+        let len = 1 + c % 5;
+        let first = pick(usize::from(n_cols) - len) as u16;
+        for k in 0..len as u16 {
+            b.cluster_cols.push(first + k);
+            b.cluster_levels.push(1 + pick(4) as u8);
+        }
+        b.cluster_ptr.push(b.cluster_cols.len() as u64);
+    }
+    for r in 0..n_vertices * N_LOCAL {
+        // Most rows: a few biclusters near one place in the id range; every 3rd: 1000
+        // biclusters from anywhere.
+        let mut ids: Vec<u32> = if r % 3 == 0 {
+            (0..1000).map(|_| pick(n_clusters) as u32).collect()
+        } else {
+            let at = pick(n_clusters - 3000);
+            (0..1 + r % 23).map(|_| (at + pick(3000)) as u32).collect()
+        };
+        ids.sort_unstable();
+        ids.dedup();
+        b.row_clusters.extend_from_slice(&ids);
+        b.row_ptr.push(b.row_clusters.len() as u64);
+        let mut residual: Vec<u16> = (0..r % 3)
+            .map(|_| pick(usize::from(n_cols)) as u16)
+            .collect();
+        residual.sort_unstable();
+        residual.dedup();
+        for k in residual {
+            b.residual_cols.push(k);
+            b.residual_levels.push(1 + pick(4) as u8);
+        }
+        b.residual_ptr.push(b.residual_cols.len() as u64);
+    }
+    b.validate().expect("a valid decomposition");
+    let plan = SpatialPlan::new(&b).expect("plan");
+    // Groups split when their biclusters fill a table, and share biclusters.
+    // (a 6×4×4 cube is 6 tiles of rows: more groups than 6 are splits).
+    assert!(plan.n_groups() > 12, "{} groups", plan.n_groups());
+    assert!(
+        plan.n_copies() > plan.n_partials(),
+        "no bicluster shared by groups"
+    );
+    let scaled = some_lighting(face_size).scaled(&CubeBasis::new(face_size).column_scales());
+    let mut want = Vec::new();
+    relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut want);
+    let mut got = Vec::new();
+    let mut scratch = SpatialScratch::default();
+    plan.relight(&scaled, &mut scratch, &mut got);
+    assert_eq!(got, want);
+    // A second lighting through the same scratch.
+    let twice: Vec<Vec4> = scaled.iter().map(|&v| 2.0 * v).collect();
+    relight_biclustered(&b, &twice, &mut RelightScratch::default(), &mut want);
+    plan.relight(&twice, &mut scratch, &mut got);
+    assert_eq!(got, want);
 }

@@ -44,6 +44,7 @@ fn tables_on_a_real_mesh() {
         material: TableMaterial::Phong(15.0),
         face_size: 16,
         lightings: 3,
+        search: prt_allfreq::BiclusterSearch::default(),
         bench: BenchConfig {
             repeats: 3,
             haar_terms: vec![64, 1024],
@@ -62,8 +63,12 @@ fn tables_on_a_real_mesh() {
         );
     }
     assert_eq!(row.vertices, 2775);
-    // Rows 0..6: both Algorithm 4 plans, row-major Algorithm 4, both CSR, run-length CSR.
-    for m in &r.rows[..6] {
+    // Every method but the lossy baselines (Haar, CPCA) is exact: the plan, row-major
+    // Algorithm 4, both CSR, run-length CSR.
+    let lossy = |name: &str| name.starts_with("Haar") || name.starts_with("CPCA");
+    let exact: Vec<_> = r.rows.iter().filter(|m| !lossy(&m.name)).collect();
+    assert_eq!(exact.len(), 5, "lossless methods");
+    for m in exact {
         assert!(m.error < TOL_LOSSLESS, "{}: {}", m.name, m.error);
     }
     assert!(
@@ -73,14 +78,23 @@ fn tables_on_a_real_mesh() {
     );
     assert!(row.bytes_model < r.bytes_csr);
     // Haar: more terms, less error (64 then 1024 of 1,536).
-    assert!(r.rows[7].error < r.rows[6].error, "Haar errors do not fall");
+    let haar: Vec<_> = r
+        .rows
+        .iter()
+        .filter(|m| m.name.starts_with("Haar"))
+        .collect();
+    assert_eq!(haar.len(), 2);
+    assert!(haar[1].error < haar[0].error, "Haar errors do not fall");
     // CPCA at the plan's memory is lossy.
-    assert!(r.rows[8].error > TOL_LOSSLESS && r.rows[8].error < 1.0);
+    let cpca = r.rows.last().expect("rows");
+    assert!(cpca.name.starts_with("CPCA"), "{}", cpca.name);
+    assert!(cpca.error > TOL_LOSSLESS && cpca.error < 1.0);
 }
 
-/// The default search (tile seeds) must beat the design note's whole-row seeds on a real
-/// organic mesh, or it has no reason to be the default. Elephant (2,775 vertices) at 6×16×16:
-/// both are lossless, and tiles' W must stay below rows'.
+/// The default search (tile seeds across bins) must beat tile seeds within each bin, and
+/// those the design note's whole-row seeds, on a real organic mesh, or the default has no
+/// reason to be. Elephant (2,775 vertices) at 6×16×16: all are lossless, and W falls in
+/// that order.
 #[test]
 fn tile_seeds_beat_row_seeds_on_a_real_mesh() {
     use prt_allfreq::{
@@ -117,7 +131,18 @@ fn tile_seeds_beat_row_seeds_on_a_real_mesh() {
         assert_eq!(reconstruct(&b), m, "{search:?} is not lossless");
         b.stats().flops_ratio()
     };
-    let (tiles, rows) = (w(BiclusterSearch::Tiles), w(BiclusterSearch::Rows));
-    eprintln!("W / 2 nnz(M): tiles {tiles:.4}, rows {rows:.4}");
-    assert!(tiles < rows, "tiles {tiles} not below rows {rows}");
+    let (tiles, bin_tiles, rows) = (
+        w(BiclusterSearch::Tiles),
+        w(BiclusterSearch::BinTiles),
+        w(BiclusterSearch::Rows),
+    );
+    eprintln!("W / 2 nnz(M): tiles {tiles:.4}, bin tiles {bin_tiles:.4}, rows {rows:.4}");
+    assert!(
+        tiles < bin_tiles,
+        "tiles {tiles} not below bin tiles {bin_tiles}"
+    );
+    assert!(
+        bin_tiles < rows,
+        "bin tiles {bin_tiles} not below rows {rows}"
+    );
 }

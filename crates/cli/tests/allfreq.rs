@@ -30,7 +30,7 @@ fn bake_teapot(dir: &Path) {
 }
 
 #[test]
-fn compressed_shading_equals_the_uncompressed_transfer_for_both_searches() {
+fn compressed_shading_equals_the_uncompressed_transfer_for_every_search() {
     let d = scratch("allfreq", "flow");
     bake_teapot(&d);
     let (mesh, env) = (
@@ -59,7 +59,7 @@ fn compressed_shading_equals_the_uncompressed_transfer_for_both_searches() {
     assert_eq!(full.len(), 3 * 792);
     let peak = full.iter().cloned().fold(0.0, f64::max);
     assert!(peak > 0.0, "the sky lights nothing");
-    for search in ["tiles", "rows"] {
+    for search in ["tiles", "bin-tiles", "rows"] {
         let bic = format!("t-{search}.bic");
         let o = prt(
             &d,

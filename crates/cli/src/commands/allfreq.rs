@@ -115,8 +115,10 @@ struct CompressArgs {
     #[arg(long)]
     out: PathBuf,
     /// Seeds of the greedy search (Algorithm 3): `tiles`, a row's entries in a block of
-    /// neighbouring texels, coarse blocks first (lower W on every mesh measured, and 2-9x
-    /// faster); `rows`, whole rows with candidates from an index (the design note's reading)
+    /// neighbouring texels, coarse blocks first, rows of all 64 local bins together (W 11-23 %
+    /// of 2 nnz(M) on the four meshes measured); `bin-tiles`, the same within each bin
+    /// (16-43 %, the layout of the bin-major relight plans); `rows`, whole rows with
+    /// candidates from an index, within each bin (the design note's reading, 20-48 %)
     #[arg(long, value_enum, default_value_t = Search::Tiles)]
     search: Search,
     /// With `--search rows`: entries of a seed row probed for candidate rows (1 to 64).
@@ -127,13 +129,25 @@ struct CompressArgs {
     max_candidates: usize,
 }
 
-/// `--search` of `prt allfreq compress`.
+/// `--search` of `prt allfreq compress` and `prt bench allfreq`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum Search {
-    /// Blocks of neighbouring texels, coarse to fine.
+pub(crate) enum Search {
+    /// Blocks of neighbouring texels, coarse to fine, all bins together.
     Tiles,
-    /// Whole rows.
+    /// Blocks of neighbouring texels within each local bin.
+    BinTiles,
+    /// Whole rows within each local bin.
     Rows,
+}
+
+impl From<Search> for BiclusterSearch {
+    fn from(s: Search) -> Self {
+        match s {
+            Search::Tiles => BiclusterSearch::Tiles,
+            Search::BinTiles => BiclusterSearch::BinTiles,
+            Search::Rows => BiclusterSearch::Rows,
+        }
+    }
 }
 
 /// Lighting flags shared by shading and rendering.
@@ -673,10 +687,7 @@ fn compress(args: &CompressArgs) -> anyhow::Result<()> {
         bail!("{}: is already biclustered", args.transfer.display());
     };
     let config = BiclusterConfig {
-        search: match args.search {
-            Search::Tiles => BiclusterSearch::Tiles,
-            Search::Rows => BiclusterSearch::Rows,
-        },
+        search: args.search.into(),
         probe_columns: args.probe_columns,
         max_candidates: args.max_candidates,
         ..BiclusterConfig::default()

@@ -73,6 +73,10 @@ pub struct Args {
     /// Principal vectors per cluster of the CPCA baseline (0 skips it; at most 32).
     #[arg(long, default_value_t = 4, value_parser = in_range(0usize, 32))]
     cpca_pcs: usize,
+    /// Seeds of Algorithm 3 for the bakes biclustered here (as `prt allfreq compress
+    /// --search`): `bin-tiles` or `rows` add the bin-major relight layouts to Table 4.2.
+    #[arg(long, value_enum, default_value_t = super::allfreq::Search::Tiles)]
+    search: super::allfreq::Search,
 }
 
 /// Parses `--haar-terms` (each in 1..=n_cols).
@@ -136,7 +140,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let (m, b, frames) = match loaded {
         LoadedTransfer::Matrix(bake) => {
-            let (m, b, report) = super::allfreq::compress_bake(&bake, &BiclusterConfig::default())?;
+            let config = BiclusterConfig {
+                search: args.search.into(),
+                ..BiclusterConfig::default()
+            };
+            let (m, b, report) = super::allfreq::compress_bake(&bake, &config)?;
             println!("{report}");
             (m, b, bake.frames)
         }
@@ -305,9 +313,9 @@ fn mb(x: usize) -> f64 {
 }
 
 /// Table 4.1 as markdown rows.
-fn table41(done: &[Done], face: u32, threads: usize) -> String {
+fn table41(done: &[Done], face: u32, threads: usize, search: &str) -> String {
     let mut t = format!(
-        "Table 4.1 (6x{face}x{face} cube, {threads} threads; storage as the dissertation counts it: CSR 6 bytes per non-zero, u16 column + f32 value):\n\n\
+        "Table 4.1 (6x{face}x{face} cube, {threads} threads, Algorithm 3 seeds `{search}`; storage as the dissertation counts it: CSR 6 bytes per non-zero, u16 column + f32 value):\n\n\
          | mesh | material | vertices | nnz(M) | flops before | flops after | flops ratio | storage before | storage after (model / u16 plan) | storage ratio (model / plan) | bake | matrix + biclustering | lossless check | biclusters (mean r, l), nnz(D) | M in memory | peak RSS |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
@@ -479,6 +487,7 @@ fn table_material(
 
 /// `prt bench allfreq --tables`.
 fn run_tables(args: &Args) -> anyhow::Result<()> {
+    let search = prt_allfreq::BiclusterSearch::from(args.search).name();
     let data = args
         .data
         .clone()
@@ -550,6 +559,7 @@ fn run_tables(args: &Args) -> anyhow::Result<()> {
             material: mat,
             face_size: args.face_size,
             lightings: args.lightings,
+            search: args.search.into(),
             bench: bench.clone(),
         };
         let phase = |what: &str, s: f64| {
@@ -569,7 +579,7 @@ fn run_tables(args: &Args) -> anyhow::Result<()> {
             peak_rss: peak_rss(),
         });
         let last = std::slice::from_ref(done.last().expect("just pushed"));
-        println!("{}", table41(last, args.face_size, threads));
+        println!("{}", table41(last, args.face_size, threads, search));
         println!("{}", table42(last, args.repeats));
         let text = format!(
             "# prt bench allfreq --tables\n\nEnvironment {}; {} of {} cases done in {:.0} s.\n\n{}\n{}",
@@ -577,7 +587,7 @@ fn run_tables(args: &Args) -> anyhow::Result<()> {
             done.len(),
             cases.len(),
             t_all.elapsed().as_secs_f64(),
-            table41(&done, args.face_size, threads),
+            table41(&done, args.face_size, threads, search),
             table42(&done, args.repeats)
         );
         write_text(&md, &text)?;
@@ -590,7 +600,7 @@ fn run_tables(args: &Args) -> anyhow::Result<()> {
             csv_path.display()
         );
     }
-    println!("{}", table41(&done, args.face_size, threads));
+    println!("{}", table41(&done, args.face_size, threads, search));
     println!("{}", table42(&done, args.repeats));
     Ok(())
 }
