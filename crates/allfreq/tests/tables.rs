@@ -17,10 +17,10 @@ use prt_allfreq::bench::{BenchConfig, TableCase, TableMaterial, table_case};
 /// sums of ≤ a few hundred positive terms (relative rounding ≤ 1e-7 each, ≈ 1e-6 worst).
 const TOL_LOSSLESS: f64 = 1e-5;
 /// Biclustering must cut the flops of CSR well below CSR's on an organic mesh: measured
-/// 0.490 here with tile seeds (the elephant, Phong 15, 6×16×16; 0.521 with whole-row seeds;
-/// W counts flops, so it is exact and deterministic), 0.433 for the Lambertian elephant at
-/// 6×32×32, 0.161 on the fandisk, where biclusters have more rows.
-const MAX_FLOPS_RATIO: f64 = 0.50;
+/// 0.288 here with tile seeds across bins (the elephant, Phong 15, 6×16×16; 0.490 within
+/// bins, 0.521 with whole-row seeds; W counts flops, so it is exact and deterministic),
+/// 0.229 for the Lambertian elephant at 6×32×32, 0.112 on the fandisk.
+const MAX_FLOPS_RATIO: f64 = 0.35;
 
 #[test]
 fn tables_on_a_real_mesh() {
