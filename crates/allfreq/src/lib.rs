@@ -59,7 +59,8 @@
 //!
 //! No file IO (archives and BTF files are read and written by the CLI through `prt-io`), no
 //! interreflection (direct light only, as the dissertation's all-frequency path), no
-//! per-pixel BTF lookup in a rasteriser (the 64-D BTF dot product is per vertex), no GPU path.
+//! per-pixel BTF lookup in a rasteriser (the 64-D BTF dot product is per vertex). The GPU
+//! path is `prt_gpu::GpuAllFreq`, on the lists of [`FlatAlgorithm4`].
 //!
 //! Papers: Ren, dissertation §4.3; Ng, Ramamoorthi, Hanrahan 2003 (all-frequency shadows
 //! with a cube-map pixel basis); Sloan, Kautz, Snyder 2002 (PRT).
@@ -92,8 +93,8 @@ pub use haar::HaarTransfer;
 pub use local::{N_LOCAL, local_bin};
 pub use material::{BTF_LIGHTS, btf_responses, check_btf, vertex_texels};
 pub use relight::{
-    CsrBaseline, RelightPlan, RelightScratch, Responses, Rgb, relight_biclustered, relight_matrix,
-    relight_reference, responses, shade, shade_bin_major,
+    CsrBaseline, FlatAlgorithm4, RelightPlan, RelightScratch, Responses, Rgb, relight_biclustered,
+    relight_matrix, relight_reference, responses, shade, shade_bin_major,
 };
 pub use runs::{PrefixTable, RunCsr, RunKernel, RunPlan, RunScratch};
 pub use spatial_plan::{SpatialPlan, SpatialScratch};

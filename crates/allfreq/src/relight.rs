@@ -986,3 +986,73 @@ mod tests {
         }
     }
 }
+
+/// Algorithm 4 as plain `u32` lists, for a GPU (`prt_gpu::GpuAllFreq`): one table holds
+/// the `n_keys = 4 · 6N²` key entries `level · c_k L_k` (index `4k + level − 1`), then the
+/// partial product of every multi-column bicluster; a row sums the table entries its ids
+/// name (its biclusters, single-column ones as their key, then its residual keys).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FlatAlgorithm4 {
+    /// Vertices `n` (rows `64 n`).
+    pub n_vertices: usize,
+    /// `4 · 6N²`.
+    pub n_keys: usize,
+    /// Multi-column bicluster `i` (table entry `n_keys + i`) sums the keys
+    /// `cluster_keys[cluster_ptr[i]..cluster_ptr[i+1]]`.
+    pub cluster_ptr: Vec<u32>,
+    /// Keys of the multi-column biclusters.
+    pub cluster_keys: Vec<u32>,
+    /// Row `r` sums the table entries `row_ids[row_ptr[r]..row_ptr[r+1]]`.
+    pub row_ptr: Vec<u32>,
+    /// Table indices of every row.
+    pub row_ids: Vec<u32>,
+}
+
+impl FlatAlgorithm4 {
+    /// The lists of `b` (validated); `None` when an index or offset exceeds `u32`.
+    pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
+        let n_keys = 4 * 6 * (b.face_size as usize).pow(2);
+        let key = |k: u16, l: u8| 4 * u32::from(k) + u32::from(l) - 1;
+        let mut index = vec![u32::MAX; b.n_clusters()];
+        let mut cluster_ptr = vec![0u32];
+        let mut cluster_keys = Vec::new();
+        for (c, slot) in index.iter_mut().enumerate() {
+            let (a, e) = (b.cluster_ptr[c] as usize, b.cluster_ptr[c + 1] as usize);
+            if e - a == 1 {
+                *slot = key(b.cluster_cols[a], b.cluster_levels[a]);
+            } else {
+                *slot = u32::try_from(n_keys + cluster_ptr.len() - 1).ok()?;
+                cluster_keys.extend((a..e).map(|t| key(b.cluster_cols[t], b.cluster_levels[t])));
+                cluster_ptr.push(u32::try_from(cluster_keys.len()).ok()?);
+            }
+        }
+        let mut row_ptr = Vec::with_capacity(b.n_rows() + 1);
+        let mut row_ids = Vec::with_capacity(b.row_clusters.len() + b.residual_cols.len());
+        row_ptr.push(0u32);
+        for r in 0..b.n_rows() {
+            let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
+            row_ids.extend(ids.iter().map(|&c| index[c as usize]));
+            let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
+            row_ids.extend((a..e).map(|t| key(b.residual_cols[t], b.residual_levels[t])));
+            row_ptr.push(u32::try_from(row_ids.len()).ok()?);
+        }
+        Some(FlatAlgorithm4 {
+            n_vertices: b.n_vertices,
+            n_keys,
+            cluster_ptr,
+            cluster_keys,
+            row_ptr,
+            row_ids,
+        })
+    }
+
+    /// The key entries of a lighting (`scaled` is `c_k L_k`): the first `n_keys` entries
+    /// of the table, `[r, g, b, 0]`.
+    pub fn key_table(scaled: &[Vec4]) -> Vec<[f32; 4]> {
+        scaled
+            .iter()
+            .flat_map(|&v| [v, 2.0 * v, 3.0 * v, 4.0 * v])
+            .map(|v| v.to_array())
+            .collect()
+    }
+}

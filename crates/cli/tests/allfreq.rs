@@ -151,3 +151,64 @@ fn compress_refuses_what_it_cannot_read_and_writes_nothing() {
     assert!(stderr(&o).contains("t.bic"), "{}", stderr(&o));
     assert!(!d.join("b.csv").exists());
 }
+
+/// `prt bench allfreq` on one mesh, with the GPU row where an adapter exists (lavapipe in
+/// CI; `PRT_REQUIRE_GPU=1` makes a missing one a failure): the tables print, the plan's
+/// rows equal Algorithm 4's (checked inside the bench), and the GPU agrees with the CPU.
+#[test]
+fn bench_runs_on_one_mesh_with_the_gpu_row() {
+    let d = scratch("allfreq", "bench");
+    bake_teapot(&d);
+    let mesh = asset("meshes/teapot_792v.obj");
+    let env = asset("env/city_64x32.exr");
+    let gpu = match prt_gpu::GpuContext::new_headless() {
+        Ok(_) => true,
+        Err(e) => {
+            assert!(
+                std::env::var("PRT_REQUIRE_GPU").as_deref() != Ok("1"),
+                "PRT_REQUIRE_GPU=1 but no GPU: {e}"
+            );
+            eprintln!("no GPU adapter ({e}): the bench runs without --gpu");
+            false
+        }
+    };
+    let mut args = vec![
+        "bench",
+        "allfreq",
+        "--mesh",
+        &mesh,
+        "--env",
+        &env,
+        "--transfer",
+        "t.prt",
+        "--repeats",
+        "1",
+        "--lightings",
+        "2",
+        "--haar-terms",
+        "",
+        "--cpca-pcs",
+        "0",
+    ];
+    if gpu {
+        args.push("--gpu");
+    }
+    let o = prt(&d, &args);
+    ok(&o);
+    let out = stdout(&o);
+    assert!(out.contains("Table 4.1 row"), "{out}");
+    assert!(out.contains("Algorithm 4 (plan"), "{out}");
+    if gpu {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("GPU ("))
+            .unwrap_or_else(|| panic!("no GPU row: {out}"));
+        let diff: f64 = line
+            .rsplit("max difference from the CPU ")
+            .next()
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("no difference in {line}"));
+        assert!(diff < 1e-5, "{line}");
+    }
+}

@@ -22,6 +22,8 @@
 //!   ([`GpuShexp::shade_gbuffer`]).
 //! - [`transfer`]: classic PRT relighting ([`GpuTransfer`]), the second pipeline.
 //! - [`biscale`]: bi-scale shading of eq. 4.5 per pixel ([`GpuBiscale`]), over a host raster or its own.
+//! - [`allfreq`]: all-frequency relighting, Algorithm 4 and the 64-D shading per vertex
+//!   ([`GpuAllFreq`]), from the lists of `prt_allfreq::FlatAlgorithm4`.
 //! - [`layout`]: the structs shared with WGSL; `tests/layout.rs` checks their sizes and
 //!   offsets against the shaders parsed by naga.
 //! - [`wgsl`]: shader assembly. The SH basis, product and squaring functions are
@@ -36,6 +38,7 @@
 //! exact eigen exponentiation, and the light rotation of classic PRT (host side: a few
 //! hundred multiplies).
 
+pub mod allfreq;
 pub mod biscale;
 pub mod device;
 pub mod gbuffer;
@@ -44,6 +47,7 @@ pub mod shexp;
 pub mod transfer;
 pub mod wgsl;
 
+pub use allfreq::{AllFreqLists, GpuAllFreq};
 pub use biscale::{BiscaleFrame, GpuBiscale, GpuLobes, GpuPixel, RasterFrame};
 pub use device::{GpuContext, REQUIRE_GPU_ENV, context_or_skip};
 pub use gbuffer::{GBuffer, GBufferMesh};

@@ -75,6 +75,11 @@ fn validated(name: &str, src: &str, entries: &[&str]) -> naga::Module {
 #[test]
 fn the_other_shaders_validate_and_match_their_structs() {
     validated("prep", &wgsl::prep_source(), &["pose", "cull"]);
+    validated(
+        "allfreq",
+        prt_gpu::allfreq::ALLFREQ_WGSL,
+        &["partials", "relight", "shade"],
+    );
     let t = validated("transfer", prt_gpu::transfer::TRANSFER_WGSL, &["relight"]);
     check::<TransferParams>(&t);
     let g = validated(

@@ -77,6 +77,10 @@ pub struct Args {
     /// --search`): `bin-tiles` or `rows` add the bin-major relight layouts to Table 4.2.
     #[arg(long, value_enum, default_value_t = super::allfreq::Search::Tiles)]
     search: super::allfreq::Search,
+    /// Also time a lighting change on the GPU (`prt_gpu::GpuAllFreq`: Algorithm 4 and the
+    /// shading as compute passes, the radiance read back), beside the CPU plan (one mesh).
+    #[arg(long, conflicts_with = "tables")]
+    gpu: bool,
 }
 
 /// Parses `--haar-terms` (each in 1..=n_cols).
@@ -280,6 +284,104 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     println!(
         "lighting rotation (cube resampling, 4x4 per texel): {rotate_ms:.1} ms per lighting, not included above"
+    );
+    if args.gpu {
+        bench_gpu(
+            &b,
+            &lights,
+            &scales,
+            &resp,
+            args.repeats,
+            r.rows[0].lighting_s,
+        )?;
+    }
+    Ok(())
+}
+
+/// The `--gpu` row: a lighting change on the GPU (upload of the key table, three passes,
+/// read-back), its median time beside the CPU plan's, and its largest difference from the
+/// CPU's Algorithm 4 rows shaded on the CPU, relative to the peak radiance.
+fn bench_gpu(
+    b: &prt_allfreq::BiclusteredTransfer,
+    lights: &[Vec<[f32; 3]>],
+    scales: &[f32],
+    resp: &prt_allfreq::Responses,
+    repeats: usize,
+    cpu_plan_s: f64,
+) -> anyhow::Result<()> {
+    use glam::Vec4;
+    let gpu = prt_gpu::GpuContext::new_headless()?;
+    let flat = prt_allfreq::FlatAlgorithm4::new(b)
+        .ok_or_else(|| anyhow::anyhow!("the decomposition exceeds u32 indices"))?;
+    let mut g = prt_gpu::GpuAllFreq::new(
+        &gpu,
+        &prt_gpu::AllFreqLists {
+            n_vertices: flat.n_vertices,
+            n_keys: flat.n_keys,
+            cluster_ptr: &flat.cluster_ptr,
+            cluster_keys: &flat.cluster_keys,
+            row_ptr: &flat.row_ptr,
+            row_ids: &flat.row_ids,
+        },
+    )?;
+    let rows: Vec<[f32; 4]> = match resp {
+        prt_allfreq::Responses::Shared(x) => x.iter().map(|v| v.extend(0.0).to_array()).collect(),
+        prt_allfreq::Responses::PerVertex(x) => x
+            .iter()
+            .flat_map(|p| p.iter().map(|v| v.extend(0.0).to_array()))
+            .collect(),
+    };
+    g.set_responses(&gpu, &rows)?;
+    let keys: Vec<Vec<[f32; 4]>> = lights
+        .iter()
+        .map(|l| {
+            let scaled: Vec<Vec4> = l
+                .iter()
+                .zip(scales)
+                .map(|(t, &c)| Vec4::new(t[0] * c, t[1] * c, t[2] * c, 0.0))
+                .collect();
+            prt_allfreq::FlatAlgorithm4::key_table(&scaled)
+        })
+        .collect();
+    let mut times = Vec::with_capacity(repeats);
+    let first = g.relight_and_shade(&gpu, &keys[0])?;
+    for i in 0..repeats {
+        let t = Instant::now();
+        std::hint::black_box(g.relight_and_shade(&gpu, &keys[(i + 1) % keys.len()])?);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let gpu_s = times[times.len() / 2];
+    let scaled0: Vec<Vec4> = lights[0]
+        .iter()
+        .zip(scales)
+        .map(|(t, &c)| Vec4::new(t[0] * c, t[1] * c, t[2] * c, 0.0))
+        .collect();
+    let mut cpu_rows = Vec::new();
+    prt_allfreq::relight_biclustered(
+        b,
+        &scaled0,
+        &mut prt_allfreq::RelightScratch::default(),
+        &mut cpu_rows,
+    );
+    let cpu = prt_allfreq::shade(&cpu_rows, resp);
+    let peak = cpu
+        .iter()
+        .flatten()
+        .fold(0.0f32, |a, &x| a.max(x.abs()))
+        .max(f32::MIN_POSITIVE);
+    let worst = first
+        .iter()
+        .zip(&cpu)
+        .flat_map(|(g, c)| (0..3).map(move |k| (g[k] - c[k]).abs()))
+        .fold(0.0f32, f32::max);
+    println!(
+        "GPU ({}): lighting change (key table upload, Algorithm 4, shading, read-back) {:.2} ms ({:.1}/s), {:.2}x the CPU plan; max difference from the CPU {:.1e} of the peak",
+        gpu.describe(),
+        gpu_s * 1e3,
+        1.0 / gpu_s,
+        cpu_plan_s / gpu_s,
+        worst / peak
     );
     Ok(())
 }
