@@ -255,6 +255,22 @@ impl BiclusterStats {
 }
 
 impl BiclusteredTransfer {
+    /// No biclusters, no rows yet, for a decomposition of `m` (rows are pushed after).
+    fn empty_for(m: &TransferMatrix) -> Self {
+        BiclusteredTransfer {
+            n_vertices: m.n_vertices,
+            face_size: m.face_size,
+            cluster_ptr: vec![0],
+            cluster_cols: Vec::new(),
+            cluster_levels: Vec::new(),
+            row_ptr: Vec::with_capacity(m.n_rows() + 1),
+            row_clusters: Vec::new(),
+            residual_ptr: Vec::with_capacity(m.n_rows() + 1),
+            residual_cols: Vec::new(),
+            residual_levels: Vec::new(),
+        }
+    }
+
     /// Number of biclusters.
     pub fn n_clusters(&self) -> usize {
         self.cluster_ptr.len() - 1
@@ -690,18 +706,7 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
         })
         .collect();
     // Cluster ids: bin by bin, in emission order.
-    let mut out = BiclusteredTransfer {
-        n_vertices: m.n_vertices,
-        face_size: m.face_size,
-        cluster_ptr: vec![0],
-        cluster_cols: Vec::new(),
-        cluster_levels: Vec::new(),
-        row_ptr: Vec::with_capacity(m.n_rows() + 1),
-        row_clusters: Vec::new(),
-        residual_ptr: Vec::with_capacity(m.n_rows() + 1),
-        residual_cols: Vec::new(),
-        residual_levels: Vec::new(),
-    };
+    let mut out = BiclusteredTransfer::empty_for(m);
     // memberships[j][p] = cluster ids of row (p, j).
     let mut first_id = Vec::with_capacity(N_LOCAL);
     for b in &bins {
@@ -752,18 +757,7 @@ fn bicluster_all_rows(m: &TransferMatrix, config: &BiclusterConfig) -> Bicluster
         levels: m.levels.clone(),
     };
     let (clusters, state) = tile_rows(&rows, m.face_size, config.tile_levels);
-    let mut out = BiclusteredTransfer {
-        n_vertices: m.n_vertices,
-        face_size: m.face_size,
-        cluster_ptr: vec![0],
-        cluster_cols: Vec::new(),
-        cluster_levels: Vec::new(),
-        row_ptr: Vec::with_capacity(m.n_rows() + 1),
-        row_clusters: Vec::new(),
-        residual_ptr: Vec::with_capacity(m.n_rows() + 1),
-        residual_cols: Vec::new(),
-        residual_levels: Vec::new(),
-    };
+    let mut out = BiclusteredTransfer::empty_for(m);
     let mut per_row = vec![Vec::new(); m.n_rows()];
     for (i, (rs, cols, levels)) in clusters.iter().enumerate() {
         out.cluster_cols.extend_from_slice(cols);

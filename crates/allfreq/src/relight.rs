@@ -777,6 +777,18 @@ pub enum Responses {
     PerVertex(Vec<[Vec3; N_LOCAL]>),
 }
 
+impl Responses {
+    /// The responses as `[r, g, b, 0]`, 64 shared or 64 per vertex (vertex-major): the
+    /// layout of `prt_gpu::GpuAllFreq::set_responses`.
+    pub fn to_rgba(&self) -> Vec<[f32; 4]> {
+        let rgba = |b: &[Vec3; N_LOCAL]| b.map(|x| x.extend(0.0).to_array());
+        match self {
+            Responses::Shared(b) => rgba(b).to_vec(),
+            Responses::PerVertex(v) => v.iter().flat_map(rgba).collect(),
+        }
+    }
+}
+
 /// The responses of `material` seen from `eye` (`None`: view-independent use, the normal
 /// direction), per vertex in the vertex's frame (`frames` as stored by the bake).
 /// `quadrature` points per axis per bin (see [`response`]).

@@ -85,15 +85,6 @@ fn gpu_relighting_matches_the_cpu() {
             })
             .collect(),
     );
-    let as_rows = |r: &Responses| -> Vec<[f32; 4]> {
-        match r {
-            Responses::Shared(b) => b.iter().map(|x| x.extend(0.0).to_array()).collect(),
-            Responses::PerVertex(v) => v
-                .iter()
-                .flat_map(|b| b.iter().map(|x| x.extend(0.0).to_array()))
-                .collect(),
-        }
-    };
     for search in [BiclusterSearch::Tiles, BiclusterSearch::BinTiles] {
         let b = bicluster(
             &m,
@@ -115,7 +106,7 @@ fn gpu_relighting_matches_the_cpu() {
         let mut rows = Vec::new();
         relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut rows);
         for resp in [&shared, &per_vertex] {
-            g.set_responses(&gpu, &as_rows(resp)).expect("responses");
+            g.set_responses(&gpu, &resp.to_rgba()).expect("responses");
             let got = g
                 .relight_and_shade(&gpu, &FlatAlgorithm4::key_table(&scaled))
                 .expect("relight");

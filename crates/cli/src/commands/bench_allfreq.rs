@@ -324,14 +324,7 @@ fn bench_gpu(
             row_ids: &flat.row_ids,
         },
     )?;
-    let rows: Vec<[f32; 4]> = match resp {
-        prt_allfreq::Responses::Shared(x) => x.iter().map(|v| v.extend(0.0).to_array()).collect(),
-        prt_allfreq::Responses::PerVertex(x) => x
-            .iter()
-            .flat_map(|p| p.iter().map(|v| v.extend(0.0).to_array()))
-            .collect(),
-    };
-    g.set_responses(&gpu, &rows)?;
+    g.set_responses(&gpu, &resp.to_rgba())?;
     let keys: Vec<Vec<[f32; 4]>> = lights
         .iter()
         .map(|l| {
