@@ -30,7 +30,8 @@
 //!   elephant (2,775 vertices) 22.9 % against 43.3 %, fandisk 11.2 against 16.1 %,
 //!   armadillo (26,002) 16.2 against 27.9 %, bunny (37,706) 14.9 against 24.5 %.
 //!   Seeds are collected in parallel over chunks of rows and sorted by a total order
-//!   (seed words, then row), so the result does not depend on the thread count. Memory:
+//!   (seed words, then row), so the result does not depend on the thread count. Above
+//!   [`MAX_NNZ_ACROSS_BINS`] non-zeros (`u32` seed indices) it runs within bins. Memory:
 //!   a copy of `M` (3 bytes per entry) and per level about 12 bytes per alive entry of
 //!   seeds; the bunny (110M non-zeros) peaked at 3.3 GB for the whole process.
 //! - **BinTiles.** The same search on each bin's rows alone (the 64 bins run in parallel):
@@ -78,7 +79,22 @@ pub enum BiclusterSearch {
     Rows,
 }
 
+/// Most non-zeros of `M` for [`BiclusterSearch::Tiles`] across bins, whose seed lists
+/// index entries and words with `u32` (a larger `M`, about 2 billion entries or 700k
+/// vertices at 6×32×32, is searched within each bin: [`BiclusterSearch::effective`]).
+pub const MAX_NNZ_ACROSS_BINS: usize = (u32::MAX / 2) as usize;
+
 impl BiclusterSearch {
+    /// The search [`bicluster`] runs on `m`: `self`, except that [`BiclusterSearch::Tiles`]
+    /// runs as [`BiclusterSearch::BinTiles`] above [`MAX_NNZ_ACROSS_BINS`] non-zeros.
+    pub fn effective(self, m: &TransferMatrix) -> Self {
+        if self == BiclusterSearch::Tiles && m.nnz() > MAX_NNZ_ACROSS_BINS {
+            BiclusterSearch::BinTiles
+        } else {
+            self
+        }
+    }
+
     /// The name used on the command line.
     pub const fn name(self) -> &'static str {
         match self {
@@ -684,7 +700,8 @@ fn bicluster_bin(
 /// at any thread count (bins run in parallel, results are joined in bin order; the
 /// all-bin search sorts its seeds by a total order).
 pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTransfer {
-    if config.search == BiclusterSearch::Tiles {
+    let search = config.search.effective(m);
+    if search == BiclusterSearch::Tiles {
         return bicluster_all_rows(m, config);
     }
     let n_cols = 6 * (m.face_size * m.face_size) as usize;
@@ -692,7 +709,7 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
         .into_par_iter()
         .map(|j| {
             let rows = bin_rows(m, j);
-            let (clusters, state) = match config.search {
+            let (clusters, state) = match search {
                 BiclusterSearch::BinTiles => tile_rows(&rows, m.face_size, config.tile_levels),
                 BiclusterSearch::Rows | BiclusterSearch::Tiles => {
                     bicluster_bin(&rows, n_cols, config)

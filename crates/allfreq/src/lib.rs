@@ -84,8 +84,8 @@ pub use bake::{
 };
 pub use basis::{CubeBasis, CubeLighting, DEFAULT_FACE_SIZE, MAX_FACE_SIZE};
 pub use bicluster::{
-    BiclusterConfig, BiclusterSearch, BiclusterStats, BiclusteredTransfer, TILE_LEVELS, TileLevel,
-    bicluster, reconstruct,
+    BiclusterConfig, BiclusterSearch, BiclusterStats, BiclusteredTransfer, MAX_NNZ_ACROSS_BINS,
+    TILE_LEVELS, TileLevel, bicluster, reconstruct,
 };
 pub use compare::{CompareConfig, CompareReport, MethodError, compare_lambert};
 pub use cpca::{Cpca, CpcaConfig};

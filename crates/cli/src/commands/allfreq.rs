@@ -773,7 +773,7 @@ pub fn compress_bake(
         n_cols,
         m.nnz(),
         m.nnz() as f64 / m.n_vertices.max(1) as f64,
-        config.search.name(),
+        config.search.effective(&m).name(),
         s.n_clusters,
         s.sum_rows,
         s.sum_cols,
