@@ -173,7 +173,7 @@ pub fn bench_relight_with(
     phase("sprs matrix", t0.elapsed().as_secs_f64());
     let t_plan0 = Instant::now();
     let plan = crate::SpatialPlan::new(b)
-        .ok_or("the decomposition makes no relight plan (cube faces above 32 texels)")?;
+        .ok_or("the decomposition makes no relight plan (cube faces above 52 texels, or a row of more biclusters than a plan's table holds)")?;
     let plan_s = t_plan0.elapsed().as_secs_f64();
     phase("plan", plan_s);
     let n = scaled.len();
@@ -269,7 +269,6 @@ pub fn bench_relight_with(
     }
     // Run-length column sets with per-lighting prefix sums ([`crate::runs`]): Algorithm 4
     // in the bin-major layout, and the same trick on plain rows (the fair comparison).
-    let t0 = Instant::now();
     if let Some(run_plan) = crate::RunPlan::new(b) {
         let mut run_scratch = crate::RunScratch::default();
         let t_run_plan = time_it(config.repeats, |i| {
@@ -291,8 +290,9 @@ pub fn bench_relight_with(
             rows_error(&to_row_major(&rows, nv), &exact),
         ));
     }
+    let t0 = Instant::now();
     let run_csr = crate::RunCsr::new(m).ok_or("the matrix has too many runs")?;
-    phase("run-length layouts", t0.elapsed().as_secs_f64());
+    phase("run-length CSR", t0.elapsed().as_secs_f64());
     let t_run_csr = time_it(config.repeats, |i| {
         prefix.build(&scaled[i % n]);
         run_csr.relight(&prefix, &mut rows);

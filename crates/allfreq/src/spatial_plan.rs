@@ -189,10 +189,11 @@ impl SpatialPlan {
                     let start = out.len();
                     out.extend(row_clusters(r as usize).iter().map(|&c| {
                         let (cols, levels) = cluster(c as usize);
-                        if cols.len() == 1 {
-                            (base + key(cols[0], levels[0])) as u16
-                        } else {
-                            local[index[c as usize] as usize] as u16
+                        match cols.len() {
+                            // An empty bicluster adds zero (its P_i is zero).
+                            0 => ZERO_INDEX,
+                            1 => (base + key(cols[0], levels[0])) as u16,
+                            _ => local[index[c as usize] as usize] as u16,
                         }
                     }));
                     out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
@@ -237,14 +238,20 @@ impl SpatialPlan {
             if list.len() > usize::from(ZERO_INDEX) - 3 || n_res > usize::from(ZERO_INDEX) - 3 {
                 return None;
             }
+            // A row alone must fit a group's table (it may start a new group).
+            if list
+                .iter()
+                .filter(|&&c| index[c as usize] != u32::MAX)
+                .count()
+                > base
+            {
+                return None;
+            }
             let is_new = |c: &&u32| {
                 let i = index[**c as usize];
                 i != u32::MAX && local[i as usize] == u32::MAX
             };
             let new = list.iter().filter(is_new).count();
-            if new > base {
-                return None;
-            }
             if !members.is_empty()
                 && (order_key[r as usize] != current_tile
                     || members.len() >= GROUP_ROWS
@@ -267,12 +274,15 @@ impl SpatialPlan {
         }
         debug_assert_eq!(stored as usize, n_rows);
         u32::try_from(plan.group_clusters.len()).ok()?;
-        // Tasks: cut where the running row count passes each multiple of n_rows / MAX_TASKS.
+        // Tasks: a cut at the first group starting at or past the next multiple of
+        // n_rows / MAX_TASKS (a long group skips the multiples it spans).
         let per_task = n_rows.div_ceil(MAX_TASKS).max(1);
+        let mut next = per_task;
         for g in 1..plan.n_groups() {
-            let t = plan.task_groups.len();
-            if plan.group_rows[g] as usize >= t * per_task {
+            let at = plan.group_rows[g] as usize;
+            if at >= next {
                 plan.task_groups.push(g as u32);
+                next = (at / per_task + 1) * per_task;
             }
         }
         plan.task_groups.push(plan.n_groups() as u32);

@@ -558,3 +558,67 @@ fn spatial_plan_groups_match_algorithm_4() {
     plan.relight(&twice, &mut scratch, &mut got);
     assert_eq!(got, want);
 }
+
+/// `SpatialPlan` on a decomposition with an empty bicluster (valid: no columns) in some
+/// rows' lists: it adds zero, as in Algorithm 4; and a plan of no vertices relights to
+/// nothing.
+#[test]
+fn spatial_plan_takes_empty_biclusters_and_empty_meshes() {
+    let m = {
+        let mut m = TransferMatrix {
+            n_vertices: 3,
+            face_size: 4,
+            row_ptr: vec![0],
+            cols: Vec::new(),
+            levels: Vec::new(),
+        };
+        for r in 0..3 * N_LOCAL {
+            for k in (r % 5) as u16..(r % 5 + 4) as u16 {
+                m.cols.push(k);
+                m.levels.push(1 + (k % 4) as u8);
+            }
+            m.row_ptr.push(m.cols.len() as u64);
+        }
+        m
+    };
+    let mut b = bicluster(&m, &BiclusterConfig::default());
+    // Prepend an empty bicluster (id 0) to every third row's list.
+    let shift = |ids: &mut Vec<u32>| ids.iter_mut().for_each(|c| *c += 1);
+    let mut row_clusters = Vec::new();
+    let mut row_ptr = vec![0u64];
+    for r in 0..b.n_rows() {
+        let mut ids = b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize].to_vec();
+        shift(&mut ids);
+        if r % 3 == 0 {
+            ids.insert(0, 0);
+        }
+        row_clusters.extend(ids);
+        row_ptr.push(row_clusters.len() as u64);
+    }
+    b.cluster_ptr.insert(0, 0);
+    b.row_clusters = row_clusters;
+    b.row_ptr = row_ptr;
+    b.validate().expect("valid with an empty bicluster");
+    let scaled = some_lighting(4).scaled(&CubeBasis::new(4).column_scales());
+    let mut want = Vec::new();
+    relight_biclustered(&b, &scaled, &mut RelightScratch::default(), &mut want);
+    let plan = SpatialPlan::new(&b).expect("plan");
+    let mut got = Vec::new();
+    plan.relight(&scaled, &mut SpatialScratch::default(), &mut got);
+    assert_eq!(got, want);
+    let empty = BiclusteredTransfer {
+        n_vertices: 0,
+        face_size: 4,
+        cluster_ptr: vec![0],
+        cluster_cols: Vec::new(),
+        cluster_levels: Vec::new(),
+        row_ptr: vec![0],
+        row_clusters: Vec::new(),
+        residual_ptr: vec![0],
+        residual_cols: Vec::new(),
+        residual_levels: Vec::new(),
+    };
+    let plan = SpatialPlan::new(&empty).expect("plan of nothing");
+    plan.relight(&scaled, &mut SpatialScratch::default(), &mut got);
+    assert!(got.is_empty());
+}

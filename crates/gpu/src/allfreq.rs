@@ -116,7 +116,7 @@ impl GpuAllFreq {
             ("bicluster keys", 4 * lists.cluster_keys.len() as u64),
             ("table", 16 * (lists.n_keys + n_partials) as u64),
             ("rows", 16 * n_rows as u64),
-            ("responses", 16 * n_rows as u64),
+            ("responses", 16 * n_rows.max(N_LOCAL) as u64),
         ];
         for (what, bytes) in sizes {
             if bytes > limit {
@@ -218,7 +218,12 @@ impl GpuAllFreq {
             storage | copy_dst,
         );
         let rows = empty("allfreq rows", 16 * n_rows as u64, storage);
-        let responses = empty("allfreq responses", 16 * n_rows as u64, storage | copy_dst);
+        // At least the 64 shared responses, also for a mesh without vertices.
+        let responses = empty(
+            "allfreq responses",
+            16 * n_rows.max(N_LOCAL) as u64,
+            storage | copy_dst,
+        );
         let radiance = empty(
             "allfreq radiance",
             16 * n_vertices as u64,
@@ -309,7 +314,8 @@ impl GpuAllFreq {
 
     /// One lighting change: uploads the key entries (`prt_allfreq::FlatAlgorithm4::key_table`),
     /// runs the three passes and reads the exit radiance of every vertex back (with the
-    /// responses of the last [`GpuAllFreq::set_responses`]).
+    /// responses of the last [`GpuAllFreq::set_responses`]; zero, so zero radiance, before
+    /// the first).
     ///
     /// # Errors
     /// [`GpuError::Invalid`] for a key table of another length, [`GpuError::Readback`]

@@ -147,8 +147,8 @@ fn gpu_relighting_matches_the_cpu() {
 }
 
 #[test]
-fn inconsistent_lists_are_refused() {
-    let Some(gpu) = context_or_skip("inconsistent_lists_are_refused") else {
+fn inconsistent_lists_are_refused_and_empty_meshes_work() {
+    let Some(gpu) = context_or_skip("inconsistent_lists_are_refused_and_empty_meshes_work") else {
         return;
     };
     let row_ptr = vec![0u32; 65];
@@ -167,4 +167,23 @@ fn inconsistent_lists_are_refused() {
         ..bad_key
     };
     assert!(GpuAllFreq::new(&gpu, &short_rows).is_err());
+    // A mesh of no vertices: valid, shared responses accepted, nothing to read back.
+    let nothing = AllFreqLists {
+        n_vertices: 0,
+        n_keys: 4,
+        cluster_ptr: &[0],
+        cluster_keys: &[],
+        row_ptr: &[0],
+        row_ids: &[],
+    };
+    let mut g = GpuAllFreq::new(&gpu, &nothing).expect("empty mesh");
+    g.set_responses(&gpu, &[[0.5; 4]; 64])
+        .expect("shared responses");
+    assert!(g.set_responses(&gpu, &[[0.5; 4]; 3]).is_err());
+    assert!(
+        g.relight_and_shade(&gpu, &[[1.0; 4]; 4])
+            .expect("relight")
+            .is_empty()
+    );
+    assert!(g.relight_and_shade(&gpu, &[[1.0; 4]; 3]).is_err());
 }
