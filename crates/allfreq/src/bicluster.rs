@@ -118,8 +118,10 @@ impl BiclusterSearch {
 /// for 8, 4 columns at the coarse levels, stricter 2 × 1 / 1 × 2 levels (all within
 /// 22.8–23.4 % W and 30.7–31.0 % storage); single texels only from 24 rows (W 23.5 %,
 /// storage 30.4 %: a single-column bicluster saves flops, `r + 1` against `2r`, but costs
-/// storage, a 4-byte id per row against 3 bytes per residual entry); no single-texel
-/// level (W 27.6 %, storage 28.8 %).
+/// storage, a 4-byte id per row against 3 bytes per residual entry), from 38 rows (W
+/// 24.8 %, storage 29.9 %; fandisk 12.0 / 15.2 %, armadillo 16.3 / 22.0 %), from 48 (25.7 /
+/// 29.6 %); no single-texel level (W 27.6 %, storage 28.8 %). The kept levels minimise W,
+/// Algorithm 3's objective.
 ///
 /// Within bins: bunny (37,706 vertices) 24.5 %, armadillo 27.9 %, fandisk 16.1 %, elephant
 /// 43.3 %. Without the 4 × 2 and 2 × 4 levels: 25.1 / 28.3 / 16.3 / 43.3 %; with levels
