@@ -273,20 +273,47 @@ impl BiclusterStats {
 }
 
 impl BiclusteredTransfer {
-    /// No biclusters, no rows yet, for a decomposition of `m` (rows are pushed after).
-    fn empty_for(m: &TransferMatrix) -> Self {
+    /// No biclusters and no rows yet (each offset list holds its leading 0): rows of
+    /// `n_vertices` vertices are pushed after; valid as it is for `n_vertices = 0`.
+    pub fn with_no_rows(n_vertices: usize, face_size: u32) -> Self {
         BiclusteredTransfer {
-            n_vertices: m.n_vertices,
-            face_size: m.face_size,
+            n_vertices,
+            face_size,
             cluster_ptr: vec![0],
             cluster_cols: Vec::new(),
             cluster_levels: Vec::new(),
-            row_ptr: Vec::with_capacity(m.n_rows() + 1),
+            row_ptr: vec![0],
             row_clusters: Vec::new(),
-            residual_ptr: Vec::with_capacity(m.n_rows() + 1),
+            residual_ptr: vec![0],
             residual_cols: Vec::new(),
             residual_levels: Vec::new(),
         }
+    }
+
+    /// Bicluster `c`'s columns and levels.
+    #[inline]
+    pub fn cluster(&self, c: usize) -> (&[u16], &[u8]) {
+        let (a, e) = (
+            self.cluster_ptr[c] as usize,
+            self.cluster_ptr[c + 1] as usize,
+        );
+        (&self.cluster_cols[a..e], &self.cluster_levels[a..e])
+    }
+
+    /// The ids of the biclusters containing row `r`.
+    #[inline]
+    pub fn clusters_of_row(&self, r: usize) -> &[u32] {
+        &self.row_clusters[self.row_ptr[r] as usize..self.row_ptr[r + 1] as usize]
+    }
+
+    /// Row `r`'s residual columns and levels.
+    #[inline]
+    pub fn residual(&self, r: usize) -> (&[u16], &[u8]) {
+        let (a, e) = (
+            self.residual_ptr[r] as usize,
+            self.residual_ptr[r + 1] as usize,
+        );
+        (&self.residual_cols[a..e], &self.residual_levels[a..e])
     }
 
     /// Number of biclusters.
@@ -725,7 +752,7 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
         })
         .collect();
     // Cluster ids: bin by bin, in emission order.
-    let mut out = BiclusteredTransfer::empty_for(m);
+    let mut out = BiclusteredTransfer::with_no_rows(m.n_vertices, m.face_size);
     // memberships[j][p] = cluster ids of row (p, j).
     let mut first_id = Vec::with_capacity(N_LOCAL);
     for b in &bins {
@@ -749,8 +776,8 @@ pub fn bicluster(m: &TransferMatrix, config: &BiclusterConfig) -> BiclusteredTra
             per_vertex
         })
         .collect();
-    out.row_ptr.push(0);
-    out.residual_ptr.push(0);
+    out.row_ptr.reserve(m.n_rows());
+    out.residual_ptr.reserve(m.n_rows());
     for p in 0..m.n_vertices {
         for (j, b) in bins.iter().enumerate() {
             out.row_clusters.extend_from_slice(&memberships[j][p]);
@@ -776,7 +803,7 @@ fn bicluster_all_rows(m: &TransferMatrix, config: &BiclusterConfig) -> Bicluster
         levels: m.levels.clone(),
     };
     let (clusters, state) = tile_rows(&rows, m.face_size, config.tile_levels);
-    let mut out = BiclusteredTransfer::empty_for(m);
+    let mut out = BiclusteredTransfer::with_no_rows(m.n_vertices, m.face_size);
     let mut per_row = vec![Vec::new(); m.n_rows()];
     for (i, (rs, cols, levels)) in clusters.iter().enumerate() {
         out.cluster_cols.extend_from_slice(cols);
@@ -786,8 +813,8 @@ fn bicluster_all_rows(m: &TransferMatrix, config: &BiclusterConfig) -> Bicluster
             per_row[r as usize].push(i as u32);
         }
     }
-    out.row_ptr.push(0);
-    out.residual_ptr.push(0);
+    out.row_ptr.reserve(m.n_rows());
+    out.residual_ptr.reserve(m.n_rows());
     for r in 0..m.n_rows() {
         out.row_clusters.extend_from_slice(&per_row[r]);
         out.row_ptr.push(out.row_clusters.len() as u64);
@@ -815,25 +842,12 @@ pub fn reconstruct(b: &BiclusteredTransfer) -> TransferMatrix {
     let mut row: Vec<(u16, u8)> = Vec::new();
     for r in 0..b.n_rows() {
         row.clear();
-        for &c in &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize] {
-            let (a, e) = (
-                b.cluster_ptr[c as usize] as usize,
-                b.cluster_ptr[c as usize + 1] as usize,
-            );
-            row.extend(
-                b.cluster_cols[a..e]
-                    .iter()
-                    .copied()
-                    .zip(b.cluster_levels[a..e].iter().copied()),
-            );
+        for &c in b.clusters_of_row(r) {
+            let (cols, levels) = b.cluster(c as usize);
+            row.extend(cols.iter().copied().zip(levels.iter().copied()));
         }
-        let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
-        row.extend(
-            b.residual_cols[a..e]
-                .iter()
-                .copied()
-                .zip(b.residual_levels[a..e].iter().copied()),
-        );
+        let (cols, levels) = b.residual(r);
+        row.extend(cols.iter().copied().zip(levels.iter().copied()));
         row.sort_unstable();
         for &(k, l) in &row {
             m.cols.push(k);

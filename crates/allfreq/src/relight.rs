@@ -151,9 +151,7 @@ pub fn relight_biclustered(
         .enumerate()
         .for_each(|(c, block)| {
             for (i, p) in block.iter_mut().enumerate() {
-                let id = c * 1024 + i;
-                let (a, e) = (b.cluster_ptr[id] as usize, b.cluster_ptr[id + 1] as usize);
-                let (cols, levels) = (&b.cluster_cols[a..e], &b.cluster_levels[a..e]);
+                let (cols, levels) = b.cluster(c * 1024 + i);
                 *p = sum4(cols.len(), |t| {
                     f32::from(levels[t]) * scaled[cols[t] as usize]
                 });
@@ -167,9 +165,8 @@ pub fn relight_biclustered(
             let r0 = c * N_LOCAL * VERTEX_CHUNK;
             for (i, o) in block.iter_mut().enumerate() {
                 let r = r0 + i;
-                let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
-                let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
-                let (cols, levels) = (&b.residual_cols[a..e], &b.residual_levels[a..e]);
+                let ids = b.clusters_of_row(r);
+                let (cols, levels) = b.residual(r);
                 *o = sum4(ids.len(), |t| partials[ids[t] as usize])
                     + sum4(cols.len(), |t| {
                         f32::from(levels[t]) * scaled[cols[t] as usize]
@@ -271,10 +268,25 @@ impl LocalIds {
     }
 }
 
-/// The key of entry `(k, level)`: `4k + level − 1`.
+/// The key of entry `(k, level)`, `4k + level − 1`: its index in a key table
+/// ([`write_key_entries`]).
+#[inline]
+pub(crate) fn key_index(k: u16, level: u8) -> usize {
+    4 * usize::from(k) + usize::from(level) - 1
+}
+
+/// [`key_index`] as a `u16`, for plans (which need N ≤ 52, so that it fits).
 #[inline]
 fn key(k: u16, level: u8) -> u16 {
-    k * 4 + u16::from(level) - 1
+    key_index(k, level) as u16
+}
+
+/// The key entries of a lighting, `level · c_k L_k` at [`key_index`]`(k, level)`, into
+/// `out` (`scaled` is `c_k L_k`; `out` holds at least `4 · scaled.len()` entries).
+pub(crate) fn write_key_entries(scaled: &[Vec4], out: &mut [Vec4]) {
+    for (t, &v) in out.chunks_exact_mut(4).zip(scaled) {
+        t.copy_from_slice(&[v, 2.0 * v, 3.0 * v, 4.0 * v]);
+    }
 }
 
 impl<E> BinMajor<E> {
@@ -299,7 +311,7 @@ impl<E> BinMajor<E> {
         let mut bin_of = vec![u8::MAX; n_clusters];
         for r in 0..b.n_rows() {
             let j = (r % N_LOCAL) as u8;
-            for &c in &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize] {
+            for &c in b.clusters_of_row(r) {
                 let slot = &mut bin_of[c as usize];
                 if *slot != u8::MAX && *slot != j {
                     return None;
@@ -331,14 +343,10 @@ impl<E> BinMajor<E> {
             let base = bin_clusters[j];
             for p in 0..n {
                 let r = p * N_LOCAL + j;
-                let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
-                let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
+                let ids = b.clusters_of_row(r);
+                let (cols, levels) = b.residual(r);
                 let before = residual.len();
-                encode(
-                    &b.residual_cols[a..e],
-                    &b.residual_levels[a..e],
-                    &mut residual,
-                );
+                encode(cols, levels, &mut residual);
                 let n_res = residual.len() - before;
                 let n_ids = if pad_ids && small {
                     ids.len().next_multiple_of(4)
@@ -367,12 +375,8 @@ impl<E> BinMajor<E> {
         let mut cluster_ptr = Vec::with_capacity(n_clusters + 1);
         cluster_ptr.push(0u32);
         for i in 0..n_clusters {
-            let (a, e) = (b.cluster_ptr[i] as usize, b.cluster_ptr[i + 1] as usize);
-            encode(
-                &b.cluster_cols[a..e],
-                &b.cluster_levels[a..e],
-                &mut cluster_entries,
-            );
+            let (cols, levels) = b.cluster(i);
+            encode(cols, levels, &mut cluster_entries);
             cluster_ptr.push(u32::try_from(cluster_entries.len()).ok()?);
         }
         Some(BinMajor {
@@ -618,14 +622,6 @@ impl RelightPlan {
         self.layout.bytes(2) + self.row_vertex.as_ref().map_or(0, |v| 4 * v.len())
     }
 
-    /// The table `level · c_k L_k` of every key (`scaled` is `c_k L_k`, at most
-    /// `2^16 / 4` columns, checked by [`RelightPlan::new`]).
-    fn key_table(scaled: &[Vec4], table: &mut [Vec4; U16_SPAN]) {
-        for (t, &v) in table.chunks_exact_mut(4).zip(scaled) {
-            t.copy_from_slice(&[v, 2.0 * v, 3.0 * v, 4.0 * v]);
-        }
-    }
-
     /// `L_p` of every vertex, bin-major: `out[j·n + p]` is row `64p + j` of
     /// [`relight_biclustered`] (bit-identical: `f32::from(l) · x` is the same product).
     pub fn relight(&self, scaled: &[Vec4], scratch: &mut RelightScratch, out: &mut Vec<Vec4>) {
@@ -635,7 +631,7 @@ impl RelightPlan {
             "lighting of more columns than a plan has"
         );
         let table = &mut **scratch.keys.get_or_insert_with(u16_table);
-        Self::key_table(scaled, table);
+        write_key_entries(scaled, &mut table[..]);
         let table = &*table;
         let layout = &self.layout;
         out.resize(n * N_LOCAL, Vec4::ZERO);
@@ -1024,17 +1020,18 @@ impl FlatAlgorithm4 {
     /// The lists of `b` (validated); `None` when an index or offset exceeds `u32`.
     pub fn new(b: &BiclusteredTransfer) -> Option<Self> {
         let n_keys = 4 * 6 * (b.face_size as usize).pow(2);
-        let key = |k: u16, l: u8| 4 * u32::from(k) + u32::from(l) - 1;
+        // Below 4 · 6 · 64² for every face size, so a u32.
+        let key = |k: u16, l: u8| key_index(k, l) as u32;
         let mut index = vec![u32::MAX; b.n_clusters()];
         let mut cluster_ptr = vec![0u32];
         let mut cluster_keys = Vec::new();
         for (c, slot) in index.iter_mut().enumerate() {
-            let (a, e) = (b.cluster_ptr[c] as usize, b.cluster_ptr[c + 1] as usize);
-            if e - a == 1 {
-                *slot = key(b.cluster_cols[a], b.cluster_levels[a]);
+            let (cols, levels) = b.cluster(c);
+            if cols.len() == 1 {
+                *slot = key(cols[0], levels[0]);
             } else {
                 *slot = u32::try_from(n_keys + cluster_ptr.len() - 1).ok()?;
-                cluster_keys.extend((a..e).map(|t| key(b.cluster_cols[t], b.cluster_levels[t])));
+                cluster_keys.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
                 cluster_ptr.push(u32::try_from(cluster_keys.len()).ok()?);
             }
         }
@@ -1042,10 +1039,9 @@ impl FlatAlgorithm4 {
         let mut row_ids = Vec::with_capacity(b.row_clusters.len() + b.residual_cols.len());
         row_ptr.push(0u32);
         for r in 0..b.n_rows() {
-            let ids = &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
-            row_ids.extend(ids.iter().map(|&c| index[c as usize]));
-            let (a, e) = (b.residual_ptr[r] as usize, b.residual_ptr[r + 1] as usize);
-            row_ids.extend((a..e).map(|t| key(b.residual_cols[t], b.residual_levels[t])));
+            row_ids.extend(b.clusters_of_row(r).iter().map(|&c| index[c as usize]));
+            let (cols, levels) = b.residual(r);
+            row_ids.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l)));
             row_ptr.push(u32::try_from(row_ids.len()).ok()?);
         }
         Some(FlatAlgorithm4 {
@@ -1061,10 +1057,8 @@ impl FlatAlgorithm4 {
     /// The key entries of a lighting (`scaled` is `c_k L_k`): the first `n_keys` entries
     /// of the table, `[r, g, b, 0]`.
     pub fn key_table(scaled: &[Vec4]) -> Vec<[f32; 4]> {
-        scaled
-            .iter()
-            .flat_map(|&v| [v, 2.0 * v, 3.0 * v, 4.0 * v])
-            .map(|v| v.to_array())
-            .collect()
+        let mut keys = vec![Vec4::ZERO; 4 * scaled.len()];
+        write_key_entries(scaled, &mut keys);
+        keys.iter().map(|v| v.to_array()).collect()
     }
 }

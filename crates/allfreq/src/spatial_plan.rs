@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use crate::bicluster::BiclusteredTransfer;
 use crate::local::N_LOCAL;
 use crate::relight::Responses;
-use crate::relight::{U16Table, ZERO_INDEX, sum_padded, u16_table};
+use crate::relight::{U16Table, ZERO_INDEX, key_index, sum_padded, u16_table, write_key_entries};
 
 /// Edge, in texels, of the cube-face tiles that group the rows ([`SpatialPlan`]).
 /// Armadillo, rows alone: 46 ms in row order, 19 ms with tiles of 8 (4: 20 ms, 16: 29 ms).
@@ -109,13 +109,6 @@ impl SpatialPlan {
         if n_rows >= u32::MAX as usize || n_clusters >= u32::MAX as usize {
             return None;
         }
-        let cluster = |c: usize| {
-            let (a, e) = (b.cluster_ptr[c] as usize, b.cluster_ptr[c + 1] as usize);
-            (&b.cluster_cols[a..e], &b.cluster_levels[a..e])
-        };
-        let row_clusters =
-            |r: usize| &b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize];
-        let key = |k: u16, l: u8| usize::from(k) * 4 + usize::from(l) - 1;
         // The visit order: by the tile of each row's median column, then bin, then row.
         let tile = |k: u16| {
             let k = u32::from(k);
@@ -127,12 +120,10 @@ impl SpatialPlan {
             .into_par_iter()
             .map_init(Vec::new, |cols: &mut Vec<u16>, r| {
                 cols.clear();
-                for &c in row_clusters(r) {
-                    cols.extend_from_slice(cluster(c as usize).0);
+                for &c in b.clusters_of_row(r) {
+                    cols.extend_from_slice(b.cluster(c as usize).0);
                 }
-                cols.extend_from_slice(
-                    &b.residual_cols[b.residual_ptr[r] as usize..b.residual_ptr[r + 1] as usize],
-                );
+                cols.extend_from_slice(b.residual(r).0);
                 if cols.is_empty() {
                     return u32::MAX;
                 }
@@ -147,11 +138,15 @@ impl SpatialPlan {
         let mut cluster_ptr = vec![0u32];
         let mut cluster_keys = Vec::new();
         for &r in &visit {
-            for &c in row_clusters(r as usize) {
-                let (cols, levels) = cluster(c as usize);
+            for &c in b.clusters_of_row(r as usize) {
+                let (cols, levels) = b.cluster(c as usize);
                 if cols.len() > 1 && index[c as usize] == u32::MAX {
                     index[c as usize] = (cluster_ptr.len() - 1) as u32;
-                    cluster_keys.extend(cols.iter().zip(levels).map(|(&k, &l)| key(k, l) as u16));
+                    cluster_keys.extend(
+                        cols.iter()
+                            .zip(levels)
+                            .map(|(&k, &l)| key_index(k, l) as u16),
+                    );
                     cluster_keys.resize(cluster_keys.len().next_multiple_of(4), n_keys as u16);
                     cluster_ptr.push(u32::try_from(cluster_keys.len()).ok()?);
                 }
@@ -187,27 +182,23 @@ impl SpatialPlan {
                     let mut out = Vec::new();
                     let mut counts = [0u16; 2];
                     let start = out.len();
-                    out.extend(row_clusters(r as usize).iter().map(|&c| {
-                        let (cols, levels) = cluster(c as usize);
+                    out.extend(b.clusters_of_row(r as usize).iter().map(|&c| {
+                        let (cols, levels) = b.cluster(c as usize);
                         match cols.len() {
                             // An empty bicluster adds zero (its P_i is zero).
                             0 => ZERO_INDEX,
-                            1 => (base + key(cols[0], levels[0])) as u16,
+                            1 => (base + key_index(cols[0], levels[0])) as u16,
                             _ => local[index[c as usize] as usize] as u16,
                         }
                     }));
                     out.resize(out.len().next_multiple_of(4), ZERO_INDEX);
                     counts[0] = (out.len() - start) as u16;
                     let start = out.len();
-                    let (s, e) = (
-                        b.residual_ptr[r as usize] as usize,
-                        b.residual_ptr[r as usize + 1] as usize,
-                    );
+                    let (cols, levels) = b.residual(r as usize);
                     out.extend(
-                        b.residual_cols[s..e]
-                            .iter()
-                            .zip(&b.residual_levels[s..e])
-                            .map(|(&k, &l)| (base + key(k, l)) as u16),
+                        cols.iter()
+                            .zip(levels)
+                            .map(|(&k, &l)| (base + key_index(k, l)) as u16),
                     );
                     out.resize(start + (out.len() - start).next_multiple_of(4), ZERO_INDEX);
                     counts[1] = (out.len() - start) as u16;
@@ -233,8 +224,8 @@ impl SpatialPlan {
         };
         let mut current_tile = u32::MAX;
         for &r in &visit {
-            let list = row_clusters(r as usize);
-            let n_res = (b.residual_ptr[r as usize + 1] - b.residual_ptr[r as usize]) as usize;
+            let list = b.clusters_of_row(r as usize);
+            let n_res = b.residual(r as usize).0.len();
             if list.len() > usize::from(ZERO_INDEX) - 3 || n_res > usize::from(ZERO_INDEX) - 3 {
                 return None;
             }
@@ -379,9 +370,7 @@ impl SpatialPlan {
         let table = &mut scratch.partials;
         table.resize(n_keys + 1 + n_partials, Vec4::ZERO);
         let (keys, partials) = table.split_at_mut(n_keys + 1);
-        for (t, &v) in keys.chunks_exact_mut(4).zip(scaled) {
-            t.copy_from_slice(&[v, 2.0 * v, 3.0 * v, 4.0 * v]);
-        }
+        write_key_entries(scaled, keys);
         keys[n_keys] = Vec4::ZERO;
         let keys = &*keys;
         partials

@@ -491,18 +491,7 @@ fn spatial_plan_groups_match_algorithm_4() {
     let mut rng = Rng::new(11);
     let mut pick = |n: usize| ((rng.uniform_f32() * n as f32) as usize).min(n - 1);
     let n_clusters = 300_000;
-    let mut b = BiclusteredTransfer {
-        n_vertices,
-        face_size,
-        cluster_ptr: vec![0],
-        cluster_cols: Vec::new(),
-        cluster_levels: Vec::new(),
-        row_ptr: vec![0],
-        row_clusters: Vec::new(),
-        residual_ptr: vec![0],
-        residual_cols: Vec::new(),
-        residual_levels: Vec::new(),
-    };
+    let mut b = BiclusteredTransfer::with_no_rows(n_vertices, face_size);
     for c in 0..n_clusters {
         let len = 1 + c % 5;
         let first = pick(usize::from(n_cols) - len) as u16;
@@ -587,7 +576,7 @@ fn spatial_plan_takes_empty_biclusters_and_empty_meshes() {
     let mut row_clusters = Vec::new();
     let mut row_ptr = vec![0u64];
     for r in 0..b.n_rows() {
-        let mut ids = b.row_clusters[b.row_ptr[r] as usize..b.row_ptr[r + 1] as usize].to_vec();
+        let mut ids = b.clusters_of_row(r).to_vec();
         shift(&mut ids);
         if r % 3 == 0 {
             ids.insert(0, 0);
@@ -606,18 +595,7 @@ fn spatial_plan_takes_empty_biclusters_and_empty_meshes() {
     let mut got = Vec::new();
     plan.relight(&scaled, &mut SpatialScratch::default(), &mut got);
     assert_eq!(got, want);
-    let empty = BiclusteredTransfer {
-        n_vertices: 0,
-        face_size: 4,
-        cluster_ptr: vec![0],
-        cluster_cols: Vec::new(),
-        cluster_levels: Vec::new(),
-        row_ptr: vec![0],
-        row_clusters: Vec::new(),
-        residual_ptr: vec![0],
-        residual_cols: Vec::new(),
-        residual_levels: Vec::new(),
-    };
+    let empty = BiclusteredTransfer::with_no_rows(0, 4);
     let plan = SpatialPlan::new(&empty).expect("plan of nothing");
     plan.relight(&scaled, &mut SpatialScratch::default(), &mut got);
     assert!(got.is_empty());

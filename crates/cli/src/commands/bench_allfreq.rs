@@ -288,7 +288,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.gpu {
         bench_gpu(
             &b,
-            &lights,
+            &lightings,
             &scales,
             &resp,
             args.repeats,
@@ -303,13 +303,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 /// CPU's Algorithm 4 rows shaded on the CPU, relative to the peak radiance.
 fn bench_gpu(
     b: &prt_allfreq::BiclusteredTransfer,
-    lights: &[Vec<[f32; 3]>],
+    lightings: &[CubeLighting],
     scales: &[f32],
     resp: &prt_allfreq::Responses,
     repeats: usize,
     cpu_plan_s: f64,
 ) -> anyhow::Result<()> {
-    use glam::Vec4;
     let gpu = prt_gpu::GpuContext::new_headless()?;
     let flat = prt_allfreq::FlatAlgorithm4::new(b)
         .ok_or_else(|| anyhow::anyhow!("the decomposition exceeds u32 indices"))?;
@@ -325,16 +324,10 @@ fn bench_gpu(
         },
     )?;
     g.set_responses(&gpu, &resp.to_rgba())?;
-    let keys: Vec<Vec<[f32; 4]>> = lights
+    let scaled: Vec<_> = lightings.iter().map(|l| l.scaled(scales)).collect();
+    let keys: Vec<Vec<[f32; 4]>> = scaled
         .iter()
-        .map(|l| {
-            let scaled: Vec<Vec4> = l
-                .iter()
-                .zip(scales)
-                .map(|(t, &c)| Vec4::new(t[0] * c, t[1] * c, t[2] * c, 0.0))
-                .collect();
-            prt_allfreq::FlatAlgorithm4::key_table(&scaled)
-        })
+        .map(|s| prt_allfreq::FlatAlgorithm4::key_table(s))
         .collect();
     let mut times = Vec::with_capacity(repeats);
     let first = g.relight_and_shade(&gpu, &keys[0])?;
@@ -345,15 +338,10 @@ fn bench_gpu(
     }
     times.sort_by(f64::total_cmp);
     let gpu_s = times[times.len() / 2];
-    let scaled0: Vec<Vec4> = lights[0]
-        .iter()
-        .zip(scales)
-        .map(|(t, &c)| Vec4::new(t[0] * c, t[1] * c, t[2] * c, 0.0))
-        .collect();
     let mut cpu_rows = Vec::new();
     prt_allfreq::relight_biclustered(
         b,
-        &scaled0,
+        &scaled[0],
         &mut prt_allfreq::RelightScratch::default(),
         &mut cpu_rows,
     );
