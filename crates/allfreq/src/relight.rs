@@ -774,6 +774,15 @@ pub enum Responses {
 }
 
 impl Responses {
+    /// Vertex `p`'s 64 responses.
+    #[inline]
+    pub fn of(&self, p: usize) -> &[Vec3; N_LOCAL] {
+        match self {
+            Responses::Shared(b) => b,
+            Responses::PerVertex(v) => &v[p],
+        }
+    }
+
     /// The responses as `[r, g, b, 0]`, 64 shared or 64 per vertex (vertex-major): the
     /// layout of `prt_gpu::GpuAllFreq::set_responses`.
     pub fn to_rgba(&self) -> Vec<[f32; 4]> {
@@ -819,18 +828,19 @@ pub fn responses(
 pub fn shade(rows: &[Vec4], responses: &Responses) -> Vec<[f32; 3]> {
     rows.par_chunks(N_LOCAL)
         .enumerate()
-        .map(|(p, lp)| {
-            let b = match responses {
-                Responses::Shared(b) => &**b,
-                Responses::PerVertex(v) => &v[p],
-            };
-            let mut acc = Vec3::ZERO;
-            for (l, bj) in lp.iter().zip(b) {
-                acc += l.truncate() * *bj;
-            }
-            acc.to_array()
-        })
+        .map(|(p, lp)| shade_vertex(responses.of(p), |j| lp[j]))
         .collect()
+}
+
+/// `Σ_j b_j · (L_p)_j` of one vertex, `row(j)` its row of bin `j`, summed in bin order
+/// (the order of every shading path, so they agree bit for bit).
+#[inline]
+pub(crate) fn shade_vertex(b: &[Vec3; N_LOCAL], row: impl Fn(usize) -> Vec4) -> [f32; 3] {
+    let mut acc = Vec3::ZERO;
+    for (j, bj) in b.iter().enumerate() {
+        acc += row(j).truncate() * *bj;
+    }
+    acc.to_array()
 }
 
 /// One colour as a sparse-crate scalar: `sprs`'s SpMV accumulates `N += A · B` with

@@ -8,8 +8,10 @@ use rayon::prelude::*;
 
 use crate::bicluster::BiclusteredTransfer;
 use crate::local::N_LOCAL;
-use crate::relight::Responses;
-use crate::relight::{U16Table, ZERO_INDEX, key_index, sum_padded, u16_table, write_key_entries};
+use crate::relight::{
+    Responses, U16Table, ZERO_INDEX, key_index, shade_vertex, sum_padded, u16_table,
+    write_key_entries,
+};
 
 /// Edge, in texels, of the cube-face tiles that group the rows ([`SpatialPlan`]).
 /// Armadillo, rows alone: 46 ms in row order, 19 ms with tiles of 8 (4: 20 ms, 16: 29 ms).
@@ -341,17 +343,7 @@ impl SpatialPlan {
         self.position
             .par_chunks(N_LOCAL)
             .enumerate()
-            .map(|(p, pos)| {
-                let b = match responses {
-                    Responses::Shared(b) => &**b,
-                    Responses::PerVertex(v) => &v[p],
-                };
-                let mut acc = glam::Vec3::ZERO;
-                for (&v, bj) in pos.iter().zip(b) {
-                    acc += stored[v as usize].truncate() * *bj;
-                }
-                acc.to_array()
-            })
+            .map(|(p, pos)| shade_vertex(responses.of(p), |j| stored[pos[j] as usize]))
             .collect()
     }
 

@@ -2,16 +2,14 @@
 //! different thread counts merge into the single-process bytes; refusals exit non-zero with a
 //! message naming the cause and leave no output file.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const PRT: &str = env!("CARGO_BIN_EXE_prt");
+use common::{asset, read_csv};
 
-fn asset(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../assets")
-        .join(rel)
-}
+const PRT: &str = env!("CARGO_BIN_EXE_prt");
 
 fn bunny() -> PathBuf {
     asset("meshes/bunny_1839v.obj")
@@ -453,20 +451,6 @@ fn sphere_archive_round_trips_into_shade_vertices() {
     assert!(e.contains("expected a sphere set"), "{e}");
 }
 
-fn read_csv(p: &Path) -> Vec<f32> {
-    std::fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .flat_map(|l| {
-            l.split(',')
-                .skip(1)
-                .map(|x| x.parse::<f32>().unwrap())
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
-
 #[test]
 fn shade_vertices_relights_a_stored_transfer_bake() {
     let d = scratch("relight");
@@ -504,7 +488,7 @@ fn shade_vertices_relights_a_stored_transfer_bake() {
     let (x, y) = (read_csv(&stored), read_csv(&fresh));
     assert_eq!(x.len(), 1839 * 3);
     // Same seed, samples and offset rule: the stored bake relights as a fresh one.
-    const TOL_SAME_BAKE: f32 = 1e-5;
+    const TOL_SAME_BAKE: f64 = 1e-5;
     for (p, q) in x.iter().zip(&y) {
         assert!(
             (p - q).abs() <= TOL_SAME_BAKE * q.abs().max(1.0),
