@@ -2,7 +2,8 @@
 //! with the `embree` feature, Embree) backends on the same rays of the Cornell box, one
 //! process, medians of repeats, with the mismatch rate against obvhs. The CLI's
 //! `prt bench ifield` is the user-facing twin; this one builds only this crate, for quick
-//! profiling: `cargo bench -p prt-ifield --bench query [--features embree] -- [RES...]`.
+//! profiling: `cargo bench -p prt-ifield --bench query [--features embree] -- [RES...]
+//! [room] [cells]` (`cells`: that mode alone; `room`: the bunny room of `prt_ifield::room` instead of the Cornell box).
 
 use std::time::Instant;
 
@@ -44,12 +45,16 @@ fn mismatch(a: &[Option<f32>], b: &[Option<f32>]) -> f64 {
 }
 
 fn main() {
-    let res: Vec<u32> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let res: Vec<u32> = args.iter().filter_map(|a| a.parse().ok()).collect();
     let res = if res.is_empty() { vec![16, 32] } else { res };
-    let s = cornell::cornell_box();
+    let room = args.iter().any(|a| a == "room");
+    let cells_only = args.iter().any(|a| a == "cells");
+    let s = if room {
+        prt_ifield::room::room_with(&bunny(), 8)
+    } else {
+        cornell::cornell_box()
+    };
     let m = prt_scene::TriangleMesh::concat(s.objects.iter().map(|o| &o.mesh));
     let (p, t) = (&m.positions, &m.triangles);
     let (lo, hi) = m.bounding_box().unwrap();
@@ -113,7 +118,8 @@ fn main() {
         })
         .collect();
     println!(
-        "cornell, {} triangles, {} threads",
+        "{}, {} triangles, {} threads",
+        if room { "room" } else { "cornell" },
         t.len(),
         rayon::current_num_threads()
     );
@@ -136,7 +142,10 @@ fn main() {
             t
         });
         for (r, f) in &fields {
-            for refine in Refine::ALL {
+            for refine in Refine::ALL
+                .into_iter()
+                .filter(|&r| !cells_only || r == Refine::Cells)
+            {
                 let mut out = vec![None; rays.len()];
                 let t = median(|| f.first_hit_batch(rays, f32::INFINITY, refine, &mut out));
                 let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
@@ -187,4 +196,38 @@ fn main() {
             }
         }
     }
+}
+
+/// The room's bunny (`assets/meshes/bunny_1839v.obj`: `v` and triangle `f` lines only).
+fn bunny() -> prt_scene::TriangleMesh {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/meshes/bunny_1839v.obj"
+    );
+    let text = std::fs::read_to_string(path).expect("the bunny mesh");
+    let (mut p, mut t) = (Vec::new(), Vec::new());
+    for line in text.lines() {
+        let mut w = line.split_whitespace();
+        match w.next() {
+            Some("v") => {
+                let c: Vec<f32> = w.map(|x| x.parse().expect("a coordinate")).collect();
+                p.push(Vec3::new(c[0], c[1], c[2]));
+            }
+            Some("f") => {
+                let v: Vec<u32> = w
+                    .map(|x| {
+                        x.split('/')
+                            .next()
+                            .unwrap()
+                            .parse::<u32>()
+                            .expect("an index")
+                            - 1
+                    })
+                    .collect();
+                t.push([v[0], v[1], v[2]]);
+            }
+            _ => {}
+        }
+    }
+    prt_scene::TriangleMesh::from_positions_and_triangles(p, t)
 }

@@ -16,10 +16,18 @@
 //! axis. The projection of the triangle from one eye is the convex hull of its projected
 //! vertices, so the union over the eye cell lies in the bounding box of the three vertex
 //! intervals. The cells `(k, m)` overlapping that box (padded by `PAD` cells against f32
-//! rounding in the query's locate) list the triangle. Lists are in triangle order, then
-//! interned (identical lists stored once per family) and stored twice, sorted by the near
-//! end of each triangle's extent along the family axis for either ray direction, so that a
-//! search can stop at the first candidate beyond its best hit.
+//! rounding in the query's locate) may list the triangle; each such cell then keeps it only
+//! if the edge test ([`EdgeTest`]) cannot show that no line of the cell crosses it. The box
+//! is loose for a triangle that a cell's lines pass beside (the box of its projection
+//! covers the cell, the projection does not); the edge test drops those. Measured with the
+//! crate's query bench at res 32 (candidates listed and tested exactly per query, before →
+//! after the edge test): the Cornell box 7.0 → 4.5 and 3.9 → 2.5, the bunny room 23.9 →
+//! 21.7 and 10.6 → 9.7; the lists differ more, so there are more distinct ones (box 9,814
+//! → 23,786, cells 2.26 → 2.92 MB; room 164,873 → 197,576, 33.9 → 35.0 MB).
+//! Lists are in triangle order, then interned (identical lists stored once per family) and
+//! stored twice, sorted by the near end of each triangle's extent along the family axis for
+//! either ray direction, so that a search can stop at the first candidate beyond its best
+//! hit.
 //!
 //! Only the cells a located ray can round to are stored: a ray of family α has
 //! `|d_u|, |d_v| ≤ |d_α|`, so its second-plane sample lies within `L / h + 1` samples of its
@@ -38,7 +46,7 @@
 
 use std::collections::HashMap;
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::space::LineSpace;
@@ -160,12 +168,22 @@ impl CellIndex {
                     })
                 })
                 .collect();
+            // The same vertices as grid points `(u, v, α)`, α from plane α₀, for the edge test.
+            let grid: Vec<[DVec3; 3]> = tris
+                .iter()
+                .map(|t| {
+                    t.map(|x| {
+                        let x = x.as_dvec3();
+                        DVec3::new((x[u] - c0[0]) / h, (x[v] - c0[1]) / h, (x[a] - p0) / h)
+                    })
+                })
+                .collect();
             let n = s.n;
             let outs: Vec<SliceOut> = (0..s.n_samples())
                 .into_par_iter()
                 .map(|sl| {
                     let (i, j) = ((sl % u64::from(n[0])) as u32, (sl / u64::from(n[0])) as u32);
-                    build_slice(&pre, n, i, j, window[a])
+                    build_slice(&pre, &grid, l / h, n, i, j, window[a])
                 })
                 .collect();
             let ext = &extent[a];
@@ -246,8 +264,17 @@ impl CellIndex {
 }
 
 /// The cells of slice `(i, j)` of a family with `n` samples per plane side (see the module
-/// docs), `pre` the triangles' vertices in grid units with their scales.
-fn build_slice(pre: &[[[f64; 3]; 3]], n: [u32; 2], i: u32, j: u32, w: u32) -> SliceOut {
+/// docs), `pre` the triangles' vertices in grid units with their scales, `grid` the same
+/// vertices as grid points and `lg` the plane distance in grid units (for [`EdgeTest`]).
+fn build_slice(
+    pre: &[[[f64; 3]; 3]],
+    grid: &[[DVec3; 3]],
+    lg: f64,
+    n: [u32; 2],
+    i: u32,
+    j: u32,
+    w: u32,
+) -> SliceOut {
     let win = [
         (i.saturating_sub(w), (i + w).min(n[0] - 1)),
         (j.saturating_sub(w), (j + w).min(n[1] - 1)),
@@ -300,28 +327,31 @@ fn build_slice(pre: &[[[f64; 3]; 3]], n: [u32; 2], i: u32, j: u32, w: u32) -> Sl
     let (kn, mn) = (bbox[1] - bbox[0] + 1, bbox[3] - bbox[2] + 1);
     let n_cells = (kn * mn) as usize;
     let cell = |k: u32, m: u32| ((m - bbox[2]) * kn + (k - bbox[0])) as usize;
-    // Counting sort of (cell, triangle) pairs, triangles ascending within a cell.
-    let mut start = vec![0u32; n_cells + 1];
-    for (_, s) in &spans {
+    // The (cell, triangle) pairs of the boxes that the edge test keeps, then a counting
+    // sort of them, triangles ascending within a cell.
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for (t, s) in &spans {
+        let edges = EdgeTest::new(&grid[*t as usize], lg, i, j);
         for m in s[2]..=s[3] {
             for k in s[0]..=s[1] {
-                start[cell(k, m) + 1] += 1;
+                if !edges.misses(k, m) {
+                    pairs.push((cell(k, m) as u32, *t));
+                }
             }
         }
+    }
+    let mut start = vec![0u32; n_cells + 1];
+    for &(c, _) in &pairs {
+        start[c as usize + 1] += 1;
     }
     for c in 0..n_cells {
         start[c + 1] += start[c];
     }
     let mut fill = start.clone();
-    let mut ids = vec![0u32; start[n_cells] as usize];
-    for (t, s) in &spans {
-        for m in s[2]..=s[3] {
-            for k in s[0]..=s[1] {
-                let c = cell(k, m);
-                ids[fill[c] as usize] = *t;
-                fill[c] += 1;
-            }
-        }
+    let mut ids = vec![0u32; pairs.len()];
+    for &(c, t) in &pairs {
+        ids[fill[c as usize] as usize] = t;
+        fill[c as usize] += 1;
     }
     let mut lists: Vec<Vec<u32>> = vec![Vec::new()];
     let mut local: HashMap<&[u32], u32> = HashMap::new();
@@ -355,5 +385,175 @@ fn build_slice(pre: &[[[f64; 3]; 3]], n: [u32; 2], i: u32, j: u32, w: u32) -> Sl
         },
         entries,
         lists,
+    }
+}
+
+/// Half-width of a cell in the edge test, in cells: half a cell and the box test's padding.
+const CELL_HALF: f64 = 0.5 + PAD;
+
+/// Relative margin of the edge test's f64 sums: a pair is dropped only when its bound is
+/// negative by more than this share of the magnitude of its terms.
+const EDGE_TOL: f64 = 1e-9;
+
+/// The edge test of one triangle seen from one eye cell `(i, j)`: whether no line of a cell
+/// `(i, j, k, m)` crosses the triangle (see the module docs).
+///
+/// A line through `E = (e_u, e_v, 0)` and `F = (f_u, f_v, L)` (grid units, α from plane α₀)
+/// crosses triangle `ABC` iff the triple products `s_AB = (F − E) · ((A − E) × (B − E))`,
+/// `s_BC` and `s_CA` all have the sign of `(F − E) · n`, `n = (B − A) × (C − A)` (their
+/// sum), or are zero. `s_AB = F · (A × B + (B − A) × E) − E · (A × B)` has degree one in
+/// each of `e_u, e_v, f_u, f_v` (it is multilinear), and so is `(F − E) · n`, so over the
+/// cell's box both take their extremes at its 16 corner lines. Where `(F − E) · n` keeps
+/// one sign `σ` over the box and some edge has `σ · s < 0` at all 16 corners, no line of
+/// the cell crosses the triangle. Per eye corner `E`, `s` is affine in `F`, so its maximum
+/// over the target cell's four corners is its value at the centre plus `r (|g_u| + |g_v|)`.
+struct EdgeTest {
+    /// Per edge and eye corner: `s = g_u f_u + g_v f_v + c` for `F` on the plane α₁.
+    s: [[[f64; 3]; 4]; 3],
+    /// `(F − E) · n = n_u (f_u − i) + n_v (f_v − j) + c` at the eye cell's centre.
+    n: [f64; 3],
+    /// Margins of `s` and of `(F − E) · n` below which their sign is in doubt.
+    tol_s: [[f64; 4]; 3],
+    tol_n: f64,
+    i: f64,
+    j: f64,
+}
+
+impl EdgeTest {
+    /// The test of the triangle of grid points `v` from eye cell `(i, j)`, `lg` the plane
+    /// distance in grid units.
+    fn new(v: &[DVec3; 3], lg: f64, i: u32, j: u32) -> Self {
+        let (fi, fj) = (f64::from(i), f64::from(j));
+        let r = CELL_HALF;
+        let eyes = [
+            DVec3::new(fi - r, fj - r, 0.0),
+            DVec3::new(fi + r, fj - r, 0.0),
+            DVec3::new(fi - r, fj + r, 0.0),
+            DVec3::new(fi + r, fj + r, 0.0),
+        ];
+        let mut s = [[[0.0; 3]; 4]; 3];
+        let mut tol_s = [[0.0; 4]; 3];
+        // Bound on |f_u|, |f_v| of a target cell of this slice's window.
+        let reach = fi.abs().max(fj.abs()) + lg + 2.0;
+        for e in 0..3 {
+            let (a, b) = (v[e], v[(e + 1) % 3]);
+            let ab = a.cross(b);
+            for (q, &eye) in eyes.iter().enumerate() {
+                let g = ab + (b - a).cross(eye);
+                s[e][q] = [g.x, g.y, g.z * lg - eye.dot(ab)];
+                tol_s[e][q] = EDGE_TOL
+                    * ((g.x.abs() + g.y.abs()) * reach + g.z.abs() * lg + eye.dot(ab).abs());
+            }
+        }
+        let nrm = (v[1] - v[0]).cross(v[2] - v[0]);
+        let tol_n = EDGE_TOL * ((nrm.x.abs() + nrm.y.abs()) * (reach + lg) + nrm.z.abs() * lg);
+        EdgeTest {
+            s,
+            n: [nrm.x, nrm.y, nrm.z * lg],
+            tol_s,
+            tol_n,
+            i: fi,
+            j: fj,
+        }
+    }
+
+    /// Whether no line of cell `(i, j, k, m)` crosses the triangle (`false` when in doubt).
+    #[inline]
+    fn misses(&self, k: u32, m: u32) -> bool {
+        let (fk, fm) = (f64::from(k), f64::from(m));
+        let r = CELL_HALF;
+        let [nu, nv, nc] = self.n;
+        let centre = nu * (fk - self.i) + nv * (fm - self.j) + nc;
+        let spread = 2.0 * r * (nu.abs() + nv.abs()) + self.tol_n;
+        let sigma = if centre > spread {
+            1.0
+        } else if centre < -spread {
+            -1.0
+        } else {
+            return false;
+        };
+        (0..3).any(|e| {
+            (0..4).all(|q| {
+                let [gu, gv, c] = self.s[e][q];
+                let top = sigma * (gu * fk + gv * fm + c) + r * (gu.abs() + gv.abs());
+                top < -self.tol_s[e][q]
+            })
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Whether the line through `e` and `f` crosses triangle `v` (f64, closed: a line on an
+    /// edge counts).
+    fn crosses(v: &[DVec3; 3], e: DVec3, f: DVec3) -> bool {
+        let d = f - e;
+        let s: [f64; 3] = std::array::from_fn(|q| d.dot((v[q] - e).cross(v[(q + 1) % 3] - e)));
+        s.iter().all(|&x| x >= 0.0) || s.iter().all(|&x| x <= 0.0)
+    }
+
+    /// The edge test never drops a (cell, triangle) pair that a line of the cell crosses:
+    /// random triangles between the planes and across them, every cell of a small grid,
+    /// lines through the cell's corners, edge midpoints and random points of both cell
+    /// squares. And it is not vacuous: it drops most of the pairs no sampled line crosses.
+    #[test]
+    fn edge_test_keeps_every_pair_a_line_of_the_cell_crosses() {
+        let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let lg = 6.0;
+        let offsets = [-0.5, 0.0, 0.5];
+        let (mut crossed, mut dropped, mut missed) = (0, 0, 0);
+        for q in 0..60 {
+            // Small and large triangles; some vertices outside the slab (q % 5 == 0).
+            let size = if q % 2 == 0 { 1.5 } else { 6.0 };
+            let c = DVec3::new(next() * 8.0, next() * 8.0, next() * lg);
+            let v: [DVec3; 3] = std::array::from_fn(|_| {
+                let mut p = c + (DVec3::new(next(), next(), next()) - 0.5) * size;
+                if q % 5 != 0 {
+                    p.z = p.z.clamp(0.1, lg - 0.1);
+                }
+                p
+            });
+            for (i, j) in [(2u32, 3u32), (5, 5), (0, 7)] {
+                let edges = EdgeTest::new(&v, lg, i, j);
+                for k in 0..8u32 {
+                    for m in 0..8u32 {
+                        let mut lines: Vec<(DVec3, DVec3)> = Vec::new();
+                        for a in offsets {
+                            for b in offsets {
+                                for c in offsets {
+                                    for d in offsets {
+                                        lines.push((
+                                            DVec3::new(f64::from(i) + a, f64::from(j) + b, 0.0),
+                                            DVec3::new(f64::from(k) + c, f64::from(m) + d, lg),
+                                        ));
+                                    }
+                                }
+                            }
+                        }
+                        for _ in 0..64 {
+                            let mut r = |x: u32| f64::from(x) + next() - 0.5;
+                            lines.push((DVec3::new(r(i), r(j), 0.0), DVec3::new(r(k), r(m), lg)));
+                        }
+                        let hit = lines.iter().any(|&(e, f)| crosses(&v, e, f));
+                        let drop = edges.misses(k, m);
+                        assert!(!(hit && drop), "triangle {v:?}, cell ({i}, {j}, {k}, {m})");
+                        crossed += usize::from(hit);
+                        dropped += usize::from(drop);
+                        missed += usize::from(!hit);
+                    }
+                }
+            }
+        }
+        println!("{crossed} pairs crossed, {missed} not, {dropped} dropped");
+        assert!(crossed > 500, "{crossed}");
+        assert!(dropped > missed / 2, "{dropped} of {missed}");
     }
 }

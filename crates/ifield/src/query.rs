@@ -621,7 +621,11 @@ impl IntersectionField {
     /// The closest lane wins (the last one on a tie in `t`, as in the scalar search). Same
     /// arithmetic in the same order as `crossing`, so the same `t` bit for bit. (Dropping
     /// candidates wholly behind the origin before they take a lane was measured: no gain
-    /// in the bunny room, 1.0–1.25× slower on the Cornell box; not kept.)
+    /// in the bunny room, 1.0–1.25× slower on the Cornell box; not kept. Nor lists sorted
+    /// by the far end, whose prefix behind the origin is skipped: in the bunny room at res
+    /// 32 the search scans 20.4 of a cell's 21.7 candidates, 9.9 of them wholly behind the
+    /// origin, yet skipping them ran at the same speed, one thread, 3.6–4.3 against
+    /// 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
     #[inline(always)]
     fn cell_search4(&self, loc: &Loc, ids: &[u32], s: &mut Best) {
         let ext = &self.extent[loc.fam];
@@ -1095,7 +1099,10 @@ impl IntersectionField {
     /// [`Refine::Cells`] first hits of `rays` in groups of [`GROUP`], in stages so that
     /// the group's cache misses overlap instead of queueing behind each search: every ray
     /// of the group is located and its cell-table entry prefetched; then every entry is
-    /// read and the start of its list prefetched; then the lists are searched.
+    /// read and the start of its list prefetched; then the lists are searched. (A deeper
+    /// pipeline, group `g` searched while group `g + 1`'s entries are read and group
+    /// `g + 2` located, ran slower: in the bunny room at res 32, one thread, 3.3–3.6
+    /// against 4.0–4.3 Mrays/s.)
     fn first_hit_cells_grouped(&self, rays: &[Ray], t_max: f32, out: &mut [Option<FieldHit>]) {
         for (rs, os) in rays.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
             let mut locs: [Option<Loc>; GROUP] = [None; GROUP];
