@@ -25,9 +25,15 @@
 //! 21.7 and 10.6 → 9.7; the lists differ more, so there are more distinct ones (box 9,814
 //! → 23,786, cells 2.26 → 2.92 MB; room 164,873 → 197,576, 33.9 → 35.0 MB).
 //! Lists are in triangle order, then interned (identical lists stored once per family) and
-//! stored twice, sorted by the near end of each triangle's extent along the family axis for
-//! either ray direction, so that a search can stop at the first candidate beyond its best
-//! hit.
+//! stored sorted by the low end of each triangle's extent along the family axis. A ray up
+//! the axis searches a list in that order and stops at the first candidate beyond its best
+//! hit; a ray down the axis searches it backwards, from the first candidate not wholly
+//! behind its origin (the ones behind are a suffix), with no stop. A second copy sorted by
+//! the high end, for a stop down the axis too, doubled the pool (bunny room, res 32: 35.0
+//! against 18.9 MB) and ran 5–10 % slower there, one thread (on the Cornell box the same
+//! within the noise): the stop seldom comes (the
+//! search scanned 20.4 of 21.7 candidates up the axis), and the pool's cache misses
+//! weigh more.
 //!
 //! Only the cells a located ray can round to are stored: a ray of family α has
 //! `|d_u|, |d_v| ≤ |d_α|`, so its second-plane sample lies within `L / h + 1` samples of its
@@ -105,7 +111,8 @@ pub(crate) struct CellIndex {
     pub narrow: Option<Vec<u16>>,
     /// Pool offset of each list (index 0: the empty list).
     pub offsets: Vec<u32>,
-    /// Lists: `[len, ids ascending, ids descending]`; offset 0 is the empty list.
+    /// Lists: `[len, ids]`, the ids sorted by the low end of their extent along the family
+    /// axis; offset 0 is the empty list.
     pub pool: Vec<u32>,
     /// Half-width of the window of second-plane samples per family.
     pub window: [u32; 3],
@@ -211,14 +218,7 @@ impl CellIndex {
                                 .total_cmp(&ext[y as usize][0])
                                 .then(x.cmp(&y))
                         });
-                        let mut desc = list.clone();
-                        desc.sort_by(|&x, &y| {
-                            ext[y as usize][1]
-                                .total_cmp(&ext[x as usize][1])
-                                .then(x.cmp(&y))
-                        });
                         pool.extend(asc);
-                        pool.extend(desc);
                         interned.insert(list, o);
                         o
                     })

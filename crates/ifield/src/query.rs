@@ -503,16 +503,16 @@ impl IntersectionField {
         self.cells.stats
     }
 
-    /// The conservative list of the located ray's cell, in the ray's direction (see
-    /// [`crate::cells`]); `None` for a dense cell or a cell outside the stored window (then
-    /// the exact fallback answers).
+    /// The conservative list of the located ray's cell, sorted by the low end of the
+    /// extents (see [`crate::cells`]); `None` for a dense cell or a cell outside the stored
+    /// window (then the exact fallback answers).
     #[inline(always)]
     fn cell_list(&self, loc: &Loc) -> Option<&[u32]> {
         match self.cell_slot(loc) {
             CellSlot::Unlisted => None,
             CellSlot::Empty => Some(&[]),
-            CellSlot::At(at) => Some(self.list_ids(self.slot_list(at)?, loc.ascending)),
-            CellSlot::List(list) => Some(self.list_ids(list, loc.ascending)),
+            CellSlot::At(at) => Some(self.list_ids(self.slot_list(at)?)),
+            CellSlot::List(list) => Some(self.list_ids(list)),
         }
     }
 
@@ -571,20 +571,38 @@ impl IntersectionField {
         }
     }
 
-    /// The last stage: list `list`'s ids in the ray's direction.
+    /// The last stage: list `list`'s ids (sorted by the low end of their extents).
     #[inline(always)]
-    fn list_ids(&self, list: u32, ascending: bool) -> &[u32] {
+    fn list_ids(&self, list: u32) -> &[u32] {
         let c = &self.cells;
         let e = c.offsets[list as usize] as usize;
         let len = c.pool[e] as usize;
-        let at = e + 1 + if ascending { 0 } else { len };
-        &c.pool[at..at + len]
+        &c.pool[e + 1..e + 1 + len]
     }
 
-    /// Tests a cell's list (in the ray's direction, sorted by the near end of each
-    /// triangle's extent along the family axis) exactly: stops at the first candidate whose
-    /// extent begins beyond the best hit; `any` stops at the first hit; triangles `skip`
-    /// names are left out.
+    /// The candidates of a cell's list `ids` (sorted by the low end of each triangle's
+    /// extent along the family axis) that a ray going down that axis must test: all but
+    /// the suffix that lies wholly above (behind) its origin.
+    #[inline(always)]
+    fn descending_ids<'a>(&self, loc: &Loc, ids: &'a [u32]) -> &'a [u32] {
+        let ext = &self.extent[loc.fam];
+        let behind = |tri: u32| ext[tri as usize][0] > loc.o_a;
+        let mut end = ids.len();
+        while end >= 4 && behind(ids[end - 4]) {
+            end -= 4;
+        }
+        while end > 0 && behind(ids[end - 1]) {
+            end -= 1;
+        }
+        &ids[..end]
+    }
+
+    /// Tests a cell's list (sorted by the low end of each triangle's extent along the
+    /// family axis) exactly. A ray up the axis goes through it in order and stops at the
+    /// first candidate whose extent begins beyond the best hit; a ray down the axis goes
+    /// through it backwards, from the first candidate not wholly behind its origin
+    /// ([`IntersectionField::descending_ids`]). `any` stops at the first hit; triangles
+    /// `skip` names are left out.
     #[inline(always)]
     fn cell_search(
         &self,
@@ -595,20 +613,36 @@ impl IntersectionField {
         skip: impl Fn(u32) -> bool,
     ) {
         let ext = &self.extent[loc.fam];
-        for &tri in ids {
+        let visit = |tri: u32, s: &mut Best| -> bool {
             let [lo, hi] = ext[tri as usize];
             let (near, far) = if loc.ascending { (lo, hi) } else { (hi, lo) };
-            if (near - loc.o_a) * loc.inv_da > s.best_t {
-                return;
-            }
-            if (far - loc.o_a) * loc.inv_da < 0.0 || skip(tri) {
-                continue;
+            if (far - loc.o_a) * loc.inv_da < 0.0
+                || (near - loc.o_a) * loc.inv_da > s.best_t
+                || skip(tri)
+            {
+                return false;
             }
             let c = crossing(&self.tris[tri as usize], s.o, s.d);
             if c.t > 0.0 && c.t <= s.best_t && c.u >= 0.0 && c.v >= 0.0 && c.u + c.v <= 1.0 {
                 s.best_t = c.t;
                 s.best = Some(tri);
-                if any {
+                return any;
+            }
+            false
+        };
+        if loc.ascending {
+            for &tri in ids {
+                let near = ext[tri as usize][0];
+                if (near - loc.o_a) * loc.inv_da > s.best_t {
+                    return;
+                }
+                if visit(tri, s) {
+                    return;
+                }
+            }
+        } else {
+            for &tri in self.descending_ids(loc, ids).iter().rev() {
+                if visit(tri, s) {
                     return;
                 }
             }
@@ -617,27 +651,33 @@ impl IntersectionField {
 
     /// [`IntersectionField::cell_search`] four candidates at a time (SSE lanes of
     /// `glam::Vec4`): the same Möller–Trumbore arithmetic, branch-free within a group of
-    /// four, stopping at the first group whose nearest extent lies beyond the best hit.
-    /// The closest lane wins (the last one on a tie in `t`, as in the scalar search). Same
-    /// arithmetic in the same order as `crossing`, so the same `t` bit for bit. (Dropping
-    /// candidates wholly behind the origin before they take a lane was measured: no gain
-    /// in the bunny room, 1.0–1.25× slower on the Cornell box; not kept. Nor lists sorted
-    /// by the far end, whose prefix behind the origin is skipped: in the bunny room at res
-    /// 32 the search scans 20.4 of a cell's 21.7 candidates, 9.9 of them wholly behind the
-    /// origin, yet skipping them ran at the same speed, one thread, 3.6–4.3 against
-    /// 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
+    /// four, up the axis stopping at the first group whose nearest extent lies beyond the
+    /// best hit. The closest lane wins (the last one on a tie in `t`, as in the scalar
+    /// search). Same arithmetic in the same order as `crossing`, so the same `t` bit for
+    /// bit. (Dropping candidates wholly behind the origin before they take a lane was
+    /// measured: no gain in the bunny room, 1.0–1.25× slower on the Cornell box; not kept.
+    /// Nor lists sorted by the far end, whose prefix behind the origin is skipped: in the
+    /// bunny room at res 32 the search scans 20.4 of a cell's 21.7 candidates, 9.9 of them
+    /// wholly behind the origin, yet skipping them ran at the same speed, one thread,
+    /// 3.6–4.3 against 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
     #[inline(always)]
     fn cell_search4(&self, loc: &Loc, ids: &[u32], s: &mut Best) {
         let ext = &self.extent[loc.fam];
-        for group in ids.chunks(4) {
-            let first = group[0];
-            let [lo, hi] = ext[first as usize];
-            let near = if loc.ascending { lo } else { hi };
-            if (near - loc.o_a) * loc.inv_da > s.best_t {
-                return;
+        if loc.ascending {
+            for group in ids.chunks(4) {
+                let first = group[0];
+                if (ext[first as usize][0] - loc.o_a) * loc.inv_da > s.best_t {
+                    return;
+                }
+                let id = |q: usize| group.get(q).copied().unwrap_or(first);
+                self.test4([id(0), id(1), id(2), id(3)], s);
             }
-            let id = |q: usize| group.get(q).copied().unwrap_or(first);
-            self.test4([id(0), id(1), id(2), id(3)], s);
+        } else {
+            for group in self.descending_ids(loc, ids).rchunks(4) {
+                let last = group[group.len() - 1];
+                let id = |q: usize| group.len().checked_sub(q + 1).map_or(last, |x| group[x]);
+                self.test4([id(0), id(1), id(2), id(3)], s);
+            }
         }
     }
 
@@ -1137,7 +1177,7 @@ impl IntersectionField {
                         *h = self.exact_hit(ray, t_max);
                         continue;
                     }
-                    CellSlot::List(list) => self.list_ids(list, loc.ascending),
+                    CellSlot::List(list) => self.list_ids(list),
                     CellSlot::Empty => &[],
                     CellSlot::At(_) => unreachable!("every cell entry is read in stage two"),
                 };
