@@ -55,7 +55,7 @@ use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::{Ray, TriangleEdges};
 use rayon::prelude::*;
 
-use crate::cells::{CellIndex, CellStats, DENSE, DENSE16};
+use crate::cells::{CellIndex, CellStats, DENSE, DENSE16, ListPool};
 use crate::space::{LineCoord, LineSpace};
 use crate::store::{IFieldBake, StoreError};
 
@@ -248,6 +248,41 @@ enum CellSlot {
     At(usize),
     /// The cell's list (second stage: the entry at `At` read).
     List(u32),
+}
+
+/// A triangle id of a cell list ([`ListPool`]).
+trait CellId: Copy {
+    fn get(self) -> u32;
+}
+
+impl CellId for u16 {
+    #[inline(always)]
+    fn get(self) -> u32 {
+        u32::from(self)
+    }
+}
+
+impl CellId for u32 {
+    #[inline(always)]
+    fn get(self) -> u32 {
+        self
+    }
+}
+
+/// A cell list's triangle ids, of the pool's width.
+#[derive(Clone, Copy, Debug)]
+enum CellIds<'a> {
+    Narrow(&'a [u16]),
+    Wide(&'a [u32]),
+}
+
+impl CellIds<'_> {
+    fn len(self) -> usize {
+        match self {
+            CellIds::Narrow(ids) => ids.len(),
+            CellIds::Wide(ids) => ids.len(),
+        }
+    }
 }
 
 /// A hint to the CPU that `x` will be read soon (no effect off x86-64).
@@ -507,10 +542,10 @@ impl IntersectionField {
     /// extents (see [`crate::cells`]); `None` for a dense cell or a cell outside the stored
     /// window (then the exact fallback answers).
     #[inline(always)]
-    fn cell_list(&self, loc: &Loc) -> Option<&[u32]> {
+    fn cell_list(&self, loc: &Loc) -> Option<CellIds<'_>> {
         match self.cell_slot(loc) {
             CellSlot::Unlisted => None,
-            CellSlot::Empty => Some(&[]),
+            CellSlot::Empty => Some(CellIds::Wide(&[])),
             CellSlot::At(at) => Some(self.list_ids(self.slot_list(at)?)),
             CellSlot::List(list) => Some(self.list_ids(list)),
         }
@@ -565,28 +600,40 @@ impl IntersectionField {
     fn prefetch_list(&self, list: u32) {
         let c = &self.cells;
         let e = c.offsets[list as usize] as usize;
-        prefetch(&c.pool[e]);
-        if let Some(next) = c.pool.get(e + 16) {
-            prefetch(next);
+        match &c.pool {
+            ListPool::Narrow(p) => {
+                prefetch(&p[e]);
+                if let Some(next) = p.get(e + 32) {
+                    prefetch(next);
+                }
+            }
+            ListPool::Wide(p) => {
+                prefetch(&p[e]);
+                if let Some(next) = p.get(e + 16) {
+                    prefetch(next);
+                }
+            }
         }
     }
 
     /// The last stage: list `list`'s ids (sorted by the low end of their extents).
     #[inline(always)]
-    fn list_ids(&self, list: u32) -> &[u32] {
+    fn list_ids(&self, list: u32) -> CellIds<'_> {
         let c = &self.cells;
         let e = c.offsets[list as usize] as usize;
-        let len = c.pool[e] as usize;
-        &c.pool[e + 1..e + 1 + len]
+        match &c.pool {
+            ListPool::Narrow(p) => CellIds::Narrow(&p[e + 1..e + 1 + usize::from(p[e])]),
+            ListPool::Wide(p) => CellIds::Wide(&p[e + 1..e + 1 + p[e] as usize]),
+        }
     }
 
     /// The candidates of a cell's list `ids` (sorted by the low end of each triangle's
     /// extent along the family axis) that a ray going down that axis must test: all but
     /// the suffix that lies wholly above (behind) its origin.
     #[inline(always)]
-    fn descending_ids<'a>(&self, loc: &Loc, ids: &'a [u32]) -> &'a [u32] {
+    fn descending_ids<'a, I: CellId>(&self, loc: &Loc, ids: &'a [I]) -> &'a [I] {
         let ext = &self.extent[loc.fam];
-        let behind = |tri: u32| ext[tri as usize][0] > loc.o_a;
+        let behind = |tri: I| ext[tri.get() as usize][0] > loc.o_a;
         let mut end = ids.len();
         while end >= 4 && behind(ids[end - 4]) {
             end -= 4;
@@ -604,10 +651,10 @@ impl IntersectionField {
     /// ([`IntersectionField::descending_ids`]). `any` stops at the first hit; triangles
     /// `skip` names are left out.
     #[inline(always)]
-    fn cell_search(
+    fn cell_search<I: CellId>(
         &self,
         loc: &Loc,
-        ids: &[u32],
+        ids: &[I],
         s: &mut Best,
         any: bool,
         skip: impl Fn(u32) -> bool,
@@ -631,7 +678,7 @@ impl IntersectionField {
             false
         };
         if loc.ascending {
-            for &tri in ids {
+            for tri in ids.iter().map(|t| t.get()) {
                 let near = ext[tri as usize][0];
                 if (near - loc.o_a) * loc.inv_da > s.best_t {
                     return;
@@ -641,7 +688,7 @@ impl IntersectionField {
                 }
             }
         } else {
-            for &tri in self.descending_ids(loc, ids).iter().rev() {
+            for tri in self.descending_ids(loc, ids).iter().rev().map(|t| t.get()) {
                 if visit(tri, s) {
                     return;
                 }
@@ -661,23 +708,53 @@ impl IntersectionField {
     /// wholly behind the origin, yet skipping them ran at the same speed, one thread,
     /// 3.6–4.3 against 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
     #[inline(always)]
-    fn cell_search4(&self, loc: &Loc, ids: &[u32], s: &mut Best) {
+    fn cell_search4<I: CellId>(&self, loc: &Loc, ids: &[I], s: &mut Best) {
         let ext = &self.extent[loc.fam];
         if loc.ascending {
             for group in ids.chunks(4) {
-                let first = group[0];
+                let first = group[0].get();
                 if (ext[first as usize][0] - loc.o_a) * loc.inv_da > s.best_t {
                     return;
                 }
-                let id = |q: usize| group.get(q).copied().unwrap_or(first);
+                let id = |q: usize| group.get(q).map_or(first, |t| t.get());
                 self.test4([id(0), id(1), id(2), id(3)], s);
             }
         } else {
             for group in self.descending_ids(loc, ids).rchunks(4) {
-                let last = group[group.len() - 1];
-                let id = |q: usize| group.len().checked_sub(q + 1).map_or(last, |x| group[x]);
+                let last = group[group.len() - 1].get();
+                let id = |q: usize| {
+                    group
+                        .len()
+                        .checked_sub(q + 1)
+                        .map_or(last, |x| group[x].get())
+                };
                 self.test4([id(0), id(1), id(2), id(3)], s);
             }
+        }
+    }
+
+    /// [`IntersectionField::cell_search`] of a list of either id width.
+    #[inline(always)]
+    fn search_list(
+        &self,
+        loc: &Loc,
+        ids: CellIds,
+        s: &mut Best,
+        any: bool,
+        skip: impl Fn(u32) -> bool,
+    ) {
+        match ids {
+            CellIds::Narrow(ids) => self.cell_search(loc, ids, s, any, skip),
+            CellIds::Wide(ids) => self.cell_search(loc, ids, s, any, skip),
+        }
+    }
+
+    /// [`IntersectionField::cell_search4`] of a list of either id width.
+    #[inline(always)]
+    fn search_list4(&self, loc: &Loc, ids: CellIds, s: &mut Best) {
+        match ids {
+            CellIds::Narrow(ids) => self.cell_search4(loc, ids, s),
+            CellIds::Wide(ids) => self.cell_search4(loc, ids, s),
         }
     }
 
@@ -746,7 +823,7 @@ impl IntersectionField {
         };
         let ids = self.cell_list(&loc)?;
         let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
-        self.cell_search(&loc, ids, &mut s, false, skip);
+        self.search_list(&loc, ids, &mut s, false, skip);
         Some(s.hit())
     }
 
@@ -758,7 +835,7 @@ impl IntersectionField {
         let ids = self.cell_list(&loc)?;
         let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
         let tested = std::cell::Cell::new(0usize);
-        self.cell_search(&loc, ids, &mut s, false, |_| {
+        self.search_list(&loc, ids, &mut s, false, |_| {
             tested.set(tested.get() + 1);
             false
         });
@@ -1041,7 +1118,7 @@ impl IntersectionField {
             Refine::Cells => {
                 if let Some(ids) = self.cell_list(&loc) {
                     let mut s = Best::new(o, d, t_max);
-                    self.cell_search4(&loc, ids, &mut s);
+                    self.search_list4(&loc, ids, &mut s);
                     s.hit()
                 } else {
                     self.exact_hit(ray, t_max)
@@ -1178,11 +1255,11 @@ impl IntersectionField {
                         continue;
                     }
                     CellSlot::List(list) => self.list_ids(list),
-                    CellSlot::Empty => &[],
+                    CellSlot::Empty => CellIds::Wide(&[]),
                     CellSlot::At(_) => unreachable!("every cell entry is read in stage two"),
                 };
                 let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
-                self.cell_search4(loc, ids, &mut s);
+                self.search_list4(loc, ids, &mut s);
                 *h = s.hit();
             }
         }
@@ -1236,7 +1313,7 @@ impl IntersectionField {
             Refine::Cells => match (self.cell_list(&loc), &self.exact) {
                 (Some(ids), _) => {
                     let mut s = Best::new(o, d, t_max);
-                    self.cell_search(&loc, ids, &mut s, true, |_| false);
+                    self.search_list(&loc, ids, &mut s, true, |_| false);
                     s.best.is_some()
                 }
                 (None, Some(bvh)) => bvh.occluded(ray, t_max),
@@ -1502,7 +1579,8 @@ mod tests {
     /// [`MAX_CELL_CANDIDATES`](crate::MAX_CELL_CANDIDATES): rays in a dense cell are routed
     /// to the exact fallback and get the closest hit of a brute-force test (same hit or
     /// miss, same t up to the BVH's rounding), and the staged, grouped batch query returns
-    /// exactly what the one-ray query does for every ray, dense or not.
+    /// exactly what the one-ray query does for every ray, dense or not. The lists' `u16`
+    /// ids widened to `u32` (the layout of a mesh above 2¹⁶ triangles) give the same bits.
     #[test]
     fn dense_cells_fall_back_exactly_and_the_batch_equals_single_queries() {
         let mut next = uniform_f32s(4242);
@@ -1562,6 +1640,35 @@ mod tests {
             );
         }
         assert!(n_dense > 500, "{n_dense} rays in dense cells");
+        // The same lists with `u32` ids (a mesh of more than 2¹⁶ triangles) answer with the
+        // same bits, batch and single, first hit and occlusion.
+        let mut wide = f;
+        let ListPool::Narrow(p16) = &wide.cells.pool else {
+            panic!("a small mesh's lists have u16 ids");
+        };
+        let narrow_answers: Vec<_> = rays
+            .iter()
+            .map(|r| {
+                let h = wide.first_hit(r, 0.7, Refine::Cells).map(|h| h.t.to_bits());
+                (h, wide.occluded_with(r, 0.7, Refine::Cells))
+            })
+            .collect();
+        wide.cells.pool = ListPool::Wide(p16.iter().map(|&x| u32::from(x)).collect());
+        let mut wide_batch = vec![None; rays.len()];
+        wide.first_hit_batch(&rays, f32::INFINITY, Refine::Cells, &mut wide_batch);
+        for (q, ray) in rays.iter().enumerate() {
+            assert_eq!(
+                wide_batch[q].map(|h| h.t.to_bits()),
+                batch[q].map(|h| h.t.to_bits())
+            );
+            let h = wide
+                .first_hit(ray, 0.7, Refine::Cells)
+                .map(|h| h.t.to_bits());
+            assert_eq!(
+                (h, wide.occluded_with(ray, 0.7, Refine::Cells)),
+                narrow_answers[q]
+            );
+        }
     }
 
     /// Pages wider than 64 lines use several bitmap words: on a hand-made line space with
