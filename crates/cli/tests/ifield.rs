@@ -130,3 +130,42 @@ fn corrupted_or_mismatched_fields_are_refused() {
     );
     refused(&o, "short ray row", "bad.csv: line 1");
 }
+
+/// `prt bench ifield` on a tiny run: every ray set's table, the GI's visibility rays among
+/// them, with the exact cells query agreeing with obvhs on (almost) every ray: first hits
+/// exactly, occlusion up to the rounding at a segment's end (below 1 %).
+#[test]
+fn bench_reports_every_ray_set_with_the_cells_query_agreeing() {
+    let dir = scratch("ifield", "bench");
+    let o = prt(
+        &dir,
+        &[
+            "bench",
+            "ifield",
+            "--res",
+            "6",
+            "--rays",
+            "3000",
+            "--repeats",
+            "1",
+            "--gi-scene",
+            "",
+        ],
+    );
+    ok(&o, "bench ifield");
+    let out = stdout(&o);
+    for set in ["box", "surface", "photon", "visibility"] {
+        let head = format!("ray set {set} (");
+        let table = out
+            .split(&head)
+            .nth(1)
+            .unwrap_or_else(|| panic!("no `{head}` table in:\n{out}"));
+        let cells = table
+            .lines()
+            .find(|l| l.starts_with("ifield res 6 cells |"))
+            .unwrap_or_else(|| panic!("no cells row for {set}:\n{table}"));
+        let mismatch: f64 = cells.split('|').nth(4).unwrap().trim().parse().unwrap();
+        let limit = if set == "visibility" { 1.0 } else { 0.0 };
+        assert!(mismatch <= limit, "{set}: {cells}");
+    }
+}

@@ -699,16 +699,16 @@ impl IntersectionField {
     /// [`IntersectionField::cell_search`] four candidates at a time (SSE lanes of
     /// `glam::Vec4`): the same Möller–Trumbore arithmetic, branch-free within a group of
     /// four, up the axis stopping at the first group whose nearest extent lies beyond the
-    /// best hit. The closest lane wins (the last one on a tie in `t`, as in the scalar
-    /// search). Same arithmetic in the same order as `crossing`, so the same `t` bit for
-    /// bit. (Dropping candidates wholly behind the origin before they take a lane was
+    /// best hit; `any` stops after the first group with a hit (occlusion). The closest lane
+    /// wins (the last one on a tie in `t`, as in the scalar search). Same arithmetic in the
+    /// same order as `crossing`, so the same `t` bit for bit. (Dropping candidates wholly behind the origin before they take a lane was
     /// measured: no gain in the bunny room, 1.0–1.25× slower on the Cornell box; not kept.
     /// Nor lists sorted by the far end, whose prefix behind the origin is skipped: in the
     /// bunny room at res 32 the search scans 20.4 of a cell's 21.7 candidates, 9.9 of them
     /// wholly behind the origin, yet skipping them ran at the same speed, one thread,
     /// 3.6–4.3 against 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
     #[inline(always)]
-    fn cell_search4<I: CellId>(&self, loc: &Loc, ids: &[I], s: &mut Best) {
+    fn cell_search4<I: CellId>(&self, loc: &Loc, ids: &[I], s: &mut Best, any: bool) {
         let ext = &self.extent[loc.fam];
         if loc.ascending {
             for group in ids.chunks(4) {
@@ -718,6 +718,9 @@ impl IntersectionField {
                 }
                 let id = |q: usize| group.get(q).map_or(first, |t| t.get());
                 self.test4([id(0), id(1), id(2), id(3)], s);
+                if any && s.best.is_some() {
+                    return;
+                }
             }
         } else {
             for group in self.descending_ids(loc, ids).rchunks(4) {
@@ -729,6 +732,9 @@ impl IntersectionField {
                         .map_or(last, |x| group[x].get())
                 };
                 self.test4([id(0), id(1), id(2), id(3)], s);
+                if any && s.best.is_some() {
+                    return;
+                }
             }
         }
     }
@@ -751,10 +757,10 @@ impl IntersectionField {
 
     /// [`IntersectionField::cell_search4`] of a list of either id width.
     #[inline(always)]
-    fn search_list4(&self, loc: &Loc, ids: CellIds, s: &mut Best) {
+    fn search_list4(&self, loc: &Loc, ids: CellIds, s: &mut Best, any: bool) {
         match ids {
-            CellIds::Narrow(ids) => self.cell_search4(loc, ids, s),
-            CellIds::Wide(ids) => self.cell_search4(loc, ids, s),
+            CellIds::Narrow(ids) => self.cell_search4(loc, ids, s, any),
+            CellIds::Wide(ids) => self.cell_search4(loc, ids, s, any),
         }
     }
 
@@ -1118,7 +1124,7 @@ impl IntersectionField {
             Refine::Cells => {
                 if let Some(ids) = self.cell_list(&loc) {
                     let mut s = Best::new(o, d, t_max);
-                    self.search_list4(&loc, ids, &mut s);
+                    self.search_list4(&loc, ids, &mut s, false);
                     s.hit()
                 } else {
                     self.exact_hit(ray, t_max)
@@ -1259,7 +1265,7 @@ impl IntersectionField {
                     CellSlot::At(_) => unreachable!("every cell entry is read in stage two"),
                 };
                 let mut s = Best::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir), t_max);
-                self.search_list4(loc, ids, &mut s);
+                self.search_list4(loc, ids, &mut s, false);
                 *h = s.hit();
             }
         }
@@ -1313,7 +1319,7 @@ impl IntersectionField {
             Refine::Cells => match (self.cell_list(&loc), &self.exact) {
                 (Some(ids), _) => {
                     let mut s = Best::new(o, d, t_max);
-                    self.search_list(&loc, ids, &mut s, true, |_| false);
+                    self.search_list4(&loc, ids, &mut s, true);
                     s.best.is_some()
                 }
                 (None, Some(bvh)) => bvh.occluded(ray, t_max),

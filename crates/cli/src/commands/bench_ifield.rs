@@ -5,7 +5,10 @@
 //! Ray sets: `box` (uniform origins inside the scene box, uniform directions), `surface`
 //! (cosine-distributed rays leaving area-sampled surface points, like the GI's gather
 //! rays) and, for a scene with lights, `photon` (the rays of the GI's photon tracing,
-//! 20 000 photons, recorded from a ray-cast run). The last column is the share of queries
+//! 20 000 photons, recorded from a ray-cast run), all timed as first hits; and, for a
+//! scene with lights, `visibility` (the GI's occlusion queries, each with its own `t_max`:
+//! the direct light's segments to the lights and the final gather's, recorded from a
+//! ray-cast solves), timed as occlusion queries. The last column is the share of queries
 //! answered by the field's exact fallback (ray casting): for `cells` the rays of a dense
 //! cell, for `corners` those no corner candidate hit although one was in range. `cells` is
 //! the default query path (exact by construction, see `prt_ifield::cells`); `corners` is the
@@ -251,6 +254,10 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             }
         }
     }
+    let vis_rays = visibility_rays(&a.scene, &obvhs, a.rays)?;
+    if !vis_rays.is_empty() {
+        bench_visibility(a, &vis_rays, (&obvhs, embree.as_ref()), &fields);
+    }
     if a.scene == "cornell" {
         bench_dynamic(a, &box_rays)?;
     }
@@ -366,6 +373,149 @@ fn photon_rays(scene: &str, bvh: &Bvh) -> anyhow::Result<Vec<Ray>> {
         rays.swap(i, j);
     }
     Ok(rays)
+}
+
+/// Most ray-cast solves whose occlusion queries make up the `visibility` ray set.
+const MAX_VISIBILITY_SOLVES: u64 = 256;
+
+/// The visibility rays of the GI on `scene`: every occlusion query of ray-cast solves
+/// with seeds 1, 2, … (the direct light's segments from the vertices to stratified points
+/// on the lights, and the final gather's from its hit points), each with its own `t_max`,
+/// in a fixed shuffled order, `max` of them (fewer after [`MAX_VISIBILITY_SOLVES`]
+/// solves). Empty without lights.
+fn visibility_rays(scene: &str, bvh: &Bvh, max: usize) -> anyhow::Result<Vec<(Ray, f32)>> {
+    /// Ray casting by `bvh` that records the occlusion queries.
+    struct Recorder<'a> {
+        bvh: &'a Bvh,
+        rays: std::sync::Mutex<Vec<(Ray, f32)>>,
+    }
+    impl prt_ifield::gi::GiRays for Recorder<'_> {
+        fn first_hit(&self, ray: &Ray, t_max: f32) -> Option<(u32, f32)> {
+            self.bvh.intersect(ray, t_max).map(|h| (h.prim_idx, h.t))
+        }
+        fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+            if let Ok(mut v) = self.rays.lock() {
+                v.push((*ray, t_max));
+            }
+            self.bvh.occluded(ray, t_max)
+        }
+    }
+    let (s, _) = super::ifield::load_scene(scene)?;
+    let gs = prt_ifield::gi::GiScene::from_animated(&s);
+    if gs.lights().is_empty() {
+        return Ok(Vec::new());
+    }
+    let rec = Recorder {
+        bvh,
+        rays: std::sync::Mutex::new(Vec::new()),
+    };
+    // Solves with new seeds until there are `max` rays (a few photons each: photon tracing
+    // makes no occlusion query).
+    for seed in 1..=MAX_VISIBILITY_SOLVES {
+        let cfg = prt_ifield::gi::GiConfig {
+            photons: 1000,
+            seed,
+            ..Default::default()
+        };
+        prt_ifield::gi::solve_with(&gs, &rec, &cfg);
+        if rec.rays.lock().map_or(true, |v| v.len() >= max) {
+            break;
+        }
+    }
+    let mut rays = rec.rays.into_inner().unwrap_or_default();
+    // Recorded in thread order: a fixed order first (sorted), then a fixed shuffle, so that
+    // neither method gets the solver's coherent order.
+    let key = |(r, t): &(Ray, f32)| {
+        [r.origin.to_array(), r.dir.to_array(), [*t; 3]]
+            .concat()
+            .into_iter()
+            .map(f32::to_bits)
+            .collect::<Vec<u32>>()
+    };
+    rays.sort_by_cached_key(key);
+    let mut rng = Rng::for_item(0x5eed, 1);
+    for i in (1..rays.len()).rev() {
+        let j = ((rng.uniform_f64() * (i + 1) as f64) as usize).min(i);
+        rays.swap(i, j);
+    }
+    rays.truncate(max);
+    Ok(rays)
+}
+
+/// Occlusion queries on the GI's visibility rays (each with its own `t_max`): obvhs,
+/// Embree and every field mode, one ray per call in the same parallel loop, with the share
+/// of rays whose answer differs from obvhs's.
+fn bench_visibility(
+    a: &Args,
+    rays: &[(Ray, f32)],
+    (obvhs, embree): (&Bvh, Option<&Bvh>),
+    fields: &[(u32, IntersectionField)],
+) {
+    use rayon::prelude::*;
+    println!(
+        "\nray set visibility ({} rays): occlusion, Mrays/s (median of {})",
+        rays.len(),
+        a.repeats
+    );
+    println!("method | Mrays/s | × obvhs | × embree | mismatch vs obvhs % | exact fallback %");
+    let run = |out: &mut Vec<bool>, q: &(dyn Fn(&Ray, f32) -> bool + Sync)| {
+        time(a.repeats, || {
+            out.par_chunks_mut(256)
+                .zip(rays.par_chunks(256))
+                .for_each(|(o, r)| {
+                    for (x, (ray, t)) in o.iter_mut().zip(r) {
+                        *x = q(ray, *t);
+                    }
+                })
+        })
+    };
+    let mut truth = vec![false; rays.len()];
+    let t_obvhs = run(&mut truth, &|r, t| obvhs.occluded(r, t));
+    let mrays = |t: f64| rays.len() as f64 / t / 1e6;
+    let differ = |got: &[bool]| {
+        let n = got.iter().zip(&truth).filter(|(a, b)| a != b).count();
+        100.0 * n as f64 / rays.len() as f64
+    };
+    let t_embree = embree.map(|e| {
+        let mut out = vec![false; rays.len()];
+        let t = run(&mut out, &|r, t| e.occluded(r, t));
+        (t, differ(&out))
+    });
+    println!(
+        "obvhs | {:.2} | 1.00 | {} | 0 | -",
+        mrays(t_obvhs),
+        ratio(t_embree.map(|e| e.0), t_obvhs)
+    );
+    if let Some((t, mm)) = t_embree {
+        println!(
+            "embree | {:.2} | {:.2} | 1.00 | {mm:.3} | -",
+            mrays(t),
+            t_obvhs / t
+        );
+    }
+    for (res, f) in fields {
+        for refine in Refine::ALL {
+            let mut out = vec![false; rays.len()];
+            let t = run(&mut out, &|r, t| f.occluded_with(r, t, refine));
+            let fallback = if refine == Refine::Cells {
+                let n = rays
+                    .iter()
+                    .filter(|(r, t)| f.route(r, *t, refine) == Route::Fallback)
+                    .count();
+                format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
+            } else {
+                "-".into()
+            };
+            println!(
+                "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
+                refine.name(),
+                mrays(t),
+                t_obvhs / t,
+                ratio(t_embree.map(|e| e.0), t),
+                differ(&out)
+            );
+        }
+    }
 }
 
 fn ratio(baseline: Option<f64>, t: f64) -> String {
