@@ -66,6 +66,58 @@ pub struct SceneMesh {
     pub skin_weights: Option<SkinWeights>,
     /// Index into [`SceneGraph::materials`] (the first triangle primitive's material), if any.
     pub material: Option<usize>,
+    /// The source primitives merged into `mesh`, in order, each with its own material:
+    /// primitive `k`'s vertices start at `parts[k].first_vertex` and its triangles at
+    /// `parts[k].first_triangle` (both up to the next part's). Empty for a mesh built in
+    /// code (one material).
+    pub parts: Vec<MeshPart>,
+}
+
+/// One source primitive of a [`SceneMesh`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MeshPart {
+    /// Its first vertex in [`SceneMesh::mesh`].
+    pub first_vertex: usize,
+    /// Its first triangle in [`SceneMesh::mesh`].
+    pub first_triangle: usize,
+    /// Index into [`SceneGraph::materials`], if any.
+    pub material: Option<usize>,
+}
+
+impl SceneMesh {
+    /// The mesh cut into runs of consecutive parts of one material: `(vertices, triangles,
+    /// material)` ranges, in order; one run for the whole mesh when every part shares a
+    /// material (or there are no parts).
+    pub fn material_runs(
+        &self,
+    ) -> Vec<(
+        std::ops::Range<usize>,
+        std::ops::Range<usize>,
+        Option<usize>,
+    )> {
+        let (nv, nt) = (self.mesh.positions.len(), self.mesh.triangles.len());
+        let mut runs: Vec<(
+            std::ops::Range<usize>,
+            std::ops::Range<usize>,
+            Option<usize>,
+        )> = Vec::new();
+        for (k, p) in self.parts.iter().enumerate() {
+            let next = self.parts.get(k + 1);
+            let v_end = next.map_or(nv, |q| q.first_vertex);
+            let t_end = next.map_or(nt, |q| q.first_triangle);
+            match runs.last_mut() {
+                Some(r) if r.2 == p.material => {
+                    r.0.end = v_end;
+                    r.1.end = t_end;
+                }
+                _ => runs.push((p.first_vertex..v_end, p.first_triangle..t_end, p.material)),
+            }
+        }
+        if runs.len() <= 1 {
+            return vec![(0..nv, 0..nt, self.material)];
+        }
+        runs
+    }
 }
 
 /// A skeleton binding: joint nodes and their inverse bind matrices (glTF 2.0 §3.7.3).

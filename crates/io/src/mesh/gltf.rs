@@ -1,9 +1,12 @@
 //! glTF 2.0 (JSON `.gltf` with external or data-URI buffers, or binary `.glb`) through
 //! the `gltf` crate, into a [`prt_scene::SceneGraph`]: nodes, meshes (all triangle
-//! primitives of a mesh merged), skins, animations and materials
+//! primitives of a mesh merged, each primitive's range and material kept as a
+//! [`prt_scene::MeshPart`]), skins, animations and materials
 //! (`pbrMetallicRoughness.baseColorFactor` as albedo, `emissiveFactor` ×
 //! `KHR_materials_emissive_strength` as emission); and into the one animated scene model,
-//! [`prt_scene::AnimatedScene`] ([`load_gltf_animated`]).
+//! [`prt_scene::AnimatedScene`] ([`load_gltf_animated`]), where a mesh whose primitives
+//! have different materials becomes one object per run of primitives of one material, in
+//! order (the vertices keep the file's order).
 //!
 //! Before any accessor is read, every buffer, view and used accessor is checked against
 //! the bytes actually present and against the expected component types, so hostile
@@ -18,9 +21,9 @@ use glam::{Mat3, Mat4, Quat, Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use prt_scene::{
-    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, Motion,
-    Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph, SceneMesh, SceneObject, Skin,
-    SkinWeights, SkinnedRig, TriangleMesh,
+    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, MeshPart,
+    Motion, Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph, SceneMesh, SceneObject,
+    Skin, SkinWeights, SkinnedRig, TriangleMesh,
 };
 
 use super::RawMesh;
@@ -419,6 +422,7 @@ fn build_scene(
         let mut weights: Vec<[f32; 4]> = Vec::new();
         let mut skinned = false;
         let mut triangles = Vec::new();
+        let mut parts = Vec::new();
         for prim in mesh.primitives() {
             let what = format!("mesh {} primitive {}", mesh.index(), prim.index());
             if !matches!(
@@ -434,6 +438,11 @@ fn build_scene(
             let n = pos_acc.count();
             let base = positions.len();
             limits.check_vertices(path, (base + n) as u64)?;
+            parts.push(MeshPart {
+                first_vertex: base,
+                first_triangle: triangles.len(),
+                material: prim.material().index(),
+            });
             let reader = prim.reader(get);
             let read_err =
                 |attr: &str| IoError::invalid(path, format!("{what}: cannot read {attr}"));
@@ -612,6 +621,7 @@ fn build_scene(
             mesh: tm,
             skin_weights,
             material,
+            parts,
         });
     }
 
@@ -901,51 +911,32 @@ fn animated_from_scene(scene: &SceneGraph, path: &Path) -> Result<AnimatedScene,
         animations: scene.animations.clone(),
         materials: Vec::new(),
     };
-    let moves = |a: usize, nodes: &[usize]| {
-        scene.animations[a]
-            .channels
-            .iter()
-            .any(|c| nodes.contains(&c.node))
-    };
     let mut objects = Vec::new();
     for (i, node) in scene.nodes.iter().enumerate() {
         let Some(m) = node.mesh else { continue };
-        let sm = &scene.meshes[m];
         let name = node
             .name
             .clone()
-            .or_else(|| sm.name.clone())
+            .or_else(|| scene.meshes[m].name.clone())
             .unwrap_or_else(|| format!("node{i}"));
-        let material = sm.material.map(|k| scene.materials[k]).unwrap_or_default();
-        let mut chain = vec![i];
-        while let Some(p) = parent[*chain.last().expect("non-empty")] {
-            chain.push(p);
+        // A mesh whose primitives have different materials becomes one object per run of
+        // primitives of one material, in order (so the vertices keep the file's order).
+        let runs = scene.meshes[m].material_runs();
+        for (k, (verts, tris, material)) in runs.iter().enumerate() {
+            let (sm, name) = if runs.len() == 1 {
+                (std::borrow::Cow::Borrowed(&scene.meshes[m]), name.clone())
+            } else {
+                let part = mesh_part(&scene.meshes[m], verts.clone(), tris.clone(), *material);
+                (std::borrow::Cow::Owned(part), format!("{name}.{k}"))
+            };
+            objects.push(scene_object(
+                scene,
+                (&parent, &world, &skeleton),
+                i,
+                &sm,
+                name,
+            ));
         }
-        let (mesh, motion) = match (node.skin, &sm.skin_weights) {
-            (Some(skin), Some(weights)) => {
-                let joints = &scene.skins[skin].joints;
-                let animation = (0..scene.animations.len()).find(|&a| moves(a, joints));
-                (
-                    sm.mesh.clone(),
-                    Motion::Skinned(SkinnedRig {
-                        skeleton: skeleton.clone(),
-                        skin,
-                        animation,
-                        weights: weights.clone(),
-                    }),
-                )
-            }
-            _ => match (0..scene.animations.len()).find(|&a| moves(a, &chain)) {
-                None => (transformed(&sm.mesh, world[i]), Motion::Static),
-                Some(a) => rigid_object(scene, a, i, &chain, &sm.mesh),
-            },
-        };
-        objects.push(SceneObject {
-            name,
-            mesh,
-            material,
-            motion,
-        });
     }
     if objects.is_empty() {
         return Err(IoError::invalid(
@@ -968,6 +959,89 @@ fn animated_from_scene(scene: &SceneGraph, path: &Path) -> Result<AnimatedScene,
     };
     out.validate().map_err(|e| IoError::invalid(path, e))?;
     Ok(out)
+}
+
+/// The object of node `i` carrying scene mesh `sm` (the node's mesh, or one material run of
+/// it), with the skeleton, rigid animation or world transform that moves it.
+fn scene_object(
+    scene: &SceneGraph,
+    (parent, world, skeleton): (&[Option<usize>], &[Mat4], &SceneGraph),
+    i: usize,
+    sm: &SceneMesh,
+    name: String,
+) -> SceneObject {
+    let node = &scene.nodes[i];
+    let moves = |a: usize, nodes: &[usize]| {
+        scene.animations[a]
+            .channels
+            .iter()
+            .any(|c| nodes.contains(&c.node))
+    };
+    let material = sm.material.map(|k| scene.materials[k]).unwrap_or_default();
+    let mut chain = vec![i];
+    while let Some(p) = parent[*chain.last().expect("non-empty")] {
+        chain.push(p);
+    }
+    let (mesh, motion) = match (node.skin, &sm.skin_weights) {
+        (Some(skin), Some(weights)) => {
+            let joints = &scene.skins[skin].joints;
+            let animation = (0..scene.animations.len()).find(|&a| moves(a, joints));
+            (
+                sm.mesh.clone(),
+                Motion::Skinned(SkinnedRig {
+                    skeleton: skeleton.clone(),
+                    skin,
+                    animation,
+                    weights: weights.clone(),
+                }),
+            )
+        }
+        _ => match (0..scene.animations.len()).find(|&a| moves(a, &chain)) {
+            None => (transformed(&sm.mesh, world[i]), Motion::Static),
+            Some(a) => rigid_object(scene, a, i, &chain, &sm.mesh),
+        },
+    };
+    SceneObject {
+        name,
+        mesh,
+        material,
+        motion,
+    }
+}
+
+/// The vertices `verts` and triangles `tris` of `sm` (a run of its primitives, whose
+/// triangles use only those vertices) as a mesh of their own with `material`.
+fn mesh_part(
+    sm: &SceneMesh,
+    verts: std::ops::Range<usize>,
+    tris: std::ops::Range<usize>,
+    material: Option<usize>,
+) -> SceneMesh {
+    let m = &sm.mesh;
+    let base = verts.start as u32;
+    let mut mesh = TriangleMesh {
+        positions: m.positions[verts.clone()].to_vec(),
+        normals: m.normals[verts.clone()].to_vec(),
+        uvs: m.uvs.as_ref().map(|u| u[verts.clone()].to_vec()),
+        tangents: m.tangents.as_ref().map(|t| t[verts.clone()].to_vec()),
+        triangles: m.triangles[tris]
+            .iter()
+            .map(|t| t.map(|v| v - base))
+            .collect(),
+    };
+    if mesh.tangents.is_none() {
+        mesh.compute_tangents();
+    }
+    SceneMesh {
+        name: sm.name.clone(),
+        mesh,
+        skin_weights: sm.skin_weights.as_ref().map(|w| SkinWeights {
+            joints: w.joints[verts.clone()].to_vec(),
+            weights: w.weights[verts].to_vec(),
+        }),
+        material,
+        parts: Vec::new(),
+    }
 }
 
 /// The mesh moved by `m` (normals by the inverse transpose, winding flipped by mirrors).
@@ -1118,6 +1192,58 @@ mod animated_tests {
 }}"#,
             len = bin.len()
         )
+    }
+
+    /// A mesh of three one-triangle primitives with materials grey, light, grey: three
+    /// objects in primitive order, each with its own material and vertices (the merged mesh
+    /// took the first primitive's material for all three); the same primitives with one
+    /// material stay one object.
+    #[test]
+    fn primitives_of_different_materials_become_objects_in_order() {
+        let gltf = |mats: [u32; 3]| {
+            format!(
+                r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+  "nodes": [{{"mesh": 0, "name": "m"}}],
+  "meshes": [{{"primitives": [
+    {{"attributes": {{"POSITION": 0}}, "indices": 3, "material": {}}},
+    {{"attributes": {{"POSITION": 1}}, "indices": 4, "material": {}}},
+    {{"attributes": {{"POSITION": 2}}, "indices": 5, "material": {}}}]}}],
+  "materials": [{{"pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1]}}}},
+                {{"emissiveFactor": [1, 1, 1]}}],
+  "buffers": [{{"byteLength": 132, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AACAPwAAAAAAAIA/AAAAAAAAgD8AAIA/AAAAAAAAAAAAAABAAACAPwAAAAAAAABAAAAAAAAAgD8AAABAAAABAAIAAAAAAAEAAgAAAAAAAQACAAAA"}}],
+  "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 108}},
+                  {{"buffer": 0, "byteOffset": 108, "byteLength": 24}}],
+  "accessors": [
+    {{"bufferView": 0, "byteOffset": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}},
+    {{"bufferView": 0, "byteOffset": 36, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 1], "max": [1, 1, 1]}},
+    {{"bufferView": 0, "byteOffset": 72, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 2], "max": [1, 1, 2]}},
+    {{"bufferView": 1, "byteOffset": 0, "componentType": 5123, "count": 3, "type": "SCALAR"}},
+    {{"bufferView": 1, "byteOffset": 8, "componentType": 5123, "count": 3, "type": "SCALAR"}},
+    {{"bufferView": 1, "byteOffset": 16, "componentType": 5123, "count": 3, "type": "SCALAR"}}]}}"#,
+                mats[0], mats[1], mats[2]
+            )
+        };
+        let path = Path::new("parts.gltf");
+        let scene =
+            load_gltf_animated_from_bytes(gltf([0, 1, 0]).as_bytes(), path, &Limits::default())
+                .unwrap();
+        let names: Vec<&str> = scene.objects.iter().map(|o| o.name.as_str()).collect();
+        assert_eq!(names, ["m.0", "m.1", "m.2"]);
+        for (k, o) in scene.objects.iter().enumerate() {
+            assert_eq!(o.material.is_emissive(), k == 1, "object {k}");
+            assert_eq!(o.mesh.triangles, [[0, 1, 2]]);
+            assert_eq!(o.mesh.positions.len(), 3);
+            assert!((o.mesh.positions[1] - Vec3::new(1.0, 0.0, k as f32)).length() < TOL);
+        }
+        let one =
+            load_gltf_animated_from_bytes(gltf([0, 0, 0]).as_bytes(), path, &Limits::default())
+                .unwrap();
+        assert_eq!(one.objects.len(), 1);
+        assert_eq!(one.objects[0].name, "m");
+        assert_eq!(
+            one.objects[0].mesh.triangles,
+            [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
+        );
     }
 
     #[test]
