@@ -48,9 +48,11 @@ enum Command {
 
 /// Prints errors as one chain of causes (`error: what: why`, each cause once), without a
 /// backtrace, and exits with status 1. SIGINT and SIGTERM remove the temporary files of
-/// writes in progress and exit with status 130.
+/// writes in progress and exit with status 130. Standard output closed or full mid-print
+/// ends the run quietly too (see [`install_stdout_error_hook`]).
 fn main() -> std::process::ExitCode {
     install_interrupt_handler();
+    install_stdout_error_hook();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -75,6 +77,33 @@ fn install_interrupt_handler() {
     if let Err(e) = r {
         eprintln!("warning: cannot install the interrupt handler: {e}");
     }
+}
+
+/// `println!` panics when standard output is a pipe closed early (`prt ifield stats F |
+/// head -1`) or a full device (`> /dev/full`). Such a panic ends the run without a panic
+/// report: quietly with status 141 (128 + SIGPIPE, what a tool killed by the signal
+/// reports) for a closed pipe, else with a one-line error and status 1; the temporary
+/// files of writes in progress are removed first. Every other panic keeps the default
+/// report.
+fn install_stdout_error_hook() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if let Some(why) = msg.strip_prefix("failed printing to stdout: ") {
+            prt_io::remove_temporary_files();
+            if why.starts_with("Broken pipe") {
+                std::process::exit(141);
+            }
+            eprintln!("error: writing to standard output: {why}");
+            std::process::exit(1);
+        }
+        default(info);
+    }));
 }
 
 /// The message and its causes joined by `: `, leaving out a cause whose text the

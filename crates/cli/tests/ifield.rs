@@ -169,3 +169,77 @@ fn bench_reports_every_ray_set_with_the_cells_query_agreeing() {
         assert!(mismatch <= limit, "{set}: {cells}");
     }
 }
+
+/// Rays files a user may write: a first line that is neither a header nor six numbers is
+/// refused (it was skipped as a header), a UTF-8 byte-order mark before the header is
+/// skipped, and a direction of huge components keeps its direction (its squared length
+/// overflowed f32, and the ray missed).
+#[test]
+fn rays_files_refuse_a_bad_first_line_and_keep_huge_directions() {
+    let dir = scratch("ifield", "rays-files");
+    bake_ifield(&dir, "cornell", 8);
+    let query = |rays: &str| {
+        prt(
+            &dir,
+            &[
+                "ifield", "query", "--field", "c.ifield", "--scene", "cornell", "--rays", rays,
+                "--out", "h.csv",
+            ],
+        )
+    };
+    for (name, text) in [
+        ("semi.csv", "0;0;0;0;1;0\n"),
+        ("spaces.csv", "0 0 0 0 1 0\n"),
+        ("trailing.csv", "0,0,0,0,1,0,\n"),
+        ("half.csv", "0,0,0,0,1,x\n0,0,0,1,0,0\n"),
+    ] {
+        std::fs::write(dir.join(name), text).unwrap();
+        refused(&query(name), name, &format!("{name}: line 1"));
+    }
+    std::fs::write(
+        dir.join("big.csv"),
+        "\u{feff}ox,oy,oz,dx,dy,dz\n0,0.5,0,1e20,1e20,0\n0,0.5,0,1,1,0\n0,0.5,0,3e38,0,0\n0,0.5,0,1,0,0\n",
+    )
+    .unwrap();
+    ok(&query("big.csv"), "query big.csv");
+    let out = std::fs::read_to_string(dir.join("h.csv")).unwrap();
+    let rows: Vec<&str> = out.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4, "{out}");
+    let tail = |r: &str| r.split_once(',').unwrap().1.to_string();
+    assert_eq!(tail(rows[0]), tail(rows[1]), "{out}");
+    assert_eq!(tail(rows[2]), tail(rows[3]), "{out}");
+    assert!(rows[0].contains(",1,"), "{out}");
+}
+
+/// `prt ifield gi` refuses two outputs on one path before any work (the image silently
+/// replaced the vertex CSV), and standard output on a full device ends `prt ifield stats`
+/// with a one-line error instead of a panic.
+#[test]
+fn gi_refuses_one_path_for_two_outputs_and_a_full_stdout_is_an_error() {
+    let dir = scratch("ifield", "outputs");
+    bake_ifield(&dir, "cornell", 8);
+    refused(
+        &prt(
+            &dir,
+            &[
+                "ifield", "gi", "--scene", "cornell", "--field", "c.ifield", "--out", "same.png",
+                "--image", "same.png",
+            ],
+        ),
+        "gi with one path twice",
+        "same.png: named as two outputs",
+    );
+    assert!(!dir.join("same.png").exists());
+    if let Ok(full) = std::fs::File::create("/dev/full") {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_prt"))
+            .args(["ifield", "stats", "c.ifield"])
+            .current_dir(&dir)
+            .stdout(full)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        let e = stderr(&o);
+        assert!(e.contains("error: writing to standard output"), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+    }
+}

@@ -51,8 +51,8 @@ pub struct Args {
     /// Scene of the GI-update table (a light moves, an object moves); empty: no table.
     #[arg(long, default_value = "cornell:4")]
     gi_scene: String,
-    /// Photons per GI update (1 to 2²⁴).
-    #[arg(long, default_value_t = 20_000, value_parser = super::common::in_range(1u32, 1 << 24))]
+    /// Photons per GI update (1 to 10⁷).
+    #[arg(long, default_value_t = 20_000, value_parser = super::common::in_range(1u32, super::ifield_gi::MAX_PHOTONS))]
     gi_photons: u32,
     /// Field resolution of the GI-update table (1 to 1024).
     #[arg(long, default_value_t = 24, value_parser = super::common::in_range(1u32, 1024))]

@@ -21,10 +21,17 @@ use prt_scene::{AnimatedScene, TriangleMesh};
 
 /// Arguments of `prt ifield`.
 #[derive(clap::Args)]
+#[command(after_long_help = SCENES_HELP)]
 pub struct Args {
     #[command(subcommand)]
     what: What,
 }
+
+/// The `--scene` forms, in `prt ifield --help`.
+const SCENES_HELP: &str = "Scenes (--scene): a glTF 2.0 file (.gltf/.glb; emissive materials are the lights); \
+`cornell` (Mitsuba 3's Cornell box) or `cornell:N` (its faces split N x N, N from 1 to 64); \
+`room` (a 4 x 2.5 x 4 room with a ceiling light around the built-in bunny), `room:N` (its walls \
+split N x N, default 8) or `room:N:MESH` (another mesh file in the room, scaled to height 1).";
 
 #[derive(clap::Subcommand)]
 enum What {
@@ -45,8 +52,8 @@ enum What {
 /// Arguments of `prt ifield bake`.
 #[derive(clap::Args)]
 struct BakeArgs {
-    /// Scene: a glTF 2.0 file (`.gltf`/`.glb`; emissive materials are lights) or `cornell`
-    /// (Mitsuba 3's Cornell box).
+    /// Scene: a glTF 2.0 file (`.gltf`/`.glb`; emissive materials are lights), `cornell`,
+    /// `cornell:N`, `room`, `room:N` or `room:N:MESH` (see `prt ifield --help`).
     #[arg(long)]
     scene: String,
     /// Samples along the largest plane side (1 to 1024); default from the scene's extent
@@ -87,10 +94,11 @@ struct QueryArgs {
     /// Field file (of this scene: its mesh hash is checked).
     #[arg(long)]
     field: PathBuf,
-    /// The scene the field was baked from (glTF or `cornell`).
+    /// The scene the field was baked from (as `prt ifield bake --scene`).
     #[arg(long)]
     scene: String,
-    /// Rays, one `ox,oy,oz,dx,dy,dz` row each (an optional header line; at most 2²⁴ rows).
+    /// Rays, one `ox,oy,oz,dx,dy,dz` row each (an optional header line of six names; at
+    /// most 2²⁴ rows, lines of at most 1024 bytes).
     #[arg(long)]
     rays: PathBuf,
     /// Output CSV: `index,hit,t,triangle` (hit 0/1; t and triangle empty for a miss;
@@ -468,41 +476,80 @@ fn run_stats(a: &StatsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Reads `ox,oy,oz,dx,dy,dz` rows (an optional non-numeric header line).
+/// Longest line of a rays file: six numbers of any f32 in full take under 100 bytes.
+const MAX_RAY_LINE_BYTES: u64 = 1024;
+
+/// Largest rays file: [`MAX_QUERY_RAYS`] rows of 128 bytes (blank lines included).
+const MAX_RAYS_FILE_BYTES: u64 = MAX_QUERY_RAYS as u64 * 128;
+
+/// Reads `ox,oy,oz,dx,dy,dz` rows, streamed (memory is bounded by the ray count, not the
+/// file). The first line may be a header: six comma-separated names, none a number (a
+/// UTF-8 byte-order mark before it is skipped); any other line that is not six finite
+/// numbers is refused with its line number. A direction is scaled by its largest component
+/// before it is normalised, so any finite non-zero direction keeps its direction (1e20
+/// components would overflow the squared length).
 pub fn read_rays(path: &Path) -> anyhow::Result<Vec<prt_geom::Ray>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut rays = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() {
+    use std::io::{BufRead, Read};
+    let name = path.display();
+    let file = std::fs::File::open(path).with_context(|| format!("reading {name}"))?;
+    if let Ok(m) = file.metadata()
+        && m.is_file()
+        && m.len() > MAX_RAYS_FILE_BYTES
+    {
+        bail!(
+            "{name}: {} bytes, more than the {MAX_RAYS_FILE_BYTES} bytes of {MAX_QUERY_RAYS} rays",
+            m.len()
+        );
+    }
+    let mut reader = std::io::BufReader::new(file.take(MAX_RAYS_FILE_BYTES + 1));
+    let (mut rays, mut line, mut read) = (Vec::new(), Vec::new(), 0u64);
+    for n in 1usize.. {
+        line.clear();
+        let got = (&mut reader)
+            .take(MAX_RAY_LINE_BYTES + 1)
+            .read_until(b'\n', &mut line)
+            .with_context(|| format!("reading {name}"))?;
+        if got == 0 {
+            break;
+        }
+        read += got as u64;
+        if read > MAX_RAYS_FILE_BYTES {
+            bail!("{name}: more than the {MAX_RAYS_FILE_BYTES} bytes of {MAX_QUERY_RAYS} rays");
+        }
+        if line.len() as u64 > MAX_RAY_LINE_BYTES {
+            bail!("{name}: line {n} is longer than {MAX_RAY_LINE_BYTES} bytes");
+        }
+        let text = std::str::from_utf8(&line)
+            .with_context(|| format!("{name}: line {n} is not UTF-8 text"))?;
+        let text = if n == 1 {
+            text.trim_start_matches('\u{feff}')
+        } else {
+            text
+        };
+        let text = text.trim();
+        if text.is_empty() {
             continue;
         }
-        let v: Vec<Option<f32>> = line
-            .split(',')
-            .map(|x| x.trim().parse::<f32>().ok())
-            .collect();
-        if n == 0 && v.iter().any(Option::is_none) {
+        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+        let v: Vec<Option<f32>> = fields.iter().map(|x| x.parse::<f32>().ok()).collect();
+        if n == 1 && fields.len() == 6 && v.iter().all(Option::is_none) {
             continue;
         }
         if v.len() != 6 || v.iter().any(|x| !x.is_some_and(f32::is_finite)) {
-            bail!(
-                "{}: line {}: expected six finite numbers ox,oy,oz,dx,dy,dz",
-                path.display(),
-                n + 1
-            );
+            bail!("{name}: line {n}: expected six finite numbers ox,oy,oz,dx,dy,dz");
         }
         let v: Vec<f32> = v.into_iter().flatten().collect();
         let d = Vec3::new(v[3], v[4], v[5]);
-        if d.length_squared() == 0.0 {
-            bail!("{}: line {}: zero direction", path.display(), n + 1);
+        let scale = d.abs().max_element();
+        if scale == 0.0 {
+            bail!("{name}: line {n}: zero direction");
         }
         rays.push(prt_geom::Ray::new(
             Vec3::new(v[0], v[1], v[2]),
-            d.normalize(),
+            (d / scale).normalize(),
         ));
         if rays.len() > MAX_QUERY_RAYS {
-            bail!("{}: more than {MAX_QUERY_RAYS} rays", path.display());
+            bail!("{name}: more than {MAX_QUERY_RAYS} rays");
         }
     }
     Ok(rays)

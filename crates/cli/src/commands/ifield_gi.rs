@@ -42,7 +42,8 @@ pub fn builtin_scene(name: &str) -> anyhow::Result<Option<AnimatedScene>> {
             let n: u32 = t
                 .parse()
                 .with_context(|| format!("scene {name}: `{t}` is not a subdivision count"))?;
-            super::common::check_range("scene subdivision", n, 1..=MAX_SUBDIVIDE)?;
+            super::common::check_range("scene subdivision", n, 1..=MAX_SUBDIVIDE)
+                .with_context(|| format!("scene {name}"))?;
             Some(n)
         }
     };
@@ -110,8 +111,9 @@ pub struct GiArgs {
     /// Samples per pixel of the path-traced reference image (1 to 65536).
     #[arg(long, default_value_t = 64, value_parser = super::common::in_range(1u32, 65536))]
     reference_spp: u32,
-    /// Photons traced (0 to 10⁸; the paper used about 35,000).
-    #[arg(long, default_value_t = 200_000, value_parser = super::common::in_range(0u32, 100_000_000))]
+    /// Photons traced (0 to 10⁷, about 440 bytes each while they are traced; the paper
+    /// used about 35,000).
+    #[arg(long, default_value_t = 200_000, value_parser = super::common::in_range(0u32, MAX_PHOTONS))]
     photons: u32,
     /// Visibility samples per light (stratified over its area; 1 to 4096).
     #[arg(long, default_value_t = 16, value_parser = super::common::in_range(1u32, 4096))]
@@ -136,7 +138,8 @@ pub struct GiArgs {
     /// indirect, total), the same estimator on ray-cast visibility, and the reference's noise.
     #[arg(long, default_value_t = 0, value_parser = super::common::in_range(0u32, 65536))]
     reference_samples: u32,
-    /// With --reference-samples: photon counts for the convergence table, comma separated.
+    /// With --reference-samples: photon counts for the convergence table, comma separated
+    /// (each 1 to 10⁷).
     #[arg(long, value_delimiter = ',')]
     convergence: Vec<u32>,
     /// Also solve the GI per texel on a lightmap with this many texels per triangle edge
@@ -300,15 +303,40 @@ fn mean_rgb(img: &RgbImage) -> [f64; 3] {
     m.map(|x| x / img.texels.len().max(1) as f64)
 }
 
+/// Most photons of one solve: tracing holds about 440 bytes per photon (measured: 10⁷
+/// photons, 4.4 GB), so 10⁸ would need some 44 GB.
+pub const MAX_PHOTONS: u32 = 10_000_000;
+
 /// Runs `prt ifield gi`.
 pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     super::render::check_out_path(&a.out)?;
+    let outputs: Vec<&std::path::Path> = [
+        Some(a.out.as_path()),
+        a.image.as_deref(),
+        a.lightmap.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    for (i, p) in outputs.iter().enumerate() {
+        let same = |q: &&std::path::Path| {
+            std::path::absolute(q)
+                .ok()
+                .is_some_and(|q| std::path::absolute(p).ok() == Some(q))
+        };
+        if outputs[..i].iter().any(same) {
+            bail!(
+                "{}: named as two outputs (--out, --image, --lightmap must differ)",
+                p.display()
+            );
+        }
+    }
     if let Some(p) = &a.image {
         super::render::check_out_extension(p, &["png"])?;
         super::render::check_out_path(p)?;
     }
     for &p in &a.convergence {
-        super::common::check_range("--convergence", p, 1..=100_000_000)?;
+        super::common::check_range("--convergence", p, 1..=MAX_PHOTONS)?;
     }
     if let Some(p) = &a.lightmap {
         if a.lightmap_res == 0 {
