@@ -243,3 +243,91 @@ fn gi_refuses_one_path_for_two_outputs_and_a_full_stdout_is_an_error() {
         assert!(!e.contains("panicked"), "{e}");
     }
 }
+
+/// Merging names the shard files: two copies of one shard overlap, a lone shard leaves
+/// slices in no shard, shards of two resolutions are of different bakes. A glTF node
+/// whose scale takes a sane mesh past the coordinate bound is refused by the bake,
+/// naming the scene (it baked, and then every other command refused the field).
+#[test]
+fn merge_names_the_shards_and_bake_refuses_out_of_range_world_coordinates() {
+    let dir = scratch("ifield", "merge-names");
+    for (shard, res, out) in [
+        ("0/2", "8", "a.ifield"),
+        ("1/2", "8", "b.ifield"),
+        ("1/2", "10", "c.ifield"),
+    ] {
+        ok(
+            &prt(
+                &dir,
+                &[
+                    "ifield", "bake", "--scene", "cornell", "--res", res, "--shard", shard,
+                    "--out", out,
+                ],
+            ),
+            out,
+        );
+    }
+    let merge = |a: &[&str]| {
+        let mut args = vec!["ifield", "merge"];
+        args.extend_from_slice(a);
+        args.extend_from_slice(&["--out", "m.ifield"]);
+        prt(&dir, &args)
+    };
+    refused(
+        &merge(&["a.ifield", "a.ifield"]),
+        "a twice",
+        "a.ifield (slices 0..96) and a.ifield (slices 0..96) overlap",
+    );
+    refused(
+        &merge(&["b.ifield"]),
+        "b alone",
+        "slices 0..96 are in no shard given",
+    );
+    refused(
+        &merge(&["a.ifield", "c.ifield"]),
+        "a and c",
+        "a.ifield and c.ifield are shards of different bakes",
+    );
+    ok(&merge(&["b.ifield", "a.ifield"]), "merge b a");
+    let scene = |scale: &str| BODY.replace("SCALE", scale);
+    std::fs::write(dir.join("huge.gltf"), scene("1e+30")).unwrap();
+    refused(
+        &prt(
+            &dir,
+            &[
+                "ifield",
+                "bake",
+                "--scene",
+                "huge.gltf",
+                "--res",
+                "8",
+                "--out",
+                "h.ifield",
+            ],
+        ),
+        "bake of a 1e30-scaled node",
+        "huge.gltf: vertex 0 has a world-space coordinate of magnitude above 1e12",
+    );
+    assert!(!dir.join("h.ifield").exists());
+    std::fs::write(dir.join("sane.gltf"), scene("2")).unwrap();
+    ok(
+        &prt(
+            &dir,
+            &[
+                "ifield",
+                "bake",
+                "--scene",
+                "sane.gltf",
+                "--res",
+                "8",
+                "--out",
+                "h.ifield",
+            ],
+        ),
+        "bake of a 2-scaled node",
+    );
+}
+
+/// A floor, a ceiling light and a wall as the three primitives of one glTF mesh (two
+/// materials), for the merge test's bake checks.
+const BODY: &str = r#"{"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "scale": [SCALE, SCALE, SCALE]}], "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}, {"attributes": {"POSITION": 2}, "indices": 3, "material": 1}, {"attributes": {"POSITION": 4}, "indices": 5, "material": 0}]}], "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1]}}, {"emissiveFactor": [1, 1, 1]}], "buffers": [{"byteLength": 180, "uri": "data:application/octet-stream;base64,AACAvwAAAAAAAIC/AACAPwAAAAAAAIC/AACAPwAAAAAAAIA/AACAvwAAAAAAAIA/AAABAAIAAAACAAMAmpmZvgAAgD+amZm+mpmZPgAAgD+amZm+mpmZPgAAgD+amZk+mpmZvgAAgD+amZk+AAACAAEAAAADAAIAAACAvwAAAAAAAIC/AACAPwAAAAAAAIC/AACAPwAAgD8AAIC/AACAvwAAgD8AAIC/AAABAAIAAAACAAMA"}], "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 12}, {"buffer": 0, "byteOffset": 60, "byteLength": 48}, {"buffer": 0, "byteOffset": 108, "byteLength": 12}, {"buffer": 0, "byteOffset": 120, "byteLength": 48}, {"buffer": 0, "byteOffset": 168, "byteLength": 12}], "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 0, 1]}, {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}, {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-0.3, 1, -0.3], "max": [0.3, 1, 0.3]}, {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}, {"bufferView": 4, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, 0, -1], "max": [1, 1, -1]}, {"bufferView": 5, "componentType": 5123, "count": 6, "type": "SCALAR"}]}"#;

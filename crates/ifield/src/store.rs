@@ -286,10 +286,15 @@ pub fn merge_shards(mut shards: Vec<IFieldBake>) -> Result<IFieldBake, StoreErro
             ));
         }
         if s.first_slice != out.n_slices {
-            return Err(StoreError::Merge(format!(
-                "slices {}..{} missing or doubled (next shard starts at {})",
-                out.n_slices, s.first_slice, s.first_slice
-            )));
+            return Err(StoreError::Merge(if s.first_slice > out.n_slices {
+                format!("slices {}..{} are in no shard", out.n_slices, s.first_slice)
+            } else {
+                format!(
+                    "two shards hold slices {}..{}",
+                    s.first_slice,
+                    out.n_slices.min(s.first_slice + s.n_slices)
+                )
+            }));
         }
         out.n_slices += s.n_slices;
         out.page_runs.extend(s.page_runs);
