@@ -1198,6 +1198,12 @@ impl IntersectionField {
 
     /// [`IntersectionField::first_hit`] for each ray, in parallel over chunks of rays (the
     /// current rayon pool); `out[i]` answers `rays[i]`. Panics if the lengths differ.
+    ///
+    /// (Answering a large batch in the order of the rays' cells, radix-sorted by cell-table
+    /// index, was measured and not kept: rays sorted beforehand ran 1.33× faster in the
+    /// bunny room and 1.29× on the Cornell box, but with the sort, the gather and the
+    /// scatter inside the call the room ran at the same speed and the box at res 48 25 %
+    /// slower, one thread.)
     pub fn first_hit_batch(
         &self,
         rays: &[Ray],
