@@ -631,7 +631,7 @@ impl IntersectionField {
     /// extent along the family axis) that a ray going down that axis must test: all but
     /// the suffix that lies wholly above (behind) its origin.
     #[inline(always)]
-    fn descending_ids<'a, I: CellId>(&self, loc: &Loc, ids: &'a [I]) -> &'a [I] {
+    fn ids_not_behind<'a, I: CellId>(&self, loc: &Loc, ids: &'a [I]) -> &'a [I] {
         let ext = &self.extent[loc.fam];
         let behind = |tri: I| ext[tri.get() as usize][0] > loc.o_a;
         let mut end = ids.len();
@@ -648,7 +648,7 @@ impl IntersectionField {
     /// family axis) exactly. A ray up the axis goes through it in order and stops at the
     /// first candidate whose extent begins beyond the best hit; a ray down the axis goes
     /// through it backwards, from the first candidate not wholly behind its origin
-    /// ([`IntersectionField::descending_ids`]). `any` stops at the first hit; triangles
+    /// ([`IntersectionField::ids_not_behind`]). `any` stops at the first hit; triangles
     /// `skip` names are left out.
     #[inline(always)]
     fn cell_search<I: CellId>(
@@ -688,7 +688,7 @@ impl IntersectionField {
                 }
             }
         } else {
-            for tri in self.descending_ids(loc, ids).iter().rev().map(|t| t.get()) {
+            for tri in self.ids_not_behind(loc, ids).iter().rev().map(|t| t.get()) {
                 if visit(tri, s) {
                     return;
                 }
@@ -700,10 +700,13 @@ impl IntersectionField {
     /// `glam::Vec4`): the same Möller–Trumbore arithmetic, branch-free within a group of
     /// four, up the axis stopping at the first group whose nearest extent lies beyond the
     /// best hit; `any` stops after the first group with a hit (occlusion). The closest lane
-    /// wins (the last one on a tie in `t`, as in the scalar search). Same arithmetic in the
-    /// same order as `crossing`, so the same `t` bit for bit. (Dropping candidates wholly behind the origin before they take a lane was
-    /// measured: no gain in the bunny room, 1.0–1.25× slower on the Cornell box; not kept.
-    /// Nor lists sorted by the far end, whose prefix behind the origin is skipped: in the
+    /// wins (the last one visited on a tie in `t`, as in the scalar search; a short group
+    /// repeats that one). Same arithmetic in the same order as `crossing`, so the same `t`
+    /// bit for bit. (Up the axis, dropping each candidate wholly behind the origin before
+    /// it takes a lane was measured: no gain in the bunny room, 1.0–1.25× slower on the
+    /// Cornell box; not kept. Down the axis those form a suffix of the list, which
+    /// [`IntersectionField::ids_not_behind`] cuts off at no cost per candidate. Nor were
+    /// lists sorted by the far end, whose prefix behind the origin is skipped: in the
     /// bunny room at res 32 the search scans 20.4 of a cell's 21.7 candidates, 9.9 of them
     /// wholly behind the origin, yet skipping them ran at the same speed, one thread,
     /// 3.6–4.3 against 3.9–4.3 Mrays/s: the triangle tests are not what bounds the query.)
@@ -716,15 +719,20 @@ impl IntersectionField {
                 if (ext[first as usize][0] - loc.o_a) * loc.inv_da > s.best_t {
                     return;
                 }
-                let id = |q: usize| group.get(q).map_or(first, |t| t.get());
+                // A short group repeats its last candidate, so that a tie in `t` goes to the
+                // same triangle as in the scalar search (the last one visited).
+                let last = group[group.len() - 1].get();
+                let id = |q: usize| group.get(q).map_or(last, |t| t.get());
                 self.test4([id(0), id(1), id(2), id(3)], s);
                 if any && s.best.is_some() {
                     return;
                 }
             }
         } else {
-            for group in self.descending_ids(loc, ids).rchunks(4) {
-                let last = group[group.len() - 1].get();
+            for group in self.ids_not_behind(loc, ids).rchunks(4) {
+                // Lanes take the group backwards; a short one repeats `group[0]`, the last
+                // visited (see above).
+                let last = group[0].get();
                 let id = |q: usize| {
                     group
                         .len()
