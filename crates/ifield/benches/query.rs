@@ -1,9 +1,11 @@
 //! First-hit query throughput of the intersection field against `prt-accel`'s obvhs (and,
-//! with the `embree` feature, Embree) backends on the same rays of the Cornell box, one
+//! with the `embree` feature, Embree) backends on the same rays of the Cornell box (or the
+//! bunny room), one
 //! process, medians of repeats, with the mismatch rate against obvhs. The CLI's
 //! `prt bench ifield` is the user-facing twin; this one builds only this crate, for quick
 //! profiling: `cargo bench -p prt-ifield --bench query [--features embree] -- [RES...]
-//! [room] [cells]` (`cells`: that mode alone; `room`: the bunny room of `prt_ifield::room` instead of the Cornell box).
+//! [room] [cells]` (`room`: the bunny room of `prt_ifield::room` instead of the Cornell
+//! box; `cells`: that mode alone).
 
 use std::time::Instant;
 

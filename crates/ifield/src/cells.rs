@@ -19,11 +19,14 @@
 //! rounding in the query's locate) may list the triangle; each such cell then keeps it only
 //! if the edge test ([`EdgeTest`]) cannot show that no line of the cell crosses it. The box
 //! is loose for a triangle that a cell's lines pass beside (the box of its projection
-//! covers the cell, the projection does not); the edge test drops those. Measured with the
-//! crate's query bench at res 32 (candidates listed and tested exactly per query, before →
-//! after the edge test): the Cornell box 7.0 → 4.5 and 3.9 → 2.5, the bunny room 23.9 →
-//! 21.7 and 10.6 → 9.7; the lists differ more, so there are more distinct ones (box 9,814
-//! → 23,786, cells 2.26 → 2.92 MB; room 164,873 → 197,576, 33.9 → 35.0 MB).
+//! covers the cell, the projection does not); the edge test drops the pairs where one edge
+//! of the triangle separates it from every line of the cell (not those whose lines pass
+//! on either side of a vertex). Measured with the crate's query bench at res 32
+//! (candidates listed and tested exactly per query, before → after the edge test): the
+//! Cornell box 7.0 → 4.5 and 3.9 → 2.5, the bunny room 23.9 → 21.7 and 10.6 → 9.7; the
+//! lists differ more, so there are more distinct ones (box 9,814 → 23,786, cells 2.26 →
+//! 2.92 MB; room 164,873 → 197,576, 33.9 → 35.0 MB, both in the layout of then: two
+//! copies of each list, `u32` ids).
 //! Lists are in triangle order, then interned (identical lists stored once per family) and
 //! stored sorted by the low end of each triangle's extent along the family axis. A ray up
 //! the axis searches a list in that order and stops at the first candidate beyond its best
