@@ -7,7 +7,7 @@
 //! rays) and, for a scene with lights, `photon` (the rays of the GI's photon tracing,
 //! 20 000 photons, recorded from a ray-cast run), all timed as first hits; and, for a
 //! scene with lights, `visibility` (the GI's occlusion queries, each with its own `t_max`:
-//! the direct light's segments to the lights and the final gather's, recorded from a
+//! the direct light's segments to the lights and the final gather's, recorded from
 //! ray-cast solves), timed as occlusion queries. The last column is the share of queries
 //! answered by the field's exact fallback (ray casting): for `cells` the rays of a dense
 //! cell, for `corners` those no corner candidate hit although one was in range. `cells` is
@@ -195,19 +195,7 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
             );
             (t, mm)
         });
-        println!(
-            "obvhs | {:.2} | 1.00 | {} | 0 | -",
-            mrays(t_obvhs),
-            ratio(t_embree.map(|e| e.0), t_obvhs)
-        );
-        if let Some((t, mm)) = t_embree {
-            println!(
-                "embree | {:.2} | {:.2} | 1.00 | {:.3} | -",
-                mrays(t),
-                t_obvhs / t,
-                100.0 * mm
-            );
-        }
+        print_baselines(rays.len(), t_obvhs, t_embree.map(|(t, mm)| (t, 100.0 * mm)));
         for (res, f) in &fields {
             for refine in Refine::ALL {
                 let mut out = vec![None; rays.len()];
@@ -353,25 +341,7 @@ fn photon_rays(scene: &str, bvh: &Bvh) -> anyhow::Result<Vec<Ray>> {
         bvh.intersect(r, f32::INFINITY).map(|h| (h.prim_idx, h.t))
     });
     let mut rays = rec.into_inner().unwrap_or_default();
-    // Recorded in thread order: a fixed order (sorted), then shuffled by a fixed seed so
-    // that neither method gets a coherent order.
-    rays.sort_by(|a, b| {
-        a.origin
-            .to_array()
-            .partial_cmp(&b.origin.to_array())
-            .unwrap_or(std::cmp::Ordering::Equal)
-            .then(
-                a.dir
-                    .to_array()
-                    .partial_cmp(&b.dir.to_array())
-                    .unwrap_or(std::cmp::Ordering::Equal),
-            )
-    });
-    let mut rng = Rng::for_item(0x5eed, 0);
-    for i in (1..rays.len()).rev() {
-        let j = ((rng.uniform_f64() * (i + 1) as f64) as usize).min(i);
-        rays.swap(i, j);
-    }
+    fixed_shuffle(&mut rays, |r| ray_bits(r, f32::INFINITY), 0);
     Ok(rays)
 }
 
@@ -423,21 +393,7 @@ fn visibility_rays(scene: &str, bvh: &Bvh, max: usize) -> anyhow::Result<Vec<(Ra
         }
     }
     let mut rays = rec.rays.into_inner().unwrap_or_default();
-    // Recorded in thread order: a fixed order first (sorted), then a fixed shuffle, so that
-    // neither method gets the solver's coherent order.
-    let key = |(r, t): &(Ray, f32)| {
-        [r.origin.to_array(), r.dir.to_array(), [*t; 3]]
-            .concat()
-            .into_iter()
-            .map(f32::to_bits)
-            .collect::<Vec<u32>>()
-    };
-    rays.sort_by_cached_key(key);
-    let mut rng = Rng::for_item(0x5eed, 1);
-    for i in (1..rays.len()).rev() {
-        let j = ((rng.uniform_f64() * (i + 1) as f64) as usize).min(i);
-        rays.swap(i, j);
-    }
+    fixed_shuffle(&mut rays, |(r, t)| ray_bits(r, *t), 1);
     rays.truncate(max);
     Ok(rays)
 }
@@ -481,18 +437,7 @@ fn bench_visibility(
         let t = run(&mut out, &|r, t| e.occluded(r, t));
         (t, differ(&out))
     });
-    println!(
-        "obvhs | {:.2} | 1.00 | {} | 0 | -",
-        mrays(t_obvhs),
-        ratio(t_embree.map(|e| e.0), t_obvhs)
-    );
-    if let Some((t, mm)) = t_embree {
-        println!(
-            "embree | {:.2} | {:.2} | 1.00 | {mm:.3} | -",
-            mrays(t),
-            t_obvhs / t
-        );
-    }
+    print_baselines(rays.len(), t_obvhs, t_embree);
     for (res, f) in fields {
         for refine in Refine::ALL {
             let mut out = vec![false; rays.len()];
@@ -515,6 +460,42 @@ fn bench_visibility(
                 differ(&out)
             );
         }
+    }
+}
+
+/// Rays recorded in thread order put in a fixed order (sorted by `key`), then shuffled by
+/// the fixed random stream `stream`, so that the set does not depend on the thread count
+/// and neither method gets the recording's coherent order.
+fn fixed_shuffle<T>(v: &mut [T], key: impl FnMut(&T) -> [u32; 7], stream: u64) {
+    v.sort_by_cached_key(key);
+    let mut rng = Rng::for_item(0x5eed, stream);
+    for i in (1..v.len()).rev() {
+        let j = ((rng.uniform_f64() * (i + 1) as f64) as usize).min(i);
+        v.swap(i, j);
+    }
+}
+
+/// The bits of a ray and its `t_max`, a total order key for [`fixed_shuffle`].
+fn ray_bits(r: &Ray, t_max: f32) -> [u32; 7] {
+    let (o, d) = (r.origin, r.dir);
+    [o.x, o.y, o.z, d.x, d.y, d.z, t_max].map(f32::to_bits)
+}
+
+/// The obvhs and Embree rows of a ray set's table: `n` rays, obvhs's time, and Embree's
+/// time with its mismatch against obvhs in percent.
+fn print_baselines(n: usize, t_obvhs: f64, embree: Option<(f64, f64)>) {
+    let mrays = |t: f64| n as f64 / t / 1e6;
+    println!(
+        "obvhs | {:.2} | 1.00 | {} | 0 | -",
+        mrays(t_obvhs),
+        ratio(embree.map(|e| e.0), t_obvhs)
+    );
+    if let Some((t, mm)) = embree {
+        println!(
+            "embree | {:.2} | {:.2} | 1.00 | {mm:.3} | -",
+            mrays(t),
+            t_obvhs / t
+        );
     }
 }
 
