@@ -86,6 +86,7 @@ fn install_interrupt_handler() {
 /// files of writes in progress are removed first. Every other panic keeps the default
 /// report.
 fn install_stdout_error_hook() {
+    use std::io::Write;
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let payload = info.payload();
@@ -99,7 +100,11 @@ fn install_stdout_error_hook() {
             if why.starts_with("Broken pipe") {
                 std::process::exit(141);
             }
-            eprintln!("error: writing to standard output: {why}");
+            // Not `eprintln!`: a closed standard error would panic inside the hook.
+            let _ = writeln!(
+                std::io::stderr(),
+                "error: writing to standard output: {why}"
+            );
             std::process::exit(1);
         }
         default(info);

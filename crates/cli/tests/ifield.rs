@@ -201,6 +201,28 @@ fn rays_files_refuse_a_bad_first_line_and_keep_huge_directions() {
         "\u{feff}ox,oy,oz,dx,dy,dz\n0,0.5,0,1e20,1e20,0\n0,0.5,0,1,1,0\n0,0.5,0,3e38,0,0\n0,0.5,0,1,0,0\n",
     )
     .unwrap();
+    // Blank lines before the header, CRLF ends, and a row padded to the 1024-byte limit.
+    let padded = format!("0,0.5,0,1,0,{}0\r\n", " ".repeat(1024 - 13));
+    assert_eq!(padded.len(), 1026);
+    std::fs::write(
+        dir.join("crlf.csv"),
+        format!("\r\n\nox,oy,oz,dx,dy,dz\r\n{padded}"),
+    )
+    .unwrap();
+    ok(&query("crlf.csv"), "query crlf.csv");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("h.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        2
+    );
+    std::fs::write(dir.join("long.csv"), format!(" {padded}")).unwrap();
+    refused(
+        &query("long.csv"),
+        "long.csv",
+        "long.csv: line 1 is longer than 1024 bytes",
+    );
     ok(&query("big.csv"), "query big.csv");
     let out = std::fs::read_to_string(dir.join("h.csv")).unwrap();
     let rows: Vec<&str> = out.lines().skip(1).collect();

@@ -541,15 +541,18 @@ fn run_stats(a: &StatsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Longest line of a rays file: six numbers of any f32 in full take under 100 bytes.
+/// Longest line of a rays file, its line end left out: six f32 written out without an
+/// exponent (Rust's `{}`) take at most about 300 bytes (`f32::MIN_POSITIVE` alone is 47).
 const MAX_RAY_LINE_BYTES: u64 = 1024;
 
-/// Largest rays file: [`MAX_QUERY_RAYS`] rows of 128 bytes (blank lines included).
-const MAX_RAYS_FILE_BYTES: u64 = MAX_QUERY_RAYS as u64 * 128;
+/// Largest rays file: [`MAX_QUERY_RAYS`] rows of 320 bytes (blank lines included). The
+/// rows are read one at a time, so this bounds the reading time, not the memory.
+const MAX_RAYS_FILE_BYTES: u64 = MAX_QUERY_RAYS as u64 * 320;
 
 /// Reads `ox,oy,oz,dx,dy,dz` rows, streamed (memory is bounded by the ray count, not the
-/// file). The first line may be a header: six comma-separated names, none a number (a
-/// UTF-8 byte-order mark before it is skipped); any other line that is not six finite
+/// file). The first line that is not blank may be a header: six comma-separated names,
+/// none a number (a UTF-8 byte-order mark at the file's start is skipped); any other line
+/// that is not six finite
 /// numbers is refused with its line number. A direction is scaled by its largest component
 /// before it is normalised, so any finite non-zero direction keeps its direction (1e20
 /// components would overflow the squared length).
@@ -568,10 +571,12 @@ pub fn read_rays(path: &Path) -> anyhow::Result<Vec<prt_geom::Ray>> {
     }
     let mut reader = std::io::BufReader::new(file.take(MAX_RAYS_FILE_BYTES + 1));
     let (mut rays, mut line, mut read) = (Vec::new(), Vec::new(), 0u64);
+    let mut first_row = true;
     for n in 1usize.. {
         line.clear();
+        // The line and its end (`\r\n` at most).
         let got = (&mut reader)
-            .take(MAX_RAY_LINE_BYTES + 1)
+            .take(MAX_RAY_LINE_BYTES + 2)
             .read_until(b'\n', &mut line)
             .with_context(|| format!("reading {name}"))?;
         if got == 0 {
@@ -581,10 +586,12 @@ pub fn read_rays(path: &Path) -> anyhow::Result<Vec<prt_geom::Ray>> {
         if read > MAX_RAYS_FILE_BYTES {
             bail!("{name}: more than the {MAX_RAYS_FILE_BYTES} bytes of {MAX_QUERY_RAYS} rays");
         }
-        if line.len() as u64 > MAX_RAY_LINE_BYTES {
+        let body = line.strip_suffix(b"\n").unwrap_or(&line);
+        let body = body.strip_suffix(b"\r").unwrap_or(body);
+        if body.len() as u64 > MAX_RAY_LINE_BYTES {
             bail!("{name}: line {n} is longer than {MAX_RAY_LINE_BYTES} bytes");
         }
-        let text = std::str::from_utf8(&line)
+        let text = std::str::from_utf8(body)
             .with_context(|| format!("{name}: line {n} is not UTF-8 text"))?;
         let text = if n == 1 {
             text.trim_start_matches('\u{feff}')
@@ -597,7 +604,7 @@ pub fn read_rays(path: &Path) -> anyhow::Result<Vec<prt_geom::Ray>> {
         }
         let fields: Vec<&str> = text.split(',').map(str::trim).collect();
         let v: Vec<Option<f32>> = fields.iter().map(|x| x.parse::<f32>().ok()).collect();
-        if n == 1 && fields.len() == 6 && v.iter().all(Option::is_none) {
+        if std::mem::take(&mut first_row) && fields.len() == 6 && v.iter().all(Option::is_none) {
             continue;
         }
         if v.len() != 6 || v.iter().any(|x| !x.is_some_and(f32::is_finite)) {

@@ -318,12 +318,21 @@ pub fn run_gi(a: &GiArgs) -> anyhow::Result<()> {
     .into_iter()
     .flatten()
     .collect();
-    for (i, p) in outputs.iter().enumerate() {
-        let same = |q: &&std::path::Path| {
-            std::path::absolute(q)
-                .ok()
-                .is_some_and(|q| std::path::absolute(p).ok() == Some(q))
+    // Where a path writes: its folder resolved (`..`, links) and its file name.
+    let target = |p: &std::path::Path| {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => std::path::Path::new("."),
         };
+        (
+            std::fs::canonicalize(dir)
+                .ok()
+                .or_else(|| std::path::absolute(dir).ok()),
+            p.file_name().map(ToOwned::to_owned),
+        )
+    };
+    for (i, p) in outputs.iter().enumerate() {
+        let same = |q: &&std::path::Path| target(q) == target(p);
         if outputs[..i].iter().any(same) {
             bail!(
                 "{}: named as two outputs (--out, --image, --lightmap must differ)",
