@@ -73,6 +73,17 @@ pub struct SceneMesh {
     pub parts: Vec<MeshPart>,
 }
 
+/// Consecutive parts of a [`SceneMesh`] with one material ([`SceneMesh::material_runs`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MaterialRun {
+    /// Its vertices in [`SceneMesh::mesh`].
+    pub vertices: std::ops::Range<usize>,
+    /// Its triangles (which use only its vertices).
+    pub triangles: std::ops::Range<usize>,
+    /// Index into [`SceneGraph::materials`], if any.
+    pub material: Option<usize>,
+}
+
 /// One source primitive of a [`SceneMesh`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MeshPart {
@@ -85,36 +96,41 @@ pub struct MeshPart {
 }
 
 impl SceneMesh {
-    /// The mesh cut into runs of consecutive parts of one material: `(vertices, triangles,
-    /// material)` ranges, in order; one run for the whole mesh when every part shares a
-    /// material (or there are no parts).
-    pub fn material_runs(
-        &self,
-    ) -> Vec<(
-        std::ops::Range<usize>,
-        std::ops::Range<usize>,
-        Option<usize>,
-    )> {
+    /// The mesh cut into runs of consecutive parts of one material, in order; one run for
+    /// the whole mesh when every part shares a material (or there are no parts). A part
+    /// with no triangles joins the run before it (the first run, at the start), so that it
+    /// neither splits a run nor makes an object of its own.
+    pub fn material_runs(&self) -> Vec<MaterialRun> {
         let (nv, nt) = (self.mesh.positions.len(), self.mesh.triangles.len());
-        let mut runs: Vec<(
-            std::ops::Range<usize>,
-            std::ops::Range<usize>,
-            Option<usize>,
-        )> = Vec::new();
+        let mut runs: Vec<MaterialRun> = Vec::new();
         for (k, p) in self.parts.iter().enumerate() {
             let next = self.parts.get(k + 1);
             let v_end = next.map_or(nv, |q| q.first_vertex);
             let t_end = next.map_or(nt, |q| q.first_triangle);
             match runs.last_mut() {
-                Some(r) if r.2 == p.material => {
-                    r.0.end = v_end;
-                    r.1.end = t_end;
+                Some(r) if r.material == p.material || t_end == p.first_triangle => {
+                    r.vertices.end = v_end;
+                    r.triangles.end = t_end;
                 }
-                _ => runs.push((p.first_vertex..v_end, p.first_triangle..t_end, p.material)),
+                Some(r) if r.triangles.is_empty() => {
+                    // Only triangle-less parts so far: they open this part's run.
+                    r.vertices.end = v_end;
+                    r.triangles.end = t_end;
+                    r.material = p.material;
+                }
+                _ => runs.push(MaterialRun {
+                    vertices: p.first_vertex..v_end,
+                    triangles: p.first_triangle..t_end,
+                    material: p.material,
+                }),
             }
         }
         if runs.len() <= 1 {
-            return vec![(0..nv, 0..nt, self.material)];
+            return vec![MaterialRun {
+                vertices: 0..nv,
+                triangles: 0..nt,
+                material: self.material,
+            }];
         }
         runs
     }
@@ -466,6 +482,40 @@ impl SceneGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Parts of one material merge into one run; a part without triangles joins the run
+    /// before it (or, first, the next one) instead of splitting a run or making its own.
+    #[test]
+    fn material_runs_merge_parts_and_absorb_empty_ones() {
+        let positions = vec![Vec3::ZERO; 9];
+        let mesh = crate::TriangleMesh::from_positions_and_triangles(
+            positions,
+            vec![[0, 1, 2], [6, 7, 8]],
+        );
+        let part = |v, t, m| MeshPart {
+            first_vertex: v,
+            first_triangle: t,
+            material: Some(m),
+        };
+        let run = |v: std::ops::Range<usize>, t: std::ops::Range<usize>, m| MaterialRun {
+            vertices: v,
+            triangles: t,
+            material: Some(m),
+        };
+        let mut sm = SceneMesh {
+            mesh,
+            material: Some(0),
+            parts: vec![part(0, 0, 0), part(3, 1, 1), part(6, 1, 0)],
+            ..SceneMesh::default()
+        };
+        assert_eq!(sm.material_runs(), [run(0..9, 0..2, 0)]);
+        sm.parts = vec![part(0, 0, 1), part(3, 0, 0), part(6, 1, 2)];
+        sm.mesh.triangles = vec![[3, 4, 5], [6, 7, 8]];
+        assert_eq!(sm.material_runs(), [run(0..6, 0..1, 0), run(6..9, 1..2, 2)]);
+        sm.parts = vec![part(0, 0, 0), part(3, 1, 2)];
+        sm.mesh.triangles = vec![[0, 1, 2], [3, 4, 5]];
+        assert_eq!(sm.material_runs(), [run(0..3, 0..1, 0), run(3..9, 1..2, 2)]);
+    }
 
     /// Single-precision round-off for a few matrix products.
     const TOL: f32 = 1e-5;

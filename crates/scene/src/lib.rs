@@ -46,8 +46,8 @@ pub use envmap::{
     latlong_pixel_solid_angle, latlong_uv,
 };
 pub use graph::{
-    Animation, AnimationChannel, ChannelValues, Interpolation, MeshPart, Node, SceneGraph,
-    SceneMesh, Skin, SkinWeights,
+    Animation, AnimationChannel, ChannelValues, Interpolation, MaterialRun, MeshPart, Node,
+    SceneGraph, SceneMesh, Skin, SkinWeights,
 };
 pub use ground::{
     RAY_OFFSET_MIN, RAY_OFFSET_REL, ground_grid, ground_grid_under, luminance,

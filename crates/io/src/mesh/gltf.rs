@@ -21,9 +21,9 @@ use glam::{Mat3, Mat4, Quat, Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use prt_scene::{
-    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material, MeshPart,
-    Motion, Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph, SceneMesh, SceneObject,
-    Skin, SkinWeights, SkinnedRig, TriangleMesh,
+    AnimatedScene, Animation, AnimationChannel, ChannelValues, Interpolation, Material,
+    MaterialRun, MeshPart, Motion, Node, PathInterpolation, RigidKey, RigidTrack, SceneGraph,
+    SceneMesh, SceneObject, Skin, SkinWeights, SkinnedRig, TriangleMesh,
 };
 
 use super::RawMesh;
@@ -922,11 +922,11 @@ fn animated_from_scene(scene: &SceneGraph, path: &Path) -> Result<AnimatedScene,
         // A mesh whose primitives have different materials becomes one object per run of
         // primitives of one material, in order (so the vertices keep the file's order).
         let runs = scene.meshes[m].material_runs();
-        for (k, (verts, tris, material)) in runs.iter().enumerate() {
+        for (k, run) in runs.iter().enumerate() {
             let (sm, name) = if runs.len() == 1 {
                 (std::borrow::Cow::Borrowed(&scene.meshes[m]), name.clone())
             } else {
-                let part = mesh_part(&scene.meshes[m], verts.clone(), tris.clone(), *material);
+                let part = mesh_part(&scene.meshes[m], run);
                 (std::borrow::Cow::Owned(part), format!("{name}.{k}"))
             };
             objects.push(scene_object(
@@ -1009,14 +1009,10 @@ fn scene_object(
     }
 }
 
-/// The vertices `verts` and triangles `tris` of `sm` (a run of its primitives, whose
-/// triangles use only those vertices) as a mesh of their own with `material`.
-fn mesh_part(
-    sm: &SceneMesh,
-    verts: std::ops::Range<usize>,
-    tris: std::ops::Range<usize>,
-    material: Option<usize>,
-) -> SceneMesh {
+/// A run of `sm`'s primitives (whose triangles use only the run's vertices) as a mesh of
+/// its own with the run's material.
+fn mesh_part(sm: &SceneMesh, run: &MaterialRun) -> SceneMesh {
+    let (verts, tris, material) = (run.vertices.clone(), run.triangles.clone(), run.material);
     let m = &sm.mesh;
     let base = verts.start as u32;
     let mut mesh = TriangleMesh {
