@@ -50,7 +50,7 @@ pub use local::LocalField;
 pub use query::{FieldHit, IntersectionField, QueryStage, Refine, Route};
 pub use scan::Crossing;
 pub use space::{LineCoord, LineSpace, Located, Slab};
-pub use store::{IFieldBake, MemoryReport, StoreError, merge_shards};
+pub use store::{IFieldBake, MemoryReport, MergeError, StoreError, merge_shards};
 pub mod gi;
 pub mod lightmap;
 pub mod room;

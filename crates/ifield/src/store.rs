@@ -82,7 +82,7 @@ pub enum StoreError {
     TooManyCrossings(usize),
     /// Shards do not tile the bake, or belong to different bakes.
     #[error("shards do not merge: {0}")]
-    Merge(String),
+    Merge(MergeError),
     /// The stored arrays disagree with each other or with the line space.
     #[error("inconsistent field: {0}")]
     Inconsistent(String),
@@ -260,15 +260,125 @@ impl IFieldBake {
     }
 }
 
+/// Why shards do not merge ([`merge_shards`]), each shard named by its index in the
+/// caller's list (so that a caller can name its files: [`MergeError::describe`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum MergeError {
+    /// No shard was given.
+    Empty,
+    /// Shard `other` is of another bake than shard 0: another line space, resolution or
+    /// mesh.
+    DifferentBakes {
+        /// The shard unlike shard 0.
+        other: usize,
+        /// Resolutions of shard 0 and of `other`.
+        res: [u32; 2],
+        /// Triangle counts of shard 0 and of `other`.
+        triangles: [u32; 2],
+    },
+    /// Shards `a` and `b` overlap.
+    Overlap {
+        /// The shard starting first.
+        a: usize,
+        /// Its slices.
+        a_slices: std::ops::Range<u64>,
+        /// The shard starting inside it.
+        b: usize,
+        /// Its slices.
+        b_slices: std::ops::Range<u64>,
+    },
+    /// No shard holds `slices`.
+    Gap {
+        /// The slices missing.
+        slices: std::ops::Range<u64>,
+    },
+}
+
+impl MergeError {
+    /// The message, shard `k` called `name(k)`.
+    pub fn describe(&self, name: impl Fn(usize) -> String) -> String {
+        match self {
+            MergeError::Empty => "no shards to merge".into(),
+            MergeError::DifferentBakes {
+                other,
+                res,
+                triangles,
+            } => format!(
+                "{} and {} are shards of different bakes (res {} and {}, {} and {} triangles, \
+                 or another line space)",
+                name(0),
+                name(*other),
+                res[0],
+                res[1],
+                triangles[0],
+                triangles[1]
+            ),
+            MergeError::Overlap {
+                a,
+                a_slices,
+                b,
+                b_slices,
+            } => format!(
+                "{} (slices {a_slices:?}) and {} (slices {b_slices:?}) overlap",
+                name(*a),
+                name(*b)
+            ),
+            MergeError::Gap { slices } => format!("slices {slices:?} are in no shard given"),
+        }
+    }
+}
+
+impl std::fmt::Display for MergeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.describe(|k| format!("shard {k}")))
+    }
+}
+
 /// Joins shards (any order) into the whole bake: the arrays concatenated in slice order.
 /// The result equals the bake run in one process. Refuses shards of different line spaces or
-/// meshes, overlaps and gaps.
-pub fn merge_shards(mut shards: Vec<IFieldBake>) -> Result<IFieldBake, StoreError> {
-    shards.sort_by_key(|s| s.first_slice);
-    let first = shards
-        .first()
-        .ok_or_else(|| StoreError::Merge("no shards".into()))?;
+/// meshes, overlaps and gaps ([`MergeError`]).
+pub fn merge_shards(shards: Vec<IFieldBake>) -> Result<IFieldBake, StoreError> {
+    let fail = |e| Err(StoreError::Merge(e));
+    let Some(first) = shards.first() else {
+        return fail(MergeError::Empty);
+    };
     let (space, res, n_tri) = (first.space, first.res, first.n_triangles);
+    if let Some(k) = shards
+        .iter()
+        .position(|s| s.space != space || s.res != res || s.n_triangles != n_tri)
+    {
+        return fail(MergeError::DifferentBakes {
+            other: k,
+            res: [res, shards[k].res],
+            triangles: [n_tri, shards[k].n_triangles],
+        });
+    }
+    let mut shards: Vec<(usize, IFieldBake)> = shards.into_iter().enumerate().collect();
+    shards.sort_by_key(|(_, s)| s.first_slice);
+    let slices = |s: &IFieldBake| s.first_slice..s.first_slice + s.n_slices;
+    let mut next = 0u64;
+    for (w, (k, s)) in shards.iter().enumerate() {
+        if s.first_slice > next {
+            return fail(MergeError::Gap {
+                slices: next..s.first_slice,
+            });
+        }
+        if s.first_slice < next {
+            let (q, before) = &shards[w - 1];
+            return fail(MergeError::Overlap {
+                a: *q,
+                a_slices: slices(before),
+                b: *k,
+                b_slices: slices(s),
+            });
+        }
+        next = s.first_slice + s.n_slices;
+    }
+    if next != space.n_slices() {
+        return fail(MergeError::Gap {
+            slices: next..space.n_slices(),
+        });
+    }
     let mut out = IFieldBake {
         space,
         res,
@@ -279,34 +389,11 @@ pub fn merge_shards(mut shards: Vec<IFieldBake>) -> Result<IFieldBake, StoreErro
         runs: Vec::new(),
         ids: Vec::new(),
     };
-    for s in shards {
-        if s.space != space || s.res != res || s.n_triangles != n_tri {
-            return Err(StoreError::Merge(
-                "shards of different line spaces or meshes".into(),
-            ));
-        }
-        if s.first_slice != out.n_slices {
-            return Err(StoreError::Merge(if s.first_slice > out.n_slices {
-                format!("slices {}..{} are in no shard", out.n_slices, s.first_slice)
-            } else {
-                format!(
-                    "two shards hold slices {}..{}",
-                    s.first_slice,
-                    out.n_slices.min(s.first_slice + s.n_slices)
-                )
-            }));
-        }
+    for (_, s) in shards {
         out.n_slices += s.n_slices;
         out.page_runs.extend(s.page_runs);
         out.runs.extend(s.runs);
         out.ids.extend(s.ids);
-    }
-    if out.n_slices != space.n_slices() {
-        return Err(StoreError::Merge(format!(
-            "the shards hold {} of {} slices",
-            out.n_slices,
-            space.n_slices()
-        )));
     }
     Ok(out)
 }

@@ -417,8 +417,13 @@ fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         hash = Some(arch.header.mesh_hash);
         shards.push(from_archive(p, &arch)?);
     }
-    check_shards_tile(&a.shards, &shards)?;
-    let whole = prt_ifield::merge_shards(shards)?;
+    let whole = prt_ifield::merge_shards(shards).map_err(|e| match e {
+        prt_ifield::StoreError::Merge(m) => anyhow::anyhow!(
+            "shards do not merge: {}",
+            m.describe(|k| a.shards[k].display().to_string())
+        ),
+        e => e.into(),
+    })?;
     // The header of a single-process bake: same fields, shard 0/1.
     let first = prt_io::read_archive(&a.shards[0], &ArchiveExpect::default())?;
     let mut archive = to_archive_with_hash(&whole, first.header.mesh_hash)?;
@@ -430,57 +435,6 @@ fn run_merge(a: &MergeArgs) -> anyhow::Result<()> {
         whole.n_slices,
         a.out.display()
     );
-    Ok(())
-}
-
-/// The checks of [`prt_ifield::merge_shards`] with the files named: one line space and
-/// mesh, and slice ranges that tile the whole space without gaps or overlaps.
-fn check_shards_tile(paths: &[PathBuf], shards: &[IFieldBake]) -> anyhow::Result<()> {
-    let (Some(p0), Some(s0)) = (paths.first(), shards.first()) else {
-        bail!("no shards to merge");
-    };
-    for (p, s) in paths.iter().zip(shards) {
-        if s.space != s0.space || s.res != s0.res || s.n_triangles != s0.n_triangles {
-            bail!(
-                "{} and {} are shards of different bakes (res {} and {}, {} and {} triangles, or another line space)",
-                p0.display(),
-                p.display(),
-                s0.res,
-                s.res,
-                s0.n_triangles,
-                s.n_triangles
-            );
-        }
-    }
-    let mut order: Vec<usize> = (0..shards.len()).collect();
-    order.sort_by_key(|&k| shards[k].first_slice);
-    let range = |k: usize| shards[k].first_slice..shards[k].first_slice + shards[k].n_slices;
-    let mut next = 0u64;
-    let mut prev: Option<usize> = None;
-    for &k in &order {
-        let r = range(k);
-        if r.start > next {
-            bail!("slices {next}..{} are in no shard given", r.start);
-        }
-        if r.start < next {
-            let q = prev.expect("a shard ends past 0 only after one");
-            bail!(
-                "{} (slices {}..{}) and {} (slices {}..{}) overlap",
-                paths[q].display(),
-                range(q).start,
-                range(q).end,
-                paths[k].display(),
-                r.start,
-                r.end
-            );
-        }
-        next = r.end;
-        prev = Some(k);
-    }
-    let total = s0.space.n_slices();
-    if next != total {
-        bail!("slices {next}..{total} are in no shard given");
-    }
     Ok(())
 }
 
