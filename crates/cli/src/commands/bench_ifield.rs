@@ -203,25 +203,13 @@ fn run_in_pool(a: &Args) -> anyhow::Result<()> {
                     f.first_hit_batch(rays, f32::INFINITY, refine, &mut out)
                 });
                 let got: Vec<Option<f32>> = out.iter().map(|h| h.map(|h| h.t)).collect();
-                let share = |route| {
-                    if matches!(refine, Refine::Corners | Refine::Cells) {
-                        let n = rays
-                            .iter()
-                            .filter(|r| f.route(r, f32::INFINITY, refine) == route)
-                            .count();
-                        format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
-                    } else {
-                        "-".into()
-                    }
-                };
-                let fallback = share(Route::Fallback);
-                println!(
-                    "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
-                    refine.name(),
-                    mrays(t),
-                    t_obvhs / t,
-                    ratio(t_embree.map(|e| e.0), t),
-                    100.0 * mismatch(&got, &truth)
+                let fallback = matches!(refine, Refine::Corners | Refine::Cells)
+                    .then(|| fallback_share(f, refine, rays.iter().map(|r| (r, f32::INFINITY))));
+                print_field_row(
+                    (*res, refine, rays.len()),
+                    (t, t_obvhs, t_embree.map(|e| e.0)),
+                    100.0 * mismatch(&got, &truth),
+                    fallback,
                 );
                 if refine == Refine::Cells {
                     // Where a cells query's time goes: its first stages alone (no answer).
@@ -427,7 +415,6 @@ fn bench_visibility(
     };
     let mut truth = vec![false; rays.len()];
     let t_obvhs = run(&mut truth, &|r, t| obvhs.occluded(r, t));
-    let mrays = |t: f64| rays.len() as f64 / t / 1e6;
     let differ = |got: &[bool]| {
         let n = got.iter().zip(&truth).filter(|(a, b)| a != b).count();
         100.0 * n as f64 / rays.len() as f64
@@ -442,25 +429,50 @@ fn bench_visibility(
         for refine in Refine::ALL {
             let mut out = vec![false; rays.len()];
             let t = run(&mut out, &|r, t| f.occluded_with(r, t, refine));
-            let fallback = if refine == Refine::Cells {
-                let n = rays
-                    .iter()
-                    .filter(|(r, t)| f.route(r, *t, refine) == Route::Fallback)
-                    .count();
-                format!("{:.2}", 100.0 * n as f64 / rays.len() as f64)
-            } else {
-                "-".into()
-            };
-            println!(
-                "ifield res {res} {} | {:.2} | {:.2} | {} | {:.3} | {fallback}",
-                refine.name(),
-                mrays(t),
-                t_obvhs / t,
-                ratio(t_embree.map(|e| e.0), t),
-                differ(&out)
+            // Occlusion falls back only in a dense cell of `cells`.
+            let fallback = (refine == Refine::Cells)
+                .then(|| fallback_share(f, refine, rays.iter().map(|(r, t)| (r, *t))));
+            print_field_row(
+                (*res, refine, rays.len()),
+                (t, t_obvhs, t_embree.map(|e| e.0)),
+                differ(&out),
+                fallback,
             );
         }
     }
+}
+
+/// The share of `rays` (each with its `t_max`) that `f` answers with `refine` by its
+/// exact fallback, in percent, as a table cell.
+fn fallback_share<'a>(
+    f: &IntersectionField,
+    refine: Refine,
+    rays: impl ExactSizeIterator<Item = (&'a Ray, f32)>,
+) -> String {
+    let n = rays.len();
+    let fell = rays
+        .filter(|&(r, t)| f.route(r, t, refine) == Route::Fallback)
+        .count();
+    format!("{:.2}", 100.0 * fell as f64 / n as f64)
+}
+
+/// One field row of a ray set's table: `(res, refine, rays)`, the times `(field, obvhs,
+/// Embree)`, the mismatch against obvhs in percent and the fallback share (`-` where the
+/// mode has none).
+fn print_field_row(
+    (res, refine, n): (u32, Refine, usize),
+    (t, t_obvhs, t_embree): (f64, f64, Option<f64>),
+    mismatch_pct: f64,
+    fallback: Option<String>,
+) {
+    println!(
+        "ifield res {res} {} | {:.2} | {:.2} | {} | {mismatch_pct:.3} | {}",
+        refine.name(),
+        n as f64 / t / 1e6,
+        t_obvhs / t,
+        ratio(t_embree, t),
+        fallback.as_deref().unwrap_or("-")
+    );
 }
 
 /// Rays recorded in thread order put in a fixed order (sorted by `key`), then shuffled by
