@@ -132,6 +132,60 @@ pub(crate) enum ListPool {
     Wide(Vec<u32>),
 }
 
+impl ListPool {
+    /// The ids of the list at pool offset `e` (its length first, then its ids).
+    #[inline(always)]
+    pub(crate) fn ids_at(&self, e: usize) -> CellIds<'_> {
+        match self {
+            ListPool::Narrow(p) => CellIds::Narrow(&p[e + 1..e + 1 + usize::from(p[e])]),
+            ListPool::Wide(p) => CellIds::Wide(&p[e + 1..e + 1 + p[e] as usize]),
+        }
+    }
+
+    /// Bytes held.
+    fn bytes(&self) -> usize {
+        match self {
+            ListPool::Narrow(p) => 2 * p.len(),
+            ListPool::Wide(p) => 4 * p.len(),
+        }
+    }
+}
+
+/// A triangle id of a cell list ([`ListPool`]): `u16` or `u32`.
+pub(crate) trait CellId: Copy {
+    fn get(self) -> u32;
+}
+
+impl CellId for u16 {
+    #[inline(always)]
+    fn get(self) -> u32 {
+        u32::from(self)
+    }
+}
+
+impl CellId for u32 {
+    #[inline(always)]
+    fn get(self) -> u32 {
+        self
+    }
+}
+
+/// A cell list's triangle ids, of the pool's width.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum CellIds<'a> {
+    Narrow(&'a [u16]),
+    Wide(&'a [u32]),
+}
+
+impl CellIds<'_> {
+    pub(crate) fn len(self) -> usize {
+        match self {
+            CellIds::Narrow(ids) => ids.len(),
+            CellIds::Wide(ids) => ids.len(),
+        }
+    }
+}
+
 /// One slice's cells before interning: its box and each cell's list (an index into
 /// `lists`, or [`DENSE`]).
 struct SliceOut {
@@ -262,15 +316,11 @@ impl CellIndex {
         } else {
             ListPool::Wide(pool)
         };
-        let pool_bytes = match &pool {
-            ListPool::Narrow(p) => 2 * p.len(),
-            ListPool::Wide(p) => 4 * p.len(),
-        };
         stats.bytes = (std::mem::size_of::<SliceCells>() * slices.len()
             + 4 * cells.len()
             + narrow.as_ref().map_or(0, |n| 2 * n.len())
             + 4 * list_offsets.len()
-            + pool_bytes) as u64;
+            + pool.bytes()) as u64;
         CellIndex {
             slices,
             cells,

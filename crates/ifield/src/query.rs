@@ -55,7 +55,7 @@ use prt_accel::{Backend, Bvh, Geometry, Occluder};
 use prt_geom::{Ray, TriangleEdges};
 use rayon::prelude::*;
 
-use crate::cells::{CellIndex, CellStats, DENSE, DENSE16, ListPool};
+use crate::cells::{CellId, CellIds, CellIndex, CellStats, DENSE, DENSE16, ListPool};
 use crate::space::{LineCoord, LineSpace};
 use crate::store::{IFieldBake, StoreError};
 
@@ -248,41 +248,6 @@ enum CellSlot {
     At(usize),
     /// The cell's list (second stage: the entry at `At` read).
     List(u32),
-}
-
-/// A triangle id of a cell list ([`ListPool`]).
-trait CellId: Copy {
-    fn get(self) -> u32;
-}
-
-impl CellId for u16 {
-    #[inline(always)]
-    fn get(self) -> u32 {
-        u32::from(self)
-    }
-}
-
-impl CellId for u32 {
-    #[inline(always)]
-    fn get(self) -> u32 {
-        self
-    }
-}
-
-/// A cell list's triangle ids, of the pool's width.
-#[derive(Clone, Copy, Debug)]
-enum CellIds<'a> {
-    Narrow(&'a [u16]),
-    Wide(&'a [u32]),
-}
-
-impl CellIds<'_> {
-    fn len(self) -> usize {
-        match self {
-            CellIds::Narrow(ids) => ids.len(),
-            CellIds::Wide(ids) => ids.len(),
-        }
-    }
 }
 
 /// A hint to the CPU that `x` will be read soon (no effect off x86-64).
@@ -600,19 +565,16 @@ impl IntersectionField {
     fn prefetch_list(&self, list: u32) {
         let c = &self.cells;
         let e = c.offsets[list as usize] as usize;
+        /// The list at `e` and the next 64 bytes of the pool.
+        fn start<T>(p: &[T], e: usize) {
+            prefetch(&p[e]);
+            if let Some(next) = p.get(e + 64 / std::mem::size_of::<T>()) {
+                prefetch(next);
+            }
+        }
         match &c.pool {
-            ListPool::Narrow(p) => {
-                prefetch(&p[e]);
-                if let Some(next) = p.get(e + 32) {
-                    prefetch(next);
-                }
-            }
-            ListPool::Wide(p) => {
-                prefetch(&p[e]);
-                if let Some(next) = p.get(e + 16) {
-                    prefetch(next);
-                }
-            }
+            ListPool::Narrow(p) => start(p, e),
+            ListPool::Wide(p) => start(p, e),
         }
     }
 
@@ -620,11 +582,7 @@ impl IntersectionField {
     #[inline(always)]
     fn list_ids(&self, list: u32) -> CellIds<'_> {
         let c = &self.cells;
-        let e = c.offsets[list as usize] as usize;
-        match &c.pool {
-            ListPool::Narrow(p) => CellIds::Narrow(&p[e + 1..e + 1 + usize::from(p[e])]),
-            ListPool::Wide(p) => CellIds::Wide(&p[e + 1..e + 1 + p[e] as usize]),
-        }
+        c.pool.ids_at(c.offsets[list as usize] as usize)
     }
 
     /// The candidates of a cell's list `ids` (sorted by the low end of each triangle's
