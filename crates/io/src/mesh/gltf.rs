@@ -1015,7 +1015,9 @@ fn mesh_part(sm: &SceneMesh, run: &MaterialRun) -> SceneMesh {
     let (verts, tris, material) = (run.vertices.clone(), run.triangles.clone(), run.material);
     let m = &sm.mesh;
     let base = verts.start as u32;
-    let mut mesh = TriangleMesh {
+    // The tangents were computed over the merged mesh, per vertex from its own triangles,
+    // which all lie in the vertex's part: the slice is what the part alone would give.
+    let mesh = TriangleMesh {
         positions: m.positions[verts.clone()].to_vec(),
         normals: m.normals[verts.clone()].to_vec(),
         uvs: m.uvs.as_ref().map(|u| u[verts.clone()].to_vec()),
@@ -1025,9 +1027,6 @@ fn mesh_part(sm: &SceneMesh, run: &MaterialRun) -> SceneMesh {
             .map(|t| t.map(|v| v - base))
             .collect(),
     };
-    if mesh.tangents.is_none() {
-        mesh.compute_tangents();
-    }
     SceneMesh {
         name: sm.name.clone(),
         mesh,
