@@ -34,9 +34,8 @@
 //! behind its origin (the ones behind are a suffix), with no stop. A second copy sorted by
 //! the high end, for a stop down the axis too, doubled the pool (bunny room, res 32: 35.0
 //! against 18.9 MB) and ran 5–10 % slower there, one thread (on the Cornell box the same
-//! within the noise): the stop seldom comes (the
-//! search scanned 20.4 of 21.7 candidates up the axis), and the pool's cache misses
-//! weigh more.
+//! within the noise): the stop seldom comes (the search scanned 20.4 of 21.7 candidates up
+//! the axis), and the pool's cache misses weigh more.
 //!
 //! Only the cells a located ray can round to are stored: a ray of family α has
 //! `|d_u|, |d_v| ≤ |d_α|`, so its second-plane sample lies within `L / h + 1` samples of its
