@@ -200,36 +200,11 @@ fn main() {
     }
 }
 
-/// The room's bunny (`assets/meshes/bunny_1839v.obj`: `v` and triangle `f` lines only).
+/// The room's bunny, `assets/meshes/bunny_1839v.obj`, loaded as the CLI's `room` loads it.
 fn bunny() -> prt_scene::TriangleMesh {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../assets/meshes/bunny_1839v.obj"
     );
-    let text = std::fs::read_to_string(path).expect("the bunny mesh");
-    let (mut p, mut t) = (Vec::new(), Vec::new());
-    for line in text.lines() {
-        let mut w = line.split_whitespace();
-        match w.next() {
-            Some("v") => {
-                let c: Vec<f32> = w.map(|x| x.parse().expect("a coordinate")).collect();
-                p.push(Vec3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let v: Vec<u32> = w
-                    .map(|x| {
-                        x.split('/')
-                            .next()
-                            .unwrap()
-                            .parse::<u32>()
-                            .expect("an index")
-                            - 1
-                    })
-                    .collect();
-                t.push([v[0], v[1], v[2]]);
-            }
-            _ => {}
-        }
-    }
-    prt_scene::TriangleMesh::from_positions_and_triangles(p, t)
+    prt_io::load_mesh(path).expect("the bunny mesh")
 }
