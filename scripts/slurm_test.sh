@@ -81,8 +81,12 @@ cleanup() {
         for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
         kill -9 "$p" 2>/dev/null || true
     done
+    # munged removes its socket and pid file as it exits: wait for it, or `rm -rf` below
+    # can race it ("Directory not empty") and, under `set -e`, fail a passing run.
     if [ -n "$munged_pid" ]; then
         kill "$munged_pid" 2>/dev/null || true
+        for _ in $(seq 50); do kill -0 "$munged_pid" 2>/dev/null || break; sleep 0.1; done
+        kill -9 "$munged_pid" 2>/dev/null || true
     fi
     if [ $rc -ne 0 ]; then
         for f in "$scratch"/munged.log "$scratch"/slurmctld.log "$scratch"/slurmd.log \
